@@ -1,0 +1,58 @@
+// Smoothing kernels of Mueller, Charypar & Gross 2003, "Particle-Based Fluid Simulation for
+// Interactive Applications" (SCA 2003), eqs. (20)-(22). One function each; prefactors come
+// precomputed in KernelCoeffs so the inner loops do no divisions by pi or powers of h.
+#pragma once
+
+#include "config.hpp"
+
+namespace sphcore {
+
+template <class Real>
+struct KernelCoeffs {
+    Real h;           // smoothing radius
+    Real h2;          // h^2
+    Real poly6;       // 315 / (64 pi h^9)
+    Real spiky_grad;  // -45 / (pi h^6)  (so grad W = spiky_grad (h - r)^2 r_vec / r)
+    Real visc_lap;    // 45 / (pi h^6)
+    Real min_r2;      // below this squared distance the pair direction is undefined (coincident)
+};
+
+template <class Real>
+KernelCoeffs<Real> make_kernel_coeffs(double h) {
+    const double pi = 3.14159265358979323846;
+    KernelCoeffs<Real> k;
+    k.h = Real(h);
+    k.h2 = Real(h * h);
+    k.poly6 = Real(315.0 / (64.0 * pi * std::pow(h, 9)));
+    k.spiky_grad = Real(-45.0 / (pi * std::pow(h, 6)));
+    k.visc_lap = Real(45.0 / (pi * std::pow(h, 6)));
+    // (1e-6 h)^2: far below any physical spacing, far above the denormal range of float.
+    k.min_r2 = Real(1e-12 * h * h);
+    return k;
+}
+
+// W_poly6(r, h) = 315/(64 pi h^9) (h^2 - r^2)^3 for r <= h, else 0.   [Mueller 2003, eq. 20]
+// Takes r^2: the density sum never needs r itself.
+template <class Real>
+SPH_HD inline Real w_poly6(Real r2, const KernelCoeffs<Real>& k) {
+    const Real d = k.h2 - r2;
+    return d > Real(0) ? k.poly6 * d * d * d : Real(0);
+}
+
+// |grad W_spiky| factor: grad W_spiky(r_vec, h) = -45/(pi h^6) (h - r)^2 r_vec/r.   [eq. 21]
+// Returns the scalar s with grad W = s * r_vec, i.e. -45/(pi h^6) (h-r)^2 / r, and 0 outside
+// the support or for coincident points (r^2 < min_r2), where the direction is undefined and the
+// pair exerts no pressure force.
+template <class Real>
+SPH_HD inline Real grad_spiky_over_r(Real r2, Real r, const KernelCoeffs<Real>& k) {
+    const Real d = k.h - r;
+    return (r2 < k.h2 && r2 >= k.min_r2) ? k.spiky_grad * d * d / r : Real(0);
+}
+
+// lap W_viscosity(r, h) = 45/(pi h^6) (h - r) for r <= h, else 0.   [eq. 22]
+template <class Real>
+SPH_HD inline Real lap_viscosity(Real r2, Real r, const KernelCoeffs<Real>& k) {
+    return r2 < k.h2 ? k.visc_lap * (k.h - r) : Real(0);
+}
+
+}  // namespace sphcore

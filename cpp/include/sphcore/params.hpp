@@ -1,0 +1,88 @@
+// The scene's constants as the stage bodies see them, in the solver's precision, with the
+// kernel prefactors and the grid geometry precomputed once.
+#pragma once
+
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+
+#include "kernels.hpp"
+
+namespace sphcore {
+
+// What the Python scene hands to a backend (SI units, always double).
+struct SceneConfig {
+    double rest_density = 1000.0;   // rho0 [kg/m^3]
+    double gas_constant = 200.0;    // k in p = k (rho - rho0) [m^2/s^2]
+    double viscosity = 3.5;         // mu [Pa s]
+    double particle_mass = 0.001;   // m [kg]
+    double smoothing_radius = 0.02; // h [m]
+    double time_step = 0.0005;      // dt [s]
+    double gravity[3] = {0.0, -9.81, 0.0};
+    double wall_damping = -0.3;     // velocity factor applied to the wall-normal component
+    bool walls = true;
+    double box_min[3] = {0.0, 0.0, 0.0};
+    double box_max[3] = {1.0, 1.0, 1.0};
+};
+
+// Uniform grid, cell edge = h, over the box. Cells are numbered x fastest, so the three cells
+// (cx-1..cx+1, cy, cz) of a neighbourhood row are contiguous in cell order.
+struct GridShape {
+    int nx, ny, nz;
+    std::int64_t cells() const { return std::int64_t(nx) * ny * nz; }
+};
+
+// Largest grid we allocate: the cell-start array costs 4 bytes a cell.
+constexpr std::int64_t kMaxGridCells = std::int64_t(1) << 27;
+
+inline GridShape make_grid_shape(const SceneConfig& s) {
+    GridShape g{};
+    int* dims[3] = {&g.nx, &g.ny, &g.nz};
+    for (int a = 0; a < 3; ++a) {
+        const double n = std::ceil((s.box_max[a] - s.box_min[a]) / s.smoothing_radius);
+        *dims[a] = n < 1.0 ? 1 : int(n > 1e9 ? 1e9 : n);
+    }
+    if (double(g.nx) * g.ny * g.nz > double(kMaxGridCells))
+        throw std::invalid_argument("the box spans " + std::to_string(double(g.nx) * g.ny * g.nz) +
+                                    " grid cells of edge smoothing_radius; at most " +
+                                    std::to_string(kMaxGridCells) +
+                                    " are allowed: shrink the box or raise smoothing_radius");
+    return g;
+}
+
+template <class Real>
+struct SimParams {
+    KernelCoeffs<Real> kernel;
+    Real mass, rest_density, gas_constant, viscosity, dt, wall_damping;
+    Vec3<Real> gravity, box_min, box_max;
+    bool walls;
+    // grid
+    Vec3<Real> grid_origin;
+    Real inv_cell;
+    int nx, ny, nz;
+};
+
+template <class Real>
+SimParams<Real> make_params(const SceneConfig& s) {
+    SimParams<Real> p{};
+    p.kernel = make_kernel_coeffs<Real>(s.smoothing_radius);
+    p.mass = Real(s.particle_mass);
+    p.rest_density = Real(s.rest_density);
+    p.gas_constant = Real(s.gas_constant);
+    p.viscosity = Real(s.viscosity);
+    p.dt = Real(s.time_step);
+    p.wall_damping = Real(s.wall_damping);
+    p.gravity = {Real(s.gravity[0]), Real(s.gravity[1]), Real(s.gravity[2])};
+    p.box_min = {Real(s.box_min[0]), Real(s.box_min[1]), Real(s.box_min[2])};
+    p.box_max = {Real(s.box_max[0]), Real(s.box_max[1]), Real(s.box_max[2])};
+    p.walls = s.walls;
+    const GridShape g = make_grid_shape(s);
+    p.grid_origin = p.box_min;
+    p.inv_cell = Real(1.0 / s.smoothing_radius);
+    p.nx = g.nx;
+    p.ny = g.ny;
+    p.nz = g.nz;
+    return p;
+}
+
+}  // namespace sphcore

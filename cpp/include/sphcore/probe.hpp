@@ -1,0 +1,21 @@
+// Test probes: the kernels and the neighbour grid evaluated on their own, so that tests can
+// hold them against independent references (quadrature, finite differences, brute force).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "params.hpp"
+
+namespace sphcore {
+
+// W_poly6, the spiky gradient factor (grad W = factor * r_vec) and lap W_viscosity at each r.
+template <class Real>
+void probe_kernels(const SceneConfig& scene, const double* r, std::size_t n, double* w, double* grad_over_r,
+                   double* lap);
+
+// All pairs (i < j) with |x_i - x_j| < h found through the grid's neighbourhood rows.
+template <class Real>
+std::vector<std::uint32_t> probe_grid_pairs(const SceneConfig& scene, const double* positions, std::size_t n);
+
+}  // namespace sphcore

@@ -1,0 +1,53 @@
+// The backend interface the bindings see: one abstract solver, one factory per backend.
+// Arrays cross it in particle-id order (the order the particles were given), whatever order
+// the backend keeps them in internally.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "params.hpp"
+
+namespace sphcore {
+
+enum class Precision { Float32, Float64 };
+
+enum class Field { Positions, Velocities, Densities, Pressures };
+
+inline int field_components(Field f) { return (f == Field::Positions || f == Field::Velocities) ? 3 : 1; }
+
+class Solver {
+public:
+    virtual ~Solver() = default;
+    // Advance n steps of the scene's time step.
+    virtual void step(std::int64_t n) = 0;
+    // Copy one field, n_particles() * field_components(f) values of the solver's precision.
+    virtual void read(Field f, void* dst) const = 0;
+    // Replace positions and velocities (n * 3 values each of the solver's precision, id order);
+    // densities and pressures are recomputed for the new state.
+    virtual void set_state(const void* positions, const void* velocities, std::size_t n) = 0;
+    virtual std::size_t n_particles() const = 0;
+    virtual Precision precision() const = 0;
+    virtual std::string backend() const = 0;
+    virtual double time() const = 0;
+    virtual std::int64_t steps() const = 0;
+};
+
+// CPU backend (always built). positions/velocities: n * 3 values of the given precision.
+std::unique_ptr<Solver> make_cpu_solver(const SceneConfig& scene, Precision precision, const void* positions,
+                                        const void* velocities, std::size_t n);
+
+// CUDA backend. Where CUDA was not compiled it throws std::runtime_error saying so.
+std::unique_ptr<Solver> make_cuda_solver(const SceneConfig& scene, Precision precision, const void* positions,
+                                         const void* velocities, std::size_t n);
+
+// Whether the CUDA backend can run here; if not, `why` says so (not compiled, no driver, no device).
+bool cuda_usable(std::string& why);
+// A description of the CUDA build ("compiled for sm_90 with nvcc 13.0", or why not compiled).
+std::string cuda_build_description();
+// Name of the CUDA device in use (empty if none).
+std::string cuda_device_name();
+
+}  // namespace sphcore

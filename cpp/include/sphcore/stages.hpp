@@ -1,0 +1,70 @@
+// Per-particle stage bodies of the starting point's method (Mueller et al. 2003), written once
+// and called by the CPU loops and the CUDA kernels alike. The backends differ only in how they
+// iterate particles and neighbours (grid.hpp); the physics is all here.
+//
+//   rho_i = sum_j m W_poly6(r_ij, h)                      (j = i included)
+//   p_i   = k (rho_i - rho0)
+//   F_i   = - sum_{j!=i} m (p_i + p_j) / (2 rho_j) grad W_spiky(r_ij, h)
+//           + mu sum_{j!=i} m (v_j - v_i) / rho_j lap W_viscosity(r_ij, h)
+//           + rho_i g
+//   a_i = F_i / rho_i ;  v += a dt ;  x += v dt            (symplectic Euler)
+//   walls: a particle past a face is put on it, its normal velocity times wall_damping.
+#pragma once
+
+#include "kernels.hpp"
+#include "params.hpp"
+
+namespace sphcore {
+
+// Density contribution of one neighbour at squared distance r2.
+template <class Real>
+SPH_HD inline Real density_term(Real r2, const SimParams<Real>& p) {
+    return p.mass * w_poly6(r2, p.kernel);
+}
+
+// Linear equation of state.
+template <class Real>
+SPH_HD inline Real pressure_of(Real rho, const SimParams<Real>& p) {
+    return p.gas_constant * (rho - p.rest_density);
+}
+
+// Force density on particle i from neighbour j (pressure + viscosity).
+//   dx = x_i - x_j, dv = v_j - v_i, r2 = |dx|^2, p_sum = p_i + p_j, inv_rho_j = 1 / rho_j.
+// j = i (or a coincident j) contributes nothing: dx = 0 gives no pressure term and dv = 0
+// no viscous one, so the loops need no j != i test.
+template <class Real>
+SPH_HD inline Vec3<Real> pair_force(Vec3<Real> dx, Real r2, Vec3<Real> dv, Real p_sum, Real inv_rho_j,
+                                    const SimParams<Real>& p) {
+    const Real r = sph_sqrt(r2);
+    const Real pressure = -p.mass * Real(0.5) * p_sum * inv_rho_j * grad_spiky_over_r(r2, r, p.kernel);
+    const Real viscous = p.viscosity * p.mass * inv_rho_j * lap_viscosity(r2, r, p.kernel);
+    return {pressure * dx.x + viscous * dv.x, pressure * dx.y + viscous * dv.y, pressure * dx.z + viscous * dv.z};
+}
+
+// Acceleration from the summed force density (gravity's force rho_i g gives a = g).
+template <class Real>
+SPH_HD inline Vec3<Real> acceleration(Vec3<Real> force, Real rho_i, const SimParams<Real>& p) {
+    const Real inv_rho = Real(1) / rho_i;
+    return {force.x * inv_rho + p.gravity.x, force.y * inv_rho + p.gravity.y, force.z * inv_rho + p.gravity.z};
+}
+
+// Box walls on one axis: put back on the face, normal velocity times wall_damping.
+template <class Real>
+SPH_HD inline void wall_axis(Real& x, Real& v, Real lo, Real hi, Real damping) {
+    if (x < lo) { x = lo; v *= damping; }
+    if (x > hi) { x = hi; v *= damping; }
+}
+
+// Symplectic Euler step followed by the walls.
+template <class Real>
+SPH_HD inline void integrate(Vec3<Real>& x, Vec3<Real>& v, Vec3<Real> a, const SimParams<Real>& p) {
+    v += p.dt * a;
+    x += p.dt * v;
+    if (p.walls) {
+        wall_axis(x.x, v.x, p.box_min.x, p.box_max.x, p.wall_damping);
+        wall_axis(x.y, v.y, p.box_min.y, p.box_max.y, p.wall_damping);
+        wall_axis(x.z, v.z, p.box_min.z, p.box_max.z, p.wall_damping);
+    }
+}
+
+}  // namespace sphcore

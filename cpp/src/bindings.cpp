@@ -1,0 +1,163 @@
+// pybind11 bindings of the module sphcore._core. Knows the backends only through solver.hpp.
+#include <omp.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <array>
+
+#include "sphcore/probe.hpp"
+#include "sphcore/solver.hpp"
+
+namespace py = pybind11;
+using namespace sphcore;
+
+#ifndef SPHCORE_VERSION
+#define SPHCORE_VERSION "0.0.0"
+#endif
+
+namespace {
+
+std::array<double, 3> get3(const double (&a)[3]) { return {a[0], a[1], a[2]}; }
+void set3(double (&a)[3], const std::array<double, 3>& v) {
+    for (int i = 0; i < 3; ++i) a[i] = v[i];
+}
+
+template <class Real>
+py::array read_field(const Solver& s, Field f) {
+    const int c = field_components(f);
+    const auto n = py::ssize_t(s.n_particles());
+    py::array_t<Real> out = c == 3 ? py::array_t<Real>({n, py::ssize_t(3)}) : py::array_t<Real>({n});
+    {
+        py::gil_scoped_release nogil;
+        s.read(f, out.mutable_data());
+    }
+    return out;
+}
+
+// Positions and velocities arrive from Python already validated and converted to contiguous
+// (n, 3) arrays of the solver's dtype.
+template <class Real>
+std::pair<const void*, const void*> state_pointers(const py::array& x, const py::array& v) {
+    if (!py::isinstance<py::array_t<Real>>(x) || !py::isinstance<py::array_t<Real>>(v))
+        throw py::type_error("positions and velocities must have the solver's dtype");
+    if (x.ndim() != 2 || x.shape(1) != 3 || v.ndim() != 2 || v.shape(1) != 3 || x.shape(0) != v.shape(0))
+        throw py::value_error("positions and velocities must both have shape (n, 3)");
+    if (!(x.flags() & py::array::c_style) || !(v.flags() & py::array::c_style))
+        throw py::value_error("positions and velocities must be C-contiguous");
+    return {x.data(), v.data()};
+}
+
+std::unique_ptr<Solver> make_solver(const SceneConfig& cfg, const std::string& backend, const std::string& precision,
+                                    const py::array& x, const py::array& v) {
+    const Precision prec = precision == "float64" ? Precision::Float64 : Precision::Float32;
+    auto [xp, vp] = prec == Precision::Float64 ? state_pointers<double>(x, v) : state_pointers<float>(x, v);
+    const auto n = std::size_t(x.shape(0));
+    py::gil_scoped_release nogil;
+    if (backend == "cpu") return make_cpu_solver(cfg, prec, xp, vp, n);
+    if (backend == "cuda") return make_cuda_solver(cfg, prec, xp, vp, n);
+    throw std::invalid_argument("unknown backend '" + backend + "'");
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_core, m) {
+    m.doc() = "sphcore's compiled core: SPH solvers (CPU, CUDA)";
+
+    py::class_<SceneConfig>(m, "SceneConfig")
+        .def(py::init<>())
+        .def_readwrite("rest_density", &SceneConfig::rest_density)
+        .def_readwrite("gas_constant", &SceneConfig::gas_constant)
+        .def_readwrite("viscosity", &SceneConfig::viscosity)
+        .def_readwrite("particle_mass", &SceneConfig::particle_mass)
+        .def_readwrite("smoothing_radius", &SceneConfig::smoothing_radius)
+        .def_readwrite("time_step", &SceneConfig::time_step)
+        .def_readwrite("wall_damping", &SceneConfig::wall_damping)
+        .def_readwrite("walls", &SceneConfig::walls)
+        .def_property("gravity", [](const SceneConfig& c) { return get3(c.gravity); },
+                      [](SceneConfig& c, const std::array<double, 3>& v) { set3(c.gravity, v); })
+        .def_property("box_min", [](const SceneConfig& c) { return get3(c.box_min); },
+                      [](SceneConfig& c, const std::array<double, 3>& v) { set3(c.box_min, v); })
+        .def_property("box_max", [](const SceneConfig& c) { return get3(c.box_max); },
+                      [](SceneConfig& c, const std::array<double, 3>& v) { set3(c.box_max, v); });
+
+    py::class_<Solver>(m, "Solver")
+        .def("step", [](Solver& s, std::int64_t n) {
+            py::gil_scoped_release nogil;
+            s.step(n);
+        })
+        .def("read", [](const Solver& s, const std::string& name) -> py::array {
+            Field f;
+            if (name == "positions") f = Field::Positions;
+            else if (name == "velocities") f = Field::Velocities;
+            else if (name == "densities") f = Field::Densities;
+            else if (name == "pressures") f = Field::Pressures;
+            else throw py::value_error("unknown field '" + name + "'");
+            return s.precision() == Precision::Float64 ? read_field<double>(s, f) : read_field<float>(s, f);
+        })
+        .def("set_state", [](Solver& s, const py::array& x, const py::array& v) {
+            auto [xp, vp] = s.precision() == Precision::Float64 ? state_pointers<double>(x, v)
+                                                                 : state_pointers<float>(x, v);
+            const auto n = std::size_t(x.shape(0));
+            py::gil_scoped_release nogil;
+            s.set_state(xp, vp, n);
+        })
+        .def_property_readonly("n_particles", &Solver::n_particles)
+        .def_property_readonly("backend", &Solver::backend)
+        .def_property_readonly("precision", [](const Solver& s) {
+            return s.precision() == Precision::Float64 ? "float64" : "float32";
+        })
+        .def_property_readonly("time", &Solver::time)
+        .def_property_readonly("steps", &Solver::steps);
+
+    m.def("make_solver", &make_solver, py::arg("config"), py::arg("backend"), py::arg("precision"),
+          py::arg("positions"), py::arg("velocities"));
+
+    m.def("probe_kernels", [](const SceneConfig& cfg, py::array_t<double, py::array::c_style | py::array::forcecast> r,
+                              const std::string& precision) {
+        const auto n = py::ssize_t(r.size());
+        py::array_t<double> w(n), g(n), l(n);
+        (precision == "float64" ? probe_kernels<double> : probe_kernels<float>)(
+            cfg, r.data(), std::size_t(n), w.mutable_data(), g.mutable_data(), l.mutable_data());
+        return py::make_tuple(w, g, l);
+    }, "W_poly6(r), grad W_spiky / r_vec and lap W_viscosity at each r, as the core computes them");
+    m.def("probe_grid_pairs", [](const SceneConfig& cfg, py::array_t<double, py::array::c_style | py::array::forcecast> x,
+                                 const std::string& precision) {
+        if (x.ndim() != 2 || x.shape(1) != 3) throw py::value_error("positions must have shape (n, 3)");
+        auto pairs = (precision == "float64" ? probe_grid_pairs<double> : probe_grid_pairs<float>)(
+            cfg, x.data(), std::size_t(x.shape(0)));
+        py::array_t<std::uint32_t> out({py::ssize_t(pairs.size() / 2), py::ssize_t(2)});
+        std::copy(pairs.begin(), pairs.end(), out.mutable_data());
+        return out;
+    }, "pairs (i < j) closer than h, found through the neighbour grid");
+
+    m.def("cuda_usable", []() {
+        std::string why;
+        const bool ok = cuda_usable(why);
+        return py::make_tuple(ok, why);
+    });
+    m.def("cuda_device_name", &cuda_device_name);
+
+    m.def("build_info", []() {
+        py::dict d;
+        d["version"] = SPHCORE_VERSION;
+#if defined(__clang__)
+        d["compiler"] = std::string("clang ") + __clang_version__;
+#elif defined(__GNUC__)
+        d["compiler"] = std::string("g++ ") + __VERSION__;
+#else
+        d["compiler"] = "unknown";
+#endif
+        d["openmp_threads"] = omp_get_max_threads();
+        d["cpu_flags"] = SPHCORE_CPU_FLAGS;
+#ifdef SPHCORE_WITH_CUDA
+        d["cuda_compiled"] = true;
+#else
+        d["cuda_compiled"] = false;
+#endif
+        d["cuda"] = cuda_build_description();
+        d["precisions"] = py::make_tuple("float32", "float64");
+        d["max_grid_cells"] = kMaxGridCells;
+        return d;
+    });
+}

@@ -1,0 +1,333 @@
+"""Scenes: what to simulate. Loaded from TOML (built-in names or paths), validated field by field.
+
+Schema (SI units). Top-level keys:
+
+    name, description          strings
+    precision                  "float32" | "float64"
+    rest_density               rho0 [kg/m^3], > 0
+    gas_constant               k of p = k (rho - rho0) [m^2/s^2], > 0
+    viscosity                  mu [Pa s], >= 0
+    particle_mass              m [kg], > 0
+    smoothing_radius           h [m], > 0
+    time_step                  dt [s], > 0
+    gravity                    [gx, gy, gz] [m/s^2]
+    walls                      true | false: the box walls act on particles
+    wall_damping               factor on the wall-normal velocity at a wall, in [-1, 0]
+    box_min, box_max           box corners [m]; box_max > box_min on every axis
+    jitter                     random displacement of the initial lattice, fraction of spacing, in [0, 0.5)
+    seed                       integer seed of that jitter
+    [[block]]                  one or more blocks of particles on a cubic lattice:
+        min                    first particle's position [m]
+        count                  [nx, ny, nz] particles, each >= 1
+        spacing                lattice spacing [m], > 0
+        velocity               initial velocity [m/s] (default [0, 0, 0])
+    [camera]                   position, target, up (3-vectors), fov_deg in (0, 180), near > 0, far > near
+    [light]                    position (3-vector), color (RGB in [0, 1])
+    water_color                RGB in [0, 1]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from typing import Any
+
+import numpy as np
+
+from .errors import SceneError
+
+PRECISIONS = ("float32", "float64")
+
+
+@dataclass(frozen=True)
+class Block:
+    min: tuple[float, float, float]
+    count: tuple[int, int, int]
+    spacing: float
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def n_particles(self) -> int:
+        return self.count[0] * self.count[1] * self.count[2]
+
+    @property
+    def max(self) -> tuple[float, float, float]:
+        return tuple(self.min[a] + self.spacing * (self.count[a] - 1) for a in range(3))
+
+
+@dataclass(frozen=True)
+class Camera:
+    position: tuple[float, float, float] = (2.0, 1.0, 0.5)
+    target: tuple[float, float, float] = (0.5, 0.5, 0.5)
+    up: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    fov_deg: float = 45.0
+    near: float = 0.01
+    far: float = 100.0
+
+
+@dataclass(frozen=True)
+class Light:
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Scene:
+    name: str = "custom"
+    description: str = ""
+    precision: str = "float32"
+    rest_density: float = 1000.0
+    gas_constant: float = 200.0
+    viscosity: float = 3.5
+    particle_mass: float = 0.001
+    smoothing_radius: float = 0.02
+    time_step: float = 0.0005
+    gravity: tuple[float, float, float] = (0.0, -9.81, 0.0)
+    walls: bool = True
+    wall_damping: float = -0.3
+    box_min: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    box_max: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    jitter: float = 0.0
+    seed: int = 0
+    blocks: tuple[Block, ...] = ()
+    camera: Camera = field(default_factory=Camera)
+    light: Light = field(default_factory=Light)
+    water_color: tuple[float, float, float] = (0.2, 0.6, 1.0)
+
+    def __post_init__(self):
+        _validate(self)
+
+    @property
+    def n_particles(self) -> int:
+        return sum(b.n_particles for b in self.blocks)
+
+    def replace(self, **changes: Any) -> "Scene":
+        """A changed copy, validated. Fields take the same values as in a scene file."""
+        return _from_mapping({**_to_mapping(self), **changes}, where="replace()")
+
+    def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Positions and velocities (float64, shape (n, 3)) of the scene's blocks."""
+        xs, vs = [], []
+        for b in self.blocks:
+            axes = [b.min[a] + b.spacing * np.arange(b.count[a]) for a in range(3)]
+            # x fastest, then y, then z
+            z, y, x = np.meshgrid(axes[2], axes[1], axes[0], indexing="ij")
+            xs.append(np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1))
+            vs.append(np.broadcast_to(np.asarray(b.velocity, float), (b.n_particles, 3)))
+        positions = np.concatenate(xs)
+        velocities = np.array(np.concatenate(vs))
+        if self.jitter > 0:
+            rng = np.random.default_rng(self.seed)
+            spacing = np.concatenate([np.full(b.n_particles, b.spacing) for b in self.blocks])
+            positions += rng.uniform(-self.jitter, self.jitter, positions.shape) * spacing[:, None]
+            np.clip(positions, self.box_min, self.box_max, out=positions)
+        return positions, velocities
+
+
+# ---------------------------------------------------------------------------------------------
+# Loading
+
+
+def scenes() -> list[str]:
+    """Names of the built-in scenes."""
+    folder = resources.files("sphcore") / "scenes"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def load_scene(name_or_path: "str | os.PathLike | Scene") -> Scene:
+    """A built-in scene by name, or a scene file (.toml) by path."""
+    if isinstance(name_or_path, Scene):
+        return name_or_path
+    text = str(name_or_path)
+    if text.endswith(".toml") or os.sep in text or os.path.exists(text):
+        if not os.path.isfile(text):
+            raise SceneError(f"scene file '{text}' does not exist")
+        with open(text, "rb") as f:
+            return _parse(f.read(), where=text)
+    known = scenes()
+    if text not in known:
+        raise SceneError(f"unknown scene '{text}'; built-in scenes are: {', '.join(known)} (or give a path to a .toml file)")
+    return _parse((resources.files("sphcore") / "scenes" / f"{text}.toml").read_bytes(), where=text)
+
+
+def _parse(data: bytes, where: str) -> Scene:
+    try:
+        table = tomllib.loads(data.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise SceneError(f"{where}: not a valid TOML file: {e}") from None
+    return _from_mapping(table, where=where)
+
+
+_TOP_FIELDS = {f.name for f in dataclasses.fields(Scene)} - {"blocks"} | {"block"}
+
+
+def _from_mapping(table: dict, where: str) -> Scene:
+    table = dict(table)
+    unknown = sorted(set(table) - _TOP_FIELDS - {"blocks"})
+    if unknown:
+        raise SceneError(f"{where}: unknown field '{unknown[0]}'; allowed fields: {', '.join(sorted(_TOP_FIELDS))}")
+    blocks = table.pop("block", table.pop("blocks", []))
+    if not isinstance(blocks, (list, tuple)):
+        raise SceneError(f"{where}: field 'block' must be an array of tables ([[block]]), got {blocks!r}")
+    kwargs: dict[str, Any] = {}
+    for key, value in table.items():
+        if key == "camera":
+            kwargs[key] = _sub(Camera, value, "camera", where)
+        elif key == "light":
+            kwargs[key] = _sub(Light, value, "light", where)
+        else:
+            kwargs[key] = value
+    kwargs["blocks"] = tuple(_block(b, i, where) for i, b in enumerate(blocks))
+    try:
+        return Scene(**kwargs)
+    except SceneError as e:
+        raise SceneError(f"{where}: {e}") from None
+
+
+def _sub(cls, value, name: str, where: str):
+    if isinstance(value, cls):
+        return value
+    if not isinstance(value, dict):
+        raise SceneError(f"{where}: field '{name}' must be a table, got {value!r}")
+    allowed = {f.name for f in dataclasses.fields(cls)}
+    for k in value:
+        if k not in allowed:
+            raise SceneError(f"{where}: unknown field '{name}.{k}'; allowed: {', '.join(sorted(allowed))}")
+    return cls(**value)
+
+
+def _block(b, i: int, where: str) -> Block:
+    if isinstance(b, Block):
+        return b
+    if not isinstance(b, dict):
+        raise SceneError(f"{where}: block {i} must be a table with min, count, spacing, got {b!r}")
+    allowed = {"min", "count", "spacing", "velocity"}
+    for k in b:
+        if k not in allowed:
+            raise SceneError(f"{where}: unknown field 'block[{i}].{k}'; allowed: {', '.join(sorted(allowed))}")
+    for k in ("min", "count", "spacing"):
+        if k not in b:
+            raise SceneError(f"{where}: block[{i}] lacks the field '{k}'")
+    return Block(
+        min=_vec3(b["min"], f"block[{i}].min"),
+        count=_count3(b["count"], f"block[{i}].count"),
+        spacing=_positive(b["spacing"], f"block[{i}].spacing"),
+        velocity=_vec3(b.get("velocity", (0.0, 0.0, 0.0)), f"block[{i}].velocity"),
+    )
+
+
+def _to_mapping(scene: Scene) -> dict:
+    return {f.name: getattr(scene, f.name) for f in dataclasses.fields(Scene)}
+
+
+# ---------------------------------------------------------------------------------------------
+# Validation: each check names the field, the value and what is allowed.
+
+
+def _number(v, name: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise SceneError(f"field '{name}' must be a number, got {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise SceneError(f"field '{name}' must be finite, got {v!r}")
+    return v
+
+
+def _positive(v, name: str) -> float:
+    v = _number(v, name)
+    if v <= 0:
+        raise SceneError(f"field '{name}' must be > 0, got {v!r}")
+    return v
+
+
+def _vec3(v, name: str) -> tuple[float, float, float]:
+    if isinstance(v, (str, bytes)) or not hasattr(v, "__len__") or len(v) != 3:
+        raise SceneError(f"field '{name}' must be a list of 3 numbers, got {v!r}")
+    return tuple(_number(x, f"{name}[{i}]") for i, x in enumerate(v))
+
+
+def _color(v, name: str) -> tuple[float, float, float]:
+    c = _vec3(v, name)
+    if not all(0.0 <= x <= 1.0 for x in c):
+        raise SceneError(f"field '{name}' must be an RGB colour with components in [0, 1], got {list(v)!r}")
+    return c
+
+
+def _count3(v, name: str) -> tuple[int, int, int]:
+    if isinstance(v, (str, bytes)) or not hasattr(v, "__len__") or len(v) != 3:
+        raise SceneError(f"field '{name}' must be a list of 3 integers, got {v!r}")
+    out = []
+    for i, x in enumerate(v):
+        if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or x < 1:
+            raise SceneError(f"field '{name}[{i}]' must be an integer >= 1, got {x!r}")
+        out.append(int(x))
+    return tuple(out)
+
+
+def _set(scene, name, value):
+    object.__setattr__(scene, name, value)
+
+
+def _validate(s: Scene) -> None:
+    for name in ("name", "description"):
+        if not isinstance(getattr(s, name), str):
+            raise SceneError(f"field '{name}' must be a string, got {getattr(s, name)!r}")
+    if s.precision not in PRECISIONS:
+        raise SceneError(f"field 'precision' must be one of {', '.join(PRECISIONS)}, got {s.precision!r}")
+    for name in ("rest_density", "gas_constant", "particle_mass", "smoothing_radius", "time_step"):
+        _set(s, name, _positive(getattr(s, name), name))
+    _set(s, "viscosity", _number(s.viscosity, "viscosity"))
+    if s.viscosity < 0:
+        raise SceneError(f"field 'viscosity' must be >= 0, got {s.viscosity!r}")
+    if not isinstance(s.walls, bool):
+        raise SceneError(f"field 'walls' must be true or false, got {s.walls!r}")
+    _set(s, "wall_damping", _number(s.wall_damping, "wall_damping"))
+    if not -1.0 <= s.wall_damping <= 0.0:
+        raise SceneError(f"field 'wall_damping' must be in [-1, 0] (a factor on the wall-normal velocity), got {s.wall_damping!r}")
+    for name in ("gravity", "box_min", "box_max"):
+        _set(s, name, _vec3(getattr(s, name), name))
+    for a in range(3):
+        if s.box_max[a] <= s.box_min[a]:
+            raise SceneError(f"field 'box_max' must exceed 'box_min' on every axis, got box_min={list(s.box_min)} box_max={list(s.box_max)}")
+    cells = np.prod([max(1, math.ceil((s.box_max[a] - s.box_min[a]) / s.smoothing_radius)) for a in range(3)], dtype=float)
+    if cells > 2**27:
+        raise SceneError(f"the box spans {cells:.3g} grid cells of edge smoothing_radius={s.smoothing_radius}; at most {2**27} are allowed: shrink the box or raise smoothing_radius")
+    _set(s, "jitter", _number(s.jitter, "jitter"))
+    if not 0.0 <= s.jitter < 0.5:
+        raise SceneError(f"field 'jitter' must be in [0, 0.5) (a fraction of the spacing), got {s.jitter!r}")
+    if isinstance(s.seed, bool) or not isinstance(s.seed, (int, np.integer)) or s.seed < 0:
+        raise SceneError(f"field 'seed' must be an integer >= 0, got {s.seed!r}")
+    if not isinstance(s.blocks, tuple) or not s.blocks:
+        raise SceneError("a scene needs at least one [[block]] of particles (zero particles given)")
+    for i, b in enumerate(s.blocks):
+        if not isinstance(b, Block):
+            raise SceneError(f"block[{i}] must be a Block, got {b!r}")
+        hi = b.max
+        for a in range(3):
+            if s.walls and (b.min[a] < s.box_min[a] or hi[a] > s.box_max[a]):
+                raise SceneError(f"block[{i}] spans {list(b.min)}..{[round(x, 9) for x in hi]}, outside the box {list(s.box_min)}..{list(s.box_max)}")
+    _validate_camera(s.camera)
+    _set(s.light, "position", _vec3(s.light.position, "light.position"))
+    _set(s.light, "color", _color(s.light.color, "light.color"))
+    _set(s, "water_color", _color(s.water_color, "water_color"))
+
+
+def _validate_camera(c: Camera) -> None:
+    for name in ("position", "target", "up"):
+        _set(c, name, _vec3(getattr(c, name), f"camera.{name}"))
+    _set(c, "fov_deg", _number(c.fov_deg, "camera.fov_deg"))
+    if not 0.0 < c.fov_deg < 180.0:
+        raise SceneError(f"field 'camera.fov_deg' must be in (0, 180), got {c.fov_deg!r}")
+    _set(c, "near", _positive(c.near, "camera.near"))
+    _set(c, "far", _number(c.far, "camera.far"))
+    if c.far <= c.near:
+        raise SceneError(f"field 'camera.far' must exceed camera.near={c.near}, got {c.far!r}")
+    view = np.subtract(c.target, c.position)
+    if np.linalg.norm(view) == 0:
+        raise SceneError("field 'camera.target' must differ from camera.position")
+    if np.linalg.norm(np.cross(view, c.up)) < 1e-9 * np.linalg.norm(view) * max(np.linalg.norm(c.up), 1e-300):
+        raise SceneError(f"field 'camera.up' must not be parallel to the view direction, got {list(c.up)}")

@@ -1,0 +1,172 @@
+"""sphcore.Solver: a scene advanced on a backend. Thin: validation here, physics in the core."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _core
+from .errors import BackendError, SceneError
+from .scene import Scene, load_scene
+
+BACKENDS = ("cpu", "cuda", "auto")
+
+
+def backends() -> dict[str, dict]:
+    """For each backend: whether it is usable here and, if not, why."""
+    ok, why = _core.cuda_usable()
+    return {
+        "cpu": {"usable": True, "why": "always built"},
+        "cuda": {"usable": bool(ok), "why": "usable: " + _core.cuda_device_name() if ok else why},
+    }
+
+
+def build_info() -> dict:
+    """What was compiled: version, compiler, OpenMP threads, CUDA (yes/no and why), precisions."""
+    return dict(_core.build_info())
+
+
+def _config(scene: Scene) -> "_core.SceneConfig":
+    c = _core.SceneConfig()
+    for name in ("rest_density", "gas_constant", "viscosity", "particle_mass", "smoothing_radius",
+                 "time_step", "wall_damping", "walls", "gravity", "box_min", "box_max"):
+        setattr(c, name, getattr(scene, name))
+    return c
+
+
+def _state_array(value, name: str, dtype, n: int | None) -> np.ndarray:
+    """A validated C-contiguous (n, 3) array of `dtype`, or a ValueError naming `name`."""
+    try:
+        a = np.asarray(value)
+    except Exception as e:  # e.g. ragged lists
+        raise ValueError(f"{name} must be an array of shape (n, 3): {e}") from None
+    if a.dtype.kind not in "fiu" or a.dtype == bool:
+        raise ValueError(f"{name} must hold real numbers, got dtype {a.dtype}")
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (n, 3), got {a.shape}")
+    if a.shape[0] == 0:
+        raise ValueError(f"{name} must hold at least one particle (zero particles given)")
+    if n is not None and a.shape[0] != n:
+        raise ValueError(f"{name} must have {n} rows to match positions, got {a.shape[0]}")
+    bad = ~np.isfinite(a).all(axis=1)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{name} must be finite: particle {i} has {a[i].tolist()} ({int(bad.sum())} such particles)")
+    return np.ascontiguousarray(a, dtype=dtype)
+
+
+class Solver:
+    """An SPH simulation of `scene` on `backend` ("cpu", "cuda" or "auto": CUDA when usable).
+
+    positions / velocities: optional (n, 3) initial state replacing the scene's blocks.
+    """
+
+    def __init__(self, scene: "Scene | str", backend: str = "auto", positions=None, velocities=None):
+        self.scene = load_scene(scene)
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown backend {backend!r}; allowed: {', '.join(BACKENDS)}")
+        usable = backends()
+        if backend == "auto":
+            backend = "cuda" if usable["cuda"]["usable"] else "cpu"
+        elif not usable[backend]["usable"]:
+            raise BackendError(f"backend '{backend}' is not usable here: {usable[backend]['why']}")
+        self._dtype = np.float32 if self.scene.precision == "float32" else np.float64
+        if positions is None:
+            if velocities is not None:
+                raise ValueError("velocities given without positions")
+            positions, velocities = self.scene.initial_state()
+        x = self._checked_positions(positions)
+        v = np.zeros_like(x) if velocities is None else _state_array(velocities, "velocities", self._dtype, len(x))
+        try:
+            self._core = _core.make_solver(_config(self.scene), backend, self.scene.precision, x, v)
+        except ValueError as e:
+            raise SceneError(str(e)) from None
+
+    # --- running -----------------------------------------------------------------------------
+    def step(self, n: int = 1) -> None:
+        """Advance n steps of scene.time_step."""
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+            raise ValueError(f"step(n): n must be an integer >= 0, got {n!r}")
+        self._core.step(int(n))
+
+    def set_state(self, positions, velocities=None) -> None:
+        """Replace the state: positions (n, 3) inside the box, velocities (n, 3) (zero if omitted)."""
+        x = self._checked_positions(positions)
+        v = np.zeros_like(x) if velocities is None else _state_array(velocities, "velocities", self._dtype, len(x))
+        self._core.set_state(x, v)
+
+    def _checked_positions(self, positions) -> np.ndarray:
+        x = _state_array(positions, "positions", self._dtype, None)
+        if self.scene.walls:
+            lo, hi = np.asarray(self.scene.box_min), np.asarray(self.scene.box_max)
+            outside = ((x < lo) | (x > hi)).any(axis=1)
+            if outside.any():
+                i = int(np.flatnonzero(outside)[0])
+                raise ValueError(f"positions must lie inside the box {lo.tolist()}..{hi.tolist()}: "
+                                 f"particle {i} is at {x[i].tolist()} ({int(outside.sum())} outside)")
+        return x
+
+    # --- state (copies, in particle order) -----------------------------------------------------
+    @property
+    def positions(self) -> np.ndarray:
+        return self._core.read("positions")
+
+    @property
+    def velocities(self) -> np.ndarray:
+        return self._core.read("velocities")
+
+    @property
+    def densities(self) -> np.ndarray:
+        """Densities of the last density evaluation (the start of the last step)."""
+        return self._core.read("densities")
+
+    @property
+    def pressures(self) -> np.ndarray:
+        return self._core.read("pressures")
+
+    @property
+    def time(self) -> float:
+        return self._core.time
+
+    @property
+    def steps(self) -> int:
+        return self._core.steps
+
+    @property
+    def n_particles(self) -> int:
+        return self._core.n_particles
+
+    @property
+    def backend(self) -> str:
+        return self._core.backend
+
+    @property
+    def precision(self) -> str:
+        return self._core.precision
+
+    def stats(self) -> dict:
+        """Summary of the state: speeds, density error, energies, momentum."""
+        v = self.velocities.astype(np.float64)
+        rho = self.densities.astype(np.float64)
+        x = self.positions.astype(np.float64)
+        m = self.scene.particle_mass
+        speed2 = np.einsum("ij,ij->i", v, v)
+        rel = (rho - self.scene.rest_density) / self.scene.rest_density
+        g = np.asarray(self.scene.gravity)
+        return {
+            "time": self.time,
+            "steps": self.steps,
+            "n_particles": self.n_particles,
+            "dt": self.scene.time_step,
+            "max_speed": float(np.sqrt(speed2.max())),
+            "mean_density": float(rho.mean()),
+            "mean_density_error": float(np.abs(rel).mean()),
+            "max_density_error": float(np.abs(rel).max()),
+            "kinetic_energy": float(0.5 * m * speed2.sum()),
+            "potential_energy": float(-m * (x @ g).sum()),
+            "momentum": (m * v.sum(axis=0)).tolist(),
+            "finite": bool(np.isfinite(x).all() and np.isfinite(v).all() and np.isfinite(rho).all()),
+        }
+
+    def __repr__(self) -> str:
+        return (f"Solver(scene={self.scene.name!r}, backend={self.backend!r}, precision={self.precision!r}, "
+                f"n_particles={self.n_particles}, steps={self.steps}, time={self.time:.6g})")
