@@ -108,7 +108,12 @@ PYBIND11_MODULE(_core, m) {
             return s.precision() == Precision::Float64 ? "float64" : "float32";
         })
         .def_property_readonly("time", &Solver::time)
-        .def_property_readonly("steps", &Solver::steps);
+        .def_property_readonly("steps", &Solver::steps)
+        .def("memory", [](const Solver& s) {
+            py::dict d;
+            for (const auto& [k, v] : s.memory()) d[py::str(k)] = v;
+            return d;
+        }, "bytes held by the backend, by purpose (state, sort, grid)");
 
     m.def("make_solver", &make_solver, py::arg("config"), py::arg("backend"), py::arg("precision"),
           py::arg("positions"), py::arg("velocities"));

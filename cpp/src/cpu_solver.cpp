@@ -58,6 +58,12 @@ public:
     std::string backend() const override { return "cpu"; }
     double time() const override { return time_; }
     std::int64_t steps() const override { return steps_; }
+    std::vector<std::pair<std::string, std::size_t>> memory() const override {
+        const std::size_t n = ids_.size();
+        return {{"state", n * (14 * sizeof(Real) + 2 * sizeof(std::uint32_t))},
+                {"sort", n * 2 * sizeof(unsigned) + fill_.size() * sizeof(unsigned)},
+                {"grid", cell_start_.size() * sizeof(unsigned)}};
+    }
 
 private:
     void load(const Real* positions, const Real* velocities, std::size_t n) {

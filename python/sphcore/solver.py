@@ -143,6 +143,10 @@ class Solver:
     def precision(self) -> str:
         return self._core.precision
 
+    def memory(self) -> dict:
+        """Bytes the backend holds (host for cpu, device for cuda), by purpose: state, sort, grid."""
+        return dict(self._core.memory())
+
     def stats(self) -> dict:
         """Summary of the state: speeds, density error, energies, momentum."""
         v = self.velocities.astype(np.float64)

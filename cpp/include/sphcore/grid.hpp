@@ -34,6 +34,10 @@ SPH_HD inline unsigned cell_key(int cx, int cy, int cz, const SimParams<Real>& p
 }
 
 // Calls row(begin, end) for each of the (up to) 9 rows of cells around (cx, cy, cz).
+// (Under nvcc the row functor is a device lambda; the host instantiation is never emitted.)
+#if defined(__CUDACC__)
+#pragma nv_exec_check_disable
+#endif
 template <class Real, class RowFn>
 SPH_HD inline void for_each_neighbour_row(int cx, int cy, int cz, const SimParams<Real>& p,
                                           const unsigned* cell_start, RowFn&& row) {

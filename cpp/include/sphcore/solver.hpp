@@ -7,6 +7,8 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "params.hpp"
 
@@ -33,6 +35,8 @@ public:
     virtual std::string backend() const = 0;
     virtual double time() const = 0;
     virtual std::int64_t steps() const = 0;
+    // Memory the backend holds, by purpose ("state", "sort", "grid"), in bytes.
+    virtual std::vector<std::pair<std::string, std::size_t>> memory() const = 0;
 };
 
 // CPU backend (always built). positions/velocities: n * 3 values of the given precision.

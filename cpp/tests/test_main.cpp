@@ -1,0 +1,201 @@
+// Compiled unit tests of the shared physics headers and the CPU backend (run by ctest).
+// Each check holds the code against an independent reference: quadrature, finite differences,
+// brute force, or a hand-derived two-particle step.
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <random>
+#include <set>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "sphcore/kernels.hpp"
+#include "sphcore/probe.hpp"
+#include "sphcore/solver.hpp"
+#include "sphcore/stages.hpp"
+
+using namespace sphcore;
+
+namespace {
+
+int g_failures = 0;
+int g_checks = 0;
+
+void check(bool ok, const std::string& what) {
+    ++g_checks;
+    if (!ok) {
+        ++g_failures;
+        std::printf("  FAILED: %s\n", what.c_str());
+    }
+}
+
+void check_close(double got, double want, double rel, const std::string& what) {
+    const double err = std::abs(got - want) / std::max(std::abs(want), 1e-300);
+    check(err <= rel, what + ": got " + std::to_string(got) + ", want " + std::to_string(want) + " (rel " +
+                          std::to_string(err) + " > " + std::to_string(rel) + ")");
+}
+
+const double kPi = 3.14159265358979323846;
+
+// Independent references in double, written from the paper's formulas (not from kernels.hpp).
+double ref_w_spiky(double r, double h) { return r < h ? 15.0 / (kPi * std::pow(h, 6)) * std::pow(h - r, 3) : 0.0; }
+double ref_w_visc(double r, double h) {
+    return r < h ? 15.0 / (2 * kPi * h * h * h) * (-r * r * r / (2 * h * h * h) + r * r / (h * h) + h / (2 * r) - 1) : 0.0;
+}
+
+template <class Real>
+void test_poly6_normalised(double rel) {
+    const double h = 0.02;
+    const auto k = make_kernel_coeffs<Real>(h);
+    // integral of W over the ball = int_0^h 4 pi r^2 W(r) dr, composite Simpson with 2000 panels
+    const int n = 2000;
+    double sum = 0;
+    for (int i = 0; i <= n; ++i) {
+        const double r = h * i / n;
+        const double wgt = (i == 0 || i == n) ? 1 : (i % 2 ? 4 : 2);
+        sum += wgt * 4 * kPi * r * r * double(w_poly6(Real(r * r), k));
+    }
+    sum *= h / n / 3;
+    check_close(sum, 1.0, rel, std::string("poly6 integrates to 1 (") + (sizeof(Real) == 4 ? "float" : "double") + ")");
+    check(w_poly6(Real(h * h), k) == Real(0) && w_poly6(Real(1.5 * h * h), k) == Real(0), "poly6 vanishes at and beyond h");
+}
+
+void test_spiky_gradient() {
+    const double h = 0.02;
+    const auto k = make_kernel_coeffs<double>(h);
+    for (double frac : {0.05, 0.2, 0.5, 0.8, 0.97}) {
+        const double r = frac * h, eps = 1e-7 * h;
+        const double fd = (ref_w_spiky(r + eps, h) - ref_w_spiky(r - eps, h)) / (2 * eps);  // dW/dr
+        // grad W = s * r_vec, so its radial component is s * r
+        check_close(grad_spiky_over_r(r * r, r, k) * r, fd, 1e-6, "spiky gradient vs finite differences at r/h=" + std::to_string(frac));
+    }
+    check(grad_spiky_over_r(0.0, 0.0, k) == 0.0, "spiky gradient is zero for coincident points");
+    check(grad_spiky_over_r(h * h, h, k) == 0.0, "spiky gradient is zero at the support's edge");
+}
+
+void test_viscosity_laplacian() {
+    const double h = 0.02;
+    const auto k = make_kernel_coeffs<double>(h);
+    for (double frac : {0.1, 0.3, 0.6, 0.9}) {
+        const double r = frac * h, e = 1e-4 * r;  // the 1/r term needs e << r
+        // radial Laplacian (1/r^2) d/dr (r^2 dW/dr), by nested central differences
+        auto dwdr = [&](double s) { return (ref_w_visc(s + e, h) - ref_w_visc(s - e, h)) / (2 * e); };
+        const double lap = ((r + e) * (r + e) * dwdr(r + e) - (r - e) * (r - e) * dwdr(r - e)) / (2 * e) / (r * r);
+        check_close(lap_viscosity(r * r, r, k), lap, 1e-4, "viscosity Laplacian vs finite differences at r/h=" + std::to_string(frac));
+        check_close(lap_viscosity(r * r, r, k), 45.0 / (kPi * std::pow(h, 6)) * (h - r), 1e-12, "viscosity Laplacian formula");
+    }
+}
+
+SceneConfig box_scene(double size, double h) {
+    SceneConfig s;
+    s.smoothing_radius = h;
+    for (int a = 0; a < 3; ++a) { s.box_min[a] = 0.0; s.box_max[a] = size; }
+    return s;
+}
+
+void test_grid_pairs_match_brute_force() {
+    std::mt19937 rng(7);
+    const double h = 0.02;
+    const SceneConfig s = box_scene(0.1, h);
+    for (int trial = 0; trial < 4; ++trial) {
+        const int n = 400;
+        std::vector<double> x(3 * n);
+        std::uniform_real_distribution<double> u(0.0, 0.1);
+        for (auto& v : x) v = u(rng);
+        if (trial == 1)  // on cell borders: multiples of h
+            for (auto& v : x) v = h * std::floor(v / h);
+        if (trial == 2)  // all in one cell
+            for (auto& v : x) v = 0.041 + 0.0189 * (v / 0.1);
+        if (trial == 3)  // a single point
+            x.resize(3);
+        const std::size_t m = x.size() / 3;
+        std::set<std::pair<unsigned, unsigned>> want, got;
+        for (unsigned i = 0; i < m; ++i)
+            for (unsigned j = i + 1; j < m; ++j) {
+                const float dx = float(x[3 * i]) - float(x[3 * j]), dy = float(x[3 * i + 1]) - float(x[3 * j + 1]),
+                            dz = float(x[3 * i + 2]) - float(x[3 * j + 2]);
+                if (dx * dx + dy * dy + dz * dz < float(h * h)) want.insert({i, j});
+            }
+        const auto pairs = probe_grid_pairs<float>(s, x.data(), m);
+        for (std::size_t p = 0; p < pairs.size(); p += 2) got.insert({pairs[p], pairs[p + 1]});
+        check(got == want && pairs.size() / 2 == want.size(),
+              "grid pairs equal brute force, trial " + std::to_string(trial) + " (" + std::to_string(want.size()) + " pairs)");
+    }
+}
+
+// Two particles at distance r along x, at rest, no gravity: one step by hand.
+void test_two_particle_step() {
+    SceneConfig s = box_scene(1.0, 0.02);
+    s.gravity[1] = 0.0;
+    const double r = 0.012, m = s.particle_mass, h = s.smoothing_radius;
+    const double x[6] = {0.5, 0.5, 0.5, 0.5 + r, 0.5, 0.5}, v[6] = {0, 0, 0, 0, 0, 0};
+    auto solver = make_cpu_solver(s, Precision::Float64, x, v, 2);
+    const double w0 = 315.0 / (64 * kPi * std::pow(h, 9)) * std::pow(h * h, 3);
+    const double wr = 315.0 / (64 * kPi * std::pow(h, 9)) * std::pow(h * h - r * r, 3);
+    const double rho = m * (w0 + wr), p = s.gas_constant * (rho - s.rest_density);
+    // force on particle 0 from 1: -m (2p)/(2 rho) * gradW, gradW = -45/(pi h^6)(h-r)^2 * (x0-x1)/r
+    const double grad_x = -45.0 / (kPi * std::pow(h, 6)) * (h - r) * (h - r) * (-1.0);
+    const double a0 = -m * p / rho * grad_x / rho;
+    solver->step(1);
+    double xs[6], rhos[2];
+    solver->read(Field::Positions, xs);
+    solver->read(Field::Densities, rhos);
+    check_close(rhos[0], rho, 1e-12, "two-particle density");
+    const double dt = s.time_step;
+    check_close(xs[0] - 0.5, a0 * dt * dt, 1e-9, "two-particle displacement of particle 0");
+    check_close(xs[3] - (0.5 + r), -a0 * dt * dt, 1e-9, "two-particle displacement of particle 1 (equal and opposite)");
+}
+
+void test_momentum_conserved() {
+    SceneConfig s = box_scene(0.2, 0.02);
+    s.gravity[1] = 0.0;
+    s.walls = false;
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    const int n = 512;
+    std::vector<double> x(3 * n), v(3 * n);
+    for (int i = 0; i < n; ++i) {
+        x[3 * i] = 0.05 + 0.01 * (i % 8) + 0.002 * u(rng);
+        x[3 * i + 1] = 0.05 + 0.01 * ((i / 8) % 8) + 0.002 * u(rng);
+        x[3 * i + 2] = 0.05 + 0.01 * (i / 64) + 0.002 * u(rng);
+        for (int a = 0; a < 3; ++a) v[3 * i + a] = u(rng) - 0.5 + (a == 0 ? 0.3 : 0.0);
+    }
+    auto solver = make_cpu_solver(s, Precision::Float64, x.data(), v.data(), n);
+    auto momentum = [&](double out[3]) {
+        std::vector<double> vv(3 * n);
+        solver->read(Field::Velocities, vv.data());
+        out[0] = out[1] = out[2] = 0;
+        for (int i = 0; i < n; ++i)
+            for (int a = 0; a < 3; ++a) out[a] += vv[3 * i + a];
+    };
+    double p0[3], p1[3];
+    momentum(p0);
+    solver->step(200);
+    momentum(p1);
+    const double norm = std::sqrt(p0[0] * p0[0] + p0[1] * p0[1] + p0[2] * p0[2]);
+    double diff = 0;
+    for (int a = 0; a < 3; ++a) diff += (p1[a] - p0[a]) * (p1[a] - p0[a]);
+    check(std::sqrt(diff) / norm < 1e-10, "momentum conserved without gravity and walls (rel " + std::to_string(std::sqrt(diff) / norm) + ")");
+}
+
+}  // namespace
+
+int main() {
+    const std::vector<std::pair<const char*, std::function<void()>>> tests = {
+        {"poly6 normalised (double)", [] { test_poly6_normalised<double>(1e-6); }},
+        {"poly6 normalised (float)", [] { test_poly6_normalised<float>(1e-3); }},
+        {"spiky gradient", test_spiky_gradient},
+        {"viscosity laplacian", test_viscosity_laplacian},
+        {"grid pairs", test_grid_pairs_match_brute_force},
+        {"two-particle step", test_two_particle_step},
+        {"momentum", test_momentum_conserved},
+    };
+    for (const auto& [name, fn] : tests) {
+        const int before = g_failures;
+        fn();
+        std::printf("%s %s\n", g_failures == before ? "ok  " : "FAIL", name);
+    }
+    std::printf("%d passed, %d failed\n", g_checks - g_failures, g_failures);
+    return g_failures == 0 ? 0 : 1;
+}

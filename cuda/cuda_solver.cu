@@ -1,0 +1,386 @@
+// CUDA backend. Per step, one job per kernel (after the CUDA samples' `particles`, Green 2008):
+//   1. cell key of each particle (state kept in particle-id order)
+//   2. radix sort of (key, id) pairs (CUB)
+//   3. cell starts: cell_start[c] = first sorted slot of cell c (binary search, dense array)
+//   4. reorder positions and velocities into cell order (sorted SoA of 4-vectors)
+//   5. density and pressure of each sorted particle
+//   6. forces, integration and walls; the result is scattered back to particle-id order
+// The step is captured once in a CUDA graph and replayed; step(n) does no host round trip.
+// Physics: cpp/include/sphcore/stages.hpp, shared with the CPU backend.
+#include <cuda_runtime.h>
+
+#include <cub/device/device_radix_sort.cuh>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "sphcore/grid.hpp"
+#include "sphcore/solver.hpp"
+#include "sphcore/stages.hpp"
+
+namespace sphcore {
+namespace {
+
+void check_cuda(cudaError_t e, const char* what) {
+    if (e != cudaSuccess) {
+        cudaGetLastError();  // clear a sticky-free error so later calls are not poisoned
+        throw std::runtime_error(std::string("CUDA error in ") + what + ": " + cudaGetErrorName(e) + " (" +
+                                 cudaGetErrorString(e) + ")");
+    }
+}
+#define CUDA_CHECK(call) check_cuda((call), #call)
+
+// A device buffer; allocation failure says how much was asked and how much is free.
+template <class T>
+class DeviceBuffer {
+public:
+    DeviceBuffer() = default;
+    explicit DeviceBuffer(std::size_t count) { allocate(count); }
+    ~DeviceBuffer() { if (ptr_) cudaFree(ptr_); }
+    DeviceBuffer(const DeviceBuffer&) = delete;
+    DeviceBuffer& operator=(const DeviceBuffer&) = delete;
+    void allocate(std::size_t count) {
+        if (ptr_) { cudaFree(ptr_); ptr_ = nullptr; }
+        count_ = count;
+        if (count == 0) return;
+        const std::size_t bytes = count * sizeof(T);
+        const cudaError_t e = cudaMalloc(&ptr_, bytes);
+        if (e != cudaSuccess) {
+            cudaGetLastError();
+            ptr_ = nullptr;
+            std::size_t free_b = 0, total_b = 0;
+            cudaMemGetInfo(&free_b, &total_b);
+            std::ostringstream msg;
+            msg << "CUDA out of memory: asked for " << bytes << " bytes (" << double(bytes) / (1 << 20) << " MiB), "
+                << double(free_b) / (1 << 20) << " MiB free of " << double(total_b) / (1 << 20) << " MiB ("
+                << cudaGetErrorString(e) << ")";
+            throw std::runtime_error(msg.str());
+        }
+    }
+    T* get() const { return ptr_; }
+    std::size_t size() const { return count_; }
+
+private:
+    T* ptr_ = nullptr;
+    std::size_t count_ = 0;
+};
+
+// 4-vector of the solver's precision, aligned for one wide load (16 B for float).
+template <class Real>
+struct alignas(4 * sizeof(Real)) Real4 {
+    Real x, y, z, w;
+};
+template <class Real>
+struct alignas(2 * sizeof(Real)) Real2 {
+    Real x, y;
+};
+
+constexpr int kBlock = 128;
+inline unsigned blocks_for(std::size_t n) { return unsigned((n + kBlock - 1) / kBlock); }
+
+// --- kernels --------------------------------------------------------------------------------
+
+template <class Real>
+__global__ void compute_keys(const Real4<Real>* __restrict__ x, unsigned* __restrict__ keys,
+                             unsigned* __restrict__ ids, unsigned n, SimParams<Real> p) {
+    const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
+    if (i >= n) return;
+    const Real4<Real> xi = x[i];
+    int cx, cy, cz;
+    cell_of(xi.x, xi.y, xi.z, p, cx, cy, cz);
+    keys[i] = cell_key(cx, cy, cz, p);
+    ids[i] = i;
+}
+
+// cell_start[c] = number of sorted keys < c, for c in [0, cells]: empty cells get the start of
+// the next occupied one, so a row of cells is one contiguous range.
+__global__ void find_cell_starts(const unsigned* __restrict__ sorted_keys, unsigned n, unsigned* __restrict__ cell_start,
+                                 unsigned cells) {
+    const unsigned c = blockIdx.x * blockDim.x + threadIdx.x;
+    if (c > cells) return;
+    unsigned lo = 0, hi = n;
+    while (lo < hi) {
+        const unsigned mid = (lo + hi) / 2;
+        if (sorted_keys[mid] < c) lo = mid + 1; else hi = mid;
+    }
+    cell_start[c] = lo;
+}
+
+template <class Real>
+__global__ void reorder(const unsigned* __restrict__ sorted_ids, const Real4<Real>* __restrict__ x,
+                        const Real4<Real>* __restrict__ v, Real4<Real>* __restrict__ sx, Real4<Real>* __restrict__ sv,
+                        unsigned n) {
+    const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
+    if (i >= n) return;
+    const unsigned id = sorted_ids[i];
+    sx[i] = x[id];
+    sv[i] = v[id];
+}
+
+template <class Real>
+__global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start,
+                                 Real2<Real>* __restrict__ pressure_inv_rho, Real* __restrict__ rho_out, unsigned n,
+                                 SimParams<Real> p) {
+    const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
+    if (i >= n) return;
+    const Real4<Real> xi = sx[i];
+    int cx, cy, cz;
+    cell_of(xi.x, xi.y, xi.z, p, cx, cy, cz);
+    Real rho = 0;
+    for_each_neighbour_row(cx, cy, cz, p, cell_start, [&](unsigned b, unsigned e) {
+        for (unsigned j = b; j < e; ++j) {
+            const Real4<Real> xj = sx[j];
+            const Real dx = xi.x - xj.x, dy = xi.y - xj.y, dz = xi.z - xj.z;
+            rho += density_term(dx * dx + dy * dy + dz * dz, p);
+        }
+    });
+    rho_out[i] = rho;
+    pressure_inv_rho[i] = {pressure_of(rho, p), Real(1) / rho};
+}
+
+template <class Real>
+__global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv,
+                                 const Real2<Real>* __restrict__ pressure_inv_rho, const unsigned* __restrict__ cell_start,
+                                 const unsigned* __restrict__ sorted_ids, Real4<Real>* __restrict__ x,
+                                 Real4<Real>* __restrict__ v, unsigned n, SimParams<Real> p) {
+    const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
+    if (i >= n) return;
+    const Real4<Real> xi = sx[i], vi = sv[i];
+    const Real2<Real> pri = pressure_inv_rho[i];
+    int cx, cy, cz;
+    cell_of(xi.x, xi.y, xi.z, p, cx, cy, cz);
+    Vec3<Real> f{0, 0, 0};
+    for_each_neighbour_row(cx, cy, cz, p, cell_start, [&](unsigned b, unsigned e) {
+        for (unsigned j = b; j < e; ++j) {
+            const Real4<Real> xj = sx[j], vj = sv[j];
+            const Real2<Real> prj = pressure_inv_rho[j];
+            const Vec3<Real> dx{xi.x - xj.x, xi.y - xj.y, xi.z - xj.z};
+            const Vec3<Real> dv{vj.x - vi.x, vj.y - vi.y, vj.z - vi.z};
+            f += pair_force(dx, dot(dx, dx), dv, pri.x + prj.x, prj.y, p);
+        }
+    });
+    Vec3<Real> xn{xi.x, xi.y, xi.z}, vn{vi.x, vi.y, vi.z};
+    integrate(xn, vn, acceleration(f, Real(1) / pri.y, p), p);
+    const unsigned id = sorted_ids[i];
+    x[id] = {xn.x, xn.y, xn.z, Real(0)};
+    v[id] = {vn.x, vn.y, vn.z, Real(0)};
+}
+
+__global__ void probe_kernel() {}
+
+// --- the solver -----------------------------------------------------------------------------
+
+template <class Real>
+class CudaSolver final : public Solver {
+public:
+    CudaSolver(const SceneConfig& scene, const Real* positions, const Real* velocities, std::size_t n)
+        : p_(make_params<Real>(scene)), dt_(scene.time_step), cells_(unsigned(make_grid_shape(scene).cells())) {
+        std::string why;
+        if (!cuda_usable(why)) throw std::runtime_error("the CUDA backend cannot run here: " + why);
+        CUDA_CHECK(cudaStreamCreateWithFlags(&stream_, cudaStreamNonBlocking));
+        key_bits_ = 1;
+        while ((1ull << key_bits_) < cells_) ++key_bits_;
+        cell_start_.allocate(cells_ + 1);
+        load(positions, velocities, n);
+    }
+
+    ~CudaSolver() override {
+        if (graph_exec_) cudaGraphExecDestroy(graph_exec_);
+        if (stream_) cudaStreamDestroy(stream_);
+    }
+
+    void step(std::int64_t n) override {
+        if (n <= 0) return;
+        if (!graph_exec_) capture_graph();
+        for (std::int64_t s = 0; s < n; ++s) CUDA_CHECK(cudaGraphLaunch(graph_exec_, stream_));
+        CUDA_CHECK(cudaStreamSynchronize(stream_));
+        steps_ += n;
+    }
+
+    void read(Field f, void* dst) const override {
+        Real* out = static_cast<Real*>(dst);
+        const std::size_t n = n_;
+        if (f == Field::Positions || f == Field::Velocities) {
+            std::vector<Real4<Real>> h(n);
+            CUDA_CHECK(cudaMemcpy(h.data(), (f == Field::Positions ? x_ : v_).get(), n * sizeof(Real4<Real>),
+                                  cudaMemcpyDeviceToHost));
+            for (std::size_t i = 0; i < n; ++i) {
+                out[3 * i] = h[i].x; out[3 * i + 1] = h[i].y; out[3 * i + 2] = h[i].z;
+            }
+            return;
+        }
+        // densities and pressures live in cell order: scatter by the sorted ids
+        std::vector<unsigned> ids(n);
+        CUDA_CHECK(cudaMemcpy(ids.data(), sorted_ids(), n * sizeof(unsigned), cudaMemcpyDeviceToHost));
+        if (f == Field::Densities) {
+            std::vector<Real> rho(n);
+            CUDA_CHECK(cudaMemcpy(rho.data(), rho_.get(), n * sizeof(Real), cudaMemcpyDeviceToHost));
+            for (std::size_t i = 0; i < n; ++i) out[ids[i]] = rho[i];
+        } else {
+            std::vector<Real2<Real>> pr(n);
+            CUDA_CHECK(cudaMemcpy(pr.data(), pressure_inv_rho_.get(), n * sizeof(Real2<Real>), cudaMemcpyDeviceToHost));
+            for (std::size_t i = 0; i < n; ++i) out[ids[i]] = pr[i].x;
+        }
+    }
+
+    void set_state(const void* positions, const void* velocities, std::size_t n) override {
+        load(static_cast<const Real*>(positions), static_cast<const Real*>(velocities), n);
+    }
+
+    std::size_t n_particles() const override { return n_; }
+    Precision precision() const override { return sizeof(Real) == 4 ? Precision::Float32 : Precision::Float64; }
+    std::string backend() const override { return "cuda"; }
+    double time() const override { return double(steps_) * dt_; }
+    std::int64_t steps() const override { return steps_; }
+    std::vector<std::pair<std::string, std::size_t>> memory() const override {
+        const std::size_t state = (x_.size() + v_.size() + sx_.size() + sv_.size()) * sizeof(Real4<Real>) +
+                                  pressure_inv_rho_.size() * sizeof(Real2<Real>) + rho_.size() * sizeof(Real);
+        const std::size_t sort = (keys_[0].size() + keys_[1].size() + ids_[0].size() + ids_[1].size()) * sizeof(unsigned) +
+                                 sort_temp_.size();
+        return {{"state", state}, {"sort", sort}, {"grid", cell_start_.size() * sizeof(unsigned)}};
+    }
+
+private:
+    void load(const Real* positions, const Real* velocities, std::size_t n) {
+        if (n == 0) throw std::invalid_argument("the CUDA backend needs at least one particle");
+        if (n >= (std::size_t(1) << 31)) throw std::invalid_argument("too many particles for the CUDA backend (at most 2^31 - 1)");
+        if (n != n_) {
+            if (graph_exec_) { cudaGraphExecDestroy(graph_exec_); graph_exec_ = nullptr; }
+            n_ = n;
+            for (DeviceBuffer<Real4<Real>>* b : {&x_, &v_, &sx_, &sv_}) b->allocate(n);
+            pressure_inv_rho_.allocate(n);
+            rho_.allocate(n);
+            for (DeviceBuffer<unsigned>* b : {&keys_[0], &keys_[1], &ids_[0], &ids_[1]}) b->allocate(n);
+            std::size_t temp_bytes = 0;
+            cub::DoubleBuffer<unsigned> k(keys_[0].get(), keys_[1].get()), v(ids_[0].get(), ids_[1].get());
+            CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp_bytes, k, v, int(n), 0, key_bits_, stream_));
+            sort_temp_.allocate(temp_bytes);
+        }
+        std::vector<Real4<Real>> hx(n), hv(n);
+        for (std::size_t i = 0; i < n; ++i) {
+            hx[i] = {positions[3 * i], positions[3 * i + 1], positions[3 * i + 2], Real(0)};
+            hv[i] = {velocities[3 * i], velocities[3 * i + 1], velocities[3 * i + 2], Real(0)};
+        }
+        CUDA_CHECK(cudaMemcpy(x_.get(), hx.data(), n * sizeof(Real4<Real>), cudaMemcpyHostToDevice));
+        CUDA_CHECK(cudaMemcpy(v_.get(), hv.data(), n * sizeof(Real4<Real>), cudaMemcpyHostToDevice));
+        // densities and pressures of the new state, without advancing it
+        enqueue_sort_and_density();
+        CUDA_CHECK(cudaStreamSynchronize(stream_));
+    }
+
+    const unsigned* sorted_ids() const { return ids_[sorted_slot_].get(); }
+
+    void enqueue_sort_and_density() {
+        const unsigned n = unsigned(n_);
+        compute_keys<Real><<<blocks_for(n), kBlock, 0, stream_>>>(x_.get(), keys_[0].get(), ids_[0].get(), n, p_);
+        CUDA_CHECK(cudaGetLastError());
+        cub::DoubleBuffer<unsigned> k(keys_[0].get(), keys_[1].get()), v(ids_[0].get(), ids_[1].get());
+        std::size_t temp_bytes = sort_temp_.size();
+        CUDA_CHECK(cub::DeviceRadixSort::SortPairs(sort_temp_.get(), temp_bytes, k, v, int(n), 0, key_bits_, stream_));
+        // CUB picks the output buffer by the number of passes, which depends only on n and key_bits_,
+        // so it is the same at every replay of the captured graph.
+        sorted_slot_ = k.selector;
+        find_cell_starts<<<blocks_for(cells_ + 1), kBlock, 0, stream_>>>(k.Current(), n, cell_start_.get(), cells_);
+        CUDA_CHECK(cudaGetLastError());
+        reorder<Real><<<blocks_for(n), kBlock, 0, stream_>>>(v.Current(), x_.get(), v_.get(), sx_.get(), sv_.get(), n);
+        CUDA_CHECK(cudaGetLastError());
+        density_pressure<Real><<<blocks_for(n), kBlock, 0, stream_>>>(sx_.get(), cell_start_.get(),
+                                                                      pressure_inv_rho_.get(), rho_.get(), n, p_);
+        CUDA_CHECK(cudaGetLastError());
+    }
+
+    void enqueue_step() {
+        enqueue_sort_and_density();
+        const unsigned n = unsigned(n_);
+        forces_integrate<Real><<<blocks_for(n), kBlock, 0, stream_>>>(sx_.get(), sv_.get(), pressure_inv_rho_.get(),
+                                                                      cell_start_.get(), sorted_ids(), x_.get(),
+                                                                      v_.get(), n, p_);
+        CUDA_CHECK(cudaGetLastError());
+    }
+
+    void capture_graph() {
+        cudaGraph_t graph = nullptr;
+        CUDA_CHECK(cudaStreamBeginCapture(stream_, cudaStreamCaptureModeThreadLocal));
+        try {
+            enqueue_step();
+        } catch (...) {
+            cudaStreamEndCapture(stream_, &graph);
+            if (graph) cudaGraphDestroy(graph);
+            throw;
+        }
+        CUDA_CHECK(cudaStreamEndCapture(stream_, &graph));
+        const cudaError_t e = cudaGraphInstantiate(&graph_exec_, graph, 0);
+        cudaGraphDestroy(graph);
+        check_cuda(e, "cudaGraphInstantiate");
+    }
+
+    SimParams<Real> p_;
+    double dt_;
+    unsigned cells_;
+    int key_bits_ = 1;
+    std::size_t n_ = 0;
+    std::int64_t steps_ = 0;
+    cudaStream_t stream_ = nullptr;
+    cudaGraphExec_t graph_exec_ = nullptr;
+    int sorted_slot_ = 0;
+    DeviceBuffer<Real4<Real>> x_, v_;    // state, particle-id order
+    DeviceBuffer<Real4<Real>> sx_, sv_;  // cell order
+    DeviceBuffer<Real2<Real>> pressure_inv_rho_;
+    DeviceBuffer<Real> rho_;
+    DeviceBuffer<unsigned> keys_[2], ids_[2], cell_start_;
+    DeviceBuffer<unsigned char> sort_temp_;
+};
+
+}  // namespace
+
+bool cuda_usable(std::string& why) {
+    int count = 0;
+    cudaError_t e = cudaGetDeviceCount(&count);
+    if (e == cudaErrorNoDevice || (e == cudaSuccess && count == 0)) {
+        cudaGetLastError();
+        why = "no GPU: no CUDA device is present";
+        return false;
+    }
+    if (e != cudaSuccess) {
+        cudaGetLastError();
+        why = std::string("no GPU: the CUDA driver is missing or unusable (") + cudaGetErrorString(e) + ")";
+        return false;
+    }
+    cudaFuncAttributes attr;
+    e = cudaFuncGetAttributes(&attr, probe_kernel);
+    if (e != cudaSuccess) {
+        cudaGetLastError();
+        cudaDeviceProp prop{};
+        cudaGetDeviceProperties(&prop, 0);
+        why = std::string("the GPU (") + prop.name + ", sm_" + std::to_string(prop.major * 10 + prop.minor) +
+              ") has no kernels in this build (compiled for sm_" SPHCORE_CUDA_ARCHS "): " + cudaGetErrorString(e);
+        return false;
+    }
+    why = "";
+    return true;
+}
+
+std::string cuda_build_description() {
+    return "compiled for sm_" SPHCORE_CUDA_ARCHS " with nvcc " SPHCORE_NVCC_VERSION;
+}
+
+std::string cuda_device_name() {
+    std::string why;
+    if (!cuda_usable(why)) return "";
+    int dev = 0;
+    cudaDeviceProp prop{};
+    if (cudaGetDevice(&dev) != cudaSuccess || cudaGetDeviceProperties(&prop, dev) != cudaSuccess) return "";
+    return prop.name;
+}
+
+std::unique_ptr<Solver> make_cuda_solver(const SceneConfig& scene, Precision precision, const void* positions,
+                                         const void* velocities, std::size_t n) {
+    if (precision == Precision::Float32)
+        return std::make_unique<CudaSolver<float>>(scene, static_cast<const float*>(positions),
+                                                   static_cast<const float*>(velocities), n);
+    return std::make_unique<CudaSolver<double>>(scene, static_cast<const double*>(positions),
+                                                static_cast<const double*>(velocities), n);
+}
+
+}  // namespace sphcore

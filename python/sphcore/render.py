@@ -1,0 +1,446 @@
+"""The renderer: particles as shaded sphere impostors over an environment cubemap (moderngl, GLSL).
+
+The look is the starting point's (shaders/particles.frag says it formula by formula). This module
+holds what the shaders need and what tests check independently: the camera matrices (`look_at`,
+`perspective`, glm's conventions, NumPy, row-major: clip = P @ V @ [x, 1]), the environment
+(`environment_color`, `cubemap_faces`, `load_cubemap_images`) and the per-particle foam factor
+(`foam_factor`).
+
+Transparency: sprites are drawn back to front. Each frame the particles are sorted by their depth
+along the camera's view axis (NumPy, a stable radix sort of the depth quantised to 16 bits) and
+drawn through an index buffer in that order with "over" blending; the depth test (against the
+exact per-fragment sphere depth) stays on, so where spheres intersect the nearer surface wins.
+Sorting, not an order-independent method: "over" with alpha 0.2 is order dependent, and a sort
+gives the exact result from any view.
+
+Contexts: headless EGL by default (`create_context`); a window passes its own (sphcore.window).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+GL_VERSION = 330  # what the shaders need: GLSL 3.30 core (gl_PointCoord, gl_VertexID, gl_FragDepth)
+
+#: Direction towards the sun of the generated environment (world space, y up).
+SUN_DIRECTION = (0.55, 0.6, 0.58)
+
+
+class RenderUnavailable(RuntimeError):
+    """No usable OpenGL context (or moderngl is not installed); the message says what to do."""
+
+
+HOW_TO_GET_RENDERING = (
+    "rendering needs moderngl and an OpenGL 3.3 driver reachable through EGL: "
+    "`pip install moderngl` and, without a GPU driver, Mesa's EGL and llvmpipe "
+    "(`apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri`)"
+)
+
+
+# ---------------------------------------------------------------------------------------------
+# Shaders
+
+
+def shader_dir() -> Path:
+    """Folder of the GLSL sources: the installed package data sphcore/shaders, else the source tree's shaders/."""
+    installed = resources.files("sphcore") / "shaders"
+    if installed.is_dir():
+        return Path(str(installed))
+    source = Path(__file__).resolve().parents[2] / "shaders"
+    if source.is_dir():
+        return source
+    raise RenderUnavailable(f"the GLSL shaders are missing: neither {installed} nor {source} exists")
+
+
+def shader_source(name: str) -> str:
+    """The text of one shader file, e.g. 'particles.frag'."""
+    return (shader_dir() / name).read_text(encoding="utf-8")
+
+
+# ---------------------------------------------------------------------------------------------
+# Camera maths (glm::lookAt and glm::perspective, OpenGL clip space with z in [-1, 1])
+
+
+def _normalize(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def look_at(eye, target, up) -> np.ndarray:
+    """The 4x4 view matrix of a camera at `eye` looking at `target` (right-handed, looking down -z)."""
+    eye, target, up = (np.asarray(a, dtype=np.float64) for a in (eye, target, up))
+    f = _normalize(target - eye)
+    s = _normalize(np.cross(f, up))
+    u = np.cross(s, f)
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
+    m[:3, 3] = -m[:3, :3] @ eye
+    return m
+
+
+def perspective(fov_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """The 4x4 projection matrix for a vertical field of view `fov_deg` and aspect = width / height."""
+    t = 1.0 / np.tan(np.radians(fov_deg) / 2.0)
+    m = np.zeros((4, 4))
+    m[0, 0] = t / aspect
+    m[1, 1] = t
+    m[2, 2] = -(far + near) / (far - near)
+    m[2, 3] = -2.0 * far * near / (far - near)
+    m[3, 2] = -1.0
+    return m
+
+
+def camera_matrices(camera, size) -> tuple[np.ndarray, np.ndarray]:
+    """(view, projection) of a scene camera for an image of `size` = (width, height) pixels."""
+    w, h = size
+    return (look_at(camera.position, camera.target, camera.up),
+            perspective(camera.fov_deg, w / h, camera.near, camera.far))
+
+
+def _gl(m: np.ndarray) -> bytes:
+    """A NumPy (row-major) matrix as the column-major float32 bytes GLSL expects."""
+    return np.ascontiguousarray(m.T, dtype=np.float32).tobytes()
+
+
+# ---------------------------------------------------------------------------------------------
+# Environment
+
+
+def environment_color(directions, sun_direction=SUN_DIRECTION) -> np.ndarray:
+    """RGB in [0, 1] (float64, shape (..., 3)) of the generated environment seen along `directions`.
+
+    Sky: a gradient from a pale horizon to a blue zenith, with a sun disc and its glow.
+    Ground: a warm grey, darker away from the horizon. The two meet in a narrow soft band.
+    """
+    d = np.asarray(directions, dtype=np.float64)
+    d = d / np.linalg.norm(d, axis=-1, keepdims=True)
+    y = d[..., 1:2]
+    horizon, zenith = np.array([0.86, 0.91, 0.96]), np.array([0.25, 0.48, 0.85])
+    sky = horizon + (zenith - horizon) * np.sqrt(np.clip(y, 0.0, 1.0))
+    sun = _normalize(np.asarray(sun_direction, dtype=np.float64))
+    c = np.clip(d @ sun, 0.0, 1.0)[..., None]
+    sky = sky + np.array([1.0, 0.9, 0.7]) * (0.35 * c**64 + 2.0 * (c > np.cos(np.radians(2.0))))
+    ground_near, ground_far = np.array([0.52, 0.48, 0.42]), np.array([0.30, 0.27, 0.23])
+    ground = ground_near + (ground_far - ground_near) * np.sqrt(np.clip(-y, 0.0, 1.0))
+    t = np.clip((y + 0.02) / 0.04, 0.0, 1.0)
+    t = t * t * (3.0 - 2.0 * t)  # smoothstep across the horizon band
+    return np.clip(ground + (sky - ground) * t, 0.0, 1.0)
+
+
+def cube_face_directions(n: int) -> np.ndarray:
+    """Directions (6, n, n, 3) through the texel centres of a cubemap's faces, in OpenGL's order
+    +X, -X, +Y, -Y, +Z, -Z, rows from the first stored row (t = -1) on, columns from s = -1 on."""
+    c = (np.arange(n) + 0.5) / n * 2.0 - 1.0
+    tc, sc = np.meshgrid(c, c, indexing="ij")  # row index -> t, column index -> s
+    one = np.ones_like(sc)
+    faces = [
+        (one, -tc, -sc),   # +X
+        (-one, -tc, sc),   # -X
+        (sc, one, tc),     # +Y
+        (sc, -one, -tc),   # -Y
+        (sc, -tc, one),    # +Z
+        (-sc, -tc, -one),  # -Z
+    ]
+    return np.stack([np.stack(f, axis=-1) for f in faces])
+
+
+def cubemap_faces(n: int = 256, sun_direction=SUN_DIRECTION) -> np.ndarray:
+    """The generated environment as six uint8 RGB faces, shape (6, n, n, 3)."""
+    rgb = environment_color(cube_face_directions(n), sun_direction)
+    return np.round(rgb * 255.0).astype(np.uint8)
+
+
+CUBE_FACE_NAMES = (
+    ("px", "nx", "py", "ny", "pz", "nz"),
+    ("posx", "negx", "posy", "negy", "posz", "negz"),
+    ("right", "left", "top", "bottom", "front", "back"),
+)
+
+
+def load_cubemap_images(source) -> np.ndarray:
+    """Six square images of one size as cubemap faces (6, n, n, 3) uint8, in the order +X -X +Y -Y +Z -Z.
+
+    `source`: a list of six image paths in that order, or a folder holding px/nx/py/ny/pz/nz,
+    posx/negx/..., or right/left/top/bottom/front/back images (.png/.jpg).
+    """
+    from PIL import Image
+
+    if isinstance(source, (str, os.PathLike)):
+        folder = Path(source)
+        if not folder.is_dir():
+            raise ValueError(f"environment '{folder}' is not a folder of six cubemap images")
+        files = {p.stem.lower(): p for p in folder.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg")}
+        for names in CUBE_FACE_NAMES:
+            if all(n in files for n in names):
+                paths = [files[n] for n in names]
+                break
+        else:
+            raise ValueError(f"environment folder '{folder}' lacks six face images named "
+                             + " or ".join("/".join(n) for n in CUBE_FACE_NAMES))
+    else:
+        paths = [Path(p) for p in source]
+        if len(paths) != 6:
+            raise ValueError(f"an environment needs six face images (+X -X +Y -Y +Z -Z), got {len(paths)}")
+    faces = []
+    for p in paths:
+        try:
+            img = np.asarray(Image.open(p).convert("RGB"))
+        except OSError as e:
+            raise ValueError(f"environment image '{p}' cannot be read: {e}") from None
+        if img.shape[0] != img.shape[1] or (faces and img.shape != faces[0].shape):
+            raise ValueError(f"environment image '{p}' is {img.shape[1]}x{img.shape[0]}; "
+                             "the six faces must be square and of one size")
+        faces.append(img)
+    return np.stack(faces)
+
+
+# ---------------------------------------------------------------------------------------------
+# Foam
+
+
+def _smoothstep(lo: float, hi: float, x: np.ndarray) -> np.ndarray:
+    t = np.clip((x - lo) / (hi - lo), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def foam_factor(velocities, densities, rest_density: float, *, speed_range=(0.8, 2.0),
+                deficit_range=(0.02, 0.1)) -> np.ndarray:
+    """Per-particle foam factor in [0, 1] (float32, shape (n,)): fast particles that have lost neighbours.
+
+        foam = smoothstep(s0, s1, |v|) * smoothstep(d0, d1, 1 - rho / rho0)
+
+    |v| is the speed [m/s], 1 - rho/rho0 the density deficit: about 0 inside the fluid, a few per
+    cent at its surface (the solver's cohesive pressure keeps surface particles near rho0), up to
+    0.8 for a lone drop with the seed's constants. Fast particles inside the fluid and slow ones at
+    its surface get no foam; spray and breaking fronts (fast and thinly surrounded) turn white.
+    Defaults, read off the seed scene (its block hits the floor at about 1.4 m/s, the splash front
+    reaches 2.6 m/s): speeds from 0.8 to 2 m/s, deficits from 0.02 to 0.1.
+    """
+    v = np.asarray(velocities, dtype=np.float32)
+    rho = np.asarray(densities, dtype=np.float32)
+    speed = np.sqrt(np.einsum("ij,ij->i", v, v))
+    deficit = 1.0 - rho / np.float32(rest_density)
+    return (_smoothstep(*speed_range, speed) * _smoothstep(*deficit_range, deficit)).astype(np.float32)
+
+
+# ---------------------------------------------------------------------------------------------
+# Contexts
+
+
+def create_context(backend: str = "egl", device_index: int = 0):
+    """A headless moderngl context of GL_VERSION (EGL: the GPU driver where there is one, else Mesa)."""
+    try:
+        import moderngl
+    except ImportError:
+        raise RenderUnavailable(f"moderngl is not installed; {HOW_TO_GET_RENDERING}") from None
+    try:
+        kwargs = {"device_index": device_index} if backend == "egl" else {}
+        return moderngl.create_standalone_context(require=GL_VERSION, backend=backend, **kwargs)
+    except Exception as e:  # glcontext raises plain Exceptions
+        msg = " ".join(str(e).split()) or type(e).__name__
+        raise RenderUnavailable(f"no OpenGL {GL_VERSION // 100}.{GL_VERSION // 10 % 10} context "
+                                f"through {backend.upper()} ({msg}); {HOW_TO_GET_RENDERING}") from None
+
+
+def context_info(ctx) -> dict:
+    return {"renderer": ctx.info.get("GL_RENDERER", "?"), "vendor": ctx.info.get("GL_VENDOR", "?"),
+            "version": ctx.info.get("GL_VERSION", "?")}
+
+
+# ---------------------------------------------------------------------------------------------
+# The renderer
+
+
+class Renderer:
+    """Renders particle states of `scene` (its camera, light, water colour) into images.
+
+    size: (width, height) in pixels. context: a moderngl context (default: a headless EGL one).
+    radius: sphere radius [m] (default 0.5 * scene.smoothing_radius). base_alpha: opacity of
+    foam-free water (0.2 in the starting point). env_weight: share of the environment term in the
+    colour. environment: six cubemap images (see load_cubemap_images), default the scene's
+    `environment` field where it has one, else the generated sky and ground.
+    """
+
+    def __init__(self, scene, size=(800, 600), context=None, *, radius=None, base_alpha=0.2,
+                 env_weight=0.5, environment=None, cubemap_size=256):
+        import moderngl
+
+        self._mgl = moderngl
+        self.scene = scene
+        self.camera = scene.camera
+        self.light = scene.light
+        self.water_color = tuple(scene.water_color)
+        self.radius = float(radius if radius is not None else 0.5 * scene.smoothing_radius)
+        if not self.radius > 0:
+            raise ValueError(f"radius must be > 0, got {radius!r}")
+        self.base_alpha = float(base_alpha)
+        self.env_weight = float(env_weight)
+        self._own_context = context is None
+        self.ctx = create_context() if context is None else context
+        self.info = context_info(self.ctx)
+
+        self._particles = self.ctx.program(vertex_shader=shader_source("particles.vert"),
+                                           fragment_shader=shader_source("particles.frag"))
+        self._background = self.ctx.program(vertex_shader=shader_source("background.vert"),
+                                            fragment_shader=shader_source("background.frag"))
+        self._background_vao = self.ctx.vertex_array(self._background, [])
+
+        environment = environment if environment is not None else getattr(scene, "environment", None)
+        faces = load_cubemap_images(environment) if environment else cubemap_faces(cubemap_size)
+        n = faces.shape[1]
+        self._skybox = self.ctx.texture_cube((n, n), 3, np.ascontiguousarray(faces).tobytes())
+        self._skybox.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self._skybox.repeat_x = self._skybox.repeat_y = False
+
+        self._capacity = 0
+        self._vbo_pos = self._vbo_foam = self._ibo = self._vao = None
+        self.fbo = None
+        self.size = None
+        self.resize(size)
+
+    # --- setup -----------------------------------------------------------------------------------
+    def resize(self, size) -> None:
+        w, h = (int(x) for x in size)
+        if w < 1 or h < 1:
+            raise ValueError(f"size must be positive (width, height), got {size!r}")
+        if self.size == (w, h):
+            return
+        if self.fbo is not None:
+            for a in (*self.fbo.color_attachments, self.fbo.depth_attachment, self.fbo):
+                a.release()
+        self.size = (w, h)
+        self.fbo = self.ctx.framebuffer(color_attachments=[self.ctx.renderbuffer((w, h), 4)],
+                                        depth_attachment=self.ctx.depth_renderbuffer((w, h)))
+
+    def _reserve(self, n: int) -> None:
+        if n <= self._capacity:
+            return
+        for b in (self._vao, self._vbo_pos, self._vbo_foam, self._ibo):
+            if b is not None:
+                b.release()
+        cap = max(1024, 1 << (n - 1).bit_length())
+        self._vbo_pos = self.ctx.buffer(reserve=cap * 12, dynamic=True)
+        self._vbo_foam = self.ctx.buffer(reserve=cap * 4, dynamic=True)
+        self._ibo = self.ctx.buffer(reserve=cap * 4, dynamic=True)
+        self._vao = self.ctx.vertex_array(
+            self._particles, [(self._vbo_pos, "3f", "in_position"), (self._vbo_foam, "f", "in_foam")],
+            index_buffer=self._ibo, index_element_size=4)
+        self._capacity = cap
+
+    def matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """(view, projection) of the current camera and size."""
+        return camera_matrices(self.camera, self.size)
+
+    # --- drawing ---------------------------------------------------------------------------------
+    def _foam(self, n, velocities, densities, foam) -> np.ndarray:
+        if foam is not None:
+            f = np.broadcast_to(np.asarray(foam, dtype=np.float32), (n,)) if np.ndim(foam) == 0 \
+                else np.asarray(foam, dtype=np.float32)
+            if f.shape != (n,):
+                raise ValueError(f"foam must have shape ({n},) to match positions, got {f.shape}")
+            return np.ascontiguousarray(f)
+        if velocities is not None and densities is not None:
+            return foam_factor(velocities, densities, self.scene.rest_density)
+        return np.zeros(n, dtype=np.float32)
+
+    def draw(self, positions, velocities=None, densities=None, foam=None, framebuffer=None) -> None:
+        """Draw one state into `framebuffer` (default: the renderer's own offscreen one)."""
+        x = np.ascontiguousarray(np.asarray(positions, dtype=np.float32).reshape(-1, 3))
+        n = len(x)
+        f = self._foam(n, velocities, densities, foam)
+        fbo = framebuffer if framebuffer is not None else self.fbo
+        w, h = fbo.size if framebuffer is not None else self.size
+        view, proj = camera_matrices(self.camera, (w, h))
+        inv_view = np.linalg.inv(view)
+        mgl, ctx = self._mgl, self.ctx
+
+        fbo.use()
+        ctx.viewport = (0, 0, w, h)
+        ctx.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+        self._skybox.use(location=0)
+
+        # The environment behind everything.
+        ctx.disable(mgl.DEPTH_TEST | mgl.BLEND)
+        bg = self._background
+        bg["invProjection"].write(_gl(np.linalg.inv(proj)))
+        bg["invView"].write(_gl(inv_view))
+        bg["skybox"].value = 0
+        self._background_vao.render(mgl.TRIANGLES, vertices=3)
+        if n == 0:
+            return
+
+        # Back-to-front order: depth along the view axis, quantised to 16 bits, stable radix sort.
+        forward = (-view[2, :3]).astype(np.float32)
+        depth = x @ forward
+        lo, hi = float(depth.min()), float(depth.max())
+        scale = 65535.0 / (hi - lo) if hi > lo else 0.0
+        key = ((hi - depth) * np.float32(scale)).astype(np.uint16)  # 0 = farthest
+        order = np.argsort(key, kind="stable").astype(np.uint32)
+
+        self._reserve(n)
+        self._vbo_pos.write(x)
+        self._vbo_foam.write(f)
+        self._ibo.write(order)
+
+        p = self._particles
+        p["view"].write(_gl(view))
+        p["projection"].write(_gl(proj))
+        p["invView"].write(_gl(inv_view))
+        p["radius"].value = self.radius
+        p["viewport_height"].value = float(h)
+        p["lightPos"].value = tuple(self.light.position)
+        p["lightColor"].value = tuple(self.light.color)
+        p["viewPos"].value = tuple(self.camera.position)
+        p["waterColor"].value = self.water_color
+        p["baseAlpha"].value = self.base_alpha
+        p["envWeight"].value = self.env_weight
+        p["skybox"].value = 0
+        ctx.enable(mgl.DEPTH_TEST | mgl.BLEND | mgl.PROGRAM_POINT_SIZE)
+        ctx.depth_func = "<"
+        ctx.blend_func = mgl.SRC_ALPHA, mgl.ONE_MINUS_SRC_ALPHA
+        self._vao.render(mgl.POINTS, vertices=n)
+        ctx.disable(mgl.DEPTH_TEST | mgl.BLEND)
+
+    def render(self, positions, velocities=None, densities=None, foam=None) -> np.ndarray:
+        """One state as an image: uint8 array (height, width, 3), top row first.
+
+        foam: per-particle factors in [0, 1] (or one number); default foam_factor(velocities,
+        densities, scene.rest_density) where both are given, else none.
+        """
+        self.draw(positions, velocities, densities, foam)
+        return self.read()
+
+    def read(self, framebuffer=None) -> np.ndarray:
+        fbo = framebuffer if framebuffer is not None else self.fbo
+        w, h = fbo.size if framebuffer is not None else self.size
+        data = fbo.read(viewport=(0, 0, w, h), components=3, alignment=1)
+        return np.frombuffer(data, dtype=np.uint8).reshape(h, w, 3)[::-1].copy()
+
+    def set_camera(self, **changes) -> None:
+        """Change the camera (position, target, up, fov_deg, near, far)."""
+        self.camera = dataclasses.replace(self.camera, **changes)
+
+    # --- lifetime --------------------------------------------------------------------------------
+    def release(self) -> None:
+        if self.ctx is None:
+            return
+        for r in (self._vao, self._vbo_pos, self._vbo_foam, self._ibo, self._background_vao,
+                  self._skybox, self._particles, self._background):
+            if r is not None:
+                r.release()
+        if self.fbo is not None:
+            for a in (*self.fbo.color_attachments, self.fbo.depth_attachment, self.fbo):
+                a.release()
+        if self._own_context:
+            self.ctx.release()
+        self.ctx = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.release()

@@ -1,0 +1,94 @@
+"""CUDA backend: parity with the CPU backend and awkward sizes. Runs where a GPU is usable."""
+
+import numpy as np
+import pytest
+
+import sphcore
+
+pytestmark = pytest.mark.cuda
+
+
+def pair(scene, **kw):
+    return sphcore.Solver(scene, backend="cpu", **kw), sphcore.Solver(scene, backend="cuda", **kw)
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+@pytest.mark.parametrize("name", ["seed_cube", "dam_break"])
+def test_step0_densities_match_cpu(name, precision):
+    cpu, gpu = pair(sphcore.load_scene(name).replace(precision=precision))
+    assert gpu.backend == "cuda" and gpu.precision == precision
+    rel = np.abs(gpu.densities - cpu.densities) / cpu.densities
+    assert rel.max() < 1e-5
+    np.testing.assert_allclose(gpu.pressures, cpu.pressures, rtol=1e-4, atol=1e-5 * 200 * 1000)
+
+
+@pytest.mark.parametrize("precision, tol", [("float32", 1e-5), ("float64", 1e-9)])
+def test_seed_cube_100_steps_positions_match_cpu(precision, tol):
+    cpu, gpu = pair(sphcore.load_scene("seed_cube").replace(precision=precision))
+    cpu.step(100)
+    gpu.step(100)
+    assert gpu.steps == 100 and gpu.time == pytest.approx(cpu.time)
+    assert np.abs(gpu.positions - cpu.positions).max() < tol
+    assert np.abs(gpu.velocities - cpu.velocities).max() < 1e3 * tol
+
+
+def test_dam_break_1000_steps_matches_cpu_in_aggregate():
+    cpu, gpu = pair(sphcore.load_scene("dam_break"))
+    cpu.step(1000)
+    gpu.step(1000)
+    a, b = cpu.stats(), gpu.stats()
+    assert b["finite"]
+    assert b["mean_density"] == pytest.approx(a["mean_density"], rel=0.01)
+    assert b["kinetic_energy"] == pytest.approx(a["kinetic_energy"], rel=0.01)
+
+
+@pytest.mark.parametrize("n", [1, 2, 127, 129, 1000, 4099])
+def test_sizes_not_multiple_of_block(n):
+    scene = sphcore.load_scene("seed_cube").replace(precision="float64")
+    rng = np.random.default_rng(n)
+    x = rng.uniform(scene.box_min, scene.box_max, (n, 3))
+    v = rng.normal(0, 0.1, (n, 3))
+    cpu, gpu = pair(scene, positions=x, velocities=v)
+    np.testing.assert_allclose(gpu.densities, cpu.densities, rtol=1e-12)
+    cpu.step(20)
+    gpu.step(20)
+    np.testing.assert_allclose(gpu.positions, cpu.positions, rtol=0, atol=1e-9)
+
+
+def test_faces_and_empty_cells():
+    """Particles exactly on all six faces and corners of a box whose grid is mostly empty."""
+    scene = sphcore.load_scene("seed_cube").replace(precision="float64")
+    lo, hi = np.array(scene.box_min), np.array(scene.box_max)
+    corners = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)], float)
+    faces = np.array([[0.5, 0.5, 0], [0.5, 0.5, 1], [0.5, 0, 0.5], [0.5, 1, 0.5], [0, 0.5, 0.5], [1, 0.5, 0.5]])
+    x = lo + np.concatenate([corners, faces]) * (hi - lo)
+    cpu, gpu = pair(scene, positions=x)
+    cpu.step(50)
+    gpu.step(50)
+    g = gpu.positions
+    assert np.isfinite(g).all() and (g >= lo).all() and (g <= hi).all()
+    np.testing.assert_allclose(g, cpu.positions, atol=1e-10)
+
+
+def test_set_state_and_readback_order():
+    scene = sphcore.load_scene("seed_cube")
+    gpu = sphcore.Solver(scene, backend="cuda")
+    x0 = gpu.positions
+    gpu.step(10)
+    gpu.set_state(x0, np.zeros_like(x0))
+    np.testing.assert_array_equal(gpu.positions, x0)
+    np.testing.assert_array_equal(gpu.velocities, 0)
+
+
+def test_four_million_particles_1000_steps_finite():
+    scene = sphcore.load_scene("dam_break").replace(
+        box_max=[3.2, 2.0, 1.6],
+        block=[{"min": [0.005, 0.005, 0.005], "count": [160, 160, 160], "spacing": 0.01}],
+    )
+    gpu = sphcore.Solver(scene, backend="cuda")
+    assert gpu.n_particles == 160**3
+    gpu.step(1000)
+    s = gpu.stats()
+    assert s["finite"]
+    x = gpu.positions
+    assert (x >= scene.box_min).all() and (x <= scene.box_max).all()
