@@ -27,8 +27,9 @@ if(NOT pybind11_DIR)
 endif()
 find_package(pybind11 CONFIG REQUIRED)
 
-# Flags of the CPU hot loops: vectorisable sqrt (no errno), SIMD pragmas, this machine's ISA.
-set(SPHCORE_CPU_FLAGS -O3 -fno-math-errno -fno-trapping-math -fopenmp-simd)
+# Flags of the CPU hot loops: vectorisable sqrt (no errno), no FP contraction (each operation rounds
+# as on the GPU: see config.hpp), SIMD pragmas, this machine's ISA.
+set(SPHCORE_CPU_FLAGS -O3 -fno-math-errno -fno-trapping-math -ffp-contract=off -fopenmp-simd)
 if(SPHCORE_NATIVE)
   list(APPEND SPHCORE_CPU_FLAGS -march=native)
 endif()
@@ -67,7 +68,7 @@ if(SPHCORE_WITH_CUDA)
   target_sources(sphcore_backends PRIVATE cuda/cuda_solver.cu)
   target_compile_definitions(sphcore_backends PUBLIC SPHCORE_WITH_CUDA
     SPHCORE_CUDA_ARCHS="${CMAKE_CUDA_ARCHITECTURES}" SPHCORE_NVCC_VERSION="${CMAKE_CUDA_COMPILER_VERSION}")
-  target_compile_options(sphcore_backends PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:-O3 --use_fast_math -lineinfo>)
+  target_compile_options(sphcore_backends PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:-O3 --fmad=false -lineinfo>)
   set_target_properties(sphcore_backends PROPERTIES CUDA_SEPARABLE_COMPILATION OFF CUDA_RUNTIME_LIBRARY Static)
   target_link_libraries(sphcore_backends PUBLIC CUDA::cudart_static)
 else()

@@ -2,8 +2,10 @@
 //   1. cell key of each particle (state kept in particle-id order)
 //   2. radix sort of (key, id) pairs (CUB)
 //   3. cell starts: cell_start[c] = first sorted slot of cell c (binary search, dense array)
-//   4. reorder positions and velocities into cell order (sorted SoA of 4-vectors)
+//   4. reorder positions and velocities into cell order (4-vectors: one 16-byte load each)
 //   5. density and pressure of each sorted particle
+// The radix sort is stable and the keys come in id order, so a cell's particles are in id order,
+// exactly as on the CPU backend: both sum each particle's neighbours in the same order.
 //   6. forces, integration and walls; the result is scattered back to particle-id order
 // The step is captured once in a CUDA graph and replayed; step(n) does no host round trip.
 // Physics: cpp/include/sphcore/stages.hpp, shared with the CPU backend.
@@ -66,14 +68,14 @@ private:
     std::size_t count_ = 0;
 };
 
-// 4-vector of the solver's precision, aligned for one wide load (16 B for float).
+// 3- and 4-vectors of the solver's precision; the 4-vectors are aligned for one wide load.
+template <class Real>
+struct Real3 {
+    Real x, y, z;
+};
 template <class Real>
 struct alignas(4 * sizeof(Real)) Real4 {
     Real x, y, z, w;
-};
-template <class Real>
-struct alignas(2 * sizeof(Real)) Real2 {
-    Real x, y;
 };
 
 constexpr int kBlock = 128;
@@ -82,11 +84,11 @@ inline unsigned blocks_for(std::size_t n) { return unsigned((n + kBlock - 1) / k
 // --- kernels --------------------------------------------------------------------------------
 
 template <class Real>
-__global__ void compute_keys(const Real4<Real>* __restrict__ x, unsigned* __restrict__ keys,
+__global__ void compute_keys(const Real3<Real>* __restrict__ x, unsigned* __restrict__ keys,
                              unsigned* __restrict__ ids, unsigned n, SimParams<Real> p) {
     const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     if (i >= n) return;
-    const Real4<Real> xi = x[i];
+    const Real3<Real> xi = x[i];
     int cx, cy, cz;
     cell_of(xi.x, xi.y, xi.z, p, cx, cy, cz);
     keys[i] = cell_key(cx, cy, cz, p);
@@ -108,63 +110,65 @@ __global__ void find_cell_starts(const unsigned* __restrict__ sorted_keys, unsig
 }
 
 template <class Real>
-__global__ void reorder(const unsigned* __restrict__ sorted_ids, const Real4<Real>* __restrict__ x,
-                        const Real4<Real>* __restrict__ v, Real4<Real>* __restrict__ sx, Real4<Real>* __restrict__ sv,
+__global__ void reorder(const unsigned* __restrict__ sorted_ids, const Real3<Real>* __restrict__ x,
+                        const Real3<Real>* __restrict__ v, Real4<Real>* __restrict__ sx, Real4<Real>* __restrict__ sv,
                         unsigned n) {
     const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     if (i >= n) return;
     const unsigned id = sorted_ids[i];
-    sx[i] = x[id];
-    sv[i] = v[id];
+    const Real3<Real> xi = x[id], vi = v[id];
+    sx[i] = {xi.x, xi.y, xi.z, Real(0)};
+    sv[i] = {vi.x, vi.y, vi.z, Real(0)};
 }
 
+// Writes rho, p and, into sv[i].w, 1 / rho (this kernel reads only sx, so that is race-free).
 template <class Real>
 __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start,
-                                 Real2<Real>* __restrict__ pressure_inv_rho, Real* __restrict__ rho_out, unsigned n,
-                                 SimParams<Real> p) {
+                                 Real4<Real>* __restrict__ sv, Real* __restrict__ rho_out, Real* __restrict__ prs_out,
+                                 unsigned n, SimParams<Real> p) {
     const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     if (i >= n) return;
     const Real4<Real> xi = sx[i];
     int cx, cy, cz;
     cell_of(xi.x, xi.y, xi.z, p, cx, cy, cz);
-    Real rho = 0;
+    Real w = 0;
     for_each_neighbour_row(cx, cy, cz, p, cell_start, [&](unsigned b, unsigned e) {
         for (unsigned j = b; j < e; ++j) {
             const Real4<Real> xj = sx[j];
-            const Real dx = xi.x - xj.x, dy = xi.y - xj.y, dz = xi.z - xj.z;
-            rho += density_term(dx * dx + dy * dy + dz * dz, p);
+            accumulate_density(w, norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), p);
         }
     });
+    const Real rho = density_of(w, p);
     rho_out[i] = rho;
-    pressure_inv_rho[i] = {pressure_of(rho, p), Real(1) / rho};
+    prs_out[i] = pressure_of(rho, p);
+    sv[i].w = Real(1) / rho;
 }
 
 template <class Real>
 __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv,
-                                 const Real2<Real>* __restrict__ pressure_inv_rho, const unsigned* __restrict__ cell_start,
-                                 const unsigned* __restrict__ sorted_ids, Real4<Real>* __restrict__ x,
-                                 Real4<Real>* __restrict__ v, unsigned n, SimParams<Real> p) {
+                                 const Real* __restrict__ prs, const unsigned* __restrict__ cell_start,
+                                 const unsigned* __restrict__ sorted_ids, Real3<Real>* __restrict__ x,
+                                 Real3<Real>* __restrict__ v, unsigned n, SimParams<Real> p) {
     const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     if (i >= n) return;
     const Real4<Real> xi = sx[i], vi = sv[i];
-    const Real2<Real> pri = pressure_inv_rho[i];
+    const Real pi = prs[i];
     int cx, cy, cz;
     cell_of(xi.x, xi.y, xi.z, p, cx, cy, cz);
     Vec3<Real> f{0, 0, 0};
     for_each_neighbour_row(cx, cy, cz, p, cell_start, [&](unsigned b, unsigned e) {
         for (unsigned j = b; j < e; ++j) {
             const Real4<Real> xj = sx[j], vj = sv[j];
-            const Real2<Real> prj = pressure_inv_rho[j];
             const Vec3<Real> dx{xi.x - xj.x, xi.y - xj.y, xi.z - xj.z};
-            const Vec3<Real> dv{vj.x - vi.x, vj.y - vi.y, vj.z - vi.z};
-            f += pair_force(dx, dot(dx, dx), dv, pri.x + prj.x, prj.y, p);
+            accumulate_force(f, dx, norm2(dx.x, dx.y, dx.z), Vec3<Real>{vj.x - vi.x, vj.y - vi.y, vj.z - vi.z},
+                             pi + prs[j], vj.w, p);
         }
     });
     Vec3<Real> xn{xi.x, xi.y, xi.z}, vn{vi.x, vi.y, vi.z};
-    integrate(xn, vn, acceleration(f, Real(1) / pri.y, p), p);
+    integrate(xn, vn, acceleration(f, vi.w, p), p);
     const unsigned id = sorted_ids[i];
-    x[id] = {xn.x, xn.y, xn.z, Real(0)};
-    v[id] = {vn.x, vn.y, vn.z, Real(0)};
+    x[id] = {xn.x, xn.y, xn.z};
+    v[id] = {vn.x, vn.y, vn.z};
 }
 
 __global__ void probe_kernel() {}
@@ -201,27 +205,19 @@ public:
     void read(Field f, void* dst) const override {
         Real* out = static_cast<Real*>(dst);
         const std::size_t n = n_;
-        if (f == Field::Positions || f == Field::Velocities) {
-            std::vector<Real4<Real>> h(n);
-            CUDA_CHECK(cudaMemcpy(h.data(), (f == Field::Positions ? x_ : v_).get(), n * sizeof(Real4<Real>),
+        if (f == Field::Positions || f == Field::Velocities) {  // id order, packed (n, 3)
+            static_assert(sizeof(Real3<Real>) == 3 * sizeof(Real), "Real3 must be packed");
+            CUDA_CHECK(cudaMemcpy(out, (f == Field::Positions ? x_ : v_).get(), n * sizeof(Real3<Real>),
                                   cudaMemcpyDeviceToHost));
-            for (std::size_t i = 0; i < n; ++i) {
-                out[3 * i] = h[i].x; out[3 * i + 1] = h[i].y; out[3 * i + 2] = h[i].z;
-            }
             return;
         }
         // densities and pressures live in cell order: scatter by the sorted ids
         std::vector<unsigned> ids(n);
+        std::vector<Real> values(n);
         CUDA_CHECK(cudaMemcpy(ids.data(), sorted_ids(), n * sizeof(unsigned), cudaMemcpyDeviceToHost));
-        if (f == Field::Densities) {
-            std::vector<Real> rho(n);
-            CUDA_CHECK(cudaMemcpy(rho.data(), rho_.get(), n * sizeof(Real), cudaMemcpyDeviceToHost));
-            for (std::size_t i = 0; i < n; ++i) out[ids[i]] = rho[i];
-        } else {
-            std::vector<Real2<Real>> pr(n);
-            CUDA_CHECK(cudaMemcpy(pr.data(), pressure_inv_rho_.get(), n * sizeof(Real2<Real>), cudaMemcpyDeviceToHost));
-            for (std::size_t i = 0; i < n; ++i) out[ids[i]] = pr[i].x;
-        }
+        CUDA_CHECK(cudaMemcpy(values.data(), (f == Field::Densities ? rho_ : prs_).get(), n * sizeof(Real),
+                              cudaMemcpyDeviceToHost));
+        for (std::size_t i = 0; i < n; ++i) out[ids[i]] = values[i];
     }
 
     void set_state(const void* positions, const void* velocities, std::size_t n) override {
@@ -234,8 +230,8 @@ public:
     double time() const override { return double(steps_) * dt_; }
     std::int64_t steps() const override { return steps_; }
     std::vector<std::pair<std::string, std::size_t>> memory() const override {
-        const std::size_t state = (x_.size() + v_.size() + sx_.size() + sv_.size()) * sizeof(Real4<Real>) +
-                                  pressure_inv_rho_.size() * sizeof(Real2<Real>) + rho_.size() * sizeof(Real);
+        const std::size_t state = (x_.size() + v_.size()) * sizeof(Real3<Real>) +
+                                  (sx_.size() + sv_.size()) * sizeof(Real4<Real>) + (rho_.size() + prs_.size()) * sizeof(Real);
         const std::size_t sort = (keys_[0].size() + keys_[1].size() + ids_[0].size() + ids_[1].size()) * sizeof(unsigned) +
                                  sort_temp_.size();
         return {{"state", state}, {"sort", sort}, {"grid", cell_start_.size() * sizeof(unsigned)}};
@@ -248,22 +244,20 @@ private:
         if (n != n_) {
             if (graph_exec_) { cudaGraphExecDestroy(graph_exec_); graph_exec_ = nullptr; }
             n_ = n;
-            for (DeviceBuffer<Real4<Real>>* b : {&x_, &v_, &sx_, &sv_}) b->allocate(n);
-            pressure_inv_rho_.allocate(n);
+            x_.allocate(n);
+            v_.allocate(n);
+            sx_.allocate(n);
+            sv_.allocate(n);
             rho_.allocate(n);
+            prs_.allocate(n);
             for (DeviceBuffer<unsigned>* b : {&keys_[0], &keys_[1], &ids_[0], &ids_[1]}) b->allocate(n);
             std::size_t temp_bytes = 0;
             cub::DoubleBuffer<unsigned> k(keys_[0].get(), keys_[1].get()), v(ids_[0].get(), ids_[1].get());
             CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp_bytes, k, v, int(n), 0, key_bits_, stream_));
             sort_temp_.allocate(temp_bytes);
         }
-        std::vector<Real4<Real>> hx(n), hv(n);
-        for (std::size_t i = 0; i < n; ++i) {
-            hx[i] = {positions[3 * i], positions[3 * i + 1], positions[3 * i + 2], Real(0)};
-            hv[i] = {velocities[3 * i], velocities[3 * i + 1], velocities[3 * i + 2], Real(0)};
-        }
-        CUDA_CHECK(cudaMemcpy(x_.get(), hx.data(), n * sizeof(Real4<Real>), cudaMemcpyHostToDevice));
-        CUDA_CHECK(cudaMemcpy(v_.get(), hv.data(), n * sizeof(Real4<Real>), cudaMemcpyHostToDevice));
+        CUDA_CHECK(cudaMemcpy(x_.get(), positions, n * sizeof(Real3<Real>), cudaMemcpyHostToDevice));
+        CUDA_CHECK(cudaMemcpy(v_.get(), velocities, n * sizeof(Real3<Real>), cudaMemcpyHostToDevice));
         // densities and pressures of the new state, without advancing it
         enqueue_sort_and_density();
         CUDA_CHECK(cudaStreamSynchronize(stream_));
@@ -285,15 +279,15 @@ private:
         CUDA_CHECK(cudaGetLastError());
         reorder<Real><<<blocks_for(n), kBlock, 0, stream_>>>(v.Current(), x_.get(), v_.get(), sx_.get(), sv_.get(), n);
         CUDA_CHECK(cudaGetLastError());
-        density_pressure<Real><<<blocks_for(n), kBlock, 0, stream_>>>(sx_.get(), cell_start_.get(),
-                                                                      pressure_inv_rho_.get(), rho_.get(), n, p_);
+        density_pressure<Real><<<blocks_for(n), kBlock, 0, stream_>>>(sx_.get(), cell_start_.get(), sv_.get(),
+                                                                      rho_.get(), prs_.get(), n, p_);
         CUDA_CHECK(cudaGetLastError());
     }
 
     void enqueue_step() {
         enqueue_sort_and_density();
         const unsigned n = unsigned(n_);
-        forces_integrate<Real><<<blocks_for(n), kBlock, 0, stream_>>>(sx_.get(), sv_.get(), pressure_inv_rho_.get(),
+        forces_integrate<Real><<<blocks_for(n), kBlock, 0, stream_>>>(sx_.get(), sv_.get(), prs_.get(),
                                                                       cell_start_.get(), sorted_ids(), x_.get(),
                                                                       v_.get(), n, p_);
         CUDA_CHECK(cudaGetLastError());
@@ -324,10 +318,9 @@ private:
     cudaStream_t stream_ = nullptr;
     cudaGraphExec_t graph_exec_ = nullptr;
     int sorted_slot_ = 0;
-    DeviceBuffer<Real4<Real>> x_, v_;    // state, particle-id order
-    DeviceBuffer<Real4<Real>> sx_, sv_;  // cell order
-    DeviceBuffer<Real2<Real>> pressure_inv_rho_;
-    DeviceBuffer<Real> rho_;
+    DeviceBuffer<Real3<Real>> x_, v_;    // state, particle-id order
+    DeviceBuffer<Real4<Real>> sx_, sv_;  // cell order; sv_.w holds 1 / rho
+    DeviceBuffer<Real> rho_, prs_;       // cell order
     DeviceBuffer<unsigned> keys_[2], ids_[2], cell_start_;
     DeviceBuffer<unsigned char> sort_temp_;
 };

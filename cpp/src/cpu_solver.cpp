@@ -1,8 +1,11 @@
-// CPU backend: Eigen column arrays kept in cell order (counting sort each step), OpenMP over
-// particles, SIMD over the contiguous neighbour rows. Physics: stages.hpp.
+// CPU backend. State in particle-id order (Eigen columns); each step a stable counting sort by
+// cell (particles of a cell stay in id order, as on the GPU), a gather into cell order, and two
+// passes over the cells. Each pass takes a cell's particles kLanes at a time and vectorises
+// across them (OpenMP SIMD), visiting neighbours j one by one in the shared grid order: every
+// particle's sum runs in the same order as the CUDA backend's, so the two agree bit for bit.
+// Physics: stages.hpp.
 #include <Eigen/Core>
 #include <algorithm>
-#include <cstring>
 #include <vector>
 
 #include "sphcore/grid.hpp"
@@ -15,6 +18,8 @@ namespace {
 template <class Real>
 class CpuSolver final : public Solver {
     using Column = Eigen::Array<Real, Eigen::Dynamic, 1>;
+    // particles of one cell processed together: one 256-bit register of Real
+    static constexpr int kLanes = 32 / sizeof(Real);
 
 public:
     CpuSolver(const SceneConfig& scene, const Real* positions, const Real* velocities, std::size_t n)
@@ -30,37 +35,35 @@ public:
             density_and_pressure();
             forces_and_integrate();
             ++steps_;
-            time_ = double(steps_) * dt_;
         }
     }
 
     void read(Field f, void* dst) const override {
         Real* out = static_cast<Real*>(dst);
-        const std::size_t n = ids_.size();
-        const Column* cols[3] = {nullptr, nullptr, nullptr};
-        switch (f) {
-            case Field::Positions: cols[0] = &x_; cols[1] = &y_; cols[2] = &z_; break;
-            case Field::Velocities: cols[0] = &vx_; cols[1] = &vy_; cols[2] = &vz_; break;
-            case Field::Densities: cols[0] = &rho_; break;
-            case Field::Pressures: cols[0] = &prs_; break;
+        const std::size_t n = order_.size();
+        if (f == Field::Positions || f == Field::Velocities) {
+            const Column* c[3] = {&x_, &y_, &z_};
+            if (f == Field::Velocities) { c[0] = &vx_; c[1] = &vy_; c[2] = &vz_; }
+            for (std::size_t i = 0; i < n; ++i)
+                for (int a = 0; a < 3; ++a) out[3 * i + a] = (*c[a])[Eigen::Index(i)];
+            return;
         }
-        const int c = field_components(f);
-        for (std::size_t i = 0; i < n; ++i)
-            for (int a = 0; a < c; ++a) out[std::size_t(ids_[i]) * c + a] = (*cols[a])[Eigen::Index(i)];
+        const Column& col = f == Field::Densities ? rho_ : prs_;  // cell order
+        for (std::size_t s = 0; s < n; ++s) out[order_[s]] = col[Eigen::Index(s)];
     }
 
     void set_state(const void* positions, const void* velocities, std::size_t n) override {
         load(static_cast<const Real*>(positions), static_cast<const Real*>(velocities), n);
     }
 
-    std::size_t n_particles() const override { return ids_.size(); }
+    std::size_t n_particles() const override { return order_.size(); }
     Precision precision() const override { return sizeof(Real) == 4 ? Precision::Float32 : Precision::Float64; }
     std::string backend() const override { return "cpu"; }
-    double time() const override { return time_; }
+    double time() const override { return double(steps_) * dt_; }
     std::int64_t steps() const override { return steps_; }
     std::vector<std::pair<std::string, std::size_t>> memory() const override {
-        const std::size_t n = ids_.size();
-        return {{"state", n * (14 * sizeof(Real) + 2 * sizeof(std::uint32_t))},
+        const std::size_t n = order_.size();
+        return {{"state", n * 15 * sizeof(Real)},
                 {"sort", n * 2 * sizeof(unsigned) + fill_.size() * sizeof(unsigned)},
                 {"grid", cell_start_.size() * sizeof(unsigned)}};
     }
@@ -68,30 +71,22 @@ public:
 private:
     void load(const Real* positions, const Real* velocities, std::size_t n) {
         const Eigen::Index m = Eigen::Index(n);
-        for (Column* c : {&x_, &y_, &z_, &vx_, &vy_, &vz_, &rho_, &prs_, &next_x_, &next_y_, &next_z_, &next_vx_,
-                          &next_vy_, &next_vz_})
+        for (Column* c : {&x_, &y_, &z_, &vx_, &vy_, &vz_, &sx_, &sy_, &sz_, &svx_, &svy_, &svz_, &rho_, &inv_rho_, &prs_})
             c->resize(m);
-        ids_.resize(n);
-        for (std::size_t i = 0; i < n; ++i) {
-            x_[Eigen::Index(i)] = positions[3 * i];
-            y_[Eigen::Index(i)] = positions[3 * i + 1];
-            z_[Eigen::Index(i)] = positions[3 * i + 2];
-            vx_[Eigen::Index(i)] = velocities[3 * i];
-            vy_[Eigen::Index(i)] = velocities[3 * i + 1];
-            vz_[Eigen::Index(i)] = velocities[3 * i + 2];
-            ids_[i] = std::uint32_t(i);
+        for (Eigen::Index i = 0; i < m; ++i) {
+            x_[i] = positions[3 * i]; y_[i] = positions[3 * i + 1]; z_[i] = positions[3 * i + 2];
+            vx_[i] = velocities[3 * i]; vy_[i] = velocities[3 * i + 1]; vz_[i] = velocities[3 * i + 2];
         }
         keys_.resize(n);
         order_.resize(n);
-        next_ids_.resize(n);
         // the state's densities and pressures, so that a fresh solver reports them before any step
         sort_by_cell();
         density_and_pressure();
     }
 
-    // Counting sort by cell key (stable), then gather every column into cell order.
+    // Stable counting sort by cell key in id order, then gather the state into cell order.
     void sort_by_cell() {
-        const std::int64_t n = std::int64_t(ids_.size());
+        const std::int64_t n = std::int64_t(order_.size());
         std::fill(cell_start_.begin(), cell_start_.end(), 0u);
 #pragma omp parallel for schedule(static)
         for (std::int64_t i = 0; i < n; ++i) {
@@ -103,84 +98,104 @@ private:
         for (std::size_t c = 1; c < cell_start_.size(); ++c) cell_start_[c] += cell_start_[c - 1];
         fill_ = cell_start_;
         for (std::int64_t i = 0; i < n; ++i) order_[fill_[keys_[std::size_t(i)]]++] = std::uint32_t(i);
-
-        gather(x_, next_x_); gather(y_, next_y_); gather(z_, next_z_);
-        gather(vx_, next_vx_); gather(vy_, next_vy_); gather(vz_, next_vz_);
 #pragma omp parallel for schedule(static)
-        for (std::int64_t i = 0; i < n; ++i) next_ids_[std::size_t(i)] = ids_[order_[std::size_t(i)]];
-        ids_.swap(next_ids_);
+        for (std::int64_t s = 0; s < n; ++s) {
+            const std::uint32_t id = order_[std::size_t(s)];
+            sx_[s] = x_[id]; sy_[s] = y_[id]; sz_[s] = z_[id];
+            svx_[s] = vx_[id]; svy_[s] = vy_[id]; svz_[s] = vz_[id];
+        }
     }
 
-    void gather(Column& col, Column& scratch) {
-        const std::int64_t n = col.size();
-#pragma omp parallel for schedule(static)
-        for (std::int64_t i = 0; i < n; ++i) scratch[i] = col[order_[std::size_t(i)]];
-        col.swap(scratch);
+    // Calls block(cx, cy, cz, first, last) for each run of at most kLanes particles of a cell.
+    template <class Block>
+    void for_each_lane_block(Block&& block) const {
+        const std::int64_t cells = std::int64_t(cell_start_.size()) - 1;
+        const unsigned* start = cell_start_.data();
+        const int nx = p_.nx, ny = p_.ny;
+#pragma omp parallel for schedule(dynamic, 64)
+        for (std::int64_t c = 0; c < cells; ++c) {
+            const unsigned s = start[c], e = start[c + 1];
+            if (s == e) continue;
+            const int cx = int(c % nx), cy = int((c / nx) % ny), cz = int(c / (std::int64_t(nx) * ny));
+            for (unsigned first = s; first < e; first += kLanes)
+                block(cx, cy, cz, first, std::min(e, first + kLanes) - 1);
+        }
     }
 
     void density_and_pressure() {
-        const std::int64_t n = std::int64_t(ids_.size());
-        const Real *X = x_.data(), *Y = y_.data(), *Z = z_.data();
+        const Real *X = sx_.data(), *Y = sy_.data(), *Z = sz_.data();
         const unsigned* start = cell_start_.data();
         const SimParams<Real>& p = p_;
-#pragma omp parallel for schedule(static)
-        for (std::int64_t i = 0; i < n; ++i) {
-            const Real xi = X[i], yi = Y[i], zi = Z[i];
-            int cx, cy, cz;
-            cell_of(xi, yi, zi, p, cx, cy, cz);
-            Real rho = 0;
+        for_each_lane_block([&](int cx, int cy, int cz, unsigned first, unsigned last) {
+            Real xi[kLanes], yi[kLanes], zi[kLanes], w[kLanes];
+            for (int k = 0; k < kLanes; ++k) {  // lanes past `last` repeat it; their sums are dropped
+                const unsigned i = std::min(first + unsigned(k), last);
+                xi[k] = X[i]; yi[k] = Y[i]; zi[k] = Z[i]; w[k] = 0;
+            }
             for_each_neighbour_row(cx, cy, cz, p, start, [&](unsigned b, unsigned e) {
-#pragma omp simd reduction(+ : rho)
                 for (unsigned j = b; j < e; ++j) {
-                    const Real dx = xi - X[j], dy = yi - Y[j], dz = zi - Z[j];
-                    rho += density_term(dx * dx + dy * dy + dz * dz, p);
+                    const Real xj = X[j], yj = Y[j], zj = Z[j];
+#pragma omp simd
+                    for (int k = 0; k < kLanes; ++k) accumulate_density(w[k], norm2(xi[k] - xj, yi[k] - yj, zi[k] - zj), p);
                 }
             });
-            rho_[i] = rho;
-            prs_[i] = pressure_of(rho, p);
-        }
+            for (unsigned i = first; i <= last; ++i) {
+                const Real rho = density_of(w[i - first], p);
+                rho_[i] = rho;
+                inv_rho_[i] = Real(1) / rho;
+                prs_[i] = pressure_of(rho, p);
+            }
+        });
     }
 
     void forces_and_integrate() {
-        const std::int64_t n = std::int64_t(ids_.size());
-        const Real *X = x_.data(), *Y = y_.data(), *Z = z_.data();
-        const Real *VX = vx_.data(), *VY = vy_.data(), *VZ = vz_.data();
-        const Real *RHO = rho_.data(), *P = prs_.data();
+        const Real *X = sx_.data(), *Y = sy_.data(), *Z = sz_.data();
+        const Real *VX = svx_.data(), *VY = svy_.data(), *VZ = svz_.data();
+        const Real *INV = inv_rho_.data(), *P = prs_.data();
         const unsigned* start = cell_start_.data();
         const SimParams<Real>& p = p_;
-#pragma omp parallel for schedule(static)
-        for (std::int64_t i = 0; i < n; ++i) {
-            const Real xi = X[i], yi = Y[i], zi = Z[i];
-            const Real vxi = VX[i], vyi = VY[i], vzi = VZ[i], pi = P[i];
-            int cx, cy, cz;
-            cell_of(xi, yi, zi, p, cx, cy, cz);
-            Real fx = 0, fy = 0, fz = 0;
+        for_each_lane_block([&](int cx, int cy, int cz, unsigned first, unsigned last) {
+            Real xi[kLanes], yi[kLanes], zi[kLanes], vxi[kLanes], vyi[kLanes], vzi[kLanes], pi[kLanes];
+            Real fx[kLanes], fy[kLanes], fz[kLanes];
+            for (int k = 0; k < kLanes; ++k) {
+                const unsigned i = std::min(first + unsigned(k), last);
+                xi[k] = X[i]; yi[k] = Y[i]; zi[k] = Z[i];
+                vxi[k] = VX[i]; vyi[k] = VY[i]; vzi[k] = VZ[i];
+                pi[k] = P[i];
+                fx[k] = fy[k] = fz[k] = 0;
+            }
             for_each_neighbour_row(cx, cy, cz, p, start, [&](unsigned b, unsigned e) {
-#pragma omp simd reduction(+ : fx, fy, fz)
                 for (unsigned j = b; j < e; ++j) {
-                    const Vec3<Real> dx{xi - X[j], yi - Y[j], zi - Z[j]};
-                    const Vec3<Real> dv{VX[j] - vxi, VY[j] - vyi, VZ[j] - vzi};
-                    const Vec3<Real> f = pair_force(dx, dot(dx, dx), dv, pi + P[j], Real(1) / RHO[j], p);
-                    fx += f.x; fy += f.y; fz += f.z;
+                    const Real xj = X[j], yj = Y[j], zj = Z[j], vxj = VX[j], vyj = VY[j], vzj = VZ[j];
+                    const Real pj = P[j], inv_rho_j = INV[j];
+#pragma omp simd
+                    for (int k = 0; k < kLanes; ++k) {
+                        const Vec3<Real> dx{xi[k] - xj, yi[k] - yj, zi[k] - zj};
+                        Vec3<Real> f{fx[k], fy[k], fz[k]};
+                        accumulate_force(f, dx, norm2(dx.x, dx.y, dx.z), Vec3<Real>{vxj - vxi[k], vyj - vyi[k], vzj - vzi[k]},
+                                         pi[k] + pj, inv_rho_j, p);
+                        fx[k] = f.x; fy[k] = f.y; fz[k] = f.z;
+                    }
                 }
             });
-            Vec3<Real> x{xi, yi, zi}, v{vxi, vyi, vzi};
-            integrate(x, v, acceleration(Vec3<Real>{fx, fy, fz}, RHO[i], p), p);
-            next_x_[i] = x.x; next_y_[i] = x.y; next_z_[i] = x.z;
-            next_vx_[i] = v.x; next_vy_[i] = v.y; next_vz_[i] = v.z;
-        }
-        x_.swap(next_x_); y_.swap(next_y_); z_.swap(next_z_);
-        vx_.swap(next_vx_); vy_.swap(next_vy_); vz_.swap(next_vz_);
+            for (unsigned i = first; i <= last; ++i) {
+                const int k = int(i - first);
+                Vec3<Real> x{X[i], Y[i], Z[i]}, v{VX[i], VY[i], VZ[i]};
+                integrate(x, v, acceleration(Vec3<Real>{fx[k], fy[k], fz[k]}, INV[i], p), p);
+                const std::uint32_t id = order_[i];
+                x_[id] = x.x; y_[id] = x.y; z_[id] = x.z;
+                vx_[id] = v.x; vy_[id] = v.y; vz_[id] = v.z;
+            }
+        });
     }
 
     SimParams<Real> p_;
     double dt_;  // the scene's step in double, for the clock
-    Column x_, y_, z_, vx_, vy_, vz_, rho_, prs_;                       // cell order
-    Column next_x_, next_y_, next_z_, next_vx_, next_vy_, next_vz_;     // double buffers
-    std::vector<std::uint32_t> ids_, next_ids_;                         // cell-order slot -> particle id
-    std::vector<unsigned> keys_, order_, fill_;
+    Column x_, y_, z_, vx_, vy_, vz_;                           // state, particle-id order
+    Column sx_, sy_, sz_, svx_, svy_, svz_, rho_, inv_rho_, prs_;  // cell order, this step
+    std::vector<std::uint32_t> order_;                          // cell-order slot -> particle id
+    std::vector<unsigned> keys_, fill_;
     std::vector<unsigned> cell_start_;
-    double time_ = 0.0;
     std::int64_t steps_ = 0;
 };
 

@@ -47,14 +47,19 @@ HOW_TO_GET_RENDERING = (
 
 
 def shader_dir() -> Path:
-    """Folder of the GLSL sources: the installed package data sphcore/shaders, else the source tree's shaders/."""
+    """Folder of the GLSL sources.
+
+    In a source checkout (an editable install: python/sphcore/ beside shaders/ and pyproject.toml)
+    the live sources in <repo>/shaders, so that edits take effect without a rebuild; otherwise the
+    package data sphcore/shaders that the CMake install copies.
+    """
+    repo = Path(__file__).resolve().parents[2]
+    if (repo / "pyproject.toml").is_file() and (repo / "shaders" / "particles.frag").is_file():
+        return repo / "shaders"
     installed = resources.files("sphcore") / "shaders"
     if installed.is_dir():
         return Path(str(installed))
-    source = Path(__file__).resolve().parents[2] / "shaders"
-    if source.is_dir():
-        return source
-    raise RenderUnavailable(f"the GLSL shaders are missing: neither {installed} nor {source} exists")
+    raise RenderUnavailable(f"the GLSL shaders are missing: neither {repo / 'shaders'} nor {installed} exists")
 
 
 def shader_source(name: str) -> str:
@@ -124,7 +129,7 @@ def environment_color(directions, sun_direction=SUN_DIRECTION) -> np.ndarray:
     sun = _normalize(np.asarray(sun_direction, dtype=np.float64))
     c = np.clip(d @ sun, 0.0, 1.0)[..., None]
     sky = sky + np.array([1.0, 0.9, 0.7]) * (0.35 * c**64 + 2.0 * (c > np.cos(np.radians(2.0))))
-    ground_near, ground_far = np.array([0.52, 0.48, 0.42]), np.array([0.30, 0.27, 0.23])
+    ground_near, ground_far = np.array([0.62, 0.60, 0.54]), np.array([0.40, 0.38, 0.34])
     ground = ground_near + (ground_far - ground_near) * np.sqrt(np.clip(-y, 0.0, 1.0))
     t = np.clip((y + 0.02) / 0.04, 0.0, 1.0)
     t = t * t * (3.0 - 2.0 * t)  # smoothstep across the horizon band

@@ -95,7 +95,8 @@ class Solver:
         self._core.set_state(x, v)
 
     def _checked_positions(self, positions) -> np.ndarray:
-        x = _state_array(positions, "positions", self._dtype, None)
+        # checked in float64: a face coordinate may round outwards in float32 (the walls round inwards)
+        x = _state_array(positions, "positions", np.float64, None)
         if self.scene.walls:
             lo, hi = np.asarray(self.scene.box_min), np.asarray(self.scene.box_max)
             outside = ((x < lo) | (x > hi)).any(axis=1)
@@ -103,7 +104,7 @@ class Solver:
                 i = int(np.flatnonzero(outside)[0])
                 raise ValueError(f"positions must lie inside the box {lo.tolist()}..{hi.tolist()}: "
                                  f"particle {i} is at {x[i].tolist()} ({int(outside.sum())} outside)")
-        return x
+        return np.ascontiguousarray(x, dtype=self._dtype)
 
     # --- state (copies, in particle order) -----------------------------------------------------
     @property

@@ -30,7 +30,23 @@ SPH_HD inline Vec3<Real>& operator+=(Vec3<Real>& a, Vec3<Real> b) {
 template <class Real>
 SPH_HD inline Real dot(Vec3<Real> a, Vec3<Real> b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 
+// Both backends compile with floating-point contraction off (-ffp-contract=off, nvcc
+// --fmad=false) and IEEE sqrt and division, so each operation rounds the same way on the CPU and
+// the GPU and the two backends compute bit-identical states. Fused multiply-adds are written
+// out where wanted, with sph_fma.
 template <class Real>
 SPH_HD inline Real sph_sqrt(Real v) { return sqrt(v); }
+
+template <class Real>
+SPH_HD inline Real sph_fma(Real a, Real b, Real c) {
+#if defined(__CUDA_ARCH__)
+    return fma(a, b, c);
+#else
+    return std::fma(a, b, c);
+#endif
+}
+
+template <class Real>
+SPH_HD inline Real norm2(Real dx, Real dy, Real dz) { return sph_fma(dx, dx, sph_fma(dy, dy, dz * dz)); }
 
 }  // namespace sphcore

@@ -2,7 +2,9 @@
 // kernel prefactors and the grid geometry precomputed once.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -62,6 +64,18 @@ struct SimParams {
     int nx, ny, nz;
 };
 
+// The box faces in Real, rounded inwards: a particle put on a face is inside the scene's box.
+template <class Real>
+Real round_up(double v) {
+    Real r = Real(v);
+    return double(r) < v ? std::nextafter(r, std::numeric_limits<Real>::infinity()) : r;
+}
+template <class Real>
+Real round_down(double v) {
+    Real r = Real(v);
+    return double(r) > v ? std::nextafter(r, -std::numeric_limits<Real>::infinity()) : r;
+}
+
 template <class Real>
 SimParams<Real> make_params(const SceneConfig& s) {
     SimParams<Real> p{};
@@ -73,8 +87,8 @@ SimParams<Real> make_params(const SceneConfig& s) {
     p.dt = Real(s.time_step);
     p.wall_damping = Real(s.wall_damping);
     p.gravity = {Real(s.gravity[0]), Real(s.gravity[1]), Real(s.gravity[2])};
-    p.box_min = {Real(s.box_min[0]), Real(s.box_min[1]), Real(s.box_min[2])};
-    p.box_max = {Real(s.box_max[0]), Real(s.box_max[1]), Real(s.box_max[2])};
+    p.box_min = {round_up<Real>(s.box_min[0]), round_up<Real>(s.box_min[1]), round_up<Real>(s.box_min[2])};
+    p.box_max = {round_down<Real>(s.box_max[0]), round_down<Real>(s.box_max[1]), round_down<Real>(s.box_max[2])};
     p.walls = s.walls;
     const GridShape g = make_grid_shape(s);
     p.grid_origin = p.box_min;

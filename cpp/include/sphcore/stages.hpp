@@ -9,6 +9,9 @@
 //           + rho_i g
 //   a_i = F_i / rho_i ;  v += a dt ;  x += v dt            (symplectic Euler)
 //   walls: a particle past a face is put on it, its normal velocity times wall_damping.
+//
+// Both backends visit neighbours in the same order (grid.hpp) and accumulate with these
+// functions, so their sums round identically (config.hpp).
 #pragma once
 
 #include "kernels.hpp"
@@ -16,11 +19,13 @@
 
 namespace sphcore {
 
-// Density contribution of one neighbour at squared distance r2.
+// Density sum: accumulate W_poly6 over neighbours, then scale by the (uniform) mass once.
 template <class Real>
-SPH_HD inline Real density_term(Real r2, const SimParams<Real>& p) {
-    return p.mass * w_poly6(r2, p.kernel);
+SPH_HD inline void accumulate_density(Real& w_sum, Real r2, const SimParams<Real>& p) {
+    w_sum += w_poly6(r2, p.kernel);
 }
+template <class Real>
+SPH_HD inline Real density_of(Real w_sum, const SimParams<Real>& p) { return p.mass * w_sum; }
 
 // Linear equation of state.
 template <class Real>
@@ -28,24 +33,26 @@ SPH_HD inline Real pressure_of(Real rho, const SimParams<Real>& p) {
     return p.gas_constant * (rho - p.rest_density);
 }
 
-// Force density on particle i from neighbour j (pressure + viscosity).
+// Adds to f the force density on particle i from neighbour j (pressure + viscosity).
 //   dx = x_i - x_j, dv = v_j - v_i, r2 = |dx|^2, p_sum = p_i + p_j, inv_rho_j = 1 / rho_j.
-// j = i (or a coincident j) contributes nothing: dx = 0 gives no pressure term and dv = 0
-// no viscous one, so the loops need no j != i test.
+// j = i (or a coincident j) adds nothing: dx = 0 gives no pressure term and dv = 0 no viscous
+// one, so the loops need no j != i test.
 template <class Real>
-SPH_HD inline Vec3<Real> pair_force(Vec3<Real> dx, Real r2, Vec3<Real> dv, Real p_sum, Real inv_rho_j,
-                                    const SimParams<Real>& p) {
+SPH_HD inline void accumulate_force(Vec3<Real>& f, Vec3<Real> dx, Real r2, Vec3<Real> dv, Real p_sum,
+                                    Real inv_rho_j, const SimParams<Real>& p) {
     const Real r = sph_sqrt(r2);
     const Real pressure = -p.mass * Real(0.5) * p_sum * inv_rho_j * grad_spiky_over_r(r2, r, p.kernel);
     const Real viscous = p.viscosity * p.mass * inv_rho_j * lap_viscosity(r2, r, p.kernel);
-    return {pressure * dx.x + viscous * dv.x, pressure * dx.y + viscous * dv.y, pressure * dx.z + viscous * dv.z};
+    f.x = sph_fma(pressure, dx.x, sph_fma(viscous, dv.x, f.x));
+    f.y = sph_fma(pressure, dx.y, sph_fma(viscous, dv.y, f.y));
+    f.z = sph_fma(pressure, dx.z, sph_fma(viscous, dv.z, f.z));
 }
 
 // Acceleration from the summed force density (gravity's force rho_i g gives a = g).
 template <class Real>
-SPH_HD inline Vec3<Real> acceleration(Vec3<Real> force, Real rho_i, const SimParams<Real>& p) {
-    const Real inv_rho = Real(1) / rho_i;
-    return {force.x * inv_rho + p.gravity.x, force.y * inv_rho + p.gravity.y, force.z * inv_rho + p.gravity.z};
+SPH_HD inline Vec3<Real> acceleration(Vec3<Real> force, Real inv_rho_i, const SimParams<Real>& p) {
+    return {sph_fma(force.x, inv_rho_i, p.gravity.x), sph_fma(force.y, inv_rho_i, p.gravity.y),
+            sph_fma(force.z, inv_rho_i, p.gravity.z)};
 }
 
 // Box walls on one axis: put back on the face, normal velocity times wall_damping.
@@ -58,8 +65,8 @@ SPH_HD inline void wall_axis(Real& x, Real& v, Real lo, Real hi, Real damping) {
 // Symplectic Euler step followed by the walls.
 template <class Real>
 SPH_HD inline void integrate(Vec3<Real>& x, Vec3<Real>& v, Vec3<Real> a, const SimParams<Real>& p) {
-    v += p.dt * a;
-    x += p.dt * v;
+    v = {sph_fma(p.dt, a.x, v.x), sph_fma(p.dt, a.y, v.y), sph_fma(p.dt, a.z, v.z)};
+    x = {sph_fma(p.dt, v.x, x.x), sph_fma(p.dt, v.y, x.y), sph_fma(p.dt, v.z, x.z)};
     if (p.walls) {
         wall_axis(x.x, v.x, p.box_min.x, p.box_max.x, p.wall_damping);
         wall_axis(x.y, v.y, p.box_min.y, p.box_max.y, p.wall_damping);
