@@ -155,17 +155,16 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
     const Real pi = prs[i];
     int cx, cy, cz;
     cell_of(xi.x, xi.y, xi.z, p, cx, cy, cz);
-    Vec3<Real> f{0, 0, 0};
+    Real fx = 0, fy = 0, fz = 0;
     for_each_neighbour_row(cx, cy, cz, p, cell_start, [&](unsigned b, unsigned e) {
         for (unsigned j = b; j < e; ++j) {
             const Real4<Real> xj = sx[j], vj = sv[j];
-            const Vec3<Real> dx{xi.x - xj.x, xi.y - xj.y, xi.z - xj.z};
-            accumulate_force(f, dx, norm2(dx.x, dx.y, dx.z), Vec3<Real>{vj.x - vi.x, vj.y - vi.y, vj.z - vi.z},
+            accumulate_force(fx, fy, fz, xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vj.x - vi.x, vj.y - vi.y, vj.z - vi.z,
                              pi + prs[j], vj.w, p);
         }
     });
     Vec3<Real> xn{xi.x, xi.y, xi.z}, vn{vi.x, vi.y, vi.z};
-    integrate(xn, vn, acceleration(f, vi.w, p), p);
+    integrate(xn, vn, acceleration(Vec3<Real>{fx, fy, fz}, vi.w, p), p);
     const unsigned id = sorted_ids[i];
     x[id] = {xn.x, xn.y, xn.z};
     v[id] = {vn.x, vn.y, vn.z};

@@ -122,71 +122,78 @@ private:
         }
     }
 
+    // The per-block loops live in member functions, not in the lambdas that for_each_lane_block
+    // calls: GCC does not vectorise a SIMD loop written inside a lambda in an OpenMP region.
     void density_and_pressure() {
-        const Real *X = sx_.data(), *Y = sy_.data(), *Z = sz_.data();
-        const unsigned* start = cell_start_.data();
-        const SimParams<Real>& p = p_;
-        for_each_lane_block([&](int cx, int cy, int cz, unsigned first, unsigned last) {
-            Real xi[kLanes], yi[kLanes], zi[kLanes], w[kLanes];
-            for (int k = 0; k < kLanes; ++k) {  // lanes past `last` repeat it; their sums are dropped
-                const unsigned i = std::min(first + unsigned(k), last);
-                xi[k] = X[i]; yi[k] = Y[i]; zi[k] = Z[i]; w[k] = 0;
-            }
-            for_each_neighbour_row(cx, cy, cz, p, start, [&](unsigned b, unsigned e) {
-                for (unsigned j = b; j < e; ++j) {
-                    const Real xj = X[j], yj = Y[j], zj = Z[j];
-#pragma omp simd
-                    for (int k = 0; k < kLanes; ++k) accumulate_density(w[k], norm2(xi[k] - xj, yi[k] - yj, zi[k] - zj), p);
-                }
-            });
-            for (unsigned i = first; i <= last; ++i) {
-                const Real rho = density_of(w[i - first], p);
-                rho_[i] = rho;
-                inv_rho_[i] = Real(1) / rho;
-                prs_[i] = pressure_of(rho, p);
-            }
+        for_each_lane_block([this](int cx, int cy, int cz, unsigned first, unsigned last) {
+            density_block(cx, cy, cz, first, last);
         });
     }
 
     void forces_and_integrate() {
+        for_each_lane_block([this](int cx, int cy, int cz, unsigned first, unsigned last) {
+            force_block(cx, cy, cz, first, last);
+        });
+    }
+
+    // Density and pressure of the particles first..last of cell (cx, cy, cz).
+    void density_block(int cx, int cy, int cz, unsigned first, unsigned last) {
+        const Real *X = sx_.data(), *Y = sy_.data(), *Z = sz_.data();
+        const SimParams<Real> p = p_;
+        Real xi[kLanes], yi[kLanes], zi[kLanes], w[kLanes];
+        for (int k = 0; k < kLanes; ++k) {  // lanes past `last` repeat it; their sums are dropped
+            const unsigned i = std::min(first + unsigned(k), last);
+            xi[k] = X[i]; yi[k] = Y[i]; zi[k] = Z[i]; w[k] = 0;
+        }
+        const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, cell_start_.data());
+        for (int r = 0; r < rows.count; ++r)
+            for (unsigned j = rows.begin[r]; j < rows.end[r]; ++j) {
+                const Real xj = X[j], yj = Y[j], zj = Z[j];
+#pragma omp simd
+                for (int k = 0; k < kLanes; ++k) accumulate_density(w[k], norm2(xi[k] - xj, yi[k] - yj, zi[k] - zj), p);
+            }
+        for (unsigned i = first; i <= last; ++i) {
+            const Real rho = density_of(w[i - first], p);
+            rho_[i] = rho;
+            inv_rho_[i] = Real(1) / rho;
+            prs_[i] = pressure_of(rho, p);
+        }
+    }
+
+    // Forces on the particles first..last of cell (cx, cy, cz), then their integration.
+    void force_block(int cx, int cy, int cz, unsigned first, unsigned last) {
         const Real *X = sx_.data(), *Y = sy_.data(), *Z = sz_.data();
         const Real *VX = svx_.data(), *VY = svy_.data(), *VZ = svz_.data();
         const Real *INV = inv_rho_.data(), *P = prs_.data();
-        const unsigned* start = cell_start_.data();
-        const SimParams<Real>& p = p_;
-        for_each_lane_block([&](int cx, int cy, int cz, unsigned first, unsigned last) {
-            Real xi[kLanes], yi[kLanes], zi[kLanes], vxi[kLanes], vyi[kLanes], vzi[kLanes], pi[kLanes];
-            Real fx[kLanes], fy[kLanes], fz[kLanes];
-            for (int k = 0; k < kLanes; ++k) {
-                const unsigned i = std::min(first + unsigned(k), last);
-                xi[k] = X[i]; yi[k] = Y[i]; zi[k] = Z[i];
-                vxi[k] = VX[i]; vyi[k] = VY[i]; vzi[k] = VZ[i];
-                pi[k] = P[i];
-                fx[k] = fy[k] = fz[k] = 0;
-            }
-            for_each_neighbour_row(cx, cy, cz, p, start, [&](unsigned b, unsigned e) {
-                for (unsigned j = b; j < e; ++j) {
-                    const Real xj = X[j], yj = Y[j], zj = Z[j], vxj = VX[j], vyj = VY[j], vzj = VZ[j];
-                    const Real pj = P[j], inv_rho_j = INV[j];
+        const SimParams<Real> p = p_;
+        Real xi[kLanes], yi[kLanes], zi[kLanes], vxi[kLanes], vyi[kLanes], vzi[kLanes], pi[kLanes];
+        Real fx[kLanes], fy[kLanes], fz[kLanes];
+        for (int k = 0; k < kLanes; ++k) {
+            const unsigned i = std::min(first + unsigned(k), last);
+            xi[k] = X[i]; yi[k] = Y[i]; zi[k] = Z[i];
+            vxi[k] = VX[i]; vyi[k] = VY[i]; vzi[k] = VZ[i];
+            pi[k] = P[i];
+            fx[k] = fy[k] = fz[k] = 0;
+        }
+        const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, cell_start_.data());
+        for (int r = 0; r < rows.count; ++r)
+            for (unsigned j = rows.begin[r]; j < rows.end[r]; ++j) {
+                const Real xj = X[j], yj = Y[j], zj = Z[j], vxj = VX[j], vyj = VY[j], vzj = VZ[j];
+                const Real pj = P[j], inv_rho_j = INV[j];
 #pragma omp simd
-                    for (int k = 0; k < kLanes; ++k) {
-                        const Vec3<Real> dx{xi[k] - xj, yi[k] - yj, zi[k] - zj};
-                        Vec3<Real> f{fx[k], fy[k], fz[k]};
-                        accumulate_force(f, dx, norm2(dx.x, dx.y, dx.z), Vec3<Real>{vxj - vxi[k], vyj - vyi[k], vzj - vzi[k]},
-                                         pi[k] + pj, inv_rho_j, p);
-                        fx[k] = f.x; fy[k] = f.y; fz[k] = f.z;
-                    }
+                for (int k = 0; k < kLanes; ++k) {
+                    accumulate_force(fx[k], fy[k], fz[k], xi[k] - xj, yi[k] - yj, zi[k] - zj, vxj - vxi[k],
+                                     vyj - vyi[k], vzj - vzi[k], pi[k] + pj, inv_rho_j, p);
                 }
-            });
-            for (unsigned i = first; i <= last; ++i) {
-                const int k = int(i - first);
-                Vec3<Real> x{X[i], Y[i], Z[i]}, v{VX[i], VY[i], VZ[i]};
-                integrate(x, v, acceleration(Vec3<Real>{fx[k], fy[k], fz[k]}, INV[i], p), p);
-                const std::uint32_t id = order_[i];
-                x_[id] = x.x; y_[id] = x.y; z_[id] = x.z;
-                vx_[id] = v.x; vy_[id] = v.y; vz_[id] = v.z;
             }
-        });
+        for (unsigned i = first; i <= last; ++i) {
+            const int k = int(i - first);
+            Vec3<Real> x{X[i], Y[i], Z[i]}, v{VX[i], VY[i], VZ[i]};
+            integrate(x, v, acceleration(Vec3<Real>{fx[k], fy[k], fz[k]}, INV[i], p), p);
+            const std::uint32_t id = order_[i];
+            x_[id] = x.x; y_[id] = x.y; z_[id] = x.z;
+            vx_[id] = v.x; vy_[id] = v.y; vz_[id] = v.z;
+        }
     }
 
     SimParams<Real> p_;

@@ -52,4 +52,21 @@ SPH_HD inline void for_each_neighbour_row(int cx, int cy, int cz, const SimParam
         }
 }
 
+// The row ranges of for_each_neighbour_row, collected (for loops that must not nest a functor).
+struct NeighbourRows {
+    unsigned begin[9], end[9];
+    int count = 0;
+};
+
+template <class Real>
+SPH_HD inline NeighbourRows neighbour_rows(int cx, int cy, int cz, const SimParams<Real>& p, const unsigned* cell_start) {
+    NeighbourRows rows;
+    for_each_neighbour_row(cx, cy, cz, p, cell_start, [&](unsigned b, unsigned e) {
+        rows.begin[rows.count] = b;
+        rows.end[rows.count] = e;
+        ++rows.count;
+    });
+    return rows;
+}
+
 }  // namespace sphcore

@@ -46,7 +46,8 @@ SPH_HD inline Real w_poly6(Real r2, const KernelCoeffs<Real>& k) {
 template <class Real>
 SPH_HD inline Real grad_spiky_over_r(Real r2, Real r, const KernelCoeffs<Real>& k) {
     const Real d = k.h - r;
-    return (r2 < k.h2 && r2 >= k.min_r2) ? k.spiky_grad * d * d / r : Real(0);
+    // `&`, not `&&`: no branch, so that SIMD loops over pairs vectorise
+    return ((r2 < k.h2) & (r2 >= k.min_r2)) ? k.spiky_grad * d * d / r : Real(0);
 }
 
 // lap W_viscosity(r, h) = 45/(pi h^6) (h - r) for r <= h, else 0.   [eq. 22]

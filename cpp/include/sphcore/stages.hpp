@@ -33,19 +33,21 @@ SPH_HD inline Real pressure_of(Real rho, const SimParams<Real>& p) {
     return p.gas_constant * (rho - p.rest_density);
 }
 
-// Adds to f the force density on particle i from neighbour j (pressure + viscosity).
-//   dx = x_i - x_j, dv = v_j - v_i, r2 = |dx|^2, p_sum = p_i + p_j, inv_rho_j = 1 / rho_j.
+// Adds to (fx, fy, fz) the force density on particle i from neighbour j (pressure + viscosity).
+//   (dx, dy, dz) = x_i - x_j, (dvx, dvy, dvz) = v_j - v_i, r2 = |dx|^2, p_sum = p_i + p_j,
+//   inv_rho_j = 1 / rho_j.
 // j = i (or a coincident j) adds nothing: dx = 0 gives no pressure term and dv = 0 no viscous
-// one, so the loops need no j != i test.
+// one, so the loops need no j != i test. (Scalars, not Vec3: GCC's SIMD loops vectorise these.)
 template <class Real>
-SPH_HD inline void accumulate_force(Vec3<Real>& f, Vec3<Real> dx, Real r2, Vec3<Real> dv, Real p_sum,
-                                    Real inv_rho_j, const SimParams<Real>& p) {
+SPH_HD inline void accumulate_force(Real& fx, Real& fy, Real& fz, Real dx, Real dy, Real dz, Real dvx, Real dvy,
+                                    Real dvz, Real p_sum, Real inv_rho_j, const SimParams<Real>& p) {
+    const Real r2 = norm2(dx, dy, dz);
     const Real r = sph_sqrt(r2);
     const Real pressure = -p.mass * Real(0.5) * p_sum * inv_rho_j * grad_spiky_over_r(r2, r, p.kernel);
     const Real viscous = p.viscosity * p.mass * inv_rho_j * lap_viscosity(r2, r, p.kernel);
-    f.x = sph_fma(pressure, dx.x, sph_fma(viscous, dv.x, f.x));
-    f.y = sph_fma(pressure, dx.y, sph_fma(viscous, dv.y, f.y));
-    f.z = sph_fma(pressure, dx.z, sph_fma(viscous, dv.z, f.z));
+    fx = sph_fma(pressure, dx, sph_fma(viscous, dvx, fx));
+    fy = sph_fma(pressure, dy, sph_fma(viscous, dvy, fy));
+    fz = sph_fma(pressure, dz, sph_fma(viscous, dvz, fz));
 }
 
 // Acceleration from the summed force density (gravity's force rho_i g gives a = g).
