@@ -146,6 +146,8 @@ class Plan:
         self.export = args.export
         if args.window and args.no_render:
             raise ValueError("--window and --no-render exclude each other")
+        if args.window and args.export:
+            raise ValueError("--export writes files from a batch run; leave out --window to use it")
         out = args.out
         self.video = self.frames_dir = self.screenshot = None
         default_base = Path(DEFAULT_OUT_DIR) / scene.name
