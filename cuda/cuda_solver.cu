@@ -7,7 +7,8 @@
 // The radix sort is stable and the keys come in id order, so a cell's particles are in id order,
 // exactly as on the CPU backend: both sum each particle's neighbours in the same order.
 //   6. forces, integration and walls; the result is scattered back to particle-id order
-// The step is captured once in a CUDA graph and replayed; step(n) does no host round trip.
+// Steps are captured in CUDA graphs (one of a single step, one of kStepsPerGraph steps) and
+// replayed; step(n) does no host round trip and synchronises once at the end.
 // Physics: cpp/include/sphcore/stages.hpp, shared with the CPU backend.
 #include <cuda_runtime.h>
 
@@ -79,6 +80,8 @@ struct alignas(4 * sizeof(Real)) Real4 {
 };
 
 constexpr int kBlock = 128;
+// Steps per replay of the long graph: amortises the graph launch for small scenes.
+constexpr int kStepsPerGraph = 16;
 inline unsigned blocks_for(std::size_t n) { return unsigned((n + kBlock - 1) / kBlock); }
 
 // --- kernels --------------------------------------------------------------------------------
@@ -189,14 +192,18 @@ public:
     }
 
     ~CudaSolver() override {
-        if (graph_exec_) cudaGraphExecDestroy(graph_exec_);
+        drop_graphs();
         if (stream_) cudaStreamDestroy(stream_);
     }
 
     void step(std::int64_t n) override {
         if (n <= 0) return;
-        if (!graph_exec_) capture_graph();
-        for (std::int64_t s = 0; s < n; ++s) CUDA_CHECK(cudaGraphLaunch(graph_exec_, stream_));
+        if (!one_step_) {
+            one_step_ = capture_steps(1);
+            many_steps_ = capture_steps(kStepsPerGraph);
+        }
+        for (std::int64_t s = 0; s < n / kStepsPerGraph; ++s) CUDA_CHECK(cudaGraphLaunch(many_steps_, stream_));
+        for (std::int64_t s = 0; s < n % kStepsPerGraph; ++s) CUDA_CHECK(cudaGraphLaunch(one_step_, stream_));
         CUDA_CHECK(cudaStreamSynchronize(stream_));
         steps_ += n;
     }
@@ -241,7 +248,7 @@ private:
         if (n == 0) throw std::invalid_argument("the CUDA backend needs at least one particle");
         if (n >= (std::size_t(1) << 31)) throw std::invalid_argument("too many particles for the CUDA backend (at most 2^31 - 1)");
         if (n != n_) {
-            if (graph_exec_) { cudaGraphExecDestroy(graph_exec_); graph_exec_ = nullptr; }
+            drop_graphs();
             n_ = n;
             x_.allocate(n);
             v_.allocate(n);
@@ -292,20 +299,27 @@ private:
         CUDA_CHECK(cudaGetLastError());
     }
 
-    void capture_graph() {
+    cudaGraphExec_t capture_steps(int steps) {
         cudaGraph_t graph = nullptr;
         CUDA_CHECK(cudaStreamBeginCapture(stream_, cudaStreamCaptureModeThreadLocal));
         try {
-            enqueue_step();
+            for (int s = 0; s < steps; ++s) enqueue_step();
         } catch (...) {
             cudaStreamEndCapture(stream_, &graph);
             if (graph) cudaGraphDestroy(graph);
             throw;
         }
         CUDA_CHECK(cudaStreamEndCapture(stream_, &graph));
-        const cudaError_t e = cudaGraphInstantiate(&graph_exec_, graph, 0);
+        cudaGraphExec_t exec = nullptr;
+        const cudaError_t e = cudaGraphInstantiate(&exec, graph, 0);
         cudaGraphDestroy(graph);
         check_cuda(e, "cudaGraphInstantiate");
+        return exec;
+    }
+
+    void drop_graphs() {
+        for (cudaGraphExec_t* g : {&one_step_, &many_steps_})
+            if (*g) { cudaGraphExecDestroy(*g); *g = nullptr; }
     }
 
     SimParams<Real> p_;
@@ -315,7 +329,7 @@ private:
     std::size_t n_ = 0;
     std::int64_t steps_ = 0;
     cudaStream_t stream_ = nullptr;
-    cudaGraphExec_t graph_exec_ = nullptr;
+    cudaGraphExec_t one_step_ = nullptr, many_steps_ = nullptr;
     int sorted_slot_ = 0;
     DeviceBuffer<Real3<Real>> x_, v_;    // state, particle-id order
     DeviceBuffer<Real4<Real>> sx_, sv_;  // cell order; sv_.w holds 1 / rho
