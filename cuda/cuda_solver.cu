@@ -1,9 +1,10 @@
 // CUDA backend. Per step, one job per kernel (after the CUDA samples' `particles`, Green 2008):
-//   1. cell key of each particle (state kept in particle-id order)
+//   1. sort key of each particle: cell and x sub-bin (state kept in particle-id order)
 //   2. radix sort of (key, id) pairs (CUB)
 //   3. cell starts: cell_start[c] = first sorted slot of cell c (binary search, dense array)
 //   4. reorder positions and velocities into cell order (4-vectors: one 16-byte load each)
-//   5. density and pressure of each sorted particle
+//   5. density and pressure of each sorted particle, over neighbour rows pruned to the x window
+//      that can hold neighbours (grid.hpp: the pruning drops only exact-zero terms)
 // The radix sort is stable and the keys come in id order, so a cell's particles are in id order,
 // exactly as on the CPU backend: both sum each particle's neighbours in the same order.
 //   6. forces, integration and walls; the result is scattered back to particle-id order
@@ -92,14 +93,12 @@ __global__ void compute_keys(const Real3<Real>* __restrict__ x, unsigned* __rest
     const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     if (i >= n) return;
     const Real3<Real> xi = x[i];
-    int cx, cy, cz;
-    cell_of(xi.x, xi.y, xi.z, p, cx, cy, cz);
-    keys[i] = cell_key(cx, cy, cz, p);
+    keys[i] = sort_key(xi.x, xi.y, xi.z, p);
     ids[i] = i;
 }
 
-// cell_start[c] = number of sorted keys < c, for c in [0, cells]: empty cells get the start of
-// the next occupied one, so a row of cells is one contiguous range.
+// cell_start[c] = number of particles in cells < c, for c in [0, cells]: empty cells get the
+// start of the next occupied one, so a row of cells is one contiguous range.
 __global__ void find_cell_starts(const unsigned* __restrict__ sorted_keys, unsigned n, unsigned* __restrict__ cell_start,
                                  unsigned cells) {
     const unsigned c = blockIdx.x * blockDim.x + threadIdx.x;
@@ -107,7 +106,7 @@ __global__ void find_cell_starts(const unsigned* __restrict__ sorted_keys, unsig
     unsigned lo = 0, hi = n;
     while (lo < hi) {
         const unsigned mid = (lo + hi) / 2;
-        if (sorted_keys[mid] < c) lo = mid + 1; else hi = mid;
+        if ((sorted_keys[mid] >> kSubBinBits) < c) lo = mid + 1; else hi = mid;
     }
     cell_start[c] = lo;
 }
@@ -127,15 +126,13 @@ __global__ void reorder(const unsigned* __restrict__ sorted_ids, const Real3<Rea
 // Writes rho, p and, into sv[i].w, 1 / rho (this kernel reads only sx, so that is race-free).
 template <class Real>
 __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start,
-                                 Real4<Real>* __restrict__ sv, Real* __restrict__ rho_out, Real* __restrict__ prs_out,
-                                 unsigned n, SimParams<Real> p) {
+                                 const unsigned* __restrict__ sorted_keys, Real4<Real>* __restrict__ sv,
+                                 Real* __restrict__ rho_out, Real* __restrict__ prs_out, unsigned n, SimParams<Real> p) {
     const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     if (i >= n) return;
     const Real4<Real> xi = sx[i];
-    int cx, cy, cz;
-    cell_of(xi.x, xi.y, xi.z, p, cx, cy, cz);
     Real w = 0;
-    for_each_neighbour_row(cx, cy, cz, p, cell_start, [&](unsigned b, unsigned e) {
+    for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, sorted_keys, [&](unsigned b, unsigned e) {
         for (unsigned j = b; j < e; ++j) {
             const Real4<Real> xj = sx[j];
             accumulate_density(w, norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), p);
@@ -150,16 +147,15 @@ __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsig
 template <class Real>
 __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv,
                                  const Real* __restrict__ prs, const unsigned* __restrict__ cell_start,
-                                 const unsigned* __restrict__ sorted_ids, Real3<Real>* __restrict__ x,
-                                 Real3<Real>* __restrict__ v, unsigned n, SimParams<Real> p) {
+                                 const unsigned* __restrict__ sorted_keys, const unsigned* __restrict__ sorted_ids,
+                                 Real3<Real>* __restrict__ x, Real3<Real>* __restrict__ v, unsigned n,
+                                 SimParams<Real> p) {
     const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     if (i >= n) return;
     const Real4<Real> xi = sx[i], vi = sv[i];
     const Real pi = prs[i];
-    int cx, cy, cz;
-    cell_of(xi.x, xi.y, xi.z, p, cx, cy, cz);
     Real fx = 0, fy = 0, fz = 0;
-    for_each_neighbour_row(cx, cy, cz, p, cell_start, [&](unsigned b, unsigned e) {
+    for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, sorted_keys, [&](unsigned b, unsigned e) {
         for (unsigned j = b; j < e; ++j) {
             const Real4<Real> xj = sx[j], vj = sv[j];
             accumulate_force(fx, fy, fz, xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vj.x - vi.x, vj.y - vi.y, vj.z - vi.z,
@@ -187,6 +183,7 @@ public:
         CUDA_CHECK(cudaStreamCreateWithFlags(&stream_, cudaStreamNonBlocking));
         key_bits_ = 1;
         while ((1ull << key_bits_) < cells_) ++key_bits_;
+        key_bits_ += kSubBinBits;
         cell_start_.allocate(cells_ + 1);
         load(positions, velocities, n);
     }
@@ -281,12 +278,13 @@ private:
         // CUB picks the output buffer by the number of passes, which depends only on n and key_bits_,
         // so it is the same at every replay of the captured graph.
         sorted_slot_ = k.selector;
+        sorted_keys_ = k.Current();
         find_cell_starts<<<blocks_for(cells_ + 1), kBlock, 0, stream_>>>(k.Current(), n, cell_start_.get(), cells_);
         CUDA_CHECK(cudaGetLastError());
         reorder<Real><<<blocks_for(n), kBlock, 0, stream_>>>(v.Current(), x_.get(), v_.get(), sx_.get(), sv_.get(), n);
         CUDA_CHECK(cudaGetLastError());
-        density_pressure<Real><<<blocks_for(n), kBlock, 0, stream_>>>(sx_.get(), cell_start_.get(), sv_.get(),
-                                                                      rho_.get(), prs_.get(), n, p_);
+        density_pressure<Real><<<blocks_for(n), kBlock, 0, stream_>>>(sx_.get(), cell_start_.get(), sorted_keys_,
+                                                                      sv_.get(), rho_.get(), prs_.get(), n, p_);
         CUDA_CHECK(cudaGetLastError());
     }
 
@@ -294,8 +292,8 @@ private:
         enqueue_sort_and_density();
         const unsigned n = unsigned(n_);
         forces_integrate<Real><<<blocks_for(n), kBlock, 0, stream_>>>(sx_.get(), sv_.get(), prs_.get(),
-                                                                      cell_start_.get(), sorted_ids(), x_.get(),
-                                                                      v_.get(), n, p_);
+                                                                      cell_start_.get(), sorted_keys_, sorted_ids(),
+                                                                      x_.get(), v_.get(), n, p_);
         CUDA_CHECK(cudaGetLastError());
     }
 
@@ -331,6 +329,7 @@ private:
     cudaStream_t stream_ = nullptr;
     cudaGraphExec_t one_step_ = nullptr, many_steps_ = nullptr;
     int sorted_slot_ = 0;
+    const unsigned* sorted_keys_ = nullptr;
     DeviceBuffer<Real3<Real>> x_, v_;    // state, particle-id order
     DeviceBuffer<Real4<Real>> sx_, sv_;  // cell order; sv_.w holds 1 / rho
     DeviceBuffer<Real> rho_, prs_;       // cell order

@@ -127,14 +127,17 @@ PYBIND11_MODULE(_core, m) {
         return py::make_tuple(w, g, l);
     }, "W_poly6(r), grad W_spiky / r_vec and lap W_viscosity at each r, as the core computes them");
     m.def("probe_grid_pairs", [](const SceneConfig& cfg, py::array_t<double, py::array::c_style | py::array::forcecast> x,
-                                 const std::string& precision) {
+                                 const std::string& precision, bool pruned) {
         if (x.ndim() != 2 || x.shape(1) != 3) throw py::value_error("positions must have shape (n, 3)");
         auto pairs = (precision == "float64" ? probe_grid_pairs<double> : probe_grid_pairs<float>)(
-            cfg, x.data(), std::size_t(x.shape(0)));
+            cfg, x.data(), std::size_t(x.shape(0)), pruned);
         py::array_t<std::uint32_t> out({py::ssize_t(pairs.size() / 2), py::ssize_t(2)});
         std::copy(pairs.begin(), pairs.end(), out.mutable_data());
         return out;
-    }, "pairs (i < j) closer than h, found through the neighbour grid");
+    }, py::arg("config"), py::arg("positions"), py::arg("precision"), py::arg("pruned") = false,
+       "pairs (i < j) closer than h, found through the neighbour grid (pruned: the CUDA kernels' pruned rows)");
+    m.attr("MAX_GRID_CELLS") = kMaxGridCells;
+    m.attr("CELL_OVERSIZE") = kCellOversize;
 
     m.def("cuda_usable", []() {
         std::string why;

@@ -1,5 +1,5 @@
-// CPU backend. State in particle-id order (Eigen columns); each step a stable counting sort by
-// cell (particles of a cell stay in id order, as on the GPU), a gather into cell order, and two
+// CPU backend. State in particle-id order (Eigen columns); each step a stable sort by cell and x
+// sub-bin (grid.hpp; the same order as the GPU's), a gather into that order, and two
 // passes over the cells. Each pass takes a cell's particles kLanes at a time and vectorises
 // across them (OpenMP SIMD), visiting neighbours j one by one in the shared grid order: every
 // particle's sum runs in the same order as the CUDA backend's, so the two agree bit for bit.
@@ -64,7 +64,7 @@ public:
     std::vector<std::pair<std::string, std::size_t>> memory() const override {
         const std::size_t n = order_.size();
         return {{"state", n * 15 * sizeof(Real)},
-                {"sort", n * 2 * sizeof(unsigned) + fill_.size() * sizeof(unsigned)},
+                {"sort", n * 3 * sizeof(unsigned) + fill_.size() * sizeof(unsigned)},
                 {"grid", cell_start_.size() * sizeof(unsigned)}};
     }
 
@@ -78,26 +78,31 @@ private:
             vx_[i] = velocities[3 * i]; vy_[i] = velocities[3 * i + 1]; vz_[i] = velocities[3 * i + 2];
         }
         keys_.resize(n);
+        by_bin_.resize(n);
         order_.resize(n);
         // the state's densities and pressures, so that a fresh solver reports them before any step
         sort_by_cell();
         density_and_pressure();
     }
 
-    // Stable counting sort by cell key in id order, then gather the state into cell order.
+    // Sort by (cell, x sub-bin, id): two stable counting sorts (by sub-bin, then by cell) from
+    // id order, as the GPU's radix sort orders them; then gather the state into that order.
     void sort_by_cell() {
         const std::int64_t n = std::int64_t(order_.size());
-        std::fill(cell_start_.begin(), cell_start_.end(), 0u);
 #pragma omp parallel for schedule(static)
-        for (std::int64_t i = 0; i < n; ++i) {
-            int cx, cy, cz;
-            cell_of(x_[i], y_[i], z_[i], p_, cx, cy, cz);
-            keys_[std::size_t(i)] = cell_key(cx, cy, cz, p_);
-        }
-        for (std::int64_t i = 0; i < n; ++i) ++cell_start_[keys_[std::size_t(i)] + 1];
+        for (std::int64_t i = 0; i < n; ++i) keys_[std::size_t(i)] = sort_key(x_[i], y_[i], z_[i], p_);
+        unsigned bins[kSubBins + 1] = {0};
+        for (std::int64_t i = 0; i < n; ++i) ++bins[(keys_[std::size_t(i)] & (kSubBins - 1)) + 1];
+        for (int b = 1; b <= kSubBins; ++b) bins[b] += bins[b - 1];
+        for (std::int64_t i = 0; i < n; ++i) by_bin_[bins[keys_[std::size_t(i)] & (kSubBins - 1)]++] = std::uint32_t(i);
+        std::fill(cell_start_.begin(), cell_start_.end(), 0u);
+        for (std::int64_t i = 0; i < n; ++i) ++cell_start_[(keys_[std::size_t(i)] >> kSubBinBits) + 1];
         for (std::size_t c = 1; c < cell_start_.size(); ++c) cell_start_[c] += cell_start_[c - 1];
         fill_ = cell_start_;
-        for (std::int64_t i = 0; i < n; ++i) order_[fill_[keys_[std::size_t(i)]]++] = std::uint32_t(i);
+        for (std::int64_t s = 0; s < n; ++s) {
+            const std::uint32_t id = by_bin_[std::size_t(s)];
+            order_[fill_[keys_[id] >> kSubBinBits]++] = id;
+        }
 #pragma omp parallel for schedule(static)
         for (std::int64_t s = 0; s < n; ++s) {
             const std::uint32_t id = order_[std::size_t(s)];
@@ -201,6 +206,7 @@ private:
     Column x_, y_, z_, vx_, vy_, vz_;                           // state, particle-id order
     Column sx_, sy_, sz_, svx_, svy_, svz_, rho_, inv_rho_, prs_;  // cell order, this step
     std::vector<std::uint32_t> order_;                          // cell-order slot -> particle id
+    std::vector<std::uint32_t> by_bin_;                         // ids ordered by x sub-bin (first sort pass)
     std::vector<unsigned> keys_, fill_;
     std::vector<unsigned> cell_start_;
     std::int64_t steps_ = 0;

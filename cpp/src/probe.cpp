@@ -20,43 +20,48 @@ void probe_kernels(const SceneConfig& scene, const double* r, std::size_t n, dou
 }
 
 template <class Real>
-std::vector<std::uint32_t> probe_grid_pairs(const SceneConfig& scene, const double* positions, std::size_t n) {
+std::vector<std::uint32_t> probe_grid_pairs(const SceneConfig& scene, const double* positions, std::size_t n,
+                                            bool pruned) {
     const SimParams<Real> p = make_params<Real>(scene);
     const std::size_t cells = std::size_t(make_grid_shape(scene).cells());
     std::vector<Real> x(n), y(n), z(n);
-    std::vector<unsigned> key(n), start(cells + 1, 0), order(n);
+    std::vector<unsigned> key(n), order(n), start(cells + 1, 0);
     for (std::size_t i = 0; i < n; ++i) {
         x[i] = Real(positions[3 * i]); y[i] = Real(positions[3 * i + 1]); z[i] = Real(positions[3 * i + 2]);
-        int cx, cy, cz;
-        cell_of(x[i], y[i], z[i], p, cx, cy, cz);
-        key[i] = cell_key(cx, cy, cz, p);
-        ++start[key[i] + 1];
+        key[i] = sort_key(x[i], y[i], z[i], p);
+        order[i] = unsigned(i);
+        ++start[(key[i] >> kSubBinBits) + 1];
     }
+    std::stable_sort(order.begin(), order.end(), [&](unsigned a, unsigned b) { return key[a] < key[b]; });
     for (std::size_t c = 1; c <= cells; ++c) start[c] += start[c - 1];
-    std::vector<unsigned> fill(start);
-    for (std::size_t i = 0; i < n; ++i) order[fill[key[i]]++] = unsigned(i);
+    std::vector<unsigned> sorted_keys(n);
+    for (std::size_t s = 0; s < n; ++s) sorted_keys[s] = key[order[s]];
     std::vector<std::uint32_t> pairs;
     for (std::size_t s = 0; s < n; ++s) {
         const unsigned i = order[s];
-        int cx, cy, cz;
-        cell_of(x[i], y[i], z[i], p, cx, cy, cz);
-        for_each_neighbour_row(cx, cy, cz, p, start.data(), [&](unsigned b, unsigned e) {
+        auto visit = [&](unsigned b, unsigned e) {
             for (unsigned t = b; t < e; ++t) {
                 const unsigned j = order[t];
-                const Real dx = x[i] - x[j], dy = y[i] - y[j], dz = z[i] - z[j];
-                if (i < j && dx * dx + dy * dy + dz * dz < p.kernel.h2) {
+                if (i < j && norm2(x[i] - x[j], y[i] - y[j], z[i] - z[j]) < p.kernel.h2) {
                     pairs.push_back(i);
                     pairs.push_back(j);
                 }
             }
-        });
+        };
+        if (pruned) {
+            for_each_pruned_row(x[i], y[i], z[i], p, start.data(), sorted_keys.data(), visit);
+        } else {
+            int cx, cy, cz;
+            cell_of(x[i], y[i], z[i], p, cx, cy, cz);
+            for_each_neighbour_row(cx, cy, cz, p, start.data(), visit);
+        }
     }
     return pairs;
 }
 
 template void probe_kernels<float>(const SceneConfig&, const double*, std::size_t, double*, double*, double*);
 template void probe_kernels<double>(const SceneConfig&, const double*, std::size_t, double*, double*, double*);
-template std::vector<std::uint32_t> probe_grid_pairs<float>(const SceneConfig&, const double*, std::size_t);
-template std::vector<std::uint32_t> probe_grid_pairs<double>(const SceneConfig&, const double*, std::size_t);
+template std::vector<std::uint32_t> probe_grid_pairs<float>(const SceneConfig&, const double*, std::size_t, bool);
+template std::vector<std::uint32_t> probe_grid_pairs<double>(const SceneConfig&, const double*, std::size_t, bool);
 
 }  // namespace sphcore

@@ -115,12 +115,16 @@ void test_grid_pairs_match_brute_force() {
             for (unsigned j = i + 1; j < m; ++j) {
                 const float dx = float(x[3 * i]) - float(x[3 * j]), dy = float(x[3 * i + 1]) - float(x[3 * j + 1]),
                             dz = float(x[3 * i + 2]) - float(x[3 * j + 2]);
-                if (dx * dx + dy * dy + dz * dz < float(h * h)) want.insert({i, j});
+                if (norm2(dx, dy, dz) < float(h * h)) want.insert({i, j});
             }
-        const auto pairs = probe_grid_pairs<float>(s, x.data(), m);
-        for (std::size_t p = 0; p < pairs.size(); p += 2) got.insert({pairs[p], pairs[p + 1]});
-        check(got == want && pairs.size() / 2 == want.size(),
-              "grid pairs equal brute force, trial " + std::to_string(trial) + " (" + std::to_string(want.size()) + " pairs)");
+        for (bool pruned : {false, true}) {
+            const auto pairs = probe_grid_pairs<float>(s, x.data(), m, pruned);
+            got.clear();
+            for (std::size_t p = 0; p < pairs.size(); p += 2) got.insert({pairs[p], pairs[p + 1]});
+            check(got == want && pairs.size() / 2 == want.size(),
+                  std::string(pruned ? "pruned " : "") + "grid pairs equal brute force, trial " + std::to_string(trial) +
+                      " (" + std::to_string(want.size()) + " pairs)");
+        }
     }
 }
 

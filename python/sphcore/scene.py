@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _core
 from .errors import SceneError
 
 PRECISIONS = ("float32", "float64")
@@ -124,6 +125,7 @@ class Scene:
             rng = np.random.default_rng(self.seed)
             spacing = np.concatenate([np.full(b.n_particles, b.spacing) for b in self.blocks])
             positions += rng.uniform(-self.jitter, self.jitter, positions.shape) * spacing[:, None]
+        if self.walls:  # jitter, and rounding of a block that ends on a face
             np.clip(positions, self.box_min, self.box_max, out=positions)
         return positions, velocities
 
@@ -174,44 +176,44 @@ def _from_mapping(table: dict, where: str) -> Scene:
     if not isinstance(blocks, (list, tuple)):
         raise SceneError(f"{where}: field 'block' must be an array of tables ([[block]]), got {blocks!r}")
     kwargs: dict[str, Any] = {}
-    for key, value in table.items():
-        if key == "camera":
-            kwargs[key] = _sub(Camera, value, "camera", where)
-        elif key == "light":
-            kwargs[key] = _sub(Light, value, "light", where)
-        else:
-            kwargs[key] = value
-    kwargs["blocks"] = tuple(_block(b, i, where) for i, b in enumerate(blocks))
     try:
+        for key, value in table.items():
+            if key == "camera":
+                kwargs[key] = _sub(Camera, value, "camera")
+            elif key == "light":
+                kwargs[key] = _sub(Light, value, "light")
+            else:
+                kwargs[key] = value
+        kwargs["blocks"] = tuple(_block(b, i) for i, b in enumerate(blocks))
         return Scene(**kwargs)
     except SceneError as e:
         raise SceneError(f"{where}: {e}") from None
 
 
-def _sub(cls, value, name: str, where: str):
+def _sub(cls, value, name: str):
     if isinstance(value, cls):
         return value
     if not isinstance(value, dict):
-        raise SceneError(f"{where}: field '{name}' must be a table, got {value!r}")
+        raise SceneError(f"field '{name}' must be a table, got {value!r}")
     allowed = {f.name for f in dataclasses.fields(cls)}
     for k in value:
         if k not in allowed:
-            raise SceneError(f"{where}: unknown field '{name}.{k}'; allowed: {', '.join(sorted(allowed))}")
+            raise SceneError(f"unknown field '{name}.{k}'; allowed: {', '.join(sorted(allowed))}")
     return cls(**value)
 
 
-def _block(b, i: int, where: str) -> Block:
+def _block(b, i: int) -> Block:
     if isinstance(b, Block):
         return b
     if not isinstance(b, dict):
-        raise SceneError(f"{where}: block {i} must be a table with min, count, spacing, got {b!r}")
+        raise SceneError(f"block {i} must be a table with min, count, spacing, got {b!r}")
     allowed = {"min", "count", "spacing", "velocity"}
     for k in b:
         if k not in allowed:
-            raise SceneError(f"{where}: unknown field 'block[{i}].{k}'; allowed: {', '.join(sorted(allowed))}")
+            raise SceneError(f"unknown field 'block[{i}].{k}'; allowed: {', '.join(sorted(allowed))}")
     for k in ("min", "count", "spacing"):
         if k not in b:
-            raise SceneError(f"{where}: block[{i}] lacks the field '{k}'")
+            raise SceneError(f"block[{i}] lacks the field '{k}' (a block needs min, count and spacing)")
     return Block(
         min=_vec3(b["min"], f"block[{i}].min"),
         count=_count3(b["count"], f"block[{i}].count"),
@@ -293,9 +295,11 @@ def _validate(s: Scene) -> None:
     for a in range(3):
         if s.box_max[a] <= s.box_min[a]:
             raise SceneError(f"field 'box_max' must exceed 'box_min' on every axis, got box_min={list(s.box_min)} box_max={list(s.box_max)}")
-    cells = np.prod([max(1, math.ceil((s.box_max[a] - s.box_min[a]) / s.smoothing_radius)) for a in range(3)], dtype=float)
-    if cells > 2**27:
-        raise SceneError(f"the box spans {cells:.3g} grid cells of edge smoothing_radius={s.smoothing_radius}; at most {2**27} are allowed: shrink the box or raise smoothing_radius")
+    cell = s.smoothing_radius * _core.CELL_OVERSIZE
+    cells = np.prod([max(1, math.ceil((s.box_max[a] - s.box_min[a]) / cell)) for a in range(3)], dtype=float)
+    if cells > _core.MAX_GRID_CELLS:
+        raise SceneError(f"the box spans {cells:.3g} grid cells of edge smoothing_radius={s.smoothing_radius}; "
+                         f"at most {_core.MAX_GRID_CELLS} are allowed: shrink the box or raise smoothing_radius")
     _set(s, "jitter", _number(s.jitter, "jitter"))
     if not 0.0 <= s.jitter < 0.5:
         raise SceneError(f"field 'jitter' must be in [0, 0.5) (a fraction of the spacing), got {s.jitter!r}")
@@ -303,12 +307,14 @@ def _validate(s: Scene) -> None:
         raise SceneError(f"field 'seed' must be an integer >= 0, got {s.seed!r}")
     if not isinstance(s.blocks, tuple) or not s.blocks:
         raise SceneError("a scene needs at least one [[block]] of particles (zero particles given)")
+    # a block may end on a face up to rounding of min + spacing * (count - 1)
+    slack = 1e-9 * max(s.box_max[a] - s.box_min[a] for a in range(3))
     for i, b in enumerate(s.blocks):
         if not isinstance(b, Block):
             raise SceneError(f"block[{i}] must be a Block, got {b!r}")
         hi = b.max
         for a in range(3):
-            if s.walls and (b.min[a] < s.box_min[a] or hi[a] > s.box_max[a]):
+            if s.walls and (b.min[a] < s.box_min[a] - slack or hi[a] > s.box_max[a] + slack):
                 raise SceneError(f"block[{i}] spans {list(b.min)}..{[round(x, 9) for x in hi]}, outside the box {list(s.box_min)}..{list(s.box_max)}")
     _validate_camera(s.camera)
     _set(s.light, "position", _vec3(s.light.position, "light.position"))

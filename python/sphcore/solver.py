@@ -51,7 +51,18 @@ def _state_array(value, name: str, dtype, n: int | None) -> np.ndarray:
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise ValueError(f"{name} must be finite: particle {i} has {a[i].tolist()} ({int(bad.sum())} such particles)")
-    return np.ascontiguousarray(a, dtype=dtype)
+    return _in_precision(a, name, dtype)
+
+
+def _in_precision(a: np.ndarray, name: str, dtype) -> np.ndarray:
+    """`a` as a C-contiguous array of `dtype`, or a ValueError if a value overflows it."""
+    with np.errstate(over="ignore"):
+        out = np.ascontiguousarray(a, dtype=dtype)
+    bad = ~np.isfinite(out).all(axis=1)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{name} must be representable in {np.dtype(dtype).name}: particle {i} has {a[i].tolist()}")
+    return out
 
 
 class Solver:
@@ -95,16 +106,17 @@ class Solver:
         self._core.set_state(x, v)
 
     def _checked_positions(self, positions) -> np.ndarray:
-        # checked in float64: a face coordinate may round outwards in float32 (the walls round inwards)
         x = _state_array(positions, "positions", np.float64, None)
         if self.scene.walls:
             lo, hi = np.asarray(self.scene.box_min), np.asarray(self.scene.box_max)
-            outside = ((x < lo) | (x > hi)).any(axis=1)
+            # a face given in the solver's precision may round outwards; the walls put it back
+            slack = 2 * np.finfo(self._dtype).eps * np.abs(np.concatenate([lo, hi])).max()
+            outside = ((x < lo - slack) | (x > hi + slack)).any(axis=1)
             if outside.any():
                 i = int(np.flatnonzero(outside)[0])
                 raise ValueError(f"positions must lie inside the box {lo.tolist()}..{hi.tolist()}: "
                                  f"particle {i} is at {x[i].tolist()} ({int(outside.sum())} outside)")
-        return np.ascontiguousarray(x, dtype=self._dtype)
+        return _in_precision(x, "positions", self._dtype)
 
     # --- state (copies, in particle order) -----------------------------------------------------
     @property

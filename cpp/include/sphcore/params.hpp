@@ -27,26 +27,37 @@ struct SceneConfig {
     double box_max[3] = {1.0, 1.0, 1.0};
 };
 
-// Uniform grid, cell edge = h, over the box. Cells are numbered x fastest, so the three cells
+// The cell edge is h enlarged by 1/1024: the cell of x is computed as (x - origin) / cell with
+// rounding, and two points closer than h must never land two cells apart. The slack covers the
+// rounding of that coordinate (a few ulps) up to thousands of cells along an axis in float.
+constexpr double kCellOversize = 1.0 + 1.0 / 1024.0;
+
+inline double cell_edge(const SceneConfig& s) { return s.smoothing_radius * kCellOversize; }
+
+// Uniform grid, cell edge = cell_edge() (just over h), over the box. Cells are numbered x fastest, so the three cells
 // (cx-1..cx+1, cy, cz) of a neighbourhood row are contiguous in cell order.
 struct GridShape {
     int nx, ny, nz;
     std::int64_t cells() const { return std::int64_t(nx) * ny * nz; }
 };
 
-// Largest grid we allocate: the cell-start array costs 4 bytes a cell.
-constexpr std::int64_t kMaxGridCells = std::int64_t(1) << 27;
+// Sub-bins along x within a cell: particles are sorted by (cell, x sub-bin, id), so each row of
+// cells is sorted by x to 1/kSubBins of a cell (grid.hpp prunes rows with it).
+constexpr int kSubBinBits = 8;
+constexpr int kSubBins = 1 << kSubBinBits;
+// Largest grid: cell key and sub-bin share one 32-bit sort key.
+constexpr std::int64_t kMaxGridCells = std::int64_t(1) << (32 - kSubBinBits);
 
 inline GridShape make_grid_shape(const SceneConfig& s) {
     GridShape g{};
     int* dims[3] = {&g.nx, &g.ny, &g.nz};
     for (int a = 0; a < 3; ++a) {
-        const double n = std::ceil((s.box_max[a] - s.box_min[a]) / s.smoothing_radius);
+        const double n = std::ceil((s.box_max[a] - s.box_min[a]) / cell_edge(s));
         *dims[a] = n < 1.0 ? 1 : int(n > 1e9 ? 1e9 : n);
     }
     if (double(g.nx) * g.ny * g.nz > double(kMaxGridCells))
         throw std::invalid_argument("the box spans " + std::to_string(double(g.nx) * g.ny * g.nz) +
-                                    " grid cells of edge smoothing_radius; at most " +
+                                    " grid cells of edge smoothing_radius (x 1+1/1024); at most " +
                                     std::to_string(kMaxGridCells) +
                                     " are allowed: shrink the box or raise smoothing_radius");
     return g;
@@ -92,7 +103,7 @@ SimParams<Real> make_params(const SceneConfig& s) {
     p.walls = s.walls;
     const GridShape g = make_grid_shape(s);
     p.grid_origin = p.box_min;
-    p.inv_cell = Real(1.0 / s.smoothing_radius);
+    p.inv_cell = Real(1.0 / cell_edge(s));
     p.nx = g.nx;
     p.ny = g.ny;
     p.nz = g.nz;

@@ -14,8 +14,10 @@ template <class Real>
 void probe_kernels(const SceneConfig& scene, const double* r, std::size_t n, double* w, double* grad_over_r,
                    double* lap);
 
-// All pairs (i < j) with |x_i - x_j| < h found through the grid's neighbourhood rows.
+// All pairs (i < j) with |x_i - x_j| < h found through the grid's neighbourhood rows, after the
+// backends' sort by (cell, x sub-bin, id); `pruned` searches the pruned rows (as the CUDA kernels do).
 template <class Real>
-std::vector<std::uint32_t> probe_grid_pairs(const SceneConfig& scene, const double* positions, std::size_t n);
+std::vector<std::uint32_t> probe_grid_pairs(const SceneConfig& scene, const double* positions, std::size_t n,
+                                            bool pruned);
 
 }  // namespace sphcore
