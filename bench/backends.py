@@ -1,5 +1,6 @@
-"""CPU and CUDA side by side: the seed's table (125 and 1,000 particles, 1,000 frames of one step),
-then ms/step, particle-steps/s, neighbours per particle and bytes per particle at larger sizes.
+"""CPU and CUDA side by side: the seed's table (125 and 1,000 particles, 1,000 frames of one step,
+each frame a separate step(1) call as the seed's loop did), then ms/step from batched step(n) calls,
+particle-steps/s, neighbours per particle and bytes per particle at larger sizes.
 
     python bench/backends.py [--sizes 10000,100000,1000000] [--backends cpu,cuda] [--no-append]
 
@@ -55,7 +56,8 @@ def time_steps(sim: sphcore.Solver, seconds: float, min_steps: int = 3) -> tuple
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--sizes", default="10000,100000,1000000,4000000")
+    ap.add_argument("--sizes", default="1000,10000,100000,1000000,4000000",
+                    help="particle counts; 1000 is the seed cube itself, the others water blocks")
     ap.add_argument("--backends", default="cpu,cuda")
     ap.add_argument("--cpu-max", type=int, default=1_000_000, help="largest size run on the CPU")
     ap.add_argument("--seconds", type=float, default=2.0, help="time budget per measurement")
@@ -89,7 +91,7 @@ def main(argv=None) -> int:
     # --- sizes ---
     rows = []
     for n in (int(s) for s in args.sizes.split(",")):
-        scene = block_scene(n)
+        scene = sphcore.load_scene("seed_cube") if n == 1000 else block_scene(n)
         nb = neighbours_per_particle(scene) if scene.n_particles <= 1_000_000 else float("nan")
         for b in backends:
             if b == "cpu" and scene.n_particles > args.cpu_max:
@@ -98,12 +100,13 @@ def main(argv=None) -> int:
             sim.step(20)
             ms, steps = time_steps(sim, args.seconds)
             mem = sim.memory()
-            rows.append([b, f"{scene.n_particles:,}", f"{ms:.4f}", f"{scene.n_particles / ms * 1e3:.3e}",
+            threads = info["openmp_threads"] if b == "cpu" else "-"
+            rows.append([b, scene.name, threads, f"{scene.n_particles:,}", f"{ms:.4f}", f"{scene.n_particles / ms * 1e3:.3e}",
                          f"{nb:.1f}", f"{(mem['state']) / scene.n_particles:.0f}",
                          f"{(mem['sort'] + mem['grid']) / scene.n_particles:.0f}", steps])
             print(f"{b:5s} n={scene.n_particles:>9,} {ms:9.4f} ms/step", flush=True)
     table = report.markdown_table(
-        ["backend", "particles", "ms/step", "particle-steps/s", "neighbours/particle", "state B/particle",
+        ["backend", "scene", "threads", "particles", "ms/step", "particle-steps/s", "neighbours/particle", "state B/particle",
          "sort+grid B/particle", "steps timed"], rows)
     out = "Seed table (one step per frame):\n\n" + seed_table + "\n\nScaling:\n\n" + table
     print(devices)
