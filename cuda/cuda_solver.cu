@@ -1,13 +1,13 @@
-// CUDA backend. Per step, one job per kernel (after the CUDA samples' `particles`, Green 2008):
-//   1. sort key of each particle: cell and x sub-bin (state kept in particle-id order)
-//   2. radix sort of (key, id) pairs (CUB)
-//   3. cell starts: cell_start[c] = first sorted slot of cell c (binary search, dense array)
-//   4. reorder positions and velocities into cell order (4-vectors: one 16-byte load each)
-//   5. density and pressure of each sorted particle, over neighbour rows pruned to the x window
+// CUDA backend. Per step (after the CUDA samples' `particles`, Green 2008):
+//   1. radix sort of (key, id) pairs (CUB); the key is the cell and x sub-bin of a particle
+//   2. cell starts (binary search, a dense array) and the reorder of positions and velocities
+//      into cell order (4-vectors: one 16-byte load each), in one launch
+//   3. density and pressure of each sorted particle, over neighbour rows pruned to the x window
 //      that can hold neighbours (grid.hpp: the pruning drops only exact-zero terms)
-// The radix sort is stable and the keys come in id order, so a cell's particles are in id order,
-// exactly as on the CPU backend: both sum each particle's neighbours in the same order.
-//   6. forces, integration and walls; the result is scattered back to particle-id order
+//   4. forces, integration and walls; the result is scattered back to particle-id order, with
+//      the sort keys of the next step
+// The radix sort is stable and its input is in id order, so particles of equal key are in id
+// order, exactly as on the CPU backend: both sum each particle's neighbours in the same order.
 // Steps are captured in CUDA graphs (one of a single step, one of kStepsPerGraph steps) and
 // replayed; step(n) does no host round trip and synchronises once at the end.
 // Physics: cpp/include/sphcore/stages.hpp, shared with the CPU backend.
@@ -87,6 +87,8 @@ inline unsigned blocks_for(std::size_t n) { return unsigned((n + kBlock - 1) / k
 
 // --- kernels --------------------------------------------------------------------------------
 
+// Sort keys of the state, and the identity permutation the sort carries along (load only: each
+// step's force kernel writes the keys of the next).
 template <class Real>
 __global__ void compute_keys(const Real3<Real>* __restrict__ x, unsigned* __restrict__ keys,
                              unsigned* __restrict__ ids, unsigned n, SimParams<Real> p) {
@@ -97,30 +99,30 @@ __global__ void compute_keys(const Real3<Real>* __restrict__ x, unsigned* __rest
     ids[i] = i;
 }
 
-// cell_start[c] = number of particles in cells < c, for c in [0, cells]: empty cells get the
-// start of the next occupied one, so a row of cells is one contiguous range.
-__global__ void find_cell_starts(const unsigned* __restrict__ sorted_keys, unsigned n, unsigned* __restrict__ cell_start,
-                                 unsigned cells) {
-    const unsigned c = blockIdx.x * blockDim.x + threadIdx.x;
-    if (c > cells) return;
-    unsigned lo = 0, hi = n;
-    while (lo < hi) {
-        const unsigned mid = (lo + hi) / 2;
-        if ((sorted_keys[mid] >> kSubBinBits) < c) lo = mid + 1; else hi = mid;
-    }
-    cell_start[c] = lo;
-}
-
+// Two jobs in one launch (both read only the sort's output):
+//  - thread c <= cells: cell_start[c] = number of particles in cells < c, so that empty cells get
+//    the start of the next occupied one and a row of cells is one contiguous range;
+//  - thread i < n: gather particle sorted_ids[i] into cell order (4-vectors, one 16-byte store each).
 template <class Real>
-__global__ void reorder(const unsigned* __restrict__ sorted_ids, const Real3<Real>* __restrict__ x,
-                        const Real3<Real>* __restrict__ v, Real4<Real>* __restrict__ sx, Real4<Real>* __restrict__ sv,
-                        unsigned n) {
-    const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
-    if (i >= n) return;
-    const unsigned id = sorted_ids[i];
-    const Real3<Real> xi = x[id], vi = v[id];
-    sx[i] = {xi.x, xi.y, xi.z, Real(0)};
-    sv[i] = {vi.x, vi.y, vi.z, Real(0)};
+__global__ void cell_starts_and_reorder(const unsigned* __restrict__ sorted_keys, const unsigned* __restrict__ sorted_ids,
+                                        const Real3<Real>* __restrict__ x, const Real3<Real>* __restrict__ v,
+                                        unsigned* __restrict__ cell_start, Real4<Real>* __restrict__ sx,
+                                        Real4<Real>* __restrict__ sv, unsigned n, unsigned cells) {
+    const unsigned t = blockIdx.x * blockDim.x + threadIdx.x;
+    if (t <= cells) {
+        unsigned lo = 0, hi = n;
+        while (lo < hi) {
+            const unsigned mid = (lo + hi) / 2;
+            if ((sorted_keys[mid] >> kSubBinBits) < t) lo = mid + 1; else hi = mid;
+        }
+        cell_start[t] = lo;
+    }
+    if (t < n) {
+        const unsigned id = sorted_ids[t];
+        const Real3<Real> xi = x[id], vi = v[id];
+        sx[t] = {xi.x, xi.y, xi.z, Real(0)};
+        sv[t] = {vi.x, vi.y, vi.z, Real(0)};
+    }
 }
 
 // Writes rho, p and, into sv[i].w, 1 / rho (this kernel reads only sx, so that is race-free).
@@ -148,8 +150,8 @@ template <class Real>
 __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv,
                                  const Real* __restrict__ prs, const unsigned* __restrict__ cell_start,
                                  const unsigned* __restrict__ sorted_keys, const unsigned* __restrict__ sorted_ids,
-                                 Real3<Real>* __restrict__ x, Real3<Real>* __restrict__ v, unsigned n,
-                                 SimParams<Real> p) {
+                                 Real3<Real>* __restrict__ x, Real3<Real>* __restrict__ v,
+                                 unsigned* __restrict__ next_keys, unsigned n, SimParams<Real> p) {
     const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     if (i >= n) return;
     const Real4<Real> xi = sx[i], vi = sv[i];
@@ -167,6 +169,7 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
     const unsigned id = sorted_ids[i];
     x[id] = {xn.x, xn.y, xn.z};
     v[id] = {vn.x, vn.y, vn.z};
+    next_keys[id] = sort_key(xn.x, xn.y, xn.z, p);
 }
 
 __global__ void probe_kernel() {}
@@ -235,7 +238,7 @@ public:
     std::vector<std::pair<std::string, std::size_t>> memory() const override {
         const std::size_t state = (x_.size() + v_.size()) * sizeof(Real3<Real>) +
                                   (sx_.size() + sv_.size()) * sizeof(Real4<Real>) + (rho_.size() + prs_.size()) * sizeof(Real);
-        const std::size_t sort = (keys_[0].size() + keys_[1].size() + ids_[0].size() + ids_[1].size()) * sizeof(unsigned) +
+        const std::size_t sort = (keys_in_.size() + keys_out_.size() + ids_in_.size() + ids_out_.size()) * sizeof(unsigned) +
                                  sort_temp_.size();
         return {{"state", state}, {"sort", sort}, {"grid", cell_start_.size() * sizeof(unsigned)}};
     }
@@ -253,47 +256,44 @@ private:
             sv_.allocate(n);
             rho_.allocate(n);
             prs_.allocate(n);
-            for (DeviceBuffer<unsigned>* b : {&keys_[0], &keys_[1], &ids_[0], &ids_[1]}) b->allocate(n);
+            for (DeviceBuffer<unsigned>* b : {&keys_in_, &keys_out_, &ids_in_, &ids_out_}) b->allocate(n);
             std::size_t temp_bytes = 0;
-            cub::DoubleBuffer<unsigned> k(keys_[0].get(), keys_[1].get()), v(ids_[0].get(), ids_[1].get());
-            CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp_bytes, k, v, int(n), 0, key_bits_, stream_));
+            CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp_bytes, keys_in_.get(), keys_out_.get(),
+                                                       ids_in_.get(), ids_out_.get(), int(n), 0, key_bits_, stream_));
             sort_temp_.allocate(temp_bytes);
         }
         CUDA_CHECK(cudaMemcpy(x_.get(), positions, n * sizeof(Real3<Real>), cudaMemcpyHostToDevice));
         CUDA_CHECK(cudaMemcpy(v_.get(), velocities, n * sizeof(Real3<Real>), cudaMemcpyHostToDevice));
+        compute_keys<Real><<<blocks_for(n), kBlock, 0, stream_>>>(x_.get(), keys_in_.get(), ids_in_.get(), unsigned(n), p_);
+        CUDA_CHECK(cudaGetLastError());
         // densities and pressures of the new state, without advancing it
         enqueue_sort_and_density();
         CUDA_CHECK(cudaStreamSynchronize(stream_));
     }
 
-    const unsigned* sorted_ids() const { return ids_[sorted_slot_].get(); }
+    const unsigned* sorted_ids() const { return ids_out_.get(); }
 
+    // Sort (key, id) pairs (stable: ids ascend within a key), cell starts, reorder, density.
     void enqueue_sort_and_density() {
         const unsigned n = unsigned(n_);
-        compute_keys<Real><<<blocks_for(n), kBlock, 0, stream_>>>(x_.get(), keys_[0].get(), ids_[0].get(), n, p_);
-        CUDA_CHECK(cudaGetLastError());
-        cub::DoubleBuffer<unsigned> k(keys_[0].get(), keys_[1].get()), v(ids_[0].get(), ids_[1].get());
         std::size_t temp_bytes = sort_temp_.size();
-        CUDA_CHECK(cub::DeviceRadixSort::SortPairs(sort_temp_.get(), temp_bytes, k, v, int(n), 0, key_bits_, stream_));
-        // CUB picks the output buffer by the number of passes, which depends only on n and key_bits_,
-        // so it is the same at every replay of the captured graph.
-        sorted_slot_ = k.selector;
-        sorted_keys_ = k.Current();
-        find_cell_starts<<<blocks_for(cells_ + 1), kBlock, 0, stream_>>>(k.Current(), n, cell_start_.get(), cells_);
+        CUDA_CHECK(cub::DeviceRadixSort::SortPairs(sort_temp_.get(), temp_bytes, keys_in_.get(), keys_out_.get(),
+                                                   ids_in_.get(), ids_out_.get(), int(n), 0, key_bits_, stream_));
+        cell_starts_and_reorder<Real><<<blocks_for(std::max<std::size_t>(n, std::size_t(cells_) + 1)), kBlock, 0, stream_>>>(
+            keys_out_.get(), ids_out_.get(), x_.get(), v_.get(), cell_start_.get(), sx_.get(), sv_.get(), n, cells_);
         CUDA_CHECK(cudaGetLastError());
-        reorder<Real><<<blocks_for(n), kBlock, 0, stream_>>>(v.Current(), x_.get(), v_.get(), sx_.get(), sv_.get(), n);
-        CUDA_CHECK(cudaGetLastError());
-        density_pressure<Real><<<blocks_for(n), kBlock, 0, stream_>>>(sx_.get(), cell_start_.get(), sorted_keys_,
+        density_pressure<Real><<<blocks_for(n), kBlock, 0, stream_>>>(sx_.get(), cell_start_.get(), keys_out_.get(),
                                                                       sv_.get(), rho_.get(), prs_.get(), n, p_);
         CUDA_CHECK(cudaGetLastError());
     }
 
+    // One step: the sort and density, then forces and integration (which also write the next keys).
     void enqueue_step() {
         enqueue_sort_and_density();
         const unsigned n = unsigned(n_);
         forces_integrate<Real><<<blocks_for(n), kBlock, 0, stream_>>>(sx_.get(), sv_.get(), prs_.get(),
-                                                                      cell_start_.get(), sorted_keys_, sorted_ids(),
-                                                                      x_.get(), v_.get(), n, p_);
+                                                                      cell_start_.get(), keys_out_.get(), ids_out_.get(),
+                                                                      x_.get(), v_.get(), keys_in_.get(), n, p_);
         CUDA_CHECK(cudaGetLastError());
     }
 
@@ -328,12 +328,12 @@ private:
     std::int64_t steps_ = 0;
     cudaStream_t stream_ = nullptr;
     cudaGraphExec_t one_step_ = nullptr, many_steps_ = nullptr;
-    int sorted_slot_ = 0;
-    const unsigned* sorted_keys_ = nullptr;
     DeviceBuffer<Real3<Real>> x_, v_;    // state, particle-id order
     DeviceBuffer<Real4<Real>> sx_, sv_;  // cell order; sv_.w holds 1 / rho
     DeviceBuffer<Real> rho_, prs_;       // cell order
-    DeviceBuffer<unsigned> keys_[2], ids_[2], cell_start_;
+    DeviceBuffer<unsigned> keys_in_, ids_in_;    // sort input: keys of the state (id order), identity
+    DeviceBuffer<unsigned> keys_out_, ids_out_;  // sort output: cell order
+    DeviceBuffer<unsigned> cell_start_;
     DeviceBuffer<unsigned char> sort_temp_;
 };
 
