@@ -24,6 +24,10 @@ Schema (SI units). Top-level keys:
     [camera]                   position, target, up (3-vectors), fov_deg in (0, 180), near > 0, far > near
     [light]                    position (3-vector), color (RGB in [0, 1])
     water_color                RGB in [0, 1]
+    environment                cubemap of the renderer: "" (generated sky, sun and ground), a folder
+                               of six face images (px/nx/py/ny/pz/nz, posx/negx/..., or
+                               right/left/top/bottom/front/back, .png or .jpg), or a list of six image
+                               paths in the order +X -X +Y -Y +Z -Z; relative to the scene file
 """
 
 from __future__ import annotations
@@ -98,6 +102,7 @@ class Scene:
     camera: Camera = field(default_factory=Camera)
     light: Light = field(default_factory=Light)
     water_color: tuple[float, float, float] = (0.2, 0.6, 1.0)
+    environment: "str | tuple[str, ...]" = ""
 
     def __post_init__(self):
         _validate(self)
@@ -149,18 +154,24 @@ def load_scene(name_or_path: "str | os.PathLike | Scene") -> Scene:
         if not os.path.isfile(text):
             raise SceneError(f"scene file '{text}' does not exist")
         with open(text, "rb") as f:
-            return _parse(f.read(), where=text)
+            return _parse(f.read(), where=text, folder=os.path.dirname(os.path.abspath(text)))
     known = scenes()
     if text not in known:
         raise SceneError(f"unknown scene '{text}'; built-in scenes are: {', '.join(known)} (or give a path to a .toml file)")
     return _parse((resources.files("sphcore") / "scenes" / f"{text}.toml").read_bytes(), where=text)
 
 
-def _parse(data: bytes, where: str) -> Scene:
+def _parse(data: bytes, where: str, folder: str | None = None) -> Scene:
     try:
         table = tomllib.loads(data.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise SceneError(f"{where}: not a valid TOML file: {e}") from None
+    env = table.get("environment")
+    if folder and env:  # paths in a scene file are relative to it
+        if isinstance(env, str):
+            table["environment"] = os.path.join(folder, env)
+        elif isinstance(env, list):
+            table["environment"] = [os.path.join(folder, e) if isinstance(e, str) else e for e in env]
     return _from_mapping(table, where=where)
 
 
@@ -320,6 +331,23 @@ def _validate(s: Scene) -> None:
     _set(s.light, "position", _vec3(s.light.position, "light.position"))
     _set(s.light, "color", _color(s.light.color, "light.color"))
     _set(s, "water_color", _color(s.water_color, "water_color"))
+    _validate_environment(s)
+
+
+def _validate_environment(s: Scene) -> None:
+    env = s.environment
+    if isinstance(env, str):
+        if env and not os.path.isdir(env):
+            raise SceneError(f"field 'environment' must be \"\" (the generated sky) or a folder of six cubemap "
+                             f"images, or a list of six image paths; the folder {env!r} does not exist")
+        return
+    if not isinstance(env, (list, tuple)) or len(env) != 6 or not all(isinstance(e, str) for e in env):
+        raise SceneError(f"field 'environment' must be \"\", a folder, or a list of six image paths "
+                         f"(+X -X +Y -Y +Z -Z), got {env!r}")
+    for e in env:
+        if not os.path.isfile(e):
+            raise SceneError(f"field 'environment': the image {e!r} does not exist")
+    _set(s, "environment", tuple(env))
 
 
 def _validate_camera(c: Camera) -> None:
