@@ -126,11 +126,15 @@ __global__ void cell_starts_and_reorder(const unsigned* __restrict__ sorted_keys
 }
 
 // Writes rho, p and, into sv[i].w, 1 / rho (this kernel reads only sx, so that is race-free).
+// In a step (not at load) it also counts the step on the device clock, which the force kernel
+// reads after it: launches on one stream run in order, so every force thread sees the new count.
 template <class Real>
 __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start,
                                  const unsigned* __restrict__ sorted_keys, Real4<Real>* __restrict__ sv,
-                                 Real* __restrict__ rho_out, Real* __restrict__ prs_out, unsigned n, SimParams<Real> p) {
+                                 Real* __restrict__ rho_out, Real* __restrict__ prs_out, unsigned n,
+                                 unsigned long long* __restrict__ step_count, bool count_step, SimParams<Real> p) {
     const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
+    if (count_step && i == 0) ++*step_count;
     if (i >= n) return;
     const Real4<Real> xi = sx[i];
     Real w = 0;
@@ -151,7 +155,8 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
                                  const Real* __restrict__ prs, const unsigned* __restrict__ cell_start,
                                  const unsigned* __restrict__ sorted_keys, const unsigned* __restrict__ sorted_ids,
                                  Real3<Real>* __restrict__ x, Real3<Real>* __restrict__ v,
-                                 unsigned* __restrict__ next_keys, unsigned n, SimParams<Real> p) {
+                                 unsigned* __restrict__ next_keys, const unsigned long long* __restrict__ step_count,
+                                 unsigned long long* __restrict__ first_bad, unsigned n, SimParams<Real> p) {
     const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     if (i >= n) return;
     const Real4<Real> xi = sx[i], vi = sv[i];
@@ -170,6 +175,8 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
     x[id] = {xn.x, xn.y, xn.z};
     v[id] = {vn.x, vn.y, vn.z};
     next_keys[id] = sort_key(xn.x, xn.y, xn.z, p);
+    const int bad = nonfinite_quantity(pi, vn, xn);
+    if (bad >= 0) atomicMin(&first_bad[bad], (*step_count << 32) | id);  // earliest step, then lowest id
 }
 
 __global__ void probe_kernel() {}
@@ -180,10 +187,16 @@ template <class Real>
 class CudaSolver final : public Solver {
 public:
     CudaSolver(const SceneConfig& scene, const Real* positions, const Real* velocities, std::size_t n)
-        : p_(make_params<Real>(scene)), dt_(scene.time_step), cells_(unsigned(make_grid_shape(scene).cells())) {
+        : p_(make_params<Real>(scene)),
+          dt_(scene.time_step),
+          cells_(unsigned(make_grid_shape(scene).cells())),
+          check_every_(scene.check_every > 0 ? scene.check_every : 1) {
         std::string why;
         if (!cuda_usable(why)) throw std::runtime_error("the CUDA backend cannot run here: " + why);
         CUDA_CHECK(cudaStreamCreateWithFlags(&stream_, cudaStreamNonBlocking));
+        step_count_.allocate(1);
+        first_bad_.allocate(3);
+        CUDA_CHECK(cudaMemset(step_count_.get(), 0, sizeof(unsigned long long)));
         key_bits_ = 1;
         while ((1ull << key_bits_) < cells_) ++key_bits_;
         key_bits_ += kSubBinBits;
@@ -196,16 +209,22 @@ public:
         if (stream_) cudaStreamDestroy(stream_);
     }
 
+    // Runs in chunks of check_every steps; after each, one 24-byte read of the non-finite flags.
     void step(std::int64_t n) override {
         if (n <= 0) return;
         if (!one_step_) {
             one_step_ = capture_steps(1);
             many_steps_ = capture_steps(kStepsPerGraph);
         }
-        for (std::int64_t s = 0; s < n / kStepsPerGraph; ++s) CUDA_CHECK(cudaGraphLaunch(many_steps_, stream_));
-        for (std::int64_t s = 0; s < n % kStepsPerGraph; ++s) CUDA_CHECK(cudaGraphLaunch(one_step_, stream_));
-        CUDA_CHECK(cudaStreamSynchronize(stream_));
-        steps_ += n;
+        for (std::int64_t done = 0; done < n;) {
+            const std::int64_t chunk = std::min<std::int64_t>(n - done, check_every_);
+            for (std::int64_t s = 0; s < chunk / kStepsPerGraph; ++s) CUDA_CHECK(cudaGraphLaunch(many_steps_, stream_));
+            for (std::int64_t s = 0; s < chunk % kStepsPerGraph; ++s) CUDA_CHECK(cudaGraphLaunch(one_step_, stream_));
+            CUDA_CHECK(cudaStreamSynchronize(stream_));
+            done += chunk;
+            steps_ += chunk;
+            throw_if_nonfinite();
+        }
     }
 
     void read(Field f, void* dst) const override {
@@ -233,8 +252,14 @@ public:
     std::size_t n_particles() const override { return n_; }
     Precision precision() const override { return sizeof(Real) == 4 ? Precision::Float32 : Precision::Float64; }
     std::string backend() const override { return "cuda"; }
-    double time() const override { return double(steps_) * dt_; }
+    double time() const override { return clock_time_ + double(steps_ - clock_steps_) * dt_; }
     std::int64_t steps() const override { return steps_; }
+    void set_clock(std::int64_t steps, double time) override {
+        steps_ = clock_steps_ = steps;
+        clock_time_ = time;
+        const unsigned long long count = static_cast<unsigned long long>(steps);
+        CUDA_CHECK(cudaMemcpy(step_count_.get(), &count, sizeof(count), cudaMemcpyHostToDevice));
+    }
     std::vector<std::pair<std::string, std::size_t>> memory() const override {
         const std::size_t state = (x_.size() + v_.size()) * sizeof(Real3<Real>) +
                                   (sx_.size() + sv_.size()) * sizeof(Real4<Real>) + (rho_.size() + prs_.size()) * sizeof(Real);
@@ -266,15 +291,39 @@ private:
         CUDA_CHECK(cudaMemcpy(v_.get(), velocities, n * sizeof(Real3<Real>), cudaMemcpyHostToDevice));
         compute_keys<Real><<<blocks_for(n), kBlock, 0, stream_>>>(x_.get(), keys_in_.get(), ids_in_.get(), unsigned(n), p_);
         CUDA_CHECK(cudaGetLastError());
+        clear_nonfinite_flags();
         // densities and pressures of the new state, without advancing it
-        enqueue_sort_and_density();
+        enqueue_sort_and_density(false);
         CUDA_CHECK(cudaStreamSynchronize(stream_));
     }
 
     const unsigned* sorted_ids() const { return ids_out_.get(); }
 
+    void clear_nonfinite_flags() {
+        const unsigned long long none[3] = {kNoneBad, kNoneBad, kNoneBad};
+        CUDA_CHECK(cudaMemcpy(first_bad_.get(), none, sizeof(none), cudaMemcpyHostToDevice));
+    }
+
+    void throw_if_nonfinite() {
+        unsigned long long bad[3];
+        CUDA_CHECK(cudaMemcpy(bad, first_bad_.get(), sizeof(bad), cudaMemcpyDeviceToHost));
+        int q = -1;
+        for (int k = 0; k < 3; ++k)  // earliest step first; at one step density, velocity, position
+            if (bad[k] != kNoneBad && (q < 0 || (bad[k] >> 32) < (bad[q] >> 32))) q = k;
+        if (q < 0) return;
+        clear_nonfinite_flags();
+        const std::uint32_t id = std::uint32_t(bad[q] & 0xffffffffu);
+        std::vector<Real> values(n_ * std::size_t(q == 0 ? 1 : 3));
+        read(q == 0 ? Field::Densities : (q == 1 ? Field::Velocities : Field::Positions), values.data());
+        std::string detail = "now ";
+        for (int c = 0; c < (q == 0 ? 1 : 3); ++c)
+            detail += (c ? ", " : "") + std::to_string(double(values[std::size_t(id) * (q == 0 ? 1 : 3) + c]));
+        detail += ", at step " + std::to_string(steps_);
+        throw NonFiniteError(std::int64_t(bad[q] >> 32), id, kNonFiniteQuantities[q], detail);
+    }
+
     // Sort (key, id) pairs (stable: ids ascend within a key), cell starts, reorder, density.
-    void enqueue_sort_and_density() {
+    void enqueue_sort_and_density(bool count_step) {
         const unsigned n = unsigned(n_);
         std::size_t temp_bytes = sort_temp_.size();
         CUDA_CHECK(cub::DeviceRadixSort::SortPairs(sort_temp_.get(), temp_bytes, keys_in_.get(), keys_out_.get(),
@@ -283,17 +332,19 @@ private:
             keys_out_.get(), ids_out_.get(), x_.get(), v_.get(), cell_start_.get(), sx_.get(), sv_.get(), n, cells_);
         CUDA_CHECK(cudaGetLastError());
         density_pressure<Real><<<blocks_for(n), kBlock, 0, stream_>>>(sx_.get(), cell_start_.get(), keys_out_.get(),
-                                                                      sv_.get(), rho_.get(), prs_.get(), n, p_);
+                                                                      sv_.get(), rho_.get(), prs_.get(), n,
+                                                                      step_count_.get(), count_step, p_);
         CUDA_CHECK(cudaGetLastError());
     }
 
     // One step: the sort and density, then forces and integration (which also write the next keys).
     void enqueue_step() {
-        enqueue_sort_and_density();
+        enqueue_sort_and_density(true);
         const unsigned n = unsigned(n_);
         forces_integrate<Real><<<blocks_for(n), kBlock, 0, stream_>>>(sx_.get(), sv_.get(), prs_.get(),
                                                                       cell_start_.get(), keys_out_.get(), ids_out_.get(),
-                                                                      x_.get(), v_.get(), keys_in_.get(), n, p_);
+                                                                      x_.get(), v_.get(), keys_in_.get(), step_count_.get(),
+                                                                      first_bad_.get(), n, p_);
         CUDA_CHECK(cudaGetLastError());
     }
 
@@ -334,6 +385,12 @@ private:
     DeviceBuffer<unsigned> keys_in_, ids_in_;    // sort input: keys of the state (id order), identity
     DeviceBuffer<unsigned> keys_out_, ids_out_;  // sort output: cell order
     DeviceBuffer<unsigned> cell_start_;
+    // device clock (steps taken) and, by quantity, the first (step << 32 | id) gone non-finite
+    static constexpr unsigned long long kNoneBad = ~0ull;
+    DeviceBuffer<unsigned long long> step_count_, first_bad_;
+    std::int64_t check_every_;
+    std::int64_t clock_steps_ = 0;  // the clock: time = clock_time_ + (steps_ - clock_steps_) dt
+    double clock_time_ = 0.0;
     DeviceBuffer<unsigned char> sort_temp_;
 };
 

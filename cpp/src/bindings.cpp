@@ -63,6 +63,7 @@ std::unique_ptr<Solver> make_solver(const SceneConfig& cfg, const std::string& b
 
 PYBIND11_MODULE(_core, m) {
     m.doc() = "sphcore's compiled core: SPH solvers (CPU, CUDA)";
+    py::register_exception<NonFiniteError>(m, "NonFiniteError", PyExc_RuntimeError);
 
     py::class_<SceneConfig>(m, "SceneConfig")
         .def(py::init<>())
@@ -74,6 +75,8 @@ PYBIND11_MODULE(_core, m) {
         .def_readwrite("time_step", &SceneConfig::time_step)
         .def_readwrite("wall_damping", &SceneConfig::wall_damping)
         .def_readwrite("walls", &SceneConfig::walls)
+        .def_readwrite("clamp_negative_pressure", &SceneConfig::clamp_negative_pressure)
+        .def_readwrite("check_every", &SceneConfig::check_every)
         .def_property("gravity", [](const SceneConfig& c) { return get3(c.gravity); },
                       [](SceneConfig& c, const std::array<double, 3>& v) { set3(c.gravity, v); })
         .def_property("box_min", [](const SceneConfig& c) { return get3(c.box_min); },
@@ -109,6 +112,7 @@ PYBIND11_MODULE(_core, m) {
         })
         .def_property_readonly("time", &Solver::time)
         .def_property_readonly("steps", &Solver::steps)
+        .def("set_clock", &Solver::set_clock, py::arg("steps"), py::arg("time"))
         .def("memory", [](const Solver& s) {
             py::dict d;
             for (const auto& [k, v] : s.memory()) d[py::str(k)] = v;

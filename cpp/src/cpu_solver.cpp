@@ -6,6 +6,7 @@
 // Physics: stages.hpp.
 #include <Eigen/Core>
 #include <algorithm>
+#include <string>
 #include <vector>
 
 #include "sphcore/grid.hpp"
@@ -35,6 +36,7 @@ public:
             density_and_pressure();
             forces_and_integrate();
             ++steps_;
+            throw_if_nonfinite();
         }
     }
 
@@ -59,8 +61,12 @@ public:
     std::size_t n_particles() const override { return order_.size(); }
     Precision precision() const override { return sizeof(Real) == 4 ? Precision::Float32 : Precision::Float64; }
     std::string backend() const override { return "cpu"; }
-    double time() const override { return double(steps_) * dt_; }
+    double time() const override { return clock_time_ + double(steps_ - clock_steps_) * dt_; }
     std::int64_t steps() const override { return steps_; }
+    void set_clock(std::int64_t steps, double time) override {
+        steps_ = clock_steps_ = steps;
+        clock_time_ = time;
+    }
     std::vector<std::pair<std::string, std::size_t>> memory() const override {
         const std::size_t n = order_.size();
         return {{"state", n * 15 * sizeof(Real)},
@@ -196,13 +202,44 @@ private:
             Vec3<Real> x{X[i], Y[i], Z[i]}, v{VX[i], VY[i], VZ[i]};
             integrate(x, v, acceleration(Vec3<Real>{fx[k], fy[k], fz[k]}, INV[i], p), p);
             const std::uint32_t id = order_[i];
+            const int bad = nonfinite_quantity(P[i], v, x);
+            if (bad >= 0) {
+#pragma omp critical(sphcore_nonfinite)
+                first_bad_[bad] = std::min(first_bad_[bad], id);
+            }
             x_[id] = x.x; y_[id] = x.y; z_[id] = x.z;
             vx_[id] = v.x; vy_[id] = v.y; vz_[id] = v.z;
         }
     }
 
+    // The first particle (lowest id) of this step whose density, velocity or position went
+    // non-finite, by quantity; raised as NonFiniteError.
+    void throw_if_nonfinite() {
+        for (int q = 0; q < 3; ++q) {
+            if (first_bad_[q] == kNone) continue;
+            const std::uint32_t id = first_bad_[q];
+            first_bad_[0] = first_bad_[1] = first_bad_[2] = kNone;
+            std::string detail;
+            if (q == 0) {
+                for (std::size_t s = 0; s < order_.size(); ++s)
+                    if (order_[s] == id) detail = "density " + std::to_string(double(rho_[Eigen::Index(s)]));
+            } else {
+                const Column* c = q == 1 ? &vx_ : &x_;
+                const Column* c1 = q == 1 ? &vy_ : &y_;
+                const Column* c2 = q == 1 ? &vz_ : &z_;
+                detail = std::to_string(double((*c)[id])) + ", " + std::to_string(double((*c1)[id])) + ", " +
+                         std::to_string(double((*c2)[id]));
+            }
+            throw NonFiniteError(steps_, id, kNonFiniteQuantities[q], detail);
+        }
+    }
+
+    static constexpr std::uint32_t kNone = 0xffffffffu;
+    std::uint32_t first_bad_[3] = {kNone, kNone, kNone};
     SimParams<Real> p_;
     double dt_;  // the scene's step in double, for the clock
+    std::int64_t clock_steps_ = 0;  // the clock: time = clock_time_ + (steps_ - clock_steps_) dt
+    double clock_time_ = 0.0;
     Column x_, y_, z_, vx_, vy_, vz_;                           // state, particle-id order
     Column sx_, sy_, sz_, svx_, svy_, svz_, rho_, inv_rho_, prs_;  // cell order, this step
     std::vector<std::uint32_t> order_;                          // cell-order slot -> particle id

@@ -14,6 +14,9 @@ Schema (SI units). Top-level keys:
     walls                      true | false: the box walls act on particles
     wall_damping               factor on the wall-normal velocity at a wall, in [-1, 0]
     box_min, box_max           box corners [m]; box_max > box_min on every axis
+    clamp_negative_pressure    true: no negative pressure (p = max(k (rho - rho0), 0)), against the
+                               tensile instability; default false (the seed's model)
+    check_every                CUDA: steps between checks for a non-finite state, >= 1 (default 100)
     jitter                     random displacement of the initial lattice, fraction of spacing, in [0, 0.5)
     seed                       integer seed of that jitter
     [[block]]                  one or more blocks of particles on a cubic lattice:
@@ -96,6 +99,8 @@ class Scene:
     wall_damping: float = -0.3
     box_min: tuple[float, float, float] = (0.0, 0.0, 0.0)
     box_max: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    clamp_negative_pressure: bool = False
+    check_every: int = 100
     jitter: float = 0.0
     seed: int = 0
     blocks: tuple[Block, ...] = ()
@@ -114,6 +119,25 @@ class Scene:
     def replace(self, **changes: Any) -> "Scene":
         """A changed copy, validated. Fields take the same values as in a scene file."""
         return _from_mapping({**_to_mapping(self), **changes}, where="replace()")
+
+    def to_toml(self) -> str:
+        """The scene as a scene file: load_scene() of it gives an equal scene."""
+        lines = []
+        for f in dataclasses.fields(Scene):
+            value = getattr(self, f.name)
+            if f.name in ("blocks", "camera", "light"):
+                continue
+            if f.name == "environment" and value == "":
+                continue
+            lines.append(f"{f.name} = {_toml_value(value)}")
+        for name in ("camera", "light"):
+            sub = getattr(self, name)
+            lines.append(f"\n[{name}]")
+            lines += [f"{g.name} = {_toml_value(getattr(sub, g.name))}" for g in dataclasses.fields(sub)]
+        for b in self.blocks:
+            lines.append("\n[[block]]")
+            lines += [f"{g.name} = {_toml_value(getattr(b, g.name))}" for g in dataclasses.fields(b)]
+        return "\n".join(lines) + "\n"
 
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Positions and velocities (float64, shape (n, 3)) of the scene's blocks."""
@@ -135,6 +159,20 @@ class Scene:
         return positions, velocities
 
 
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))  # shortest repr that round-trips
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (tuple, list)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} to TOML")
+
+
 # ---------------------------------------------------------------------------------------------
 # Loading
 
@@ -143,6 +181,11 @@ def scenes() -> list[str]:
     """Names of the built-in scenes."""
     folder = resources.files("sphcore") / "scenes"
     return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def scene_from_toml(text: str, where: str = "scene text") -> Scene:
+    """A scene from the text of a scene file."""
+    return _parse(text.encode("utf-8"), where=where)
 
 
 def load_scene(name_or_path: "str | os.PathLike | Scene") -> Scene:
@@ -296,8 +339,11 @@ def _validate(s: Scene) -> None:
     _set(s, "viscosity", _number(s.viscosity, "viscosity"))
     if s.viscosity < 0:
         raise SceneError(f"field 'viscosity' must be >= 0, got {s.viscosity!r}")
-    if not isinstance(s.walls, bool):
-        raise SceneError(f"field 'walls' must be true or false, got {s.walls!r}")
+    for name in ("walls", "clamp_negative_pressure"):
+        if not isinstance(getattr(s, name), bool):
+            raise SceneError(f"field '{name}' must be true or false, got {getattr(s, name)!r}")
+    if isinstance(s.check_every, bool) or not isinstance(s.check_every, (int, np.integer)) or not 1 <= s.check_every <= 2**31:
+        raise SceneError(f"field 'check_every' must be an integer in [1, 2^31], got {s.check_every!r}")
     _set(s, "wall_damping", _number(s.wall_damping, "wall_damping"))
     if not -1.0 <= s.wall_damping <= 0.0:
         raise SceneError(f"field 'wall_damping' must be in [-1, 0] (a factor on the wall-normal velocity), got {s.wall_damping!r}")

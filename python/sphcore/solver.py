@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import os
+import tempfile
+
 import numpy as np
 
 from . import _core
-from .errors import BackendError, SceneError
-from .scene import Scene, load_scene
+from .errors import BackendError, SceneError, SimulationError
+from .scene import Scene, load_scene, scene_from_toml
+
+CHECKPOINT_FORMAT = 1
 
 BACKENDS = ("cpu", "cuda", "auto")
 
@@ -28,7 +33,8 @@ def build_info() -> dict:
 def _config(scene: Scene) -> "_core.SceneConfig":
     c = _core.SceneConfig()
     for name in ("rest_density", "gas_constant", "viscosity", "particle_mass", "smoothing_radius",
-                 "time_step", "wall_damping", "walls", "gravity", "box_min", "box_max"):
+                 "time_step", "wall_damping", "walls", "gravity", "box_min", "box_max",
+                 "clamp_negative_pressure", "check_every"):
         setattr(c, name, getattr(scene, name))
     return c
 
@@ -94,10 +100,18 @@ class Solver:
 
     # --- running -----------------------------------------------------------------------------
     def step(self, n: int = 1) -> None:
-        """Advance n steps of scene.time_step."""
+        """Advance n steps of scene.time_step.
+
+        Raises SimulationError naming the first step, particle and quantity (density, velocity or
+        position) that went non-finite: on the CPU at that step, on CUDA at the next check (every
+        scene.check_every steps); the state is then that of the step the check ran at.
+        """
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
             raise ValueError(f"step(n): n must be an integer >= 0, got {n!r}")
-        self._core.step(int(n))
+        try:
+            self._core.step(int(n))
+        except _core.NonFiniteError as e:
+            raise SimulationError(f"{self.scene.name} on {self.backend}: {e}") from None
 
     def set_state(self, positions, velocities=None) -> None:
         """Replace the state: positions (n, 3) inside the box, velocities (n, 3) (zero if omitted)."""
@@ -155,6 +169,47 @@ class Solver:
     @property
     def precision(self) -> str:
         return self._core.precision
+
+    # --- checkpoints -------------------------------------------------------------------------
+    def save(self, path) -> None:
+        """Write the full state (scene, positions, velocities, clock) to `path` (.npz), atomically:
+        a temporary file in the same folder, renamed over `path` once complete."""
+        path = os.fspath(path)
+        folder = os.path.dirname(os.path.abspath(path))
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".sphcore-checkpoint-", suffix=".npz")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                np.savez(f, format=CHECKPOINT_FORMAT, scene=self.scene.to_toml(), backend=self.backend,
+                         positions=self.positions, velocities=self.velocities,
+                         steps=np.int64(self.steps), time=np.float64(self.time))
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+
+    @classmethod
+    def load(cls, path, backend: str = "auto") -> "Solver":
+        """A solver resuming from a checkpoint written by save(). On the same backend and precision
+        the run continues bit for bit as if it had not stopped (the state determines the future)."""
+        path = os.fspath(path)
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                fmt = int(data["format"])
+                if fmt != CHECKPOINT_FORMAT:
+                    raise ValueError(f"checkpoint {path!r} has format {fmt}; this sphcore reads format {CHECKPOINT_FORMAT}")
+                scene = scene_from_toml(str(data["scene"]), where=f"checkpoint {path}")
+                x, v = data["positions"], data["velocities"]
+                steps, time = int(data["steps"]), float(data["time"])
+        except (OSError, KeyError, ValueError) as e:
+            if isinstance(e, SceneError):
+                raise
+            raise ValueError(f"{path!r} is not a readable sphcore checkpoint: {e}") from None
+        sim = cls(scene, backend=backend, positions=x, velocities=v)
+        sim._core.set_clock(steps, time)
+        return sim
 
     def memory(self) -> dict:
         """Bytes the backend holds (host for cpu, device for cuda), by purpose: state, sort, grid."""

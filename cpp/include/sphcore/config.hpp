@@ -47,6 +47,15 @@ SPH_HD inline Real sph_fma(Real a, Real b, Real c) {
 }
 
 template <class Real>
+SPH_HD inline bool sph_isfinite(Real v) {
+#if defined(__CUDA_ARCH__)
+    return isfinite(v);
+#else
+    return std::isfinite(v);
+#endif
+}
+
+template <class Real>
 SPH_HD inline Real norm2(Real dx, Real dy, Real dz) { return sph_fma(dx, dx, sph_fma(dy, dy, dz * dz)); }
 
 }  // namespace sphcore

@@ -25,6 +25,8 @@ struct SceneConfig {
     bool walls = true;
     double box_min[3] = {0.0, 0.0, 0.0};
     double box_max[3] = {1.0, 1.0, 1.0};
+    bool clamp_negative_pressure = false;  // p = max(p, 0): no tensile (attracting) pressure
+    std::int64_t check_every = 100;         // CUDA: steps between checks for non-finite state
 };
 
 // The cell edge is h enlarged by 1/1024: the cell of x is computed as (x - origin) / cell with
@@ -69,6 +71,7 @@ struct SimParams {
     Real mass, rest_density, gas_constant, viscosity, dt, wall_damping;
     Vec3<Real> gravity, box_min, box_max;
     bool walls;
+    bool clamp_negative_pressure;
     // grid
     Vec3<Real> grid_origin;
     Real inv_cell;
@@ -101,6 +104,7 @@ SimParams<Real> make_params(const SceneConfig& s) {
     p.box_min = {round_up<Real>(s.box_min[0]), round_up<Real>(s.box_min[1]), round_up<Real>(s.box_min[2])};
     p.box_max = {round_down<Real>(s.box_max[0]), round_down<Real>(s.box_max[1]), round_down<Real>(s.box_max[2])};
     p.walls = s.walls;
+    p.clamp_negative_pressure = s.clamp_negative_pressure;
     const GridShape g = make_grid_shape(s);
     p.grid_origin = p.box_min;
     p.inv_cell = Real(1.0 / cell_edge(s));

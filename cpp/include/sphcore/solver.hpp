@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <utility>
 #include <vector>
@@ -18,12 +19,27 @@ enum class Precision { Float32, Float64 };
 
 enum class Field { Positions, Velocities, Densities, Pressures };
 
+// A run went non-finite: the first step at which a particle's density, velocity or position was
+// NaN or infinite (the earliest step; at one step the lowest particle id; density before velocity
+// before position). The bindings turn it into sphcore.SimulationError.
+class NonFiniteError : public std::runtime_error {
+public:
+    NonFiniteError(std::int64_t step, std::uint32_t particle, const char* quantity, const std::string& detail)
+        : std::runtime_error("the simulation went non-finite at step " + std::to_string(step) + ": particle " +
+                             std::to_string(particle) + " has a non-finite " + quantity + " (" + detail + ")"),
+          step(step), particle(particle), quantity(quantity) {}
+    std::int64_t step;
+    std::uint32_t particle;
+    const char* quantity;
+};
+
 inline int field_components(Field f) { return (f == Field::Positions || f == Field::Velocities) ? 3 : 1; }
 
 class Solver {
 public:
     virtual ~Solver() = default;
-    // Advance n steps of the scene's time step.
+    // Advance n steps of the scene's time step. Throws NonFiniteError when the state goes
+    // non-finite (the CPU backend at once, the CUDA backend within scene.check_every steps).
     virtual void step(std::int64_t n) = 0;
     // Copy one field, n_particles() * field_components(f) values of the solver's precision.
     virtual void read(Field f, void* dst) const = 0;
@@ -35,6 +51,8 @@ public:
     virtual std::string backend() const = 0;
     virtual double time() const = 0;
     virtual std::int64_t steps() const = 0;
+    // Set the clock (a checkpoint's): steps taken and simulated time.
+    virtual void set_clock(std::int64_t steps, double time) = 0;
     // Memory the backend holds, by purpose ("state", "sort", "grid"), in bytes.
     virtual std::vector<std::pair<std::string, std::size_t>> memory() const = 0;
 };

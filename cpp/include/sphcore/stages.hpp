@@ -27,10 +27,13 @@ SPH_HD inline void accumulate_density(Real& w_sum, Real r2, const SimParams<Real
 template <class Real>
 SPH_HD inline Real density_of(Real w_sum, const SimParams<Real>& p) { return p.mass * w_sum; }
 
-// Linear equation of state.
+// Linear equation of state; with clamp_negative_pressure, no negative (tensile) pressure:
+// particles below rest density then feel no pull, which suppresses the tensile instability's
+// clumping at free surfaces at the price of surface cohesion.
 template <class Real>
 SPH_HD inline Real pressure_of(Real rho, const SimParams<Real>& p) {
-    return p.gas_constant * (rho - p.rest_density);
+    const Real pressure = p.gas_constant * (rho - p.rest_density);
+    return (p.clamp_negative_pressure && pressure < Real(0)) ? Real(0) : pressure;
 }
 
 // Adds to (fx, fy, fz) the force density on particle i from neighbour j (pressure + viscosity).
@@ -74,6 +77,24 @@ SPH_HD inline void integrate(Vec3<Real>& x, Vec3<Real>& v, Vec3<Real> a, const S
         wall_axis(x.y, v.y, p.box_min.y, p.box_max.y, p.wall_damping);
         wall_axis(x.z, v.z, p.box_min.z, p.box_max.z, p.wall_damping);
     }
+}
+
+// What of a particle's new state is non-finite, checked in the order density (through its
+// pressure, non-finite exactly when the density is), velocity, position: the index into
+// kNonFiniteQuantities, or -1 if all is finite.
+constexpr const char* kNonFiniteQuantities[3] = {"density", "velocity", "position"};
+
+template <class Real>
+SPH_HD inline bool all_finite(Real a, Real b, Real c) {
+    return sph_isfinite(a) && sph_isfinite(b) && sph_isfinite(c);
+}
+
+template <class Real>
+SPH_HD inline int nonfinite_quantity(Real pressure, Vec3<Real> v, Vec3<Real> x) {
+    if (!sph_isfinite(pressure)) return 0;
+    if (!all_finite(v.x, v.y, v.z)) return 1;
+    if (!all_finite(x.x, x.y, x.z)) return 2;
+    return -1;
 }
 
 }  // namespace sphcore

@@ -1,0 +1,109 @@
+"""Runs that go non-finite stop with SimulationError naming step, particle and quantity;
+checkpoints resume bit for bit; scenes round-trip through TOML; the negative-pressure clamp."""
+
+import os
+
+import numpy as np
+import pytest
+
+import sphcore
+
+BACKENDS = ["cpu", pytest.param("cuda", marks=pytest.mark.cuda)]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_nonfinite_state_names_step_particle_quantity(backend):
+    scene = sphcore.load_scene("seed_cube").replace(check_every=5)
+    sim = sphcore.Solver(scene, backend=backend)
+    sim.step(3)
+    x, v = sim.positions, sim.velocities
+    v[123] = [3e38, 0.0, 0.0]
+    sim.set_state(x, v)
+    with pytest.raises(sphcore.SimulationError, match=r"step 4: particle \d+ has a non-finite (velocity|position|density)") as e:
+        sim.step(20)
+    # the particle named is the fast one or one of its neighbours
+    particle = int(str(e.value).split("particle ")[1].split()[0])
+    assert np.linalg.norm(x[particle] - x[123]) < scene.smoothing_radius * 1.01
+    assert sim.steps == (4 if backend == "cpu" else 3 + 5)  # CUDA: found at the next check
+
+
+def test_simulation_error_is_a_runtime_error():
+    assert issubclass(sphcore.SimulationError, RuntimeError)
+
+
+def test_scene_round_trips_through_toml():
+    for name in sphcore.scenes():
+        scene = sphcore.load_scene(name).replace(clamp_negative_pressure=True, check_every=7, jitter=0.1, seed=3)
+        again = sphcore.scene.scene_from_toml(scene.to_toml())
+        assert again == scene
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_checkpoint_resumes_bit_identically_on_cpu(tmp_path, precision):
+    scene = sphcore.load_scene("seed_cube").replace(precision=precision)
+    a = sphcore.Solver(scene, backend="cpu")
+    a.step(150)
+    path = tmp_path / "state.npz"
+    a.save(path)
+    a.step(250)
+    b = sphcore.Solver.load(path, backend="cpu")
+    assert b.steps == 150 and b.time == pytest.approx(150 * scene.time_step)
+    assert b.scene == scene and b.precision == precision
+    b.step(250)
+    assert b.steps == a.steps and b.time == a.time
+    np.testing.assert_array_equal(b.positions, a.positions)
+    np.testing.assert_array_equal(b.velocities, a.velocities)
+    np.testing.assert_array_equal(b.densities, a.densities)
+
+
+@pytest.mark.cuda
+def test_checkpoint_resumes_on_cuda_and_across_backends(tmp_path):
+    scene = sphcore.load_scene("seed_cube")
+    a = sphcore.Solver(scene, backend="cuda")
+    a.step(100)
+    a.save(tmp_path / "s.npz")
+    a.step(200)
+    for backend in ("cuda", "cpu"):
+        b = sphcore.Solver.load(tmp_path / "s.npz", backend=backend)
+        b.step(200)
+        np.testing.assert_array_equal(b.positions, a.positions)  # bit-identical backends
+
+
+def test_save_is_atomic(tmp_path, monkeypatch):
+    sim = sphcore.Solver("seed_cube", backend="cpu")
+    path = tmp_path / "state.npz"
+    sim.save(path)
+    before = path.read_bytes()
+    sim.step(10)
+
+    def broken(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(np, "savez", broken)
+    with pytest.raises(OSError, match="disk full"):
+        sim.save(path)
+    assert path.read_bytes() == before  # the old checkpoint is intact
+    assert [p.name for p in tmp_path.iterdir()] == ["state.npz"]  # no temporary left behind
+
+
+def test_bad_checkpoint_files(tmp_path):
+    with pytest.raises(ValueError, match="not a readable sphcore checkpoint"):
+        sphcore.Solver.load(tmp_path / "missing.npz")
+    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="not a readable sphcore checkpoint"):
+        sphcore.Solver.load(tmp_path / "junk.npz")
+    np.savez(tmp_path / "other.npz", a=np.zeros(3))
+    with pytest.raises(ValueError, match="not a readable sphcore checkpoint"):
+        sphcore.Solver.load(tmp_path / "other.npz")
+
+
+def test_negative_pressure_clamp():
+    scene = sphcore.load_scene("seed_cube")
+    free = sphcore.Solver(scene, backend="cpu")
+    clamped = sphcore.Solver(scene.replace(clamp_negative_pressure=True), backend="cpu")
+    assert free.pressures.min() < 0  # the block's surface is below rest density
+    assert clamped.pressures.min() == 0.0
+    np.testing.assert_array_equal(clamped.pressures, np.maximum(free.pressures, 0))
+    clamped.step(200)
+    assert clamped.pressures.min() >= 0.0
+    assert np.isfinite(clamped.positions).all()
