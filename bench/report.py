@@ -13,6 +13,9 @@ RESULTS = Path(__file__).with_name("RESULTS.md")
 
 
 def git_commit() -> str:
+    """The checkout's commit (+dirty); SPHCORE_GIT_COMMIT where there is no git (the GPU machine)."""
+    if os.environ.get("SPHCORE_GIT_COMMIT"):
+        return os.environ["SPHCORE_GIT_COMMIT"]
     try:
         out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                              cwd=Path(__file__).parent, check=True).stdout.strip()
