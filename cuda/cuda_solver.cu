@@ -85,6 +85,24 @@ constexpr int kBlock = 128;
 constexpr int kStepsPerGraph = 16;
 inline unsigned blocks_for(std::size_t n) { return unsigned((n + kBlock - 1) / kBlock); }
 
+// The clock on the device: steps taken, simulated time (adaptive mode), this step's dt, and the
+// largest squared speed and acceleration of the last force pass, which set the next adaptive dt.
+template <class Real>
+struct DeviceClock {
+    unsigned long long steps;
+    double time;
+    double t_end;  // advance(): the time to land on; 0 when not advancing
+    Real dt;
+    int limiter;
+    Real v2max, a2max;
+};
+
+// atomicMax for non-negative floating values: their bit patterns order like unsigned integers.
+__device__ inline void atomic_max_nonnegative(float* a, float v) { atomicMax(reinterpret_cast<unsigned*>(a), __float_as_uint(v)); }
+__device__ inline void atomic_max_nonnegative(double* a, double v) {
+    atomicMax(reinterpret_cast<unsigned long long*>(a), static_cast<unsigned long long>(__double_as_longlong(v)));
+}
+
 // --- kernels --------------------------------------------------------------------------------
 
 // Sort keys of the state, and the identity permutation the sort carries along (load only: each
@@ -126,15 +144,38 @@ __global__ void cell_starts_and_reorder(const unsigned* __restrict__ sorted_keys
 }
 
 // Writes rho, p and, into sv[i].w, 1 / rho (this kernel reads only sx, so that is race-free).
-// In a step (not at load) it also counts the step on the device clock, which the force kernel
-// reads after it: launches on one stream run in order, so every force thread sees the new count.
+// In a step (not at load) its first thread also starts the step on the device clock: counts it
+// and, adaptive, sets its dt from the last force pass's maxima (the shared step_limit), shortened
+// to land on clock.t_end; a step with nothing left to advance gets dt = 0 and is not counted
+// (it changes nothing). The force kernel reads the clock after it: launches on one stream run in
+// order, so every force thread sees this step's values.
+template <class Real>
+__device__ void start_step(DeviceClock<Real>* c, const SimParams<Real>& p, bool adaptive) {
+    if (adaptive) {
+        int limiter = kLimitMax;
+        Real dt = step_limit(c->v2max, c->a2max, p.dt, p, limiter);
+        bool last = false;
+        if (c->t_end > 0.0) {
+            if (!(c->time < c->t_end)) dt = Real(0);  // past the end: a step that changes nothing
+            else last = clamp_to_end(dt, limiter, c->time, c->t_end);
+        }
+        c->dt = dt;
+        c->limiter = limiter;
+        c->time = last ? c->t_end : c->time + double(dt);
+        if (dt > Real(0)) ++c->steps;
+        c->v2max = c->a2max = Real(0);
+    } else {
+        ++c->steps;
+    }
+}
+
 template <class Real>
 __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start,
                                  const unsigned* __restrict__ sorted_keys, Real4<Real>* __restrict__ sv,
                                  Real* __restrict__ rho_out, Real* __restrict__ prs_out, unsigned n,
-                                 unsigned long long* __restrict__ step_count, bool count_step, SimParams<Real> p) {
+                                 DeviceClock<Real>* __restrict__ clock, bool start, bool adaptive, SimParams<Real> p) {
     const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
-    if (count_step && i == 0) ++*step_count;
+    if (start && i == 0) start_step(clock, p, adaptive);
     if (i >= n) return;
     const Real4<Real> xi = sx[i];
     Real w = 0;
@@ -155,28 +196,48 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
                                  const Real* __restrict__ prs, const unsigned* __restrict__ cell_start,
                                  const unsigned* __restrict__ sorted_keys, const unsigned* __restrict__ sorted_ids,
                                  Real3<Real>* __restrict__ x, Real3<Real>* __restrict__ v,
-                                 unsigned* __restrict__ next_keys, const unsigned long long* __restrict__ step_count,
-                                 unsigned long long* __restrict__ first_bad, unsigned n, SimParams<Real> p) {
+                                 unsigned* __restrict__ next_keys, DeviceClock<Real>* __restrict__ clock,
+                                 unsigned long long* __restrict__ first_bad, unsigned n, bool adaptive,
+                                 SimParams<Real> p) {
     const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
-    if (i >= n) return;
-    const Real4<Real> xi = sx[i], vi = sv[i];
-    const Real pi = prs[i];
-    Real fx = 0, fy = 0, fz = 0;
-    for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, sorted_keys, [&](unsigned b, unsigned e) {
-        for (unsigned j = b; j < e; ++j) {
-            const Real4<Real> xj = sx[j], vj = sv[j];
-            accumulate_force(fx, fy, fz, xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vj.x - vi.x, vj.y - vi.y, vj.z - vi.z,
-                             pi + prs[j], vj.w, p);
-        }
-    });
-    Vec3<Real> xn{xi.x, xi.y, xi.z}, vn{vi.x, vi.y, vi.z};
-    integrate(xn, vn, acceleration(Vec3<Real>{fx, fy, fz}, vi.w, p), p);
-    const unsigned id = sorted_ids[i];
-    x[id] = {xn.x, xn.y, xn.z};
-    v[id] = {vn.x, vn.y, vn.z};
-    next_keys[id] = sort_key(xn.x, xn.y, xn.z, p);
-    const int bad = nonfinite_quantity(pi, vn, xn);
-    if (bad >= 0) atomicMin(&first_bad[bad], (*step_count << 32) | id);  // earliest step, then lowest id
+    Real v2 = 0, a2 = 0;
+    if (i < n) {
+        const Real4<Real> xi = sx[i], vi = sv[i];
+        const Real pi = prs[i];
+        Real fx = 0, fy = 0, fz = 0;
+        for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, sorted_keys, [&](unsigned b, unsigned e) {
+            for (unsigned j = b; j < e; ++j) {
+                const Real4<Real> xj = sx[j], vj = sv[j];
+                accumulate_force(fx, fy, fz, xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vj.x - vi.x, vj.y - vi.y,
+                                 vj.z - vi.z, pi + prs[j], vj.w, p);
+            }
+        });
+        Vec3<Real> xn{xi.x, xi.y, xi.z}, vn{vi.x, vi.y, vi.z};
+        const Vec3<Real> a = acceleration(Vec3<Real>{fx, fy, fz}, vi.w, p);
+        integrate(xn, vn, a, clock->dt, p);
+        const unsigned id = sorted_ids[i];
+        x[id] = {xn.x, xn.y, xn.z};
+        v[id] = {vn.x, vn.y, vn.z};
+        next_keys[id] = sort_key(xn.x, xn.y, xn.z, p);
+        const int bad = nonfinite_quantity(pi, vn, xn);
+        if (bad >= 0) atomicMin(&first_bad[bad], (clock->steps << 32) | id);  // earliest step, then lowest id
+        v2 = norm2(vn.x, vn.y, vn.z);
+        a2 = norm2(a.x, a.y, a.z);
+    }
+    if (!adaptive) return;  // the maxima only set adaptive steps
+    // block maximum (warp shuffles, then shared memory), one atomic per block
+    for (int o = 16; o > 0; o >>= 1) {
+        v2 = max(v2, __shfl_down_sync(0xffffffffu, v2, o));
+        a2 = max(a2, __shfl_down_sync(0xffffffffu, a2, o));
+    }
+    __shared__ Real warp_v2[kBlock / 32], warp_a2[kBlock / 32];
+    if ((threadIdx.x & 31) == 0) { warp_v2[threadIdx.x / 32] = v2; warp_a2[threadIdx.x / 32] = a2; }
+    __syncthreads();
+    if (threadIdx.x == 0) {
+        for (int w = 1; w < kBlock / 32; ++w) { v2 = max(v2, warp_v2[w]); a2 = max(a2, warp_a2[w]); }
+        atomic_max_nonnegative(&clock->v2max, v2);
+        atomic_max_nonnegative(&clock->a2max, a2);
+    }
 }
 
 __global__ void probe_kernel() {}
@@ -190,13 +251,14 @@ public:
         : p_(make_params<Real>(scene)),
           dt_(scene.time_step),
           cells_(unsigned(make_grid_shape(scene).cells())),
-          check_every_(scene.check_every > 0 ? scene.check_every : 1) {
+          check_every_(scene.check_every > 0 ? scene.check_every : 1),
+          adaptive_(scene.adaptive) {
         std::string why;
         if (!cuda_usable(why)) throw std::runtime_error("the CUDA backend cannot run here: " + why);
         CUDA_CHECK(cudaStreamCreateWithFlags(&stream_, cudaStreamNonBlocking));
-        step_count_.allocate(1);
+        clock_.allocate(1);
         first_bad_.allocate(3);
-        CUDA_CHECK(cudaMemset(step_count_.get(), 0, sizeof(unsigned long long)));
+        host_clock_ = DeviceClock<Real>{0, 0.0, 0.0, p_.dt, kLimitMax, Real(0), Real(0)};
         key_bits_ = 1;
         while ((1ull << key_bits_) < cells_) ++key_bits_;
         key_bits_ += kSubBinBits;
@@ -209,23 +271,37 @@ public:
         if (stream_) cudaStreamDestroy(stream_);
     }
 
-    // Runs in chunks of check_every steps; after each, one 24-byte read of the non-finite flags.
+    // Runs in chunks of check_every steps; after each, one read of the clock and the non-finite flags.
     void step(std::int64_t n) override {
-        if (n <= 0) return;
-        if (!one_step_) {
-            one_step_ = capture_steps(1);
-            many_steps_ = capture_steps(kStepsPerGraph);
-        }
         for (std::int64_t done = 0; done < n;) {
             const std::int64_t chunk = std::min<std::int64_t>(n - done, check_every_);
-            for (std::int64_t s = 0; s < chunk / kStepsPerGraph; ++s) CUDA_CHECK(cudaGraphLaunch(many_steps_, stream_));
-            for (std::int64_t s = 0; s < chunk % kStepsPerGraph; ++s) CUDA_CHECK(cudaGraphLaunch(one_step_, stream_));
-            CUDA_CHECK(cudaStreamSynchronize(stream_));
+            launch_steps(chunk);
             done += chunk;
-            steps_ += chunk;
-            throw_if_nonfinite();
         }
     }
+
+    void advance(double duration) override {
+        if (!adaptive_) {
+            step(std::llround(duration / dt_));
+            return;
+        }
+        const double t_end = host_clock_.time + duration;
+        set_t_end(t_end);
+        try {
+            while (host_clock_.time < t_end) {
+                // enough steps at the last dt; a step past t_end has dt = 0 and changes nothing
+                const double left = (t_end - host_clock_.time) / double(host_clock_.dt > Real(0) ? host_clock_.dt : p_.dt);
+                launch_steps(std::min<std::int64_t>(check_every_, std::max<std::int64_t>(1, std::int64_t(std::ceil(left)))));
+            }
+        } catch (...) {
+            set_t_end(0.0);
+            throw;
+        }
+        set_t_end(0.0);
+    }
+
+    double last_dt() const override { return double(host_clock_.dt); }
+    int last_limiter() const override { return host_clock_.limiter; }
 
     void read(Field f, void* dst) const override {
         Real* out = static_cast<Real*>(dst);
@@ -252,13 +328,16 @@ public:
     std::size_t n_particles() const override { return n_; }
     Precision precision() const override { return sizeof(Real) == 4 ? Precision::Float32 : Precision::Float64; }
     std::string backend() const override { return "cuda"; }
-    double time() const override { return clock_time_ + double(steps_ - clock_steps_) * dt_; }
+    double time() const override {
+        return adaptive_ ? host_clock_.time : clock_time_ + double(steps_ - clock_steps_) * dt_;
+    }
     std::int64_t steps() const override { return steps_; }
     void set_clock(std::int64_t steps, double time) override {
         steps_ = clock_steps_ = steps;
         clock_time_ = time;
-        const unsigned long long count = static_cast<unsigned long long>(steps);
-        CUDA_CHECK(cudaMemcpy(step_count_.get(), &count, sizeof(count), cudaMemcpyHostToDevice));
+        host_clock_.steps = static_cast<unsigned long long>(steps);
+        host_clock_.time = time;
+        write_clock();
     }
     std::vector<std::pair<std::string, std::size_t>> memory() const override {
         const std::size_t state = (x_.size() + v_.size()) * sizeof(Real3<Real>) +
@@ -292,12 +371,44 @@ private:
         compute_keys<Real><<<blocks_for(n), kBlock, 0, stream_>>>(x_.get(), keys_in_.get(), ids_in_.get(), unsigned(n), p_);
         CUDA_CHECK(cudaGetLastError());
         clear_nonfinite_flags();
+        // the first adaptive step: the state's speeds, and gravity for the unknown accelerations
+        Real v2max = 0;
+        for (std::size_t i = 0; i < n; ++i)
+            v2max = std::max(v2max, norm2(velocities[3 * i], velocities[3 * i + 1], velocities[3 * i + 2]));
+        host_clock_.v2max = v2max;
+        host_clock_.a2max = dot(p_.gravity, p_.gravity);
+        host_clock_.steps = static_cast<unsigned long long>(steps_);
+        host_clock_.dt = adaptive_ ? step_limit(host_clock_.v2max, host_clock_.a2max, p_.dt, p_, host_clock_.limiter) : p_.dt;
+        write_clock();
         // densities and pressures of the new state, without advancing it
         enqueue_sort_and_density(false);
         CUDA_CHECK(cudaStreamSynchronize(stream_));
     }
 
     const unsigned* sorted_ids() const { return ids_out_.get(); }
+
+    void write_clock() {
+        CUDA_CHECK(cudaMemcpy(clock_.get(), &host_clock_, sizeof(host_clock_), cudaMemcpyHostToDevice));
+    }
+    void set_t_end(double t_end) {
+        host_clock_.t_end = t_end;
+        CUDA_CHECK(cudaMemcpy(&clock_.get()->t_end, &t_end, sizeof(t_end), cudaMemcpyHostToDevice));
+    }
+
+    // `count` steps (graph replays), then one synchronisation: the clock and the non-finite flags.
+    void launch_steps(std::int64_t count) {
+        if (count <= 0) return;
+        if (!one_step_) {
+            one_step_ = capture_steps(1);
+            many_steps_ = capture_steps(kStepsPerGraph);
+        }
+        for (std::int64_t s = 0; s < count / kStepsPerGraph; ++s) CUDA_CHECK(cudaGraphLaunch(many_steps_, stream_));
+        for (std::int64_t s = 0; s < count % kStepsPerGraph; ++s) CUDA_CHECK(cudaGraphLaunch(one_step_, stream_));
+        CUDA_CHECK(cudaStreamSynchronize(stream_));
+        CUDA_CHECK(cudaMemcpy(&host_clock_, clock_.get(), sizeof(host_clock_), cudaMemcpyDeviceToHost));
+        steps_ = std::int64_t(host_clock_.steps);
+        throw_if_nonfinite();
+    }
 
     void clear_nonfinite_flags() {
         const unsigned long long none[3] = {kNoneBad, kNoneBad, kNoneBad};
@@ -333,7 +444,7 @@ private:
         CUDA_CHECK(cudaGetLastError());
         density_pressure<Real><<<blocks_for(n), kBlock, 0, stream_>>>(sx_.get(), cell_start_.get(), keys_out_.get(),
                                                                       sv_.get(), rho_.get(), prs_.get(), n,
-                                                                      step_count_.get(), count_step, p_);
+                                                                      clock_.get(), count_step, adaptive_, p_);
         CUDA_CHECK(cudaGetLastError());
     }
 
@@ -343,8 +454,8 @@ private:
         const unsigned n = unsigned(n_);
         forces_integrate<Real><<<blocks_for(n), kBlock, 0, stream_>>>(sx_.get(), sv_.get(), prs_.get(),
                                                                       cell_start_.get(), keys_out_.get(), ids_out_.get(),
-                                                                      x_.get(), v_.get(), keys_in_.get(), step_count_.get(),
-                                                                      first_bad_.get(), n, p_);
+                                                                      x_.get(), v_.get(), keys_in_.get(), clock_.get(),
+                                                                      first_bad_.get(), n, adaptive_, p_);
         CUDA_CHECK(cudaGetLastError());
     }
 
@@ -387,8 +498,11 @@ private:
     DeviceBuffer<unsigned> cell_start_;
     // device clock (steps taken) and, by quantity, the first (step << 32 | id) gone non-finite
     static constexpr unsigned long long kNoneBad = ~0ull;
-    DeviceBuffer<unsigned long long> step_count_, first_bad_;
+    DeviceBuffer<DeviceClock<Real>> clock_;
+    DeviceBuffer<unsigned long long> first_bad_;
+    DeviceClock<Real> host_clock_{};  // as last read back (or written)
     std::int64_t check_every_;
+    bool adaptive_;
     std::int64_t clock_steps_ = 0;  // the clock: time = clock_time_ + (steps_ - clock_steps_) dt
     double clock_time_ = 0.0;
     DeviceBuffer<unsigned char> sort_temp_;

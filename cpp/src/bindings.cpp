@@ -5,9 +5,11 @@
 #include <pybind11/stl.h>
 
 #include <array>
+#include <limits>
 
 #include "sphcore/probe.hpp"
 #include "sphcore/solver.hpp"
+#include "sphcore/stages.hpp"
 
 namespace py = pybind11;
 using namespace sphcore;
@@ -77,6 +79,10 @@ PYBIND11_MODULE(_core, m) {
         .def_readwrite("walls", &SceneConfig::walls)
         .def_readwrite("clamp_negative_pressure", &SceneConfig::clamp_negative_pressure)
         .def_readwrite("check_every", &SceneConfig::check_every)
+        .def_readwrite("adaptive", &SceneConfig::adaptive)
+        .def_readwrite("cfl_factor", &SceneConfig::cfl_factor)
+        .def_readwrite("viscous_factor", &SceneConfig::viscous_factor)
+        .def_readwrite("force_factor", &SceneConfig::force_factor)
         .def_property("gravity", [](const SceneConfig& c) { return get3(c.gravity); },
                       [](SceneConfig& c, const std::array<double, 3>& v) { set3(c.gravity, v); })
         .def_property("box_min", [](const SceneConfig& c) { return get3(c.box_min); },
@@ -113,6 +119,12 @@ PYBIND11_MODULE(_core, m) {
         .def_property_readonly("time", &Solver::time)
         .def_property_readonly("steps", &Solver::steps)
         .def("set_clock", &Solver::set_clock, py::arg("steps"), py::arg("time"))
+        .def("advance", [](Solver& s, double duration) {
+            py::gil_scoped_release nogil;
+            s.advance(duration);
+        })
+        .def_property_readonly("last_dt", &Solver::last_dt)
+        .def_property_readonly("last_limiter", [](const Solver& s) { return kStepLimiterNames[s.last_limiter()]; })
         .def("memory", [](const Solver& s) {
             py::dict d;
             for (const auto& [k, v] : s.memory()) d[py::str(k)] = v;
@@ -140,6 +152,13 @@ PYBIND11_MODULE(_core, m) {
         return out;
     }, py::arg("config"), py::arg("positions"), py::arg("precision"), py::arg("pruned") = false,
        "pairs (i < j) closer than h, found through the neighbour grid (pruned: the CUDA kernels' pruned rows)");
+    m.def("step_limit", [](const SceneConfig& cfg, double v2max, double a2max) {
+        const SimParams<double> p = make_params<double>(cfg);
+        int limiter = kLimitMax;
+        const double dt = step_limit(v2max, a2max, std::numeric_limits<double>::infinity(), p, limiter);
+        return py::make_tuple(dt, kStepLimiterNames[limiter]);
+    }, py::arg("config"), py::arg("v2max"), py::arg("a2max"),
+       "the stable step (stages.hpp: step_limit) for these largest squared speed and acceleration, and which limit sets it");
     m.attr("MAX_GRID_CELLS") = kMaxGridCells;
     m.attr("CELL_OVERSIZE") = kCellOversize;
 

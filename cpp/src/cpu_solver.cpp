@@ -5,7 +5,10 @@
 // particle's sum runs in the same order as the CUDA backend's, so the two agree bit for bit.
 // Physics: stages.hpp.
 #include <Eigen/Core>
+#include <omp.h>
+
 #include <algorithm>
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -21,24 +24,40 @@ class CpuSolver final : public Solver {
     using Column = Eigen::Array<Real, Eigen::Dynamic, 1>;
     // particles of one cell processed together: one 256-bit register of Real
     static constexpr int kLanes = 32 / sizeof(Real);
+    // largest squared speed and acceleration seen by one thread, padded to its own cache line
+    struct alignas(64) Maxima {
+        Real v2 = 0, a2 = 0;
+    };
 
 public:
     CpuSolver(const SceneConfig& scene, const Real* positions, const Real* velocities, std::size_t n)
-        : p_(make_params<Real>(scene)),
+        : adaptive_(scene.adaptive),
+          p_(make_params<Real>(scene)),
           dt_(scene.time_step),
           cell_start_(std::size_t(make_grid_shape(scene).cells()) + 1) {
         load(positions, velocities, n);
     }
 
     void step(std::int64_t n) override {
-        for (std::int64_t s = 0; s < n; ++s) {
-            sort_by_cell();
-            density_and_pressure();
-            forces_and_integrate();
-            ++steps_;
-            throw_if_nonfinite();
+        for (std::int64_t s = 0; s < n; ++s) one_step(adaptive_ ? step_limit(v2max_, a2max_, p_.dt, p_, limiter_) : p_.dt);
+    }
+
+    void advance(double duration) override {
+        if (!adaptive_) {
+            step(std::llround(duration / dt_));
+            return;
+        }
+        const double t_end = time() + duration;
+        while (time() < t_end) {
+            Real dt = step_limit(v2max_, a2max_, p_.dt, p_, limiter_);
+            const bool last = clamp_to_end(dt, limiter_, clock_time_, t_end);
+            one_step(dt);
+            if (last) clock_time_ = t_end;
         }
     }
+
+    double last_dt() const override { return double(dt_now_); }
+    int last_limiter() const override { return limiter_; }
 
     void read(Field f, void* dst) const override {
         Real* out = static_cast<Real*>(dst);
@@ -61,7 +80,9 @@ public:
     std::size_t n_particles() const override { return order_.size(); }
     Precision precision() const override { return sizeof(Real) == 4 ? Precision::Float32 : Precision::Float64; }
     std::string backend() const override { return "cpu"; }
-    double time() const override { return clock_time_ + double(steps_ - clock_steps_) * dt_; }
+    double time() const override {
+        return adaptive_ ? clock_time_ : clock_time_ + double(steps_ - clock_steps_) * dt_;
+    }
     std::int64_t steps() const override { return steps_; }
     void set_clock(std::int64_t steps, double time) override {
         steps_ = clock_steps_ = steps;
@@ -75,6 +96,16 @@ public:
     }
 
 private:
+    void one_step(Real dt) {
+        dt_now_ = dt;
+        sort_by_cell();
+        density_and_pressure();
+        forces_and_integrate();
+        ++steps_;
+        if (adaptive_) clock_time_ += double(dt);
+        throw_if_nonfinite();
+    }
+
     void load(const Real* positions, const Real* velocities, std::size_t n) {
         const Eigen::Index m = Eigen::Index(n);
         for (Column* c : {&x_, &y_, &z_, &vx_, &vy_, &vz_, &sx_, &sy_, &sz_, &svx_, &svy_, &svz_, &rho_, &inv_rho_, &prs_})
@@ -86,6 +117,11 @@ private:
         keys_.resize(n);
         by_bin_.resize(n);
         order_.resize(n);
+        // the first adaptive step: the state's speeds, and gravity for the unknown accelerations
+        v2max_ = 0;
+        for (Eigen::Index i = 0; i < m; ++i) v2max_ = std::max(v2max_, norm2(vx_[i], vy_[i], vz_[i]));
+        a2max_ = dot(p_.gravity, p_.gravity);
+        dt_now_ = adaptive_ ? step_limit(v2max_, a2max_, p_.dt, p_, limiter_) : p_.dt;
         // the state's densities and pressures, so that a fresh solver reports them before any step
         sort_by_cell();
         density_and_pressure();
@@ -142,9 +178,15 @@ private:
     }
 
     void forces_and_integrate() {
+        std::fill(thread_max_.begin(), thread_max_.end(), Maxima{});
         for_each_lane_block([this](int cx, int cy, int cz, unsigned first, unsigned last) {
-            force_block(cx, cy, cz, first, last);
+            force_block(cx, cy, cz, first, last, thread_max_[std::size_t(omp_get_thread_num())]);
         });
+        v2max_ = a2max_ = 0;
+        for (const Maxima& m : thread_max_) {
+            v2max_ = std::max(v2max_, m.v2);
+            a2max_ = std::max(a2max_, m.a2);
+        }
     }
 
     // Density and pressure of the particles first..last of cell (cx, cy, cz).
@@ -172,7 +214,7 @@ private:
     }
 
     // Forces on the particles first..last of cell (cx, cy, cz), then their integration.
-    void force_block(int cx, int cy, int cz, unsigned first, unsigned last) {
+    void force_block(int cx, int cy, int cz, unsigned first, unsigned last, Maxima& maxima) {
         const Real *X = sx_.data(), *Y = sy_.data(), *Z = sz_.data();
         const Real *VX = svx_.data(), *VY = svy_.data(), *VZ = svz_.data();
         const Real *INV = inv_rho_.data(), *P = prs_.data();
@@ -200,7 +242,10 @@ private:
         for (unsigned i = first; i <= last; ++i) {
             const int k = int(i - first);
             Vec3<Real> x{X[i], Y[i], Z[i]}, v{VX[i], VY[i], VZ[i]};
-            integrate(x, v, acceleration(Vec3<Real>{fx[k], fy[k], fz[k]}, INV[i], p), p);
+            const Vec3<Real> a = acceleration(Vec3<Real>{fx[k], fy[k], fz[k]}, INV[i], p);
+            integrate(x, v, a, dt_now_, p);
+            maxima.a2 = std::max(maxima.a2, norm2(a.x, a.y, a.z));
+            maxima.v2 = std::max(maxima.v2, norm2(v.x, v.y, v.z));
             const std::uint32_t id = order_[i];
             const int bad = nonfinite_quantity(P[i], v, x);
             if (bad >= 0) {
@@ -233,6 +278,11 @@ private:
             throw NonFiniteError(steps_, id, kNonFiniteQuantities[q], detail);
         }
     }
+
+    std::vector<Maxima> thread_max_ = std::vector<Maxima>(std::size_t(omp_get_max_threads()));
+    bool adaptive_;
+    Real dt_now_ = 0, v2max_ = 0, a2max_ = 0;
+    int limiter_ = kLimitMax;
 
     static constexpr std::uint32_t kNone = 0xffffffffu;
     std::uint32_t first_bad_[3] = {kNone, kNone, kNone};

@@ -9,7 +9,15 @@ Schema (SI units). Top-level keys:
     viscosity                  mu [Pa s], >= 0
     particle_mass              m [kg], > 0
     smoothing_radius           h [m], > 0
-    time_step                  dt [s], > 0
+    time_step                  dt [s], > 0: the step ("fixed"), or the largest step ("adaptive")
+    time_stepping              "fixed" (the seed's) or "adaptive": each step the smallest of the
+                               CFL limit cfl_factor h / (c + v_max) (c = sqrt(gas_constant)), the
+                               viscous limit viscous_factor h^2 rest_density / viscosity and the force
+                               limit force_factor sqrt(h / a_max), and time_step
+    cfl_factor, viscous_factor, force_factor
+                               those factors, in (0, 1] (defaults 0.4, 0.125, 0.25)
+    dt_check                   fixed steps beyond the CFL or viscous limit: "error" (default) stops
+                               before the run starts, "warn" warns with the limit and runs
     gravity                    [gx, gy, gz] [m/s^2]
     walls                      true | false: the box walls act on particles
     wall_damping               factor on the wall-normal velocity at a wall, in [-1, 0]
@@ -94,6 +102,11 @@ class Scene:
     particle_mass: float = 0.001
     smoothing_radius: float = 0.02
     time_step: float = 0.0005
+    time_stepping: str = "fixed"
+    cfl_factor: float = 0.4
+    viscous_factor: float = 0.125
+    force_factor: float = 0.25
+    dt_check: str = "error"
     gravity: tuple[float, float, float] = (0.0, -9.81, 0.0)
     walls: bool = True
     wall_damping: float = -0.3
@@ -336,6 +349,13 @@ def _validate(s: Scene) -> None:
         raise SceneError(f"field 'precision' must be one of {', '.join(PRECISIONS)}, got {s.precision!r}")
     for name in ("rest_density", "gas_constant", "particle_mass", "smoothing_radius", "time_step"):
         _set(s, name, _positive(getattr(s, name), name))
+    for name, allowed in (("time_stepping", ("fixed", "adaptive")), ("dt_check", ("error", "warn"))):
+        if getattr(s, name) not in allowed:
+            raise SceneError(f"field '{name}' must be one of {', '.join(allowed)}, got {getattr(s, name)!r}")
+    for name in ("cfl_factor", "viscous_factor", "force_factor"):
+        _set(s, name, _positive(getattr(s, name), name))
+        if getattr(s, name) > 1:
+            raise SceneError(f"field '{name}' must be in (0, 1], got {getattr(s, name)!r}")
     _set(s, "viscosity", _number(s.viscosity, "viscosity"))
     if s.viscosity < 0:
         raise SceneError(f"field 'viscosity' must be >= 0, got {s.viscosity!r}")

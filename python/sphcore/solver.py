@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import warnings
 
 import numpy as np
 
@@ -34,9 +35,31 @@ def _config(scene: Scene) -> "_core.SceneConfig":
     c = _core.SceneConfig()
     for name in ("rest_density", "gas_constant", "viscosity", "particle_mass", "smoothing_radius",
                  "time_step", "wall_damping", "walls", "gravity", "box_min", "box_max",
-                 "clamp_negative_pressure", "check_every"):
+                 "clamp_negative_pressure", "check_every", "cfl_factor", "viscous_factor", "force_factor"):
         setattr(c, name, getattr(scene, name))
+    c.adaptive = scene.time_stepping == "adaptive"
     return c
+
+
+def _check_fixed_step(scene: Scene) -> None:
+    """A fixed time_step beyond the CFL limit at the speed of sound (cfl_factor h / c, c = sqrt(k))
+    or the viscous limit stops here, before it can blow up (or warns, with dt_check = "warn").
+    Flow speeds are left out: weakly compressible SPH assumes them well below c, and the seed's
+    own step sits just inside cfl_factor h / c."""
+    if scene.time_stepping != "fixed":
+        return
+    limit, which = _core.step_limit(_config(scene), 0.0, 0.0)
+    if scene.time_step <= limit:
+        return
+    why = {"cfl": f"the CFL limit cfl_factor h / c = {scene.cfl_factor} * {scene.smoothing_radius} m / "
+                  f"{np.sqrt(scene.gas_constant):.4g} m/s (c = sqrt(gas_constant))",
+           "viscous": f"the viscous limit viscous_factor h^2 rest_density / viscosity"}[which]
+    msg = (f"field 'time_step' = {scene.time_step:g} s exceeds {why} = {limit:.4g} s: the run would go unstable. "
+           f"Use time_step <= {limit:.4g}, or time_stepping = \"adaptive\"")
+    if scene.dt_check == "warn":
+        warnings.warn(msg, RuntimeWarning, stacklevel=3)
+    else:
+        raise SceneError(msg)
 
 
 def _state_array(value, name: str, dtype, n: int | None) -> np.ndarray:
@@ -93,6 +116,7 @@ class Solver:
             positions, velocities = self.scene.initial_state()
         x = self._checked_positions(positions)
         v = np.zeros_like(x) if velocities is None else _state_array(velocities, "velocities", self._dtype, len(x))
+        _check_fixed_step(self.scene)
         try:
             self._core = _core.make_solver(_config(self.scene), backend, self.scene.precision, x, v)
         except ValueError as e:
@@ -110,6 +134,17 @@ class Solver:
             raise ValueError(f"step(n): n must be an integer >= 0, got {n!r}")
         try:
             self._core.step(int(n))
+        except _core.NonFiniteError as e:
+            raise SimulationError(f"{self.scene.name} on {self.backend}: {e}") from None
+
+    def advance(self, seconds: float) -> None:
+        """Advance the simulated time by `seconds`: fixed steps, round(seconds / time_step) of them;
+        adaptive, as many as it takes, the last one shortened to land on the time exactly."""
+        seconds = float(seconds)
+        if not (np.isfinite(seconds) and seconds >= 0):
+            raise ValueError(f"advance(seconds): seconds must be finite and >= 0, got {seconds!r}")
+        try:
+            self._core.advance(seconds)
         except _core.NonFiniteError as e:
             raise SimulationError(f"{self.scene.name} on {self.backend}: {e}") from None
 
@@ -228,7 +263,8 @@ class Solver:
             "time": self.time,
             "steps": self.steps,
             "n_particles": self.n_particles,
-            "dt": self.scene.time_step,
+            "dt": self._core.last_dt,
+            "dt_limit": self._core.last_limiter,
             "max_speed": float(np.sqrt(speed2.max())),
             "mean_density": float(rho.mean()),
             "mean_density_error": float(np.abs(rel).mean()),

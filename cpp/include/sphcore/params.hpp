@@ -26,6 +26,10 @@ struct SceneConfig {
     double box_min[3] = {0.0, 0.0, 0.0};
     double box_max[3] = {1.0, 1.0, 1.0};
     bool clamp_negative_pressure = false;  // p = max(p, 0): no tensile (attracting) pressure
+    bool adaptive = false;                 // time step from the limits below (time_step is then the largest)
+    double cfl_factor = 0.4;               // dt <= cfl_factor h / (c + v_max)
+    double viscous_factor = 0.125;         // dt <= viscous_factor h^2 rho0 / mu
+    double force_factor = 0.25;            // dt <= force_factor sqrt(h / a_max)
     std::int64_t check_every = 100;         // CUDA: steps between checks for non-finite state
 };
 
@@ -72,6 +76,8 @@ struct SimParams {
     Vec3<Real> gravity, box_min, box_max;
     bool walls;
     bool clamp_negative_pressure;
+    // time-step limits (stages.hpp: step_limit)
+    Real sound_speed, cfl_factor, viscous_factor, force_factor;
     // grid
     Vec3<Real> grid_origin;
     Real inv_cell;
@@ -105,6 +111,10 @@ SimParams<Real> make_params(const SceneConfig& s) {
     p.box_max = {round_down<Real>(s.box_max[0]), round_down<Real>(s.box_max[1]), round_down<Real>(s.box_max[2])};
     p.walls = s.walls;
     p.clamp_negative_pressure = s.clamp_negative_pressure;
+    p.sound_speed = Real(std::sqrt(s.gas_constant));  // linear EOS: c^2 = dp/drho = k
+    p.cfl_factor = Real(s.cfl_factor);
+    p.viscous_factor = Real(s.viscous_factor);
+    p.force_factor = Real(s.force_factor);
     const GridShape g = make_grid_shape(s);
     p.grid_origin = p.box_min;
     p.inv_cell = Real(1.0 / cell_edge(s));

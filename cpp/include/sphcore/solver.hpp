@@ -53,6 +53,12 @@ public:
     virtual std::int64_t steps() const = 0;
     // Set the clock (a checkpoint's): steps taken and simulated time.
     virtual void set_clock(std::int64_t steps, double time) = 0;
+    // Advance the simulated time by `duration`: with a fixed step, round(duration / dt) steps;
+    // adaptive, as many steps as it takes, the last one shortened to land on the time exactly.
+    virtual void advance(double duration) = 0;
+    // The step last taken (or to be taken first) and the limit that set it (kStepLimiterNames).
+    virtual double last_dt() const = 0;
+    virtual int last_limiter() const = 0;
     // Memory the backend holds, by purpose ("state", "sort", "grid"), in bytes.
     virtual std::vector<std::pair<std::string, std::size_t>> memory() const = 0;
 };

@@ -67,16 +67,53 @@ SPH_HD inline void wall_axis(Real& x, Real& v, Real lo, Real hi, Real damping) {
     if (x > hi) { x = hi; v *= damping; }
 }
 
-// Symplectic Euler step followed by the walls.
+// Symplectic Euler step of dt followed by the walls.
 template <class Real>
-SPH_HD inline void integrate(Vec3<Real>& x, Vec3<Real>& v, Vec3<Real> a, const SimParams<Real>& p) {
-    v = {sph_fma(p.dt, a.x, v.x), sph_fma(p.dt, a.y, v.y), sph_fma(p.dt, a.z, v.z)};
-    x = {sph_fma(p.dt, v.x, x.x), sph_fma(p.dt, v.y, x.y), sph_fma(p.dt, v.z, x.z)};
+SPH_HD inline void integrate(Vec3<Real>& x, Vec3<Real>& v, Vec3<Real> a, Real dt, const SimParams<Real>& p) {
+    v = {sph_fma(dt, a.x, v.x), sph_fma(dt, a.y, v.y), sph_fma(dt, a.z, v.z)};
+    x = {sph_fma(dt, v.x, x.x), sph_fma(dt, v.y, x.y), sph_fma(dt, v.z, x.z)};
     if (p.walls) {
         wall_axis(x.x, v.x, p.box_min.x, p.box_max.x, p.wall_damping);
         wall_axis(x.y, v.y, p.box_min.y, p.box_max.y, p.wall_damping);
         wall_axis(x.z, v.z, p.box_min.z, p.box_max.z, p.wall_damping);
     }
+}
+
+// Time-step limits (Monaghan 1992, J. Comput. Phys. 110; Monaghan 2005, Rep. Prog. Phys. 68,
+// sec. 10), from the largest squared speed and acceleration over the particles:
+//   CFL      dt <= cfl_factor h / (c + v_max),  c = sqrt(k), the linear EOS's speed of sound
+//   viscous  dt <= viscous_factor h^2 rho0 / mu  (h^2 / nu; none without viscosity)
+//   force    dt <= force_factor sqrt(h / a_max)  (none while nothing accelerates)
+// The step is the smallest of them and of dt_max; `limiter` says which set it.
+enum StepLimiter : int { kLimitMax = 0, kLimitCfl = 1, kLimitViscous = 2, kLimitForce = 3, kLimitOutput = 4 };
+constexpr const char* kStepLimiterNames[5] = {"time_step", "cfl", "viscous", "force", "output time"};
+
+template <class Real>
+SPH_HD inline Real step_limit(Real v2max, Real a2max, Real dt_max, const SimParams<Real>& p, int& limiter) {
+    const Real h = p.kernel.h;
+    Real dt = dt_max;
+    limiter = kLimitMax;
+    const Real cfl = p.cfl_factor * h / (p.sound_speed + sph_sqrt(v2max));
+    if (cfl < dt) { dt = cfl; limiter = kLimitCfl; }
+    if (p.viscosity > Real(0)) {
+        const Real viscous = p.viscous_factor * h * h * p.rest_density / p.viscosity;
+        if (viscous < dt) { dt = viscous; limiter = kLimitViscous; }
+    }
+    if (a2max > Real(0)) {
+        const Real force = p.force_factor * sph_sqrt(h / sph_sqrt(a2max));
+        if (force < dt) { dt = force; limiter = kLimitForce; }
+    }
+    return dt;
+}
+
+// Shortens an adaptive step to land on t_end (advance()): returns true when it did, and the
+// caller then sets the clock to t_end exactly instead of adding the rounded dt.
+template <class Real>
+SPH_HD inline bool clamp_to_end(Real& dt, int& limiter, double time, double t_end) {
+    if (!(t_end > time) || double(dt) < t_end - time) return false;
+    dt = Real(t_end - time);
+    limiter = kLimitOutput;
+    return true;
 }
 
 // What of a particle's new state is non-finite, checked in the order density (through its
