@@ -54,3 +54,21 @@ def test_adaptive_parity_cuda_cpu():
         sim.advance(0.01)
     assert gpu.steps == cpu.steps and gpu.time == cpu.time
     np.testing.assert_array_equal(gpu.positions, cpu.positions)  # bit-identical, dt included
+
+
+def test_coincident_particles_are_nudged_apart_deterministically():
+    import numpy as np
+
+    scene = sphcore.load_scene("seed_cube")
+    x, _ = scene.initial_state()
+    x[:100] = x[555]
+    with pytest.warns(RuntimeWarning, match="100 particles shared a position"):
+        a = sphcore.Solver(scene, backend="cpu", positions=x)
+    with pytest.warns(RuntimeWarning):
+        b = sphcore.Solver(scene, backend="cpu", positions=x)
+    xa = a.positions.astype(np.float64)
+    np.testing.assert_array_equal(xa, b.positions)  # deterministic
+    assert len(np.unique(xa, axis=0)) == len(xa)  # no two left at one point
+    assert np.abs(xa[:100] - x[555]).max() < 1e-3 * scene.smoothing_radius * 5  # tiny
+    kept = sphcore.Solver(scene.replace(separate_coincident=False), backend="cpu", positions=x)
+    assert len(np.unique(kept.positions, axis=0)) == len(x) - 100  # 101 at one point

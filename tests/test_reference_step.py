@@ -171,7 +171,8 @@ def test_isolated_particle_density_counts_itself(precision):
 def test_coincident_particles(precision):
     # Two particles at the same point (and one neighbour): the coincident pair exerts no pressure
     # force on each other, but viscosity still couples their velocities (r = 0 < h).
-    s = base_scene(precision, gravity=[0.0, 0.0, 0.0])
+    # (separate_coincident off: the solver would otherwise nudge the pair apart when given it)
+    s = base_scene(precision, gravity=[0.0, 0.0, 0.0]).replace(separate_coincident=False)
     h = s.smoothing_radius
     x = np.array([[0.03, 0.03, 0.03], [0.03, 0.03, 0.03], [0.03 + 0.4 * h, 0.03 + 0.1 * h, 0.03]])
     v = np.array([[0.1, 0.0, 0.0], [-0.1, 0.05, 0.0], [0.0, 0.0, 0.2]])

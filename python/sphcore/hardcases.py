@@ -134,9 +134,7 @@ def _viscosity(factor, **changes):
 
 CASES = [
     Case("coincident pairs", _coincident_pairs),
-    Case("100 particles at one point", _hundred_at_one_point,
-         open_problem="coincident particles get no pressure force (undefined direction), so the 100 move as one "
-                      "and never separate: the clump keeps its density (mean density error 1.9)"),
+    Case("100 particles at one point", _hundred_at_one_point),
     Case("all in one grid cell", _one_cell, density_error=0.2),
     Case("stiff EOS (k x100), adaptive", _stiff,
          open_problem="finite and inside the box, but kinetic energy reaches 1276 J at step 250 against 412 J the "

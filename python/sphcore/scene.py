@@ -25,6 +25,8 @@ Schema (SI units). Top-level keys:
     clamp_negative_pressure    true: no negative pressure (p = max(k (rho - rho0), 0)), against the
                                tensile instability; default false (the seed's model)
     check_every                CUDA: steps between checks for a non-finite state, >= 1 (default 100)
+    separate_coincident        true (default): particles given at exactly one position are nudged
+                               apart (by ~1e-3 h) when the state is set; false keeps them coincident
     jitter                     random displacement of the initial lattice, fraction of spacing, in [0, 0.5)
     seed                       integer seed of that jitter
     [[block]]                  one or more blocks of particles on a cubic lattice:
@@ -114,6 +116,7 @@ class Scene:
     box_max: tuple[float, float, float] = (1.0, 1.0, 1.0)
     clamp_negative_pressure: bool = False
     check_every: int = 100
+    separate_coincident: bool = True
     jitter: float = 0.0
     seed: int = 0
     blocks: tuple[Block, ...] = ()
@@ -359,7 +362,7 @@ def _validate(s: Scene) -> None:
     _set(s, "viscosity", _number(s.viscosity, "viscosity"))
     if s.viscosity < 0:
         raise SceneError(f"field 'viscosity' must be >= 0, got {s.viscosity!r}")
-    for name in ("walls", "clamp_negative_pressure"):
+    for name in ("walls", "clamp_negative_pressure", "separate_coincident"):
         if not isinstance(getattr(s, name), bool):
             raise SceneError(f"field '{name}' must be true or false, got {getattr(s, name)!r}")
     if isinstance(s.check_every, bool) or not isinstance(s.check_every, (int, np.integer)) or not 1 <= s.check_every <= 2**31:

@@ -94,6 +94,34 @@ def _in_precision(a: np.ndarray, name: str, dtype) -> np.ndarray:
     return out
 
 
+def _separate_coincident(x: np.ndarray, h: float, lo, hi) -> np.ndarray:
+    """Positions with exact duplicates nudged apart. Coincident particles feel no pressure from each
+    other (the pair's direction is undefined, grad W is taken as 0 there), so a group started at one
+    point would move as one forever. The k-th duplicate (k >= 1) of a point moves by
+    1e-3 h cbrt(k) along the k-th direction of a Fibonacci sphere: deterministic, tiny, and the
+    density then pushes the group apart."""
+    _, inverse, counts = np.unique(x, axis=0, return_inverse=True, return_counts=True)
+    if counts.max() == 1:
+        return x
+    inverse = inverse.ravel()
+    order = np.argsort(inverse, kind="stable")
+    starts = np.cumsum(counts) - counts
+    rank = np.empty(len(x), dtype=np.int64)
+    rank[order] = np.arange(len(x)) - np.repeat(starts, counts)
+    k = rank[rank > 0].astype(np.float64)
+    z = 1 - 2 * (k % 1024 + 0.5) / 1024
+    phi = k * np.pi * (3 - np.sqrt(5))
+    ring = np.sqrt(1 - z * z)
+    d = np.stack([ring * np.cos(phi), ring * np.sin(phi), z], axis=1)
+    out = x.copy()
+    out[rank > 0] += 1e-3 * h * np.cbrt(k)[:, None] * d
+    if lo is not None:
+        np.clip(out, lo, hi, out=out)
+    warnings.warn(f"{int((rank > 0).sum())} particles shared a position with another; nudged apart by up to "
+                  f"{1e-3 * h * np.cbrt(k.max()):.3g} m", RuntimeWarning, stacklevel=4)
+    return out
+
+
 class Solver:
     """An SPH simulation of `scene` on `backend` ("cpu", "cuda" or "auto": CUDA when usable).
 
@@ -156,6 +184,9 @@ class Solver:
 
     def _checked_positions(self, positions) -> np.ndarray:
         x = _state_array(positions, "positions", np.float64, None)
+        if self.scene.separate_coincident:
+            walls = (self.scene.box_min, self.scene.box_max) if self.scene.walls else (None, None)
+            x = _separate_coincident(x, self.scene.smoothing_radius, *walls)
         if self.scene.walls:
             lo, hi = np.asarray(self.scene.box_min), np.asarray(self.scene.box_max)
             # a face given in the solver's precision may round outwards; the walls put it back
