@@ -259,15 +259,18 @@ def test_bad_arrays_to_set_state(small):
     assert sim.n_particles == 27
 
 
-def test_positions_outside_the_box(small):
+def test_positions_outside_the_box_are_put_on_its_faces(small):
     scene, x, v = small
     out = x.copy()
     out[5] = [0.39, 0.5, 0.5]
-    with pytest.raises(ValueError, match=r"positions must lie inside the box.*particle 5"):
-        sphcore.Solver(scene, backend="cpu", positions=out)
+    with pytest.warns(RuntimeWarning, match=r"1 particles started outside the box.*particle 5.*put on its faces"):
+        sim = sphcore.Solver(scene, backend="cpu", positions=out)
+    assert sim.positions[5, 0] == sim.positions.dtype.type(scene.box_min[0])
     sim = sphcore.Solver(scene, backend="cpu")
-    with pytest.raises(ValueError, match=r"positions .*particle 5"):
+    out[7] = [0.5, 0.5, 9.0]
+    with pytest.warns(RuntimeWarning, match=r"2 particles started outside.*particle 5"):
         sim.set_state(out, v)
+    assert sim.positions[7, 2] <= scene.box_max[2] and sim.positions[5, 0] >= scene.box_min[0]
     # without walls, positions outside the box are fine
     sim = sphcore.Solver(scene.replace(walls=False), backend="cpu", positions=out)
     assert sim.positions[5, 0] == pytest.approx(0.39)

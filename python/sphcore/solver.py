@@ -187,15 +187,16 @@ class Solver:
         if self.scene.separate_coincident:
             walls = (self.scene.box_min, self.scene.box_max) if self.scene.walls else (None, None)
             x = _separate_coincident(x, self.scene.smoothing_radius, *walls)
-        if self.scene.walls:
+        if self.scene.walls:  # particles started outside the box are put on its faces
             lo, hi = np.asarray(self.scene.box_min), np.asarray(self.scene.box_max)
-            # a face given in the solver's precision may round outwards; the walls put it back
-            slack = 2 * np.finfo(self._dtype).eps * np.abs(np.concatenate([lo, hi])).max()
-            outside = ((x < lo - slack) | (x > hi + slack)).any(axis=1)
+            outside = ((x < lo) | (x > hi)).any(axis=1)
             if outside.any():
                 i = int(np.flatnonzero(outside)[0])
-                raise ValueError(f"positions must lie inside the box {lo.tolist()}..{hi.tolist()}: "
-                                 f"particle {i} is at {x[i].tolist()} ({int(outside.sum())} outside)")
+                far = float(np.max(np.maximum(lo - x, x - hi)))
+                warnings.warn(f"{int(outside.sum())} particles started outside the box {lo.tolist()}..{hi.tolist()} "
+                              f"(the first: particle {i} at {x[i].tolist()}; up to {far:.3g} m out) and were put "
+                              f"on its faces", RuntimeWarning, stacklevel=3)
+                x = np.clip(x, lo, hi)
         return _in_precision(x, "positions", self._dtype)
 
     # --- state (copies, in particle order) -----------------------------------------------------
