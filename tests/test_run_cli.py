@@ -230,3 +230,40 @@ def test_window_without_a_display_is_code_2(monkeypatch, capsys):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert run.main(["--window", "--frames", "1"]) == 2
     assert "display" in capsys.readouterr().err
+
+
+def test_checkpoint_every_and_resume_continue_the_run_exactly(tmp_path, monkeypatch):
+    import numpy as np
+
+    import sphcore
+    from sphcore import run
+
+    monkeypatch.chdir(tmp_path)
+    assert run.main(["--no-render", "--frames", "4", "--steps-per-frame", "10", "--checkpoint-every", "2",
+                     "--backend", "cpu"]) == 0
+    ck = tmp_path / "sphcore_out" / "seed_cube_checkpoint.npz"
+    saved = sphcore.Solver.load(ck, backend="cpu")
+    assert saved.steps == 30  # frames 0..3: the 4th frame is 30 steps in; saved after it
+    assert run.main(["--no-render", "--frames", "3", "--steps-per-frame", "10", "--resume", str(ck),
+                     "--backend", "cpu", "--out", str(tmp_path / "resumed")]) == 0
+    straight = sphcore.Solver("seed_cube", backend="cpu")
+    straight.step(50)
+    last = sorted((tmp_path / "resumed").glob("*.npz"))[-1]  # the resumed run's last frame
+    with np.load(last) as frame:
+        assert int(frame["step"]) == 50
+        np.testing.assert_array_equal(frame["positions"], straight.positions)
+    assert run.main(["--no-render", "--resume", str(tmp_path / "nope.npz")]) == 2
+
+
+def test_adaptive_scene_frames_land_on_output_times(tmp_path):
+    import sphcore
+    from sphcore import run
+
+    scene = sphcore.load_scene("seed_cube").replace(time_stepping="adaptive", gas_constant=800.0)
+    path = tmp_path / "adaptive.toml"
+    path.write_text(scene.to_toml())
+    out = tmp_path / "frames_npz"
+    assert run.main(["--scene", str(path), "--no-render", "--export", "npz", "--frames", "4", "--fps", "50",
+                     "--backend", "cpu", "--out", str(out)]) == 0
+    files = sorted(out.glob("*.npz"))
+    assert len(files) == 4

@@ -122,6 +122,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-render", action="store_true", help="simulate and export only (default export: npz)")
     p.add_argument("--seed", type=_nonnegative_int, metavar="N",
                    help="seed of the scene's random initial jitter (overrides the scene's 'seed')")
+    p.add_argument("--checkpoint-every", type=_positive_int, metavar="N",
+                   help="every N frames, save the full state to ./sphcore_out/<scene>_checkpoint.npz "
+                        "(atomically: the previous checkpoint stays whole until the new one is complete)")
+    p.add_argument("--resume", metavar="CHECKPOINT.npz",
+                   help="continue from a checkpoint (its scene and state; --scene is then ignored)")
     p.add_argument("--radius", type=_positive_float, metavar="M",
                    help="particle sphere radius in metres (default 0.5 * smoothing_radius)")
     return p
@@ -139,6 +144,11 @@ class Plan:
             self.fps = args.fps or DEFAULT_FPS
             self.steps_per_frame = max(1, round(1.0 / (self.fps * dt)))
         frame_dt = self.steps_per_frame * dt
+        # adaptive steps: each frame advances the simulated time by exactly frame_dt
+        self.frame_seconds = frame_dt if scene.time_stepping == "fixed" else 1.0 / self.fps
+        self.adaptive = scene.time_stepping == "adaptive"
+        self.checkpoint_every = args.checkpoint_every
+        self.checkpoint = Path(DEFAULT_OUT_DIR) / f"{scene.name}_checkpoint.npz" if args.checkpoint_every else None
         self.frames = args.frames or (None if args.window else max(2, math.ceil(DEFAULT_SECONDS / frame_dt) + 1))
         self.size = args.size
         self.window = args.window
@@ -291,11 +301,18 @@ def _load(args):
 
 
 def _run(args) -> int:
-    scene = _load(args)
-    plan = Plan(args, scene)
     from .solver import Solver
 
-    solver = Solver(scene, backend=args.backend)
+    if args.resume:
+        solver = Solver.load(args.resume, backend=args.backend)
+        scene = solver.scene
+    else:
+        scene = _load(args)
+    plan = Plan(args, scene)
+    if not args.resume:
+        solver = Solver(scene, backend=args.backend)
+    if plan.checkpoint is not None:
+        plan.checkpoint.parent.mkdir(parents=True, exist_ok=True)
 
     if plan.window:
         from .window import WindowUnavailable, run_window
@@ -341,13 +358,18 @@ def _simulate(solver, plan, renderer, sink, exporter) -> int:
         for i in range(plan.frames):
             if i > 0:
                 t0 = time.perf_counter()
-                solver.step(plan.steps_per_frame)
+                if plan.adaptive:
+                    solver.advance(plan.frame_seconds)
+                else:
+                    solver.step(plan.steps_per_frame)
                 step_time += time.perf_counter() - t0
             if renderer is not None:
                 sink.append(renderer.render(solver.positions, solver.velocities, solver.densities))
             if exporter is not None:
                 exporter.write(solver)
             done += 1
+            if plan.checkpoint is not None and done % plan.checkpoint_every == 0:
+                solver.save(plan.checkpoint)
             rate = (solver.steps - steps0) / step_time if step_time > 0 else 0.0
             bar.set_postfix_str(f"t={solver.time:.3f} s, {rate:,.0f} steps/s", refresh=False)
             bar.update(1)
@@ -374,6 +396,8 @@ def _simulate(solver, plan, renderer, sink, exporter) -> int:
                        f"{plan.size[0]}x{plan.size[1]}, {plan.fps:g} fps)")
     if exporter is not None:
         outputs.append(f"{exporter.folder}/ ({exporter.count} {exporter.fmt} files)")
+    if plan.checkpoint is not None and plan.checkpoint.exists():
+        outputs.append(f"checkpoint {plan.checkpoint}")
     what = " and ".join(outputs) or "nothing"
     how = f"backend {solver.backend}" + (f", renderer {renderer.info['renderer']}" if renderer is not None else "")
     head = "interrupted; wrote" if interrupted else ("failed; wrote" if error else "wrote")
