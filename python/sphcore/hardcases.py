@@ -27,6 +27,7 @@ class Case:
     make: Callable[[], tuple[Scene, np.ndarray, np.ndarray]]  # scene, positions, velocities
     steps: int = 5000
     density_error: float = 0.1  # bound on the final mean |rho - rho0| / rho0
+    final_speed: float | None = None  # bound on the final max speed [m/s] (a resting case stays at rest)
     # Why the seed's model does not pass this case yet (measured; None: it passes). The test suite
     # asserts the cases without a reason; bench/stability.py reports them all.
     open_problem: str | None = None
@@ -151,7 +152,7 @@ CASES = [
          open_problem="the pair's negative pressure pulls the two together and through each other, gaining energy "
                       "each pass (0.87 J at step 1500 against 0.38 J, adaptive steps); clamp_negative_pressure fixes it"),
     Case("a line of particles", _few(12), density_error=1.0),
-    Case("resting tank, 100k steps", _resting_tank, steps=100_000),
+    Case("resting tank, 100k steps", _resting_tank, steps=100_000, final_speed=0.3),
     Case("random overlapping positions", _random_fill, density_error=0.2),
     Case("tiny scale (h = 1 mm)", lambda: _scaled(0.05)),
     Case("large scale (h = 1 m)", lambda: _scaled(50.0)),
@@ -179,11 +180,13 @@ def run_case(case: Case, backend: str, chunk: int = 250) -> dict:
     lo, hi = np.asarray(scene.box_min), np.asarray(scene.box_max)
     largest_dt, max_speed, max_ke = 0.0, 0.0, 0.0
     t0 = time.perf_counter()
-    done = 0
+    done, com_half = 0, None
     while done < case.steps:
         n = min(chunk, case.steps - done)
         sim.step(n)
         done += n
+        if com_half is None and done >= case.steps // 2:
+            com_half = sim.positions.astype(np.float64).mean(axis=0)
         s = sim.stats()
         largest_dt = max(largest_dt, s["dt"])
         max_speed, max_ke = max(max_speed, s["max_speed"]), max(max_ke, s["kinetic_energy"])
@@ -196,6 +199,13 @@ def run_case(case: Case, backend: str, chunk: int = 250) -> dict:
     s = sim.stats()
     assert s["mean_density_error"] <= case.density_error, (
         f"{case.name}: mean density error {s['mean_density_error']:.3f} above {case.density_error}")
+    if case.final_speed is not None:
+        assert s["max_speed"] <= case.final_speed, (
+            f"{case.name}: max speed {s['max_speed']:.3g} m/s at the end, above {case.final_speed}")
+        # no drift once settled: the centre of mass over the second half of the run
+        drift = np.abs(sim.positions.astype(np.float64).mean(axis=0) - com_half).max()
+        assert drift <= 0.05 * scene.smoothing_radius, (
+            f"{case.name}: the centre of mass drifted {drift:.3g} m over the second half of the run")
     return {"case": case.name, "backend": backend, "steps": sim.steps, "largest_dt": largest_dt,
             "max_speed": max_speed, "max_density_error": s["max_density_error"],
             "mean_density_error": s["mean_density_error"], "max_kinetic_energy": max_ke, "energy_budget": budget,
