@@ -100,14 +100,28 @@ def _separate_coincident(x: np.ndarray, h: float, lo, hi) -> np.ndarray:
     point would move as one forever. The k-th duplicate (k >= 1) of a point moves by
     1e-3 h cbrt(k) along the k-th direction of a Fibonacci sphere: deterministic, tiny, and the
     density then pushes the group apart."""
-    _, inverse, counts = np.unique(x, axis=0, return_inverse=True, return_counts=True)
+    # candidates first, by a 64-bit hash of each row's bits (a 1-D sort: fast at millions of rows);
+    # the exact grouping then runs on those alone
+    bits = np.ascontiguousarray(x, dtype=np.float64).view(np.uint64).reshape(-1, 3)
+    with np.errstate(over="ignore"):
+        key = (bits[:, 0] * np.uint64(0x9E3779B97F4A7C15)) ^ (bits[:, 1] * np.uint64(0xC2B2AE3D27D4EB4F)) \
+            ^ (bits[:, 2] * np.uint64(0x165667B19E3779F9))
+    sorted_key = np.sort(key)
+    repeated = sorted_key[1:][sorted_key[1:] == sorted_key[:-1]]
+    if repeated.size == 0:
+        return x
+    candidates = np.flatnonzero(np.isin(key, repeated))
+    x_c = x[candidates]
+    _, inverse, counts = np.unique(x_c, axis=0, return_inverse=True, return_counts=True)
     if counts.max() == 1:
         return x
     inverse = inverse.ravel()
     order = np.argsort(inverse, kind="stable")
     starts = np.cumsum(counts) - counts
-    rank = np.empty(len(x), dtype=np.int64)
-    rank[order] = np.arange(len(x)) - np.repeat(starts, counts)
+    rank_c = np.empty(len(x_c), dtype=np.int64)
+    rank_c[order] = np.arange(len(x_c)) - np.repeat(starts, counts)
+    rank = np.zeros(len(x), dtype=np.int64)
+    rank[candidates] = rank_c
     k = rank[rank > 0].astype(np.float64)
     z = 1 - 2 * (k % 1024 + 0.5) / 1024
     phi = k * np.pi * (3 - np.sqrt(5))
