@@ -53,7 +53,7 @@ def _check_fixed_step(scene: Scene) -> None:
         return
     why = {"cfl": f"the CFL limit cfl_factor h / c = {scene.cfl_factor} * {scene.smoothing_radius} m / "
                   f"{np.sqrt(scene.gas_constant):.4g} m/s (c = sqrt(gas_constant))",
-           "viscous": f"the viscous limit viscous_factor h^2 rest_density / viscosity"}[which]
+           "viscous": "the viscous limit viscous_factor h^2 rest_density / viscosity"}[which]
     msg = (f"field 'time_step' = {scene.time_step:g} s exceeds {why} = {limit:.4g} s: the run would go unstable. "
            f"Use time_step <= {limit:.4g}, or time_stepping = \"adaptive\"")
     if scene.dt_check == "warn":
