@@ -371,12 +371,7 @@ private:
         compute_keys<Real><<<blocks_for(n), kBlock, 0, stream_>>>(x_.get(), keys_in_.get(), ids_in_.get(), unsigned(n), p_);
         CUDA_CHECK(cudaGetLastError());
         clear_nonfinite_flags();
-        // the first adaptive step: the state's speeds, and gravity for the unknown accelerations
-        Real v2max = 0;
-        for (std::size_t i = 0; i < n; ++i)
-            v2max = std::max(v2max, norm2(velocities[3 * i], velocities[3 * i + 1], velocities[3 * i + 2]));
-        host_clock_.v2max = v2max;
-        host_clock_.a2max = dot(p_.gravity, p_.gravity);
+        initial_step_maxima(velocities, n, p_, host_clock_.v2max, host_clock_.a2max);
         host_clock_.steps = static_cast<unsigned long long>(steps_);
         host_clock_.dt = adaptive_ ? step_limit(host_clock_.v2max, host_clock_.a2max, p_.dt, p_, host_clock_.limiter) : p_.dt;
         write_clock();
@@ -552,11 +547,7 @@ std::string cuda_device_name() {
 
 std::unique_ptr<Solver> make_cuda_solver(const SceneConfig& scene, Precision precision, const void* positions,
                                          const void* velocities, std::size_t n) {
-    if (precision == Precision::Float32)
-        return std::make_unique<CudaSolver<float>>(scene, static_cast<const float*>(positions),
-                                                   static_cast<const float*>(velocities), n);
-    return std::make_unique<CudaSolver<double>>(scene, static_cast<const double*>(positions),
-                                                static_cast<const double*>(velocities), n);
+    return make_in_precision<CudaSolver>(scene, precision, positions, velocities, n);
 }
 
 }  // namespace sphcore

@@ -159,6 +159,13 @@ PYBIND11_MODULE(_core, m) {
         return py::make_tuple(dt, kStepLimiterNames[limiter]);
     }, py::arg("config"), py::arg("v2max"), py::arg("a2max"),
        "the stable step (stages.hpp: step_limit) for these largest squared speed and acceleration, and which limit sets it");
+    m.def("grid_cells", [](const std::array<double, 3>& box_min, const std::array<double, 3>& box_max, double h) {
+        SceneConfig c;
+        set3(c.box_min, box_min);
+        set3(c.box_max, box_max);
+        c.smoothing_radius = h;
+        return make_grid_shape(c).cells();  // throws (ValueError) beyond kMaxGridCells
+    }, "cells of the neighbour grid over this box; ValueError if there would be too many");
     m.attr("MAX_GRID_CELLS") = kMaxGridCells;
     m.attr("CELL_OVERSIZE") = kCellOversize;
 

@@ -117,10 +117,7 @@ private:
         keys_.resize(n);
         by_bin_.resize(n);
         order_.resize(n);
-        // the first adaptive step: the state's speeds, and gravity for the unknown accelerations
-        v2max_ = 0;
-        for (Eigen::Index i = 0; i < m; ++i) v2max_ = std::max(v2max_, norm2(vx_[i], vy_[i], vz_[i]));
-        a2max_ = dot(p_.gravity, p_.gravity);
+        initial_step_maxima(velocities, n, p_, v2max_, a2max_);
         dt_now_ = adaptive_ ? step_limit(v2max_, a2max_, p_.dt, p_, limiter_) : p_.dt;
         // the state's densities and pressures, so that a fresh solver reports them before any step
         sort_by_cell();
@@ -303,11 +300,7 @@ private:
 
 std::unique_ptr<Solver> make_cpu_solver(const SceneConfig& scene, Precision precision, const void* positions,
                                         const void* velocities, std::size_t n) {
-    if (precision == Precision::Float32)
-        return std::make_unique<CpuSolver<float>>(scene, static_cast<const float*>(positions),
-                                                  static_cast<const float*>(velocities), n);
-    return std::make_unique<CpuSolver<double>>(scene, static_cast<const double*>(positions),
-                                               static_cast<const double*>(velocities), n);
+    return make_in_precision<CpuSolver>(scene, precision, positions, velocities, n);
 }
 
 }  // namespace sphcore

@@ -375,11 +375,10 @@ def _validate(s: Scene) -> None:
     for a in range(3):
         if s.box_max[a] <= s.box_min[a]:
             raise SceneError(f"field 'box_max' must exceed 'box_min' on every axis, got box_min={list(s.box_min)} box_max={list(s.box_max)}")
-    cell = s.smoothing_radius * _core.CELL_OVERSIZE
-    cells = np.prod([max(1, math.ceil((s.box_max[a] - s.box_min[a]) / cell)) for a in range(3)], dtype=float)
-    if cells > _core.MAX_GRID_CELLS:
-        raise SceneError(f"the box spans {cells:.3g} grid cells of edge smoothing_radius={s.smoothing_radius}; "
-                         f"at most {_core.MAX_GRID_CELLS} are allowed: shrink the box or raise smoothing_radius")
+    try:
+        _core.grid_cells(s.box_min, s.box_max, s.smoothing_radius)
+    except ValueError as e:
+        raise SceneError(str(e)) from None
     _set(s, "jitter", _number(s.jitter, "jitter"))
     if not 0.0 <= s.jitter < 0.5:
         raise SceneError(f"field 'jitter' must be in [0, 0.5) (a fraction of the spacing), got {s.jitter!r}")

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cmath>
+#include <cstdio>
 #include <cstdint>
 #include <limits>
 #include <stdexcept>
@@ -61,11 +62,15 @@ inline GridShape make_grid_shape(const SceneConfig& s) {
         const double n = std::ceil((s.box_max[a] - s.box_min[a]) / cell_edge(s));
         *dims[a] = n < 1.0 ? 1 : int(n > 1e9 ? 1e9 : n);
     }
-    if (double(g.nx) * g.ny * g.nz > double(kMaxGridCells))
-        throw std::invalid_argument("the box spans " + std::to_string(double(g.nx) * g.ny * g.nz) +
-                                    " grid cells of edge smoothing_radius (x 1+1/1024); at most " +
-                                    std::to_string(kMaxGridCells) +
-                                    " are allowed: shrink the box or raise smoothing_radius");
+    const double cells = double(g.nx) * g.ny * g.nz;
+    if (cells > double(kMaxGridCells)) {
+        char msg[320];
+        std::snprintf(msg, sizeof msg,
+                      "field 'smoothing_radius' = %g m makes %.3g grid cells over the box "
+                      "(cell edge h (1 + 1/1024)); at most %lld are allowed: shrink the box or raise smoothing_radius",
+                      s.smoothing_radius, cells, static_cast<long long>(kMaxGridCells));
+        throw std::invalid_argument(msg);
+    }
     return g;
 }
 

@@ -63,6 +63,17 @@ public:
     virtual std::vector<std::pair<std::string, std::size_t>> memory() const = 0;
 };
 
+// A backend's solver in the scene's precision (Backend<float> or Backend<double>).
+template <template <class> class Backend>
+std::unique_ptr<Solver> make_in_precision(const SceneConfig& scene, Precision precision, const void* positions,
+                                          const void* velocities, std::size_t n) {
+    if (precision == Precision::Float32)
+        return std::make_unique<Backend<float>>(scene, static_cast<const float*>(positions),
+                                                static_cast<const float*>(velocities), n);
+    return std::make_unique<Backend<double>>(scene, static_cast<const double*>(positions),
+                                             static_cast<const double*>(velocities), n);
+}
+
 // CPU backend (always built). positions/velocities: n * 3 values of the given precision.
 std::unique_ptr<Solver> make_cpu_solver(const SceneConfig& scene, Precision precision, const void* positions,
                                         const void* velocities, std::size_t n);

@@ -106,6 +106,19 @@ SPH_HD inline Real step_limit(Real v2max, Real a2max, Real dt_max, const SimPara
     return dt;
 }
 
+// What the first adaptive step is set from: the given state's largest squared speed, and gravity
+// standing in for the accelerations no force pass has computed yet.
+template <class Real>
+inline void initial_step_maxima(const Real* velocities, std::size_t n, const SimParams<Real>& p, Real& v2max,
+                                Real& a2max) {
+    v2max = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        const Real v2 = norm2(velocities[3 * i], velocities[3 * i + 1], velocities[3 * i + 2]);
+        if (v2 > v2max) v2max = v2;
+    }
+    a2max = dot(p.gravity, p.gravity);
+}
+
 // Shortens an adaptive step to land on t_end (advance()): returns true when it did, and the
 // caller then sets the clock to t_end exactly instead of adding the rounded dt.
 template <class Real>
