@@ -1,11 +1,14 @@
 // CUDA backend. Per step (after the CUDA samples' `particles`, Green 2008):
-//   1. radix sort of (key, id) pairs (CUB); the key is the cell and x sub-bin of a particle
-//   2. cell starts (binary search, a dense array) and the reorder of positions and velocities
-//      into cell order (4-vectors: one 16-byte load each), in one launch
-//   3. density and pressure of each sorted particle, over neighbour rows pruned to the x window
+//   1. radix sort of (key, id) pairs (CUB); the key is the grid column of a particle
+//   2. column starts (binary search, a dense array) and the reorder of positions and velocities
+//      into sorted order (4-vectors: one 16-byte load each), in one launch
+//   3. density and pressure of each sorted particle, over neighbour rows pruned to the columns
 //      that can hold neighbours (grid.hpp: the pruning drops only exact-zero terms)
 //   4. forces, integration and walls; the result is scattered back to particle-id order, with
 //      the sort keys of the next step
+// In 3 and 4 each particle has kSumLanes threads, one per partial sum of grid.hpp's order; they
+// walk its neighbour rows together (adjacent threads load adjacent particles) and combine their
+// partials with warp shuffles in that order.
 // The radix sort is stable and its input is in id order, so particles of equal key are in id
 // order, exactly as on the CPU backend: both sum each particle's neighbours in the same order.
 // Steps are captured in CUDA graphs (one of a single step, one of kStepsPerGraph steps) and
@@ -84,6 +87,7 @@ constexpr int kBlock = 128;
 // Steps per replay of the long graph: amortises the graph launch for small scenes.
 constexpr int kStepsPerGraph = 16;
 inline unsigned blocks_for(std::size_t n) { return unsigned((n + kBlock - 1) / kBlock); }
+static_assert(32 % kSumLanes == 0 && kBlock % 32 == 0, "a particle's sum lanes must lie in one warp");
 
 // The clock on the device: steps taken, simulated time (adaptive mode), this step's dt, and the
 // largest squared speed and acceleration of the last force pass, which set the next adaptive dt.
@@ -118,20 +122,20 @@ __global__ void compute_keys(const Real3<Real>* __restrict__ x, unsigned* __rest
 }
 
 // Two jobs in one launch (both read only the sort's output):
-//  - thread c <= cells: cell_start[c] = number of particles in cells < c, so that empty cells get
-//    the start of the next occupied one and a row of cells is one contiguous range;
+//  - thread c <= columns: cell_start[c] = number of particles in columns < c, so that empty
+//    columns get the start of the next occupied one and a row of cells is one contiguous range;
 //  - thread i < n: gather particle sorted_ids[i] into cell order (4-vectors, one 16-byte store each).
 template <class Real>
 __global__ void cell_starts_and_reorder(const unsigned* __restrict__ sorted_keys, const unsigned* __restrict__ sorted_ids,
                                         const Real3<Real>* __restrict__ x, const Real3<Real>* __restrict__ v,
                                         unsigned* __restrict__ cell_start, Real4<Real>* __restrict__ sx,
-                                        Real4<Real>* __restrict__ sv, unsigned n, unsigned cells) {
+                                        Real4<Real>* __restrict__ sv, unsigned n, unsigned columns) {
     const unsigned t = blockIdx.x * blockDim.x + threadIdx.x;
-    if (t <= cells) {
+    if (t <= columns) {
         unsigned lo = 0, hi = n;
         while (lo < hi) {
             const unsigned mid = (lo + hi) / 2;
-            if ((sorted_keys[mid] >> kSubBinBits) < t) lo = mid + 1; else hi = mid;
+            if (sorted_keys[mid] < t) lo = mid + 1; else hi = mid;
         }
         cell_start[t] = lo;
     }
@@ -169,22 +173,43 @@ __device__ void start_step(DeviceClock<Real>* c, const SimParams<Real>& p, bool 
     }
 }
 
+// The kSumLanes threads of one particle: thread g serves sorted particle g / kSumLanes as partial
+// g % kSumLanes. A particle's threads are adjacent lanes of one warp, so `mask` names them.
+struct SumLane {
+    unsigned particle, lane, mask;
+    __device__ SumLane() {
+        const unsigned long long g = 1ull * blockIdx.x * blockDim.x + threadIdx.x;  // n kSumLanes may pass 2^32
+        particle = unsigned(g / kSumLanes);
+        lane = unsigned(g % kSumLanes);
+        mask = ((1u << kSumLanes) - 1) << ((threadIdx.x % 32) & ~(kSumLanes - 1));
+    }
+    // the particle's sum of its threads' partials, in grid.hpp's order, in each of them
+    template <class Real>
+    __device__ Real fold(Real s) const {
+        for_each_fold([&](unsigned o) { s = s + __shfl_xor_sync(mask, s, o); });
+        return s;
+    }
+};
+
 template <class Real>
 __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start,
-                                 const unsigned* __restrict__ sorted_keys, Real4<Real>* __restrict__ sv,
-                                 Real* __restrict__ rho_out, Real* __restrict__ prs_out, unsigned n,
-                                 DeviceClock<Real>* __restrict__ clock, bool start, bool adaptive, SimParams<Real> p) {
-    const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
-    if (start && i == 0) start_step(clock, p, adaptive);
-    if (i >= n) return;
+                                 Real4<Real>* __restrict__ sv, Real* __restrict__ rho_out, Real* __restrict__ prs_out,
+                                 unsigned n, DeviceClock<Real>* __restrict__ clock, bool start, bool adaptive,
+                                 SimParams<Real> p) {
+    const SumLane t;
+    if (start && t.particle == 0 && t.lane == 0) start_step(clock, p, adaptive);
+    if (t.particle >= n) return;  // a particle's threads leave together
+    const unsigned i = t.particle;
     const Real4<Real> xi = sx[i];
     Real w = 0;
-    for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, sorted_keys, [&](unsigned b, unsigned e) {
-        for (unsigned j = b; j < e; ++j) {
+    for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
+        for (unsigned j = first_in_lane(b, t.lane); j < e; j += kSumLanes) {
             const Real4<Real> xj = sx[j];
             accumulate_density(w, norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), p);
         }
     });
+    w = t.fold(w);
+    if (t.lane != 0) return;
     const Real rho = density_of(w, p);
     rho_out[i] = rho;
     prs_out[i] = pressure_of(rho, p);
@@ -194,35 +219,40 @@ __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsig
 template <class Real>
 __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv,
                                  const Real* __restrict__ prs, const unsigned* __restrict__ cell_start,
-                                 const unsigned* __restrict__ sorted_keys, const unsigned* __restrict__ sorted_ids,
-                                 Real3<Real>* __restrict__ x, Real3<Real>* __restrict__ v,
-                                 unsigned* __restrict__ next_keys, DeviceClock<Real>* __restrict__ clock,
-                                 unsigned long long* __restrict__ first_bad, unsigned n, bool adaptive,
-                                 SimParams<Real> p) {
-    const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
+                                 const unsigned* __restrict__ sorted_ids, Real3<Real>* __restrict__ x,
+                                 Real3<Real>* __restrict__ v, unsigned* __restrict__ next_keys,
+                                 DeviceClock<Real>* __restrict__ clock, unsigned long long* __restrict__ first_bad,
+                                 unsigned n, bool adaptive, SimParams<Real> p) {
+    const SumLane t;
     Real v2 = 0, a2 = 0;
-    if (i < n) {
+    if (t.particle < n) {  // a particle's threads are all in or all out
+        const unsigned i = t.particle;
         const Real4<Real> xi = sx[i], vi = sv[i];
         const Real pi = prs[i];
         Real fx = 0, fy = 0, fz = 0;
-        for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, sorted_keys, [&](unsigned b, unsigned e) {
-            for (unsigned j = b; j < e; ++j) {
+        for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
+            for (unsigned j = first_in_lane(b, t.lane); j < e; j += kSumLanes) {
                 const Real4<Real> xj = sx[j], vj = sv[j];
                 accumulate_force(fx, fy, fz, xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vj.x - vi.x, vj.y - vi.y,
                                  vj.z - vi.z, pi + prs[j], vj.w, p);
             }
         });
-        Vec3<Real> xn{xi.x, xi.y, xi.z}, vn{vi.x, vi.y, vi.z};
-        const Vec3<Real> a = acceleration(Vec3<Real>{fx, fy, fz}, vi.w, p);
-        integrate(xn, vn, a, clock->dt, p);
-        const unsigned id = sorted_ids[i];
-        x[id] = {xn.x, xn.y, xn.z};
-        v[id] = {vn.x, vn.y, vn.z};
-        next_keys[id] = sort_key(xn.x, xn.y, xn.z, p);
-        const int bad = nonfinite_quantity(pi, vn, xn);
-        if (bad >= 0) atomicMin(&first_bad[bad], (clock->steps << 32) | id);  // earliest step, then lowest id
-        v2 = norm2(vn.x, vn.y, vn.z);
-        a2 = norm2(a.x, a.y, a.z);
+        fx = t.fold(fx);
+        fy = t.fold(fy);
+        fz = t.fold(fz);
+        if (t.lane == 0) {
+            Vec3<Real> xn{xi.x, xi.y, xi.z}, vn{vi.x, vi.y, vi.z};
+            const Vec3<Real> a = acceleration(Vec3<Real>{fx, fy, fz}, vi.w, p);
+            integrate(xn, vn, a, clock->dt, p);
+            const unsigned id = sorted_ids[i];
+            x[id] = {xn.x, xn.y, xn.z};
+            v[id] = {vn.x, vn.y, vn.z};
+            next_keys[id] = sort_key(xn.x, xn.y, xn.z, p);
+            const int bad = nonfinite_quantity(pi, vn, xn);
+            if (bad >= 0) atomicMin(&first_bad[bad], (clock->steps << 32) | id);  // earliest step, then lowest id
+            v2 = norm2(vn.x, vn.y, vn.z);
+            a2 = norm2(a.x, a.y, a.z);
+        }
     }
     if (!adaptive) return;  // the maxima only set adaptive steps
     // block maximum (warp shuffles, then shared memory), one atomic per block
@@ -250,7 +280,7 @@ public:
     CudaSolver(const SceneConfig& scene, const Real* positions, const Real* velocities, std::size_t n)
         : p_(make_params<Real>(scene)),
           dt_(scene.time_step),
-          cells_(unsigned(make_grid_shape(scene).cells())),
+          columns_(unsigned(make_grid_shape(scene).columns())),
           check_every_(scene.check_every > 0 ? scene.check_every : 1),
           adaptive_(scene.adaptive) {
         std::string why;
@@ -260,9 +290,8 @@ public:
         first_bad_.allocate(3);
         host_clock_ = DeviceClock<Real>{0, 0.0, 0.0, p_.dt, kLimitMax, Real(0), Real(0)};
         key_bits_ = 1;
-        while ((1ull << key_bits_) < cells_) ++key_bits_;
-        key_bits_ += kSubBinBits;
-        cell_start_.allocate(cells_ + 1);
+        while ((1ull << key_bits_) < columns_) ++key_bits_;
+        cell_start_.allocate(columns_ + 1);
         load(positions, velocities, n);
     }
 
@@ -434,12 +463,11 @@ private:
         std::size_t temp_bytes = sort_temp_.size();
         CUDA_CHECK(cub::DeviceRadixSort::SortPairs(sort_temp_.get(), temp_bytes, keys_in_.get(), keys_out_.get(),
                                                    ids_in_.get(), ids_out_.get(), int(n), 0, key_bits_, stream_));
-        cell_starts_and_reorder<Real><<<blocks_for(std::max<std::size_t>(n, std::size_t(cells_) + 1)), kBlock, 0, stream_>>>(
-            keys_out_.get(), ids_out_.get(), x_.get(), v_.get(), cell_start_.get(), sx_.get(), sv_.get(), n, cells_);
+        cell_starts_and_reorder<Real><<<blocks_for(std::max<std::size_t>(n, std::size_t(columns_) + 1)), kBlock, 0, stream_>>>(
+            keys_out_.get(), ids_out_.get(), x_.get(), v_.get(), cell_start_.get(), sx_.get(), sv_.get(), n, columns_);
         CUDA_CHECK(cudaGetLastError());
-        density_pressure<Real><<<blocks_for(n), kBlock, 0, stream_>>>(sx_.get(), cell_start_.get(), keys_out_.get(),
-                                                                      sv_.get(), rho_.get(), prs_.get(), n,
-                                                                      clock_.get(), count_step, adaptive_, p_);
+        density_pressure<Real><<<blocks_for(std::size_t(n) * kSumLanes), kBlock, 0, stream_>>>(
+            sx_.get(), cell_start_.get(), sv_.get(), rho_.get(), prs_.get(), n, clock_.get(), count_step, adaptive_, p_);
         CUDA_CHECK(cudaGetLastError());
     }
 
@@ -447,10 +475,9 @@ private:
     void enqueue_step() {
         enqueue_sort_and_density(true);
         const unsigned n = unsigned(n_);
-        forces_integrate<Real><<<blocks_for(n), kBlock, 0, stream_>>>(sx_.get(), sv_.get(), prs_.get(),
-                                                                      cell_start_.get(), keys_out_.get(), ids_out_.get(),
-                                                                      x_.get(), v_.get(), keys_in_.get(), clock_.get(),
-                                                                      first_bad_.get(), n, adaptive_, p_);
+        forces_integrate<Real><<<blocks_for(std::size_t(n) * kSumLanes), kBlock, 0, stream_>>>(
+            sx_.get(), sv_.get(), prs_.get(), cell_start_.get(), ids_out_.get(), x_.get(), v_.get(), keys_in_.get(),
+            clock_.get(), first_bad_.get(), n, adaptive_, p_);
         CUDA_CHECK(cudaGetLastError());
     }
 
@@ -479,7 +506,7 @@ private:
 
     SimParams<Real> p_;
     double dt_;
-    unsigned cells_;
+    unsigned columns_;
     int key_bits_ = 1;
     std::size_t n_ = 0;
     std::int64_t steps_ = 0;

@@ -1,8 +1,8 @@
-// CPU backend. State in particle-id order (Eigen columns); each step a stable sort by cell and x
-// sub-bin (grid.hpp; the same order as the GPU's), a gather into that order, and two
-// passes over the cells. Each pass takes a cell's particles kLanes at a time and vectorises
-// across them (OpenMP SIMD), visiting neighbours j one by one in the shared grid order: every
-// particle's sum runs in the same order as the CUDA backend's, so the two agree bit for bit.
+// CPU backend. State in particle-id order (Eigen columns); each step a stable sort by grid column
+// (grid.hpp; the same order as the GPU's), a gather into that order, and two passes over the
+// cells. Each pass takes a cell's particles kLanes at a time and vectorises across them (OpenMP
+// SIMD), visiting neighbours j one by one and summing them in grid.hpp's kSumLanes partial sums:
+// every particle's sum runs in the same order as the CUDA backend's, so the two agree bit for bit.
 // Physics: stages.hpp.
 #include <Eigen/Core>
 #include <omp.h>
@@ -34,7 +34,7 @@ public:
         : adaptive_(scene.adaptive),
           p_(make_params<Real>(scene)),
           dt_(scene.time_step),
-          cell_start_(std::size_t(make_grid_shape(scene).cells()) + 1) {
+          cell_start_(std::size_t(make_grid_shape(scene).columns()) + 1) {
         load(positions, velocities, n);
     }
 
@@ -91,7 +91,7 @@ public:
     std::vector<std::pair<std::string, std::size_t>> memory() const override {
         const std::size_t n = order_.size();
         return {{"state", n * 15 * sizeof(Real)},
-                {"sort", n * 3 * sizeof(unsigned) + fill_.size() * sizeof(unsigned)},
+                {"sort", n * 2 * sizeof(unsigned) + fill_.size() * sizeof(unsigned)},
                 {"grid", cell_start_.size() * sizeof(unsigned)}};
     }
 
@@ -115,7 +115,6 @@ private:
             vx_[i] = velocities[3 * i]; vy_[i] = velocities[3 * i + 1]; vz_[i] = velocities[3 * i + 2];
         }
         keys_.resize(n);
-        by_bin_.resize(n);
         order_.resize(n);
         initial_step_maxima(velocities, n, p_, v2max_, a2max_);
         dt_now_ = adaptive_ ? step_limit(v2max_, a2max_, p_.dt, p_, limiter_) : p_.dt;
@@ -124,24 +123,17 @@ private:
         density_and_pressure();
     }
 
-    // Sort by (cell, x sub-bin, id): two stable counting sorts (by sub-bin, then by cell) from
-    // id order, as the GPU's radix sort orders them; then gather the state into that order.
+    // Sort by (column, id): a stable counting sort by column from id order, as the GPU's radix
+    // sort orders them; then gather the state into that order.
     void sort_by_cell() {
         const std::int64_t n = std::int64_t(order_.size());
 #pragma omp parallel for schedule(static)
         for (std::int64_t i = 0; i < n; ++i) keys_[std::size_t(i)] = sort_key(x_[i], y_[i], z_[i], p_);
-        unsigned bins[kSubBins + 1] = {0};
-        for (std::int64_t i = 0; i < n; ++i) ++bins[(keys_[std::size_t(i)] & (kSubBins - 1)) + 1];
-        for (int b = 1; b <= kSubBins; ++b) bins[b] += bins[b - 1];
-        for (std::int64_t i = 0; i < n; ++i) by_bin_[bins[keys_[std::size_t(i)] & (kSubBins - 1)]++] = std::uint32_t(i);
         std::fill(cell_start_.begin(), cell_start_.end(), 0u);
-        for (std::int64_t i = 0; i < n; ++i) ++cell_start_[(keys_[std::size_t(i)] >> kSubBinBits) + 1];
+        for (std::int64_t i = 0; i < n; ++i) ++cell_start_[keys_[std::size_t(i)] + 1];
         for (std::size_t c = 1; c < cell_start_.size(); ++c) cell_start_[c] += cell_start_[c - 1];
         fill_ = cell_start_;
-        for (std::int64_t s = 0; s < n; ++s) {
-            const std::uint32_t id = by_bin_[std::size_t(s)];
-            order_[fill_[keys_[id] >> kSubBinBits]++] = id;
-        }
+        for (std::int64_t i = 0; i < n; ++i) order_[fill_[keys_[std::size_t(i)]]++] = std::uint32_t(i);
 #pragma omp parallel for schedule(static)
         for (std::int64_t s = 0; s < n; ++s) {
             const std::uint32_t id = order_[std::size_t(s)];
@@ -153,14 +145,15 @@ private:
     // Calls block(cx, cy, cz, first, last) for each run of at most kLanes particles of a cell.
     template <class Block>
     void for_each_lane_block(Block&& block) const {
-        const std::int64_t cells = std::int64_t(cell_start_.size()) - 1;
+        const std::int64_t cells = std::int64_t(p_.nx) * p_.ny * p_.nz;
         const unsigned* start = cell_start_.data();
         const int nx = p_.nx, ny = p_.ny;
 #pragma omp parallel for schedule(dynamic, 64)
         for (std::int64_t c = 0; c < cells; ++c) {
-            const unsigned s = start[c], e = start[c + 1];
-            if (s == e) continue;
             const int cx = int(c % nx), cy = int((c / nx) % ny), cz = int(c / (std::int64_t(nx) * ny));
+            const unsigned column = row_base(cy, cz, p_) + unsigned(cx * kSubCells);
+            const unsigned s = start[column], e = start[column + kSubCells];
+            if (s == e) continue;
             for (unsigned first = s; first < e; first += kLanes)
                 block(cx, cy, cz, first, std::min(e, first + kLanes) - 1);
         }
@@ -186,24 +179,39 @@ private:
         }
     }
 
+    // s[q][k], partial q of lane k's sum, combined in grid.hpp's order: the sums end in s[0].
+    static void fold_partials(Real (&s)[kSumLanes][kLanes]) {
+        for_each_fold([&](unsigned o) {
+            for (unsigned q = 0; q < o; ++q)
+#pragma omp simd
+                for (int k = 0; k < kLanes; ++k) s[q][k] = s[q][k] + s[q + o][k];
+        });
+    }
+
     // Density and pressure of the particles first..last of cell (cx, cy, cz).
     void density_block(int cx, int cy, int cz, unsigned first, unsigned last) {
         const Real *X = sx_.data(), *Y = sy_.data(), *Z = sz_.data();
         const SimParams<Real> p = p_;
-        Real xi[kLanes], yi[kLanes], zi[kLanes], w[kLanes];
+        Real xi[kLanes], yi[kLanes], zi[kLanes], w[kSumLanes][kLanes];
         for (int k = 0; k < kLanes; ++k) {  // lanes past `last` repeat it; their sums are dropped
             const unsigned i = std::min(first + unsigned(k), last);
-            xi[k] = X[i]; yi[k] = Y[i]; zi[k] = Z[i]; w[k] = 0;
+            xi[k] = X[i]; yi[k] = Y[i]; zi[k] = Z[i];
         }
         const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, cell_start_.data());
-        for (int r = 0; r < rows.count; ++r)
-            for (unsigned j = rows.begin[r]; j < rows.end[r]; ++j) {
-                const Real xj = X[j], yj = Y[j], zj = Z[j];
+        for (unsigned q = 0; q < kSumLanes; ++q) {
+            Real wq[kLanes] = {};
+            for (int r = 0; r < rows.count; ++r)
+                for (unsigned j = first_in_lane(rows.begin[r], q); j < rows.end[r]; j += kSumLanes) {
+                    const Real xj = X[j], yj = Y[j], zj = Z[j];
 #pragma omp simd
-                for (int k = 0; k < kLanes; ++k) accumulate_density(w[k], norm2(xi[k] - xj, yi[k] - yj, zi[k] - zj), p);
-            }
+                    for (int k = 0; k < kLanes; ++k)
+                        accumulate_density(wq[k], norm2(xi[k] - xj, yi[k] - yj, zi[k] - zj), p);
+                }
+            std::copy(wq, wq + kLanes, w[q]);
+        }
+        fold_partials(w);
         for (unsigned i = first; i <= last; ++i) {
-            const Real rho = density_of(w[i - first], p);
+            const Real rho = density_of(w[0][i - first], p);
             rho_[i] = rho;
             inv_rho_[i] = Real(1) / rho;
             prs_[i] = pressure_of(rho, p);
@@ -217,29 +225,37 @@ private:
         const Real *INV = inv_rho_.data(), *P = prs_.data();
         const SimParams<Real> p = p_;
         Real xi[kLanes], yi[kLanes], zi[kLanes], vxi[kLanes], vyi[kLanes], vzi[kLanes], pi[kLanes];
-        Real fx[kLanes], fy[kLanes], fz[kLanes];
+        Real fx[kSumLanes][kLanes], fy[kSumLanes][kLanes], fz[kSumLanes][kLanes];
         for (int k = 0; k < kLanes; ++k) {
             const unsigned i = std::min(first + unsigned(k), last);
             xi[k] = X[i]; yi[k] = Y[i]; zi[k] = Z[i];
             vxi[k] = VX[i]; vyi[k] = VY[i]; vzi[k] = VZ[i];
             pi[k] = P[i];
-            fx[k] = fy[k] = fz[k] = 0;
         }
         const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, cell_start_.data());
-        for (int r = 0; r < rows.count; ++r)
-            for (unsigned j = rows.begin[r]; j < rows.end[r]; ++j) {
-                const Real xj = X[j], yj = Y[j], zj = Z[j], vxj = VX[j], vyj = VY[j], vzj = VZ[j];
-                const Real pj = P[j], inv_rho_j = INV[j];
+        for (unsigned q = 0; q < kSumLanes; ++q) {
+            Real fxq[kLanes] = {}, fyq[kLanes] = {}, fzq[kLanes] = {};
+            for (int r = 0; r < rows.count; ++r)
+                for (unsigned j = first_in_lane(rows.begin[r], q); j < rows.end[r]; j += kSumLanes) {
+                    const Real xj = X[j], yj = Y[j], zj = Z[j], vxj = VX[j], vyj = VY[j], vzj = VZ[j];
+                    const Real pj = P[j], inv_rho_j = INV[j];
 #pragma omp simd
-                for (int k = 0; k < kLanes; ++k) {
-                    accumulate_force(fx[k], fy[k], fz[k], xi[k] - xj, yi[k] - yj, zi[k] - zj, vxj - vxi[k],
-                                     vyj - vyi[k], vzj - vzi[k], pi[k] + pj, inv_rho_j, p);
+                    for (int k = 0; k < kLanes; ++k) {
+                        accumulate_force(fxq[k], fyq[k], fzq[k], xi[k] - xj, yi[k] - yj, zi[k] - zj, vxj - vxi[k],
+                                         vyj - vyi[k], vzj - vzi[k], pi[k] + pj, inv_rho_j, p);
+                    }
                 }
-            }
+            std::copy(fxq, fxq + kLanes, fx[q]);
+            std::copy(fyq, fyq + kLanes, fy[q]);
+            std::copy(fzq, fzq + kLanes, fz[q]);
+        }
+        fold_partials(fx);
+        fold_partials(fy);
+        fold_partials(fz);
         for (unsigned i = first; i <= last; ++i) {
             const int k = int(i - first);
             Vec3<Real> x{X[i], Y[i], Z[i]}, v{VX[i], VY[i], VZ[i]};
-            const Vec3<Real> a = acceleration(Vec3<Real>{fx[k], fy[k], fz[k]}, INV[i], p);
+            const Vec3<Real> a = acceleration(Vec3<Real>{fx[0][k], fy[0][k], fz[0][k]}, INV[i], p);
             integrate(x, v, a, dt_now_, p);
             maxima.a2 = std::max(maxima.a2, norm2(a.x, a.y, a.z));
             maxima.v2 = std::max(maxima.v2, norm2(v.x, v.y, v.z));
@@ -290,7 +306,6 @@ private:
     Column x_, y_, z_, vx_, vy_, vz_;                           // state, particle-id order
     Column sx_, sy_, sz_, svx_, svy_, svz_, rho_, inv_rho_, prs_;  // cell order, this step
     std::vector<std::uint32_t> order_;                          // cell-order slot -> particle id
-    std::vector<std::uint32_t> by_bin_;                         // ids ordered by x sub-bin (first sort pass)
     std::vector<unsigned> keys_, fill_;
     std::vector<unsigned> cell_start_;
     std::int64_t steps_ = 0;

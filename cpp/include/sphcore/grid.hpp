@@ -1,6 +1,8 @@
-// Uniform-grid neighbour search shared by both backends: the cell of a position, its key, and
-// the iteration over the 3x3x3 neighbourhood as 9 contiguous rows of the cell-sorted arrays.
-// cell_start has cells()+1 entries: particles of cell c are [cell_start[c], cell_start[c+1]).
+// Uniform-grid neighbour search shared by both backends: the cell and column of a position, its
+// sort key, the iteration over the 3x3x3 neighbourhood as 9 contiguous rows of the sorted arrays,
+// and the order in which every neighbour sum runs (kSumLanes partial sums).
+// cell_start has columns()+1 entries: the particles of column k (the sort key) are
+// [cell_start[k], cell_start[k+1]); those of cell (cx, cy, cz) are the run of its kSubCells columns.
 #pragma once
 
 #include "params.hpp"
@@ -28,22 +30,20 @@ SPH_HD inline void cell_of(Real x, Real y, Real z, const SimParams<Real>& p, int
     cz = cell_coord(z, p.grid_origin.z, p.inv_cell, p.nz);
 }
 
-template <class Real>
-SPH_HD inline unsigned cell_key(int cx, int cy, int cz, const SimParams<Real>& p) {
-    return unsigned((cz * p.ny + cy) * p.nx + cx);
-}
-
-// Sort key of a particle: its cell, then its x sub-bin within the cell (clamped, so particles
-// beyond a border face sort at that face's end). Sorting by it (stably, from id order) puts every
-// row of cells in x order, up to a sub-bin.
+// Sort key of a particle: its column (params.hpp), numbered x fastest, so that a row of cells is
+// one contiguous run of keys. Its cell is (column / kSubCells, y, z): both come from the same
+// scaled coordinate, so they agree exactly.
 template <class Real>
 SPH_HD inline unsigned sort_key(Real x, Real y, Real z, const SimParams<Real>& p) {
-    int cx, cy, cz;
-    cell_of(x, y, z, p, cx, cy, cz);
-    const Real f = ((x - p.grid_origin.x) * p.inv_cell - Real(cx)) * Real(kSubBins);
-    const int q = !(f >= Real(0)) ? 0 : (f >= Real(kSubBins) ? kSubBins - 1 : int(f));
-    return (cell_key(cx, cy, cz, p) << kSubBinBits) | unsigned(q);
+    const int column = cell_coord(x, p.grid_origin.x, p.inv_column, p.columns);
+    const int cy = cell_coord(y, p.grid_origin.y, p.inv_cell, p.ny);
+    const int cz = cell_coord(z, p.grid_origin.z, p.inv_cell, p.nz);
+    return unsigned((cz * p.ny + cy) * p.columns + column);
 }
+
+// The first column of row (y, z) of the grid: the row's cells' columns follow it in x order.
+template <class Real>
+SPH_HD inline unsigned row_base(int y, int z, const SimParams<Real>& p) { return unsigned((z * p.ny + y) * p.columns); }
 
 // Calls row(begin, end) for each of the (up to) 9 rows of cells around (cx, cy, cz).
 // (Under nvcc the row functor is a device lambda; the host instantiation is never emitted.)
@@ -59,14 +59,14 @@ SPH_HD inline void for_each_neighbour_row(int cx, int cy, int cz, const SimParam
     const int y0 = cy > 0 ? cy - 1 : 0, y1 = cy < p.ny - 1 ? cy + 1 : p.ny - 1;
     for (int z = z0; z <= z1; ++z)
         for (int y = y0; y <= y1; ++y) {
-            const unsigned base = unsigned((z * p.ny + y) * p.nx);
-            row(cell_start[base + x0], cell_start[base + x1 + 1]);
+            const unsigned base = row_base(y, z, p);
+            row(cell_start[base + x0 * kSubCells], cell_start[base + (x1 + 1) * kSubCells]);
         }
 }
 
 // Like for_each_neighbour_row, but each row cut to the particles that can lie within h of
 // (x, y, z): rows whose cells are h or more away across y and z are skipped, and the rest are
-// cut by binary search on the sorted keys to the x window |x_j - x| < sqrt(h^2 - d_yz^2).
+// cut to the columns that overlap the x window |x_j - x| < sqrt(h^2 - d_yz^2).
 // A margin of kPruneMargin cells keeps every cut conservative under rounding: a pair it drops is
 // at least (1 + margin) h apart, so W, grad W and lap W of it are exactly 0 and dropping it
 // changes no sum by a single bit. (The CPU backend visits the full rows: same results.)
@@ -77,12 +77,12 @@ constexpr double kPruneMargin = 1e-3;
 #endif
 template <class Real, class RowFn>
 SPH_HD inline void for_each_pruned_row(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start,
-                                       const unsigned* sorted_keys, RowFn&& row) {
+                                       RowFn&& row) {
     int cx, cy, cz;
     cell_of(x, y, z, p, cx, cy, cz);
     // Position in cell units. Along y and z unclamped: for a particle beyond a border face the
-    // gaps below only shrink (more is kept). Along x clamped to the grid, as the sub-bins are: a
-    // particle beyond an x face then searches from that face, where its neighbours' bins sit.
+    // gaps below only shrink (more is kept). Along x clamped to the grid, as the columns are: a
+    // particle beyond an x face then searches from that face, where its neighbours' columns sit.
     const Real ux_raw = (x - p.grid_origin.x) * p.inv_cell;
     const Real ux = !(ux_raw >= Real(0)) ? Real(0) : (ux_raw > Real(p.nx) ? Real(p.nx) : ux_raw);
     const Real uy = (y - p.grid_origin.y) * p.inv_cell, uz = (z - p.grid_origin.z) * p.inv_cell;
@@ -92,6 +92,9 @@ SPH_HD inline void for_each_pruned_row(Real x, Real y, Real z, const SimParams<R
     const int x1 = cx < p.nx - 1 ? cx + 1 : p.nx - 1;
     const int z0 = cz > 0 ? cz - 1 : 0, z1 = cz < p.nz - 1 ? cz + 1 : p.nz - 1;
     const int y0 = cy > 0 ? cy - 1 : 0, y1 = cy < p.ny - 1 ? cy + 1 : p.ny - 1;
+    // the row's first and last column, as reals: the window is clipped to them before the
+    // (flooring) conversion; a window starting at lo_col reaches into column floor(lo_col)
+    const Real row_lo = Real(x0 * kSubCells), row_hi = Real((x1 + 1) * kSubCells - 1);
     for (int zz = z0; zz <= z1; ++zz) {
         const Real gz = zz < cz ? fz : (zz > cz ? Real(1) - fz : Real(0));
         const Real gz2 = gz > Real(0) ? gz * gz : Real(0);
@@ -100,27 +103,31 @@ SPH_HD inline void for_each_pruned_row(Real x, Real y, Real z, const SimParams<R
             const Real d2 = gz2 + (gy > Real(0) ? gy * gy : Real(0));
             if (d2 >= reach2) continue;
             const Real w = sph_sqrt(reach2 - d2) + Real(kPruneMargin);
-            const unsigned base = unsigned((zz * p.ny + yy) * p.nx);
-            // x window in global sub-bins, clipped to the row's cells
-            const Real lo_bin = (ux - w) * Real(kSubBins), hi_bin = (ux + w) * Real(kSubBins);
-            const Real row_lo = Real(x0 * kSubBins), row_hi = Real((x1 + 1) * kSubBins - 1);
-            if (lo_bin > row_hi || hi_bin < row_lo) continue;
-            const unsigned lo = unsigned(lo_bin > row_lo ? lo_bin : row_lo);  // floor: both >= 0
-            const unsigned hi = unsigned(hi_bin < row_hi ? hi_bin : row_hi);
-            const unsigned key_lo = (base << kSubBinBits) + lo, key_hi = (base << kSubBinBits) + hi;
-            unsigned b = cell_start[base + x0], e = cell_start[base + x1 + 1];
-            for (unsigned n = e - b; n > 0;) {  // first key >= key_lo
-                const unsigned half = n / 2;
-                if (sorted_keys[b + half] < key_lo) { b += half + 1; n -= half + 1; } else n = half;
-            }
-            unsigned last = b;
-            for (unsigned n = e - b; n > 0;) {  // first key > key_hi
-                const unsigned half = n / 2;
-                if (sorted_keys[last + half] <= key_hi) { last += half + 1; n -= half + 1; } else n = half;
-            }
-            row(b, last);
+            const Real lo_col = (ux - w) * Real(kSubCells), hi_col = (ux + w) * Real(kSubCells);
+            if (lo_col >= row_hi + Real(1) || hi_col < row_lo) continue;
+            const unsigned lo = unsigned(lo_col > row_lo ? lo_col : row_lo);  // floor: both >= 0
+            const unsigned hi = unsigned(hi_col < row_hi ? hi_col : row_hi);
+            const unsigned base = row_base(yy, zz, p);
+            row(cell_start[base + lo], cell_start[base + hi + 1]);
         }
     }
+}
+
+// Every neighbour sum (density, force) is split into kSumLanes partial sums: the neighbour at
+// sorted index j goes to partial j % kSumLanes, each partial adds its neighbours in increasing j,
+// and the partials are then combined by halving (for_each_fold). The GPU runs each partial in its
+// own thread and the CPU in its own register, and both round identically. (Pruned-away neighbours
+// add exactly zero, so they do not disturb this order either.)
+constexpr unsigned kSumLanes = 4;
+
+// The first index >= begin that belongs to partial `lane`.
+SPH_HD inline unsigned first_in_lane(unsigned begin, unsigned lane) { return begin + ((lane - begin) & (kSumLanes - 1)); }
+
+// The combination, partial sums s[0..kSumLanes): for o = kSumLanes/2, ..., 2, 1 in turn, s[q] += s[q + o]
+// for every q < o; the sum is then s[0]. fold(o) does one round.
+template <class FoldFn>
+SPH_HD inline void for_each_fold(FoldFn&& fold) {
+    for (unsigned o = kSumLanes / 2; o > 0; o /= 2) fold(o);
 }
 
 // The row ranges of for_each_neighbour_row, collected (for loops that must not nest a functor).

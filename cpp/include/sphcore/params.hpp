@@ -41,19 +41,23 @@ constexpr double kCellOversize = 1.0 + 1.0 / 1024.0;
 
 inline double cell_edge(const SceneConfig& s) { return s.smoothing_radius * kCellOversize; }
 
+// Columns along x: each cell is split into kSubCells columns (a power of two, so that the column of
+// x and its cell agree exactly). Particles are sorted by column, i.e. by (cell, column, id): the
+// particles of any x range of a row of cells, to a column's width, are then one contiguous run,
+// found with two lookups (grid.hpp prunes neighbour rows with it). The grid's cell starts are kept
+// per column.
+constexpr int kSubCellBits = 2;
+constexpr int kSubCells = 1 << kSubCellBits;
+// Largest grid, in cells (kSubCells columns each; a 32-bit cell start per column: 64 MiB).
+constexpr std::int64_t kMaxGridCells = std::int64_t(1) << 22;
+
 // Uniform grid, cell edge = cell_edge() (just over h), over the box. Cells are numbered x fastest, so the three cells
 // (cx-1..cx+1, cy, cz) of a neighbourhood row are contiguous in cell order.
 struct GridShape {
     int nx, ny, nz;
     std::int64_t cells() const { return std::int64_t(nx) * ny * nz; }
+    std::int64_t columns() const { return cells() * kSubCells; }  // the sort's keys
 };
-
-// Sub-bins along x within a cell: particles are sorted by (cell, x sub-bin, id), so each row of
-// cells is sorted by x to 1/kSubBins of a cell (grid.hpp prunes rows with it).
-constexpr int kSubBinBits = 8;
-constexpr int kSubBins = 1 << kSubBinBits;
-// Largest grid: cell key and sub-bin share one 32-bit sort key.
-constexpr std::int64_t kMaxGridCells = std::int64_t(1) << (32 - kSubBinBits);
 
 inline GridShape make_grid_shape(const SceneConfig& s) {
     GridShape g{};
@@ -85,8 +89,9 @@ struct SimParams {
     Real sound_speed, cfl_factor, viscous_factor, force_factor;
     // grid
     Vec3<Real> grid_origin;
-    Real inv_cell;
-    int nx, ny, nz;
+    Real inv_cell, inv_column;  // 1 / cell edge, kSubCells / cell edge
+    int nx, ny, nz;             // cells along each axis
+    int columns;                // columns along x: nx kSubCells
 };
 
 // The box faces in Real, rounded inwards: a particle put on a face is inside the scene's box.
@@ -123,9 +128,11 @@ SimParams<Real> make_params(const SceneConfig& s) {
     const GridShape g = make_grid_shape(s);
     p.grid_origin = p.box_min;
     p.inv_cell = Real(1.0 / cell_edge(s));
+    p.inv_column = p.inv_cell * Real(kSubCells);  // exact: a power of two
     p.nx = g.nx;
     p.ny = g.ny;
     p.nz = g.nz;
+    p.columns = g.nx * kSubCells;
     return p;
 }
 

@@ -15,7 +15,7 @@ void probe_kernels(const SceneConfig& scene, const double* r, std::size_t n, dou
                    double* lap);
 
 // All pairs (i < j) with |x_i - x_j| < h found through the grid's neighbourhood rows, after the
-// backends' sort by (cell, x sub-bin, id); `pruned` searches the pruned rows (as the CUDA kernels do).
+// backends' sort by (column, id); `pruned` searches the pruned rows (as the CUDA kernels do).
 template <class Real>
 std::vector<std::uint32_t> probe_grid_pairs(const SceneConfig& scene, const double* positions, std::size_t n,
                                             bool pruned);
