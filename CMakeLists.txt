@@ -10,6 +10,11 @@ endif()
 option(SPHCORE_NATIVE "Compile the CPU backend for this machine's instruction set (-march=native)" ON)
 option(SPHCORE_BUILD_TESTS "Build the C++ unit tests (ctest)" OFF)
 option(SPHCORE_CUDA "Build the CUDA backend when a CUDA compiler is found" ON)
+set(SPHCORE_SUM_LANES 4 CACHE STRING
+    "Partial sums per neighbour sum (1, 2, 4, 8, 16 or 32; both backends; it sets the rounding order)")
+if(NOT SPHCORE_SUM_LANES MATCHES "^(1|2|4|8|16|32)$")
+  message(FATAL_ERROR "SPHCORE_SUM_LANES must be 1, 2, 4, 8, 16 or 32, not '${SPHCORE_SUM_LANES}'")
+endif()
 
 find_package(Python 3.11 REQUIRED COMPONENTS Interpreter Development.Module)
 
@@ -61,6 +66,7 @@ endif()
 # --- the backends, as one static library shared by the module and the unit tests ---
 add_library(sphcore_backends STATIC cpp/src/cpu_solver.cpp cpp/src/probe.cpp)
 target_include_directories(sphcore_backends PUBLIC cpp/include)
+target_compile_definitions(sphcore_backends PUBLIC SPHCORE_SUM_LANES=${SPHCORE_SUM_LANES})
 target_link_libraries(sphcore_backends PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX)
 target_compile_options(sphcore_backends PRIVATE $<$<COMPILE_LANGUAGE:CXX>:${SPHCORE_CPU_FLAGS}>)
 set_target_properties(sphcore_backends PROPERTIES POSITION_INDEPENDENT_CODE ON)

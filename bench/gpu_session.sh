@@ -21,6 +21,13 @@ if [ -n "${2:-}" ]; then
       2>&1 | tee "$out/baseline.log" | tail -9
 fi
 python bench/backends.py --seconds 0.7 --cpu-max 100000 2>&1 | tee "$out/backends.log" | tail -14
+# SUM_LANES="8 16": the CUDA timings of builds with other SPHCORE_SUM_LANES, same lease
+for lanes in ${SUM_LANES:-}; do
+  python3 -m pip install -q --no-build-isolation --no-deps --target "/tmp/lanes$lanes" -Cbuild-dir="build/lanes$lanes" \
+    -Ccmake.define.CMAKE_CUDA_ARCHITECTURES=90 -Ccmake.define.SPHCORE_SUM_LANES="$lanes" . >/dev/null \
+    && PYTHONPATH="/tmp/lanes$lanes:$PYTHONPATH" python bench/backends.py --backends cuda --seconds 0.7 --no-append \
+      2>&1 | tee "$out/lanes$lanes.log" | tail -7
+done
 python bench/stability.py --backends cuda 2>&1 | tee "$out/stability.log" | tail -3
 cp bench/RESULTS.md "$out/RESULTS.md"
 if command -v ncu >/dev/null; then

@@ -7,6 +7,7 @@
 #include <array>
 #include <limits>
 
+#include "sphcore/grid.hpp"
 #include "sphcore/probe.hpp"
 #include "sphcore/solver.hpp"
 #include "sphcore/stages.hpp"
@@ -196,6 +197,7 @@ PYBIND11_MODULE(_core, m) {
         d["cuda"] = cuda_build_description();
         d["precisions"] = py::make_tuple("float32", "float64");
         d["max_grid_cells"] = kMaxGridCells;
+        d["sum_lanes"] = kSumLanes;
         return d;
     });
 }

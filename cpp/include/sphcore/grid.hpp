@@ -117,8 +117,15 @@ SPH_HD inline void for_each_pruned_row(Real x, Real y, Real z, const SimParams<R
 // sorted index j goes to partial j % kSumLanes, each partial adds its neighbours in increasing j,
 // and the partials are then combined by halving (for_each_fold). The GPU runs each partial in its
 // own thread and the CPU in its own register, and both round identically. (Pruned-away neighbours
-// add exactly zero, so they do not disturb this order either.)
-constexpr unsigned kSumLanes = 4;
+// add exactly zero, so they do not disturb this order either.) A build setting (CMake
+// SPHCORE_SUM_LANES): more lanes shorten each GPU thread's serial chain, fewer waste fewer
+// threads at the ends of short rows (bench/NOTES.md).
+#ifndef SPHCORE_SUM_LANES
+#define SPHCORE_SUM_LANES 4
+#endif
+constexpr unsigned kSumLanes = SPHCORE_SUM_LANES;
+static_assert(kSumLanes >= 1 && kSumLanes <= 32 && (kSumLanes & (kSumLanes - 1)) == 0,
+              "SPHCORE_SUM_LANES must be a power of two from 1 to 32");
 
 // The first index >= begin that belongs to partial `lane`.
 SPH_HD inline unsigned first_in_lane(unsigned begin, unsigned lane) { return begin + ((lane - begin) & (kSumLanes - 1)); }
