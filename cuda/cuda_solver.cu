@@ -234,7 +234,7 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
             for (unsigned j = first_in_lane(b, t.lane); j < e; j += kSumLanes) {
                 const Real4<Real> xj = sx[j], vj = sv[j];
                 accumulate_force(fx, fy, fz, xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vj.x - vi.x, vj.y - vi.y,
-                                 vj.z - vi.z, pi + prs[j], vj.w, p);
+                                 vj.z - vi.z, pi + prs[j], vi.w, vj.w, p);
             }
         });
         fx = t.fold(fx);

@@ -5,7 +5,10 @@ directly from the equations with dense O(N^2) NumPy arrays (no grid, no shared c
     p_i   = k (rho_i - rho0)
     F_i   = - sum_{j!=i} m (p_i + p_j) / (2 rho_j) grad W_spiky(r_ij, h)
             + mu sum_{j!=i} m (v_j - v_i) / rho_j lap W_visc(r_ij, h)
+            - rho_i sum_{j!=i} m Pi_ij grad W_spiky(r_ij, h)
             + rho_i g
+    Pi_ij = alpha c h max(-v_ij.x_ij, 0) / ((r^2 + 0.01 h^2) (rho_i + rho_j) / 2), c = sqrt(k)
+          (Monaghan 1992 artificial viscosity; alpha = artificial_viscosity, 0 by default)
     a_i = F_i / rho_i ; v += a dt ; x += v dt ; walls per axis (clamp, v_axis *= damping)
 """
 
@@ -30,6 +33,7 @@ class Params:
     wall_damping: float
     box_min: tuple
     box_max: tuple
+    artificial_viscosity: float = 0.0
 
     @classmethod
     def of(cls, scene) -> "Params":
@@ -71,8 +75,15 @@ def step(x: np.ndarray, v: np.ndarray, P: Params):
     dv = v[None, :, :] - v[:, None, :]  # v_j - v_i
     f_visc = np.einsum("ij,ijk->ik", coef_v, dv)
 
+    # artificial viscosity, for approaching pairs: v_ij . x_ij < 0
+    vdotx = np.einsum("ijk,ijk->ij", v[:, None, :] - v[None, :, :], d)
+    c = math.sqrt(P.gas_constant)
+    pi_ij = np.where(apart & (vdotx < 0), P.artificial_viscosity * c * h * -vdotx
+                     / ((r2 + 0.01 * h * h) * 0.5 * (rho[:, None] + rho[None, :])), 0.0)
+    f_av = rho[:, None] * np.einsum("ij,ijk->ik", -m * pi_ij * grad_over_r, d)
+
     f_grav = rho[:, None] * np.asarray(P.gravity, dtype=np.float64)[None, :]
-    a = (f_pressure + f_visc + f_grav) / rho[:, None]
+    a = (f_pressure + f_visc + f_av + f_grav) / rho[:, None]
     v = v + a * P.time_step
     x = x + v * P.time_step
     hits = 0

@@ -153,6 +153,38 @@ def test_each_constant_matters(precision):
 
 
 @pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_artificial_viscosity(precision):
+    # Monaghan's term alone (no physical viscosity), strong enough to matter over a few steps
+    scene = base_scene(precision, viscosity=0.0, artificial_viscosity=0.1)
+    x0, v0 = initial_state(scene, seed=11)
+    dt = DTYPE[precision]
+    x0, v0 = x0.astype(dt).astype(np.float64), v0.astype(dt).astype(np.float64)
+    sim = sphcore.Solver(scene, backend="cpu", positions=x0, velocities=v0)
+    sim.step(N_FEW)
+    x_ref, v_ref, *_ = run_reference(x0, v0, ref.Params.of(scene), N_FEW)
+    L = max(scene.box_max)
+    err = np.abs(sim.positions.astype(np.float64) - x_ref).max() / L
+    assert err < TOL_X[precision], f"max |dx| / L = {err:.3g}"
+    err_v = np.abs(sim.velocities.astype(np.float64) - v_ref).max() / np.abs(v_ref).max()
+    assert err_v < TOL_V[precision], f"max |dv| / max |v| = {err_v:.3g}"
+    # the term is in play: without it, or 1% weaker, the reference moves far more than the error
+    for alpha in (0.0, 0.099):
+        x_alt, *_ = run_reference(x0, v0, ref.Params.of(scene.replace(artificial_viscosity=alpha)), N_FEW)
+        assert np.abs(x_alt - x_ref).max() / L > 5 * max(err, TOL_X["float64"]), alpha
+
+
+def test_artificial_viscosity_is_validated_and_shortens_the_cfl_step():
+    s = base_scene()
+    for bad in (-0.1, 1.5, "x", float("nan")):
+        with pytest.raises(sphcore.SceneError, match="artificial_viscosity"):
+            s.replace(artificial_viscosity=bad)
+    # CFL: cfl_factor h / (c (1 + 1.2 alpha)), c = sqrt(k)
+    limit, which = sphcore._core.step_limit(sphcore.solver._config(s.replace(artificial_viscosity=0.5)), 0.0, 0.0)
+    assert which == "cfl"
+    assert limit == pytest.approx(s.cfl_factor * s.smoothing_radius / (math.sqrt(s.gas_constant) * 1.6), rel=1e-12)
+
+
+@pytest.mark.parametrize("precision", ["float64", "float32"])
 def test_isolated_particle_density_counts_itself(precision):
     s = base_scene(precision)
     x = np.array([[0.01, 0.01, 0.01], [0.05, 0.05, 0.04]])  # farther apart than h

@@ -79,6 +79,7 @@ PYBIND11_MODULE(_core, m) {
         .def_readwrite("wall_damping", &SceneConfig::wall_damping)
         .def_readwrite("walls", &SceneConfig::walls)
         .def_readwrite("clamp_negative_pressure", &SceneConfig::clamp_negative_pressure)
+        .def_readwrite("artificial_viscosity", &SceneConfig::artificial_viscosity)
         .def_readwrite("check_every", &SceneConfig::check_every)
         .def_readwrite("adaptive", &SceneConfig::adaptive)
         .def_readwrite("cfl_factor", &SceneConfig::cfl_factor)

@@ -224,13 +224,14 @@ private:
         const Real *VX = svx_.data(), *VY = svy_.data(), *VZ = svz_.data();
         const Real *INV = inv_rho_.data(), *P = prs_.data();
         const SimParams<Real> p = p_;
-        Real xi[kLanes], yi[kLanes], zi[kLanes], vxi[kLanes], vyi[kLanes], vzi[kLanes], pi[kLanes];
+        Real xi[kLanes], yi[kLanes], zi[kLanes], vxi[kLanes], vyi[kLanes], vzi[kLanes], pi[kLanes], inv_rho_i[kLanes];
         Real fx[kSumLanes][kLanes], fy[kSumLanes][kLanes], fz[kSumLanes][kLanes];
         for (int k = 0; k < kLanes; ++k) {
             const unsigned i = std::min(first + unsigned(k), last);
             xi[k] = X[i]; yi[k] = Y[i]; zi[k] = Z[i];
             vxi[k] = VX[i]; vyi[k] = VY[i]; vzi[k] = VZ[i];
             pi[k] = P[i];
+            inv_rho_i[k] = INV[i];
         }
         const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, cell_start_.data());
         for (unsigned q = 0; q < kSumLanes; ++q) {
@@ -242,7 +243,7 @@ private:
 #pragma omp simd
                     for (int k = 0; k < kLanes; ++k) {
                         accumulate_force(fxq[k], fyq[k], fzq[k], xi[k] - xj, yi[k] - yj, zi[k] - zj, vxj - vxi[k],
-                                         vyj - vyi[k], vzj - vzi[k], pi[k] + pj, inv_rho_j, p);
+                                         vyj - vyi[k], vzj - vzi[k], pi[k] + pj, inv_rho_i[k], inv_rho_j, p);
                     }
                 }
             std::copy(fxq, fxq + kLanes, fx[q]);

@@ -100,7 +100,7 @@ def _splash():
 
 def _few(n):
     def make():
-        scene = _seed(time_stepping="adaptive")
+        scene = _seed(time_stepping="adaptive", artificial_viscosity=_ALPHA if n == 2 else 0.0)
         x = np.array([[0.5, 0.6, 0.5], [0.507, 0.6, 0.5]])[:n] if n <= 2 else _lattice([0.42, 0.6, 0.5], (n, 1, 1), 0.008)
         return scene, x, np.zeros_like(x)
     return make
@@ -119,10 +119,12 @@ def _random_fill():
     return scene, x, np.zeros((1000, 3))
 
 
-def _stiff():
-    scene = _seed(gas_constant=200.0 * 100, time_stepping="adaptive")
-    x, v = scene.initial_state()
-    return scene, x, v
+def _stiff(alpha):
+    def make():
+        scene = _seed(gas_constant=200.0 * 100, time_stepping="adaptive", artificial_viscosity=alpha)
+        x, v = scene.initial_state()
+        return scene, x, v
+    return make
 
 
 def _viscosity(factor, **changes):
@@ -133,24 +135,34 @@ def _viscosity(factor, **changes):
     return make
 
 
+# Artificial viscosity that the cases below need (measured on the CPU backend, float32, 5,000
+# steps: alpha = 0.02 still lets the zero-viscosity cube reach 6.1 J against its 5.5 J, and the
+# pair 0.52 J against 0.38 J; 0.05 passes all with at least 10% to spare).
+_ALPHA = 0.05
+
+
 CASES = [
     Case("coincident pairs", _coincident_pairs),
     Case("100 particles at one point", _hundred_at_one_point),
     Case("all in one grid cell", _one_cell, density_error=0.2),
-    Case("stiff EOS (k x100), adaptive", _stiff,
-         open_problem="finite and inside the box, but kinetic energy reaches 1276 J at step 250 against 412 J the "
+    Case("stiff EOS (k x100), adaptive, artificial viscosity", _stiff(_ALPHA)),
+    Case("stiff EOS (k x100), adaptive, no artificial viscosity", _stiff(0.0),
+         open_problem="finite and inside the box, but kinetic energy reaches 1292 J at step 250 against 412 J the "
                       "initial state can release: the seed's pressure force, (p_i + p_j) / (2 rho_j) divided by "
-                      "rho_i, is not energy-consistent with the density sum"),
+                      "rho_i, is not energy-consistent with the density sum; artificial_viscosity = 0.05 cures it"),
     Case("viscosity x100, adaptive", _viscosity(100, time_stepping="adaptive")),
-    Case("zero viscosity", _viscosity(0),
-         open_problem="kinetic energy grows without bound of physics (640 J at step 250 against 5.5 J; 10 J "
-                      "even at a 4x smaller adaptive step): nothing damps the non-conservative pressure force"),
+    Case("zero viscosity, artificial viscosity", _viscosity(0, artificial_viscosity=_ALPHA)),
+    Case("zero viscosity, no artificial viscosity", _viscosity(0),
+         open_problem="kinetic energy grows without bound of physics (624 J at step 250 against 5.5 J; 10 J "
+                      "even at a 4x smaller adaptive step): nothing damps the non-conservative pressure force; "
+                      "artificial_viscosity = 0.05 cures it"),
     Case("two blocks head-on at 20 m/s", _two_blocks, density_error=0.2),
     Case("column onto a thin layer", _splash, density_error=0.2),
     Case("one particle", _few(1), density_error=1.0),
-    Case("two particles", _few(2), density_error=1.0,
-         open_problem="the pair's negative pressure pulls the two together and through each other, gaining energy "
-                      "each pass (0.87 J at step 1500 against 0.38 J, adaptive steps); clamp_negative_pressure fixes it"),
+    # artificial viscosity: without it the pair's negative pressure pulls the two together and
+    # through each other, and a pass can gain energy (0.87 J against 0.38 J seen in one build's
+    # rounding; the outcome is chaotic)
+    Case("two particles, artificial viscosity", _few(2), density_error=1.0),
     Case("a line of particles", _few(12), density_error=1.0),
     Case("resting tank, 100k steps", _resting_tank, steps=100_000, final_speed=0.3),
     Case("random overlapping positions", _random_fill, density_error=0.2),

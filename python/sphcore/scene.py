@@ -11,7 +11,8 @@ Schema (SI units). Top-level keys:
     smoothing_radius           h [m], > 0
     time_step                  dt [s], > 0: the step ("fixed"), or the largest step ("adaptive")
     time_stepping              "fixed" (the seed's) or "adaptive": each step the smallest of the
-                               CFL limit cfl_factor h / (c + v_max) (c = sqrt(gas_constant)), the
+                               CFL limit cfl_factor h / (c (1 + 1.2 artificial_viscosity) + v_max)
+                               (c = sqrt(gas_constant)), the
                                viscous limit viscous_factor h^2 rest_density / viscosity and the force
                                limit force_factor sqrt(h / a_max), and time_step
     cfl_factor, viscous_factor, force_factor
@@ -24,6 +25,10 @@ Schema (SI units). Top-level keys:
     box_min, box_max           box corners [m]; box_max > box_min on every axis
     clamp_negative_pressure    true: no negative pressure (p = max(k (rho - rho0), 0)), against the
                                tensile instability; default false (the seed's model)
+    artificial_viscosity       Monaghan's alpha, in [0, 1] (default 0, the seed's model): a viscous
+                               pressure alpha c h |v.r| / ((r^2 + 0.01 h^2) rho) between approaching
+                               pairs that keeps runs without physical viscosity, with a stiff
+                               equation of state, or with few particles from gaining energy
     check_every                CUDA: steps between checks for a non-finite state, >= 1 (default 100)
     separate_coincident        true (default): particles given at exactly one position are nudged
                                apart (by ~1e-3 h) when the state is set; false keeps them coincident
@@ -115,6 +120,7 @@ class Scene:
     box_min: tuple[float, float, float] = (0.0, 0.0, 0.0)
     box_max: tuple[float, float, float] = (1.0, 1.0, 1.0)
     clamp_negative_pressure: bool = False
+    artificial_viscosity: float = 0.0
     check_every: int = 100
     separate_coincident: bool = True
     jitter: float = 0.0
@@ -362,6 +368,9 @@ def _validate(s: Scene) -> None:
     _set(s, "viscosity", _number(s.viscosity, "viscosity"))
     if s.viscosity < 0:
         raise SceneError(f"field 'viscosity' must be >= 0, got {s.viscosity!r}")
+    _set(s, "artificial_viscosity", _number(s.artificial_viscosity, "artificial_viscosity"))
+    if not 0.0 <= s.artificial_viscosity <= 1.0:
+        raise SceneError(f"field 'artificial_viscosity' must be in [0, 1], got {s.artificial_viscosity!r}")
     for name in ("walls", "clamp_negative_pressure", "separate_coincident"):
         if not isinstance(getattr(s, name), bool):
             raise SceneError(f"field '{name}' must be true or false, got {getattr(s, name)!r}")

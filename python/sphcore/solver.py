@@ -35,7 +35,7 @@ def _config(scene: Scene) -> "_core.SceneConfig":
     c = _core.SceneConfig()
     for name in ("rest_density", "gas_constant", "viscosity", "particle_mass", "smoothing_radius",
                  "time_step", "wall_damping", "walls", "gravity", "box_min", "box_max",
-                 "clamp_negative_pressure", "check_every", "cfl_factor", "viscous_factor", "force_factor"):
+                 "clamp_negative_pressure", "artificial_viscosity", "check_every", "cfl_factor", "viscous_factor", "force_factor"):
         setattr(c, name, getattr(scene, name))
     c.adaptive = scene.time_stepping == "adaptive"
     return c
@@ -52,7 +52,8 @@ def _check_fixed_step(scene: Scene) -> None:
     if scene.time_step <= limit:
         return
     why = {"cfl": f"the CFL limit cfl_factor h / c = {scene.cfl_factor} * {scene.smoothing_radius} m / "
-                  f"{np.sqrt(scene.gas_constant):.4g} m/s (c = sqrt(gas_constant))",
+                  f"{np.sqrt(scene.gas_constant) * (1 + 1.2 * scene.artificial_viscosity):.4g} m/s "
+                  f"(c = sqrt(gas_constant) (1 + 1.2 artificial_viscosity))",
            "viscous": "the viscous limit viscous_factor h^2 rest_density / viscosity"}[which]
     msg = (f"field 'time_step' = {scene.time_step:g} s exceeds {why} = {limit:.4g} s: the run would go unstable. "
            f"Use time_step <= {limit:.4g}, or time_stepping = \"adaptive\"")

@@ -57,5 +57,9 @@ SPH_HD inline bool sph_isfinite(Real v) {
 
 template <class Real>
 SPH_HD inline Real norm2(Real dx, Real dy, Real dz) { return sph_fma(dx, dx, sph_fma(dy, dy, dz * dz)); }
+template <class Real>
+SPH_HD inline Real dot3(Real ax, Real ay, Real az, Real bx, Real by, Real bz) {
+    return sph_fma(ax, bx, sph_fma(ay, by, az * bz));
+}
 
 }  // namespace sphcore

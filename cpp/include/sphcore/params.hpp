@@ -27,6 +27,7 @@ struct SceneConfig {
     double box_min[3] = {0.0, 0.0, 0.0};
     double box_max[3] = {1.0, 1.0, 1.0};
     bool clamp_negative_pressure = false;  // p = max(p, 0): no tensile (attracting) pressure
+    double artificial_viscosity = 0.0;     // Monaghan's alpha (stages.hpp: accumulate_force); 0: none
     bool adaptive = false;                 // time step from the limits below (time_step is then the largest)
     double cfl_factor = 0.4;               // dt <= cfl_factor h / (c + v_max)
     double viscous_factor = 0.125;         // dt <= viscous_factor h^2 rho0 / mu
@@ -85,8 +86,11 @@ struct SimParams {
     Vec3<Real> gravity, box_min, box_max;
     bool walls;
     bool clamp_negative_pressure;
+    // artificial viscosity: alpha c h (0: off) and the 0.01 h^2 that keeps its 1 / r^2 finite
+    Real av_alpha_c_h, av_eps_h2;
     // time-step limits (stages.hpp: step_limit)
     Real sound_speed, cfl_factor, viscous_factor, force_factor;
+    Real cfl_sound_speed;  // c (1 + 1.2 alpha): the signal speed with artificial viscosity (Monaghan 1992)
     // grid
     Vec3<Real> grid_origin;
     Real inv_cell, inv_column;  // 1 / cell edge, kSubCells / cell edge
@@ -122,6 +126,9 @@ SimParams<Real> make_params(const SceneConfig& s) {
     p.walls = s.walls;
     p.clamp_negative_pressure = s.clamp_negative_pressure;
     p.sound_speed = Real(std::sqrt(s.gas_constant));  // linear EOS: c^2 = dp/drho = k
+    p.av_alpha_c_h = Real(s.artificial_viscosity * std::sqrt(s.gas_constant) * s.smoothing_radius);
+    p.av_eps_h2 = Real(0.01 * s.smoothing_radius * s.smoothing_radius);
+    p.cfl_sound_speed = Real(std::sqrt(s.gas_constant) * (1.0 + 1.2 * s.artificial_viscosity));
     p.cfl_factor = Real(s.cfl_factor);
     p.viscous_factor = Real(s.viscous_factor);
     p.force_factor = Real(s.force_factor);

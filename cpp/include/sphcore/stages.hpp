@@ -6,6 +6,7 @@
 //   p_i   = k (rho_i - rho0)
 //   F_i   = - sum_{j!=i} m (p_i + p_j) / (2 rho_j) grad W_spiky(r_ij, h)
 //           + mu sum_{j!=i} m (v_j - v_i) / rho_j lap W_viscosity(r_ij, h)
+//           - rho_i sum_{j!=i} m Pi_ij grad W_spiky(r_ij, h)      (artificial viscosity, optional)
 //           + rho_i g
 //   a_i = F_i / rho_i ;  v += a dt ;  x += v dt            (symplectic Euler)
 //   walls: a particle past a face is put on it, its normal velocity times wall_damping.
@@ -36,17 +37,34 @@ SPH_HD inline Real pressure_of(Real rho, const SimParams<Real>& p) {
     return (p.clamp_negative_pressure && pressure < Real(0)) ? Real(0) : pressure;
 }
 
+// Artificial viscosity (Monaghan 1992, J. Comput. Phys. 110, eq. 4.1 with beta = 0), as the
+// pressure-like term rho_i Pi_ij of an approaching pair, 0 for a receding one:
+//   Pi_ij = -alpha c mu_ij / rho_ij,  mu_ij = h v_ij . x_ij / (r^2 + 0.01 h^2),  rho_ij = (rho_i + rho_j) / 2
+// It damps the compressions that the seed's pressure force (not derived from an energy) would
+// otherwise pump energy into: particle noise without physical viscosity, stiff equations of
+// state, pairs falling through each other. approach = (v_j - v_i) . (x_i - x_j) = -v_ij . x_ij.
+template <class Real>
+SPH_HD inline Real artificial_viscosity(Real approach, Real r2, Real inv_rho_i, Real inv_rho_j,
+                                        const SimParams<Real>& p) {
+    if (!(approach > Real(0))) return Real(0);
+    // rho_i / rho_ij = 2 inv_rho_j / (inv_rho_i + inv_rho_j)
+    return p.av_alpha_c_h * approach * Real(2) * inv_rho_j / ((r2 + p.av_eps_h2) * (inv_rho_i + inv_rho_j));
+}
+
 // Adds to (fx, fy, fz) the force density on particle i from neighbour j (pressure + viscosity).
 //   (dx, dy, dz) = x_i - x_j, (dvx, dvy, dvz) = v_j - v_i, r2 = |dx|^2, p_sum = p_i + p_j,
-//   inv_rho_j = 1 / rho_j.
+//   inv_rho_i = 1 / rho_i, inv_rho_j = 1 / rho_j.
 // j = i (or a coincident j) adds nothing: dx = 0 gives no pressure term and dv = 0 no viscous
 // one, so the loops need no j != i test. (Scalars, not Vec3: GCC's SIMD loops vectorise these.)
 template <class Real>
 SPH_HD inline void accumulate_force(Real& fx, Real& fy, Real& fz, Real dx, Real dy, Real dz, Real dvx, Real dvy,
-                                    Real dvz, Real p_sum, Real inv_rho_j, const SimParams<Real>& p) {
+                                    Real dvz, Real p_sum, Real inv_rho_i, Real inv_rho_j, const SimParams<Real>& p) {
     const Real r2 = norm2(dx, dy, dz);
     const Real r = sph_sqrt(r2);
-    const Real pressure = -p.mass * Real(0.5) * p_sum * inv_rho_j * grad_spiky_over_r(r2, r, p.kernel);
+    Real pressure_like = Real(0.5) * p_sum * inv_rho_j;
+    if (p.av_alpha_c_h > Real(0))
+        pressure_like += artificial_viscosity(dot3(dx, dy, dz, dvx, dvy, dvz), r2, inv_rho_i, inv_rho_j, p);
+    const Real pressure = -p.mass * pressure_like * grad_spiky_over_r(r2, r, p.kernel);
     const Real viscous = p.viscosity * p.mass * inv_rho_j * lap_viscosity(r2, r, p.kernel);
     fx = sph_fma(pressure, dx, sph_fma(viscous, dvx, fx));
     fy = sph_fma(pressure, dy, sph_fma(viscous, dvy, fy));
@@ -81,7 +99,8 @@ SPH_HD inline void integrate(Vec3<Real>& x, Vec3<Real>& v, Vec3<Real> a, Real dt
 
 // Time-step limits (Monaghan 1992, J. Comput. Phys. 110; Monaghan 2005, Rep. Prog. Phys. 68,
 // sec. 10), from the largest squared speed and acceleration over the particles:
-//   CFL      dt <= cfl_factor h / (c + v_max),  c = sqrt(k), the linear EOS's speed of sound
+//   CFL      dt <= cfl_factor h / (c (1 + 1.2 alpha) + v_max),  c = sqrt(k), the linear EOS's speed
+//            of sound, alpha the artificial viscosity (Monaghan 1992, eq. 4.12 with beta = 0)
 //   viscous  dt <= viscous_factor h^2 rho0 / mu  (h^2 / nu; none without viscosity)
 //   force    dt <= force_factor sqrt(h / a_max)  (none while nothing accelerates)
 // The step is the smallest of them and of dt_max; `limiter` says which set it.
@@ -93,7 +112,7 @@ SPH_HD inline Real step_limit(Real v2max, Real a2max, Real dt_max, const SimPara
     const Real h = p.kernel.h;
     Real dt = dt_max;
     limiter = kLimitMax;
-    const Real cfl = p.cfl_factor * h / (p.sound_speed + sph_sqrt(v2max));
+    const Real cfl = p.cfl_factor * h / (p.cfl_sound_speed + sph_sqrt(v2max));
     if (cfl < dt) { dt = cfl; limiter = kLimitCfl; }
     if (p.viscosity > Real(0)) {
         const Real viscous = p.viscous_factor * h * h * p.rest_density / p.viscosity;
