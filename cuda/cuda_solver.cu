@@ -109,6 +109,18 @@ __device__ inline void atomic_max_nonnegative(double* a, double v) {
 
 // --- kernels --------------------------------------------------------------------------------
 
+// Programmatic dependent launch (Hopper; launch_after_previous below): a kernel launched that way
+// may start while the one before it drains, and waits here before it reads anything that one
+// wrote. When the whole grid fits on the device at once (early_start), it also lets the next
+// kernel's blocks come in now, to wait at the same point: for small scenes the launch latency
+// then overlaps the work instead of following it.
+__device__ inline void wait_for_previous_kernel(bool early_start) {
+#if defined(__CUDA_ARCH__) && __CUDA_ARCH__ >= 900
+    if (early_start) cudaTriggerProgrammaticLaunchCompletion();
+    cudaGridDependencySynchronize();
+#endif
+}
+
 // Sort keys of the state, and the identity permutation the sort carries along (load only: each
 // step's force kernel writes the keys of the next).
 template <class Real>
@@ -129,7 +141,9 @@ template <class Real>
 __global__ void cell_starts_and_reorder(const unsigned* __restrict__ sorted_keys, const unsigned* __restrict__ sorted_ids,
                                         const Real3<Real>* __restrict__ x, const Real3<Real>* __restrict__ v,
                                         unsigned* __restrict__ cell_start, Real4<Real>* __restrict__ sx,
-                                        Real4<Real>* __restrict__ sv, unsigned n, unsigned columns) {
+                                        Real4<Real>* __restrict__ sv, unsigned n, unsigned columns,
+                                        bool early_start) {
+    wait_for_previous_kernel(early_start);
     const unsigned t = blockIdx.x * blockDim.x + threadIdx.x;
     if (t <= columns) {
         unsigned lo = 0, hi = n;
@@ -195,7 +209,8 @@ template <class Real>
 __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start,
                                  Real4<Real>* __restrict__ sv, Real* __restrict__ rho_out, Real* __restrict__ prs_out,
                                  unsigned n, DeviceClock<Real>* __restrict__ clock, bool start, bool adaptive,
-                                 SimParams<Real> p) {
+                                 bool early_start, SimParams<Real> p) {
+    wait_for_previous_kernel(early_start);
     const SumLane t;
     if (start && t.particle == 0 && t.lane == 0) start_step(clock, p, adaptive);
     if (t.particle >= n) return;  // a particle's threads leave together
@@ -222,7 +237,8 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
                                  const unsigned* __restrict__ sorted_ids, Real3<Real>* __restrict__ x,
                                  Real3<Real>* __restrict__ v, unsigned* __restrict__ next_keys,
                                  DeviceClock<Real>* __restrict__ clock, unsigned long long* __restrict__ first_bad,
-                                 unsigned n, bool adaptive, SimParams<Real> p) {
+                                 unsigned n, bool adaptive, bool early_start, SimParams<Real> p) {
+    wait_for_previous_kernel(early_start);
     const SumLane t;
     Real v2 = 0, a2 = 0;
     if (t.particle < n) {  // a particle's threads are all in or all out
@@ -286,6 +302,9 @@ public:
         std::string why;
         if (!cuda_usable(why)) throw std::runtime_error("the CUDA backend cannot run here: " + why);
         CUDA_CHECK(cudaStreamCreateWithFlags(&stream_, cudaStreamNonBlocking));
+        int device = 0;
+        CUDA_CHECK(cudaGetDevice(&device));
+        CUDA_CHECK(cudaDeviceGetAttribute(&sm_count_, cudaDevAttrMultiProcessorCount, device));
         clock_.allocate(1);
         first_bad_.allocate(3);
         host_clock_ = DeviceClock<Real>{0, 0.0, 0.0, p_.dt, kLimitMax, Real(0), Real(0)};
@@ -463,23 +482,45 @@ private:
         std::size_t temp_bytes = sort_temp_.size();
         CUDA_CHECK(cub::DeviceRadixSort::SortPairs(sort_temp_.get(), temp_bytes, keys_in_.get(), keys_out_.get(),
                                                    ids_in_.get(), ids_out_.get(), int(n), 0, key_bits_, stream_));
-        cell_starts_and_reorder<Real><<<blocks_for(std::max<std::size_t>(n, std::size_t(columns_) + 1)), kBlock, 0, stream_>>>(
-            keys_out_.get(), ids_out_.get(), x_.get(), v_.get(), cell_start_.get(), sx_.get(), sv_.get(), n, columns_);
-        CUDA_CHECK(cudaGetLastError());
-        density_pressure<Real><<<blocks_for(std::size_t(n) * kSumLanes), kBlock, 0, stream_>>>(
-            sx_.get(), cell_start_.get(), sv_.get(), rho_.get(), prs_.get(), n, clock_.get(), count_step, adaptive_, p_);
-        CUDA_CHECK(cudaGetLastError());
+        const unsigned reorder_blocks = blocks_for(std::max<std::size_t>(n, std::size_t(columns_) + 1));
+        launch_after_previous(cell_starts_and_reorder<Real>, reorder_blocks, keys_out_.get(), ids_out_.get(), x_.get(),
+                              v_.get(), cell_start_.get(), sx_.get(), sv_.get(), n, columns_,
+                              fits_at_once(reorder_blocks));
+        const unsigned pair_blocks = blocks_for(std::size_t(n) * kSumLanes);
+        launch_after_previous(density_pressure<Real>, pair_blocks, sx_.get(), cell_start_.get(), sv_.get(), rho_.get(),
+                              prs_.get(), n, clock_.get(), count_step, adaptive_, fits_at_once(pair_blocks), p_);
     }
 
     // One step: the sort and density, then forces and integration (which also write the next keys).
     void enqueue_step() {
         enqueue_sort_and_density(true);
         const unsigned n = unsigned(n_);
-        forces_integrate<Real><<<blocks_for(std::size_t(n) * kSumLanes), kBlock, 0, stream_>>>(
-            sx_.get(), sv_.get(), prs_.get(), cell_start_.get(), ids_out_.get(), x_.get(), v_.get(), keys_in_.get(),
-            clock_.get(), first_bad_.get(), n, adaptive_, p_);
-        CUDA_CHECK(cudaGetLastError());
+        const unsigned pair_blocks = blocks_for(std::size_t(n) * kSumLanes);
+        // the next kernel is CUB's sort, launched plainly: no early start
+        launch_after_previous(forces_integrate<Real>, pair_blocks, sx_.get(), sv_.get(), prs_.get(), cell_start_.get(),
+                              ids_out_.get(), x_.get(), v_.get(), keys_in_.get(), clock_.get(), first_bad_.get(), n,
+                              adaptive_, false, p_);
     }
+
+    // Launches kernel<<<blocks, kBlock>>> on the stream with programmatic dependent launch
+    // (wait_for_previous_kernel: every kernel launched here calls it first).
+    template <class... Params, class... Args>
+    void launch_after_previous(void (*kernel)(Params...), unsigned blocks, Args... args) {
+        cudaLaunchConfig_t config = {};
+        config.gridDim = dim3(blocks);
+        config.blockDim = dim3(kBlock);
+        config.stream = stream_;
+        cudaLaunchAttribute attribute = {};
+        attribute.id = cudaLaunchAttributeProgrammaticStreamSerialization;
+        attribute.val.programmaticStreamSerializationAllowed = 1;
+        config.attrs = &attribute;
+        config.numAttrs = 1;
+        check_cuda(cudaLaunchKernelEx(&config, kernel, static_cast<Params>(args)...), "cudaLaunchKernelEx");
+    }
+
+    // Whether `blocks` blocks of kBlock threads are all resident at once (a rough bound from the
+    // SM count: 8 blocks an SM), so that an early start of the next kernel takes no slot from them.
+    bool fits_at_once(unsigned blocks) const { return blocks <= 8u * unsigned(sm_count_); }
 
     cudaGraphExec_t capture_steps(int steps) {
         cudaGraph_t graph = nullptr;
@@ -508,6 +549,7 @@ private:
     double dt_;
     unsigned columns_;
     int key_bits_ = 1;
+    int sm_count_ = 1;
     std::size_t n_ = 0;
     std::int64_t steps_ = 0;
     cudaStream_t stream_ = nullptr;
