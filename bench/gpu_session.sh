@@ -13,7 +13,19 @@ set -uo pipefail
 export SPHCORE_GIT_COMMIT="${1:-unknown}"
 out="${OUT:-/tmp/sphcore_out}"
 mkdir -p "$out"
+# .gpu_builds/<name>: packages built on the dev machine for this one (python3.12, sm_90), saving the
+# device the compile; main is the tree under test, others stand in for the build of that name.
+[ -d .gpu_builds/main ] && export SPHCORE_SKIP_BUILD=1
 source .gpu/setup.sh >/dev/null || { echo "setup failed"; exit 3; }
+if [ -d .gpu_builds/main ]; then
+  export PYTHONPATH="$PWD/.gpu_builds/main:$PYTHONPATH"
+  python -c "import sphcore; print('prebuilt:', sphcore.build_info()['cuda'], sphcore.backends()['cuda'])" || {
+    echo "prebuilt package unusable here: building"
+    export PYTHONPATH="${PYTHONPATH#$PWD/.gpu_builds/main:}"
+    python3 -m pip install -q --no-build-isolation --no-deps -Cbuild-dir=build/gpu \
+      -Ccmake.define.CMAKE_CUDA_ARCHITECTURES=90 . || exit 3
+  }
+fi
 status=0
 python bench/backends.py --seconds 0.5 --cpu-max 100000 2>&1 | tee "$out/backends.log" | tail -14
 cp bench/RESULTS.md "$out/RESULTS.md"
@@ -21,13 +33,15 @@ python -m pytest -q -rs -m cuda tests/ -W ignore::RuntimeWarning -p no:cacheprov
 python bench/stability.py --backends cuda 2>&1 | tee "$out/stability.log" | tail -3
 cp bench/RESULTS.md "$out/RESULTS.md"
 timed_build() {  # timed_build <name> <source> [cmake defines...]: build into /tmp/<name>, time CUDA
-  local name=$1 src=$2; shift 2
-  python3 -m pip install -q --no-build-isolation --no-deps --target "/tmp/$name" -Cbuild-dir="build/$name" \
-    -Ccmake.define.CMAKE_CUDA_ARCHITECTURES=90 "$@" "$src" >/dev/null \
-    && PYTHONPATH="/tmp/$name:$PYTHONPATH" python bench/backends.py --backends cuda --seconds 0.5 --no-append \
-      2>&1 | tee "$out/$name.log" | tail -7
+  local name=$1 src=$2 where="/tmp/$1"; shift 2
+  if [ -d ".gpu_builds/$name" ]; then where="$PWD/.gpu_builds/$name"
+  else python3 -m pip install -q --no-build-isolation --no-deps --target "$where" -Cbuild-dir="build/$name" \
+    -Ccmake.define.CMAKE_CUDA_ARCHITECTURES=90 "$@" "$src" >/dev/null || return 1; fi
+  PYTHONPATH="$where:$PYTHONPATH" python bench/backends.py --backends cuda --seconds 0.5 --no-append \
+    2>&1 | tee "$out/$name.log" | tail -7
 }
 [ -n "${2:-}" ] && timed_build baseline "$2"
+for name in ${BUILDS:-}; do timed_build "$name" ".$name"; done  # BUILDS="nopdl": .gpu_builds/nopdl
 for lanes in ${SUM_LANES:-}; do timed_build "lanes$lanes" . -Ccmake.define.SPHCORE_SUM_LANES="$lanes"; done
 if [ "${NCU:-1}" != 0 ] && command -v ncu >/dev/null; then
   timeout 150 ncu --launch-skip 150 --launch-count 12 --section SpeedOfLight --section Occupancy \
