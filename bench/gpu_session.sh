@@ -44,9 +44,9 @@ timed_build() {  # timed_build <name> <source> [cmake defines...]: build into /t
 for name in ${BUILDS:-}; do timed_build "$name" ".$name"; done  # BUILDS="nopdl": .gpu_builds/nopdl
 for lanes in ${SUM_LANES:-}; do timed_build "lanes$lanes" . -Ccmake.define.SPHCORE_SUM_LANES="$lanes"; done
 if [ "${NCU:-1}" != 0 ] && command -v ncu >/dev/null; then
-  timeout 150 ncu --launch-skip 150 --launch-count 12 --section SpeedOfLight --section Occupancy \
-    --section WarpStateStats --section LaunchStats python bench/profile_step.py > "$out/ncu.txt" 2>&1
-  timeout 90 ncu --launch-skip 150 --launch-count 12 --section SpeedOfLight python bench/profile_step.py 1000 \
+  timeout 120 ncu --launch-skip 150 --launch-count 12 --section SpeedOfLight --section Occupancy \
+    --section WarpStateStats python bench/profile_step.py > "$out/ncu.txt" 2>&1
+  timeout 60 ncu --launch-skip 150 --launch-count 12 --section SpeedOfLight python bench/profile_step.py 1000 \
     > "$out/ncu_1k.txt" 2>&1
   for f in ncu ncu_1k; do
     grep -E "^  [a-zA-Z_].*\(|Duration|Throughput|Achieved Occupancy|Registers Per|Stall" "$out/$f.txt" | cut -c1-100 | head -60
