@@ -9,7 +9,9 @@
 # CMakeLists.txt pyproject.toml README.md | tar -x -C .baseline`, carried): it is built too and
 # its CUDA timings are printed from the same lease, for before/after comparisons.
 # SUM_LANES="8 16" also times builds with those SPHCORE_SUM_LANES. NCU=0 skips the profiles.
+# DEADLINE=<seconds>: steps after the tests start only while the run is younger than that.
 set -uo pipefail
+in_time() { [ "$SECONDS" -lt "${DEADLINE:-540}" ] || { echo "skipped (deadline): $*"; return 1; }; }
 export SPHCORE_GIT_COMMIT="${1:-unknown}"
 out="${OUT:-/tmp/sphcore_out}"
 mkdir -p "$out"
@@ -30,10 +32,11 @@ status=0
 python bench/backends.py --seconds 0.5 --cpu-max 100000 2>&1 | tee "$out/backends.log" | tail -14
 cp bench/RESULTS.md "$out/RESULTS.md"
 python -m pytest -q -rs -m cuda tests/ -W ignore::RuntimeWarning -p no:cacheprovider 2>&1 | tee "$out/pytest_cuda.log" | tail -8 || status=1
-python bench/stability.py --backends cuda 2>&1 | tee "$out/stability.log" | tail -3
+in_time stability && python bench/stability.py --backends cuda 2>&1 | tee "$out/stability.log" | tail -3
 cp bench/RESULTS.md "$out/RESULTS.md"
 timed_build() {  # timed_build <name> <source> [cmake defines...]: build into /tmp/<name>, time CUDA
   local name=$1 src=$2 where="/tmp/$1"; shift 2
+  in_time "build $name" || return 1
   if [ -d ".gpu_builds/$name" ]; then where="$PWD/.gpu_builds/$name"
   else python3 -m pip install -q --no-build-isolation --no-deps --target "$where" -Cbuild-dir="build/$name" \
     -Ccmake.define.CMAKE_CUDA_ARCHITECTURES=90 "$@" "$src" >/dev/null || return 1; fi
@@ -44,9 +47,9 @@ timed_build() {  # timed_build <name> <source> [cmake defines...]: build into /t
 for name in ${BUILDS:-}; do timed_build "$name" ".$name"; done  # BUILDS="nopdl": .gpu_builds/nopdl
 for lanes in ${SUM_LANES:-}; do timed_build "lanes$lanes" . -Ccmake.define.SPHCORE_SUM_LANES="$lanes"; done
 if [ "${NCU:-1}" != 0 ] && command -v ncu >/dev/null; then
-  timeout 120 ncu --launch-skip 150 --launch-count 12 --section SpeedOfLight --section Occupancy \
+  in_time ncu && timeout 120 ncu --launch-skip 150 --launch-count 12 --section SpeedOfLight --section Occupancy \
     --section WarpStateStats python bench/profile_step.py > "$out/ncu.txt" 2>&1
-  timeout 60 ncu --launch-skip 150 --launch-count 12 --section SpeedOfLight python bench/profile_step.py 1000 \
+  in_time ncu_1k && timeout 60 ncu --launch-skip 150 --launch-count 12 --section SpeedOfLight python bench/profile_step.py 1000 \
     > "$out/ncu_1k.txt" 2>&1
   for f in ncu ncu_1k; do
     grep -E "^  [a-zA-Z_].*\(|Duration|Throughput|Achieved Occupancy|Registers Per|Stall" "$out/$f.txt" | cut -c1-100 | head -60
