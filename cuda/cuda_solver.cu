@@ -195,7 +195,8 @@ struct SumLane {
         const unsigned long long g = 1ull * blockIdx.x * blockDim.x + threadIdx.x;  // n kSumLanes may pass 2^32
         particle = unsigned(g / kSumLanes);
         lane = unsigned(g % kSumLanes);
-        mask = ((1u << kSumLanes) - 1) << ((threadIdx.x % 32) & ~(kSumLanes - 1));
+        const unsigned group = kSumLanes == 32 ? 0xffffffffu : (1u << (kSumLanes % 32)) - 1;  // no 1 << 32
+        mask = group << ((threadIdx.x % 32) & ~(kSumLanes - 1));
     }
     // the particle's sum of its threads' partials, in grid.hpp's order, in each of them
     template <class Real>
