@@ -232,7 +232,7 @@ __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsig
     sv[i].w = Real(1) / rho;
 }
 
-template <class Real>
+template <class Real, unsigned Effects>
 __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv,
                                  const Real* __restrict__ prs, const unsigned* __restrict__ cell_start,
                                  const unsigned* __restrict__ sorted_ids, Real3<Real>* __restrict__ x,
@@ -250,7 +250,7 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
         for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
             for (unsigned j = first_in_lane(b, t.lane); j < e; j += kSumLanes) {
                 const Real4<Real> xj = sx[j], vj = sv[j];
-                accumulate_force(fx, fy, fz, xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vj.x - vi.x, vj.y - vi.y,
+                accumulate_force<Effects>(fx, fy, fz, xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vj.x - vi.x, vj.y - vi.y,
                                  vj.z - vi.z, pi + prs[j], vi.w, vj.w, p);
             }
         });
@@ -291,7 +291,7 @@ __global__ void probe_kernel() {}
 
 // --- the solver -----------------------------------------------------------------------------
 
-template <class Real>
+template <class Real, unsigned Effects>
 class CudaSolver final : public Solver {
 public:
     CudaSolver(const SceneConfig& scene, const Real* positions, const Real* velocities, std::size_t n)
@@ -498,7 +498,7 @@ private:
         const unsigned n = unsigned(n_);
         const unsigned pair_blocks = blocks_for(std::size_t(n) * kSumLanes);
         // the next kernel is CUB's sort, launched plainly: no early start
-        launch_after_previous(forces_integrate<Real>, pair_blocks, sx_.get(), sv_.get(), prs_.get(), cell_start_.get(),
+        launch_after_previous(forces_integrate<Real, Effects>, pair_blocks, sx_.get(), sv_.get(), prs_.get(), cell_start_.get(),
                               ids_out_.get(), x_.get(), v_.get(), keys_in_.get(), clock_.get(), first_bad_.get(), n,
                               adaptive_, false, p_);
     }
@@ -617,7 +617,7 @@ std::string cuda_device_name() {
 
 std::unique_ptr<Solver> make_cuda_solver(const SceneConfig& scene, Precision precision, const void* positions,
                                          const void* velocities, std::size_t n) {
-    return make_in_precision<CudaSolver>(scene, precision, positions, velocities, n);
+    return make_for_effects<CudaSolver>(scene, precision, positions, velocities, n);
 }
 
 }  // namespace sphcore

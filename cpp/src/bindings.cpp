@@ -80,6 +80,7 @@ PYBIND11_MODULE(_core, m) {
         .def_readwrite("walls", &SceneConfig::walls)
         .def_readwrite("clamp_negative_pressure", &SceneConfig::clamp_negative_pressure)
         .def_readwrite("artificial_viscosity", &SceneConfig::artificial_viscosity)
+        .def_readwrite("effects", &SceneConfig::effects)
         .def_readwrite("check_every", &SceneConfig::check_every)
         .def_readwrite("adaptive", &SceneConfig::adaptive)
         .def_readwrite("cfl_factor", &SceneConfig::cfl_factor)
@@ -169,6 +170,11 @@ PYBIND11_MODULE(_core, m) {
         return make_grid_shape(c).cells();  // throws (ValueError) beyond kMaxGridCells
     }, "cells of the neighbour grid over this box; ValueError if there would be too many");
     m.attr("MAX_GRID_CELLS") = kMaxGridCells;
+    // the compile-time effects (effects.hpp) by scene name: SceneConfig.effects is their OR
+    py::dict effect_bits;
+    effect_bits["viscosity"] = unsigned(kViscosity);
+    effect_bits["artificial_viscosity"] = unsigned(kArtificialViscosity);
+    m.attr("EFFECT_BITS") = effect_bits;
     m.attr("CELL_OVERSIZE") = kCellOversize;
 
     m.def("cuda_usable", []() {

@@ -19,7 +19,7 @@
 namespace sphcore {
 namespace {
 
-template <class Real>
+template <class Real, unsigned Effects>
 class CpuSolver final : public Solver {
     using Column = Eigen::Array<Real, Eigen::Dynamic, 1>;
     // particles of one cell processed together: one 256-bit register of Real
@@ -242,7 +242,7 @@ private:
                     const Real pj = P[j], inv_rho_j = INV[j];
 #pragma omp simd
                     for (int k = 0; k < kLanes; ++k) {
-                        accumulate_force(fxq[k], fyq[k], fzq[k], xi[k] - xj, yi[k] - yj, zi[k] - zj, vxj - vxi[k],
+                        accumulate_force<Effects>(fxq[k], fyq[k], fzq[k], xi[k] - xj, yi[k] - yj, zi[k] - zj, vxj - vxi[k],
                                          vyj - vyi[k], vzj - vzi[k], pi[k] + pj, inv_rho_i[k], inv_rho_j, p);
                     }
                 }
@@ -316,7 +316,7 @@ private:
 
 std::unique_ptr<Solver> make_cpu_solver(const SceneConfig& scene, Precision precision, const void* positions,
                                         const void* velocities, std::size_t n) {
-    return make_in_precision<CpuSolver>(scene, precision, positions, velocities, n);
+    return make_for_effects<CpuSolver>(scene, precision, positions, velocities, n);
 }
 
 }  // namespace sphcore

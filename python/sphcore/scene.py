@@ -25,6 +25,12 @@ Schema (SI units). Top-level keys:
     box_min, box_max           box corners [m]; box_max > box_min on every axis
     clamp_negative_pressure    true: no negative pressure (p = max(k (rho - rho0), 0)), against the
                                tensile instability; default false (the seed's model)
+    effects                    the effects the scene simulates, from "gravity" (its parameter:
+                               gravity), "viscosity" (viscosity) and "artificial_viscosity"
+                               (artificial_viscosity); the solver is compiled for each set, so an
+                               effect that is not listed costs nothing. A parameter of an effect not
+                               listed must be off (0). Without this field: the effects whose
+                               parameters are not 0. (replace() adds the effects it turns on.)
     artificial_viscosity       Monaghan's alpha, in [0, 1] (default 0, the seed's model): a viscous
                                pressure alpha c h |v.r| / ((r^2 + 0.01 h^2) rho) between approaching
                                pairs that keeps runs without physical viscosity, with a stiff
@@ -64,6 +70,23 @@ from . import _core
 from .errors import SceneError
 
 PRECISIONS = ("float32", "float64")
+
+# The effects a scene can list: each one's parameter and the value that means off. The pair
+# effects among them are compiled into the solver by mask (_core.EFFECT_BITS, effects.hpp).
+EFFECTS = {
+    "gravity": ("gravity", (0.0, 0.0, 0.0)),
+    "viscosity": ("viscosity", 0.0),
+    "artificial_viscosity": ("artificial_viscosity", 0.0),
+}
+# Effects planned (issue 6) but not built in this version: asking for one is an error that says so.
+PLANNED_EFFECTS = ("surface_tension", "obstacles", "foam", "xsph")
+
+
+def _is_off(value, off) -> bool:
+    try:
+        return bool(np.all(np.asarray(value, dtype=float) == np.asarray(off, dtype=float)))
+    except (TypeError, ValueError):
+        return False  # not a number: validation reports it
 
 
 @dataclass(frozen=True)
@@ -120,6 +143,7 @@ class Scene:
     box_min: tuple[float, float, float] = (0.0, 0.0, 0.0)
     box_max: tuple[float, float, float] = (1.0, 1.0, 1.0)
     clamp_negative_pressure: bool = False
+    effects: tuple[str, ...] | None = None  # None: the effects whose parameters are not off
     artificial_viscosity: float = 0.0
     check_every: int = 100
     separate_coincident: bool = True
@@ -139,7 +163,12 @@ class Scene:
         return sum(b.n_particles for b in self.blocks)
 
     def replace(self, **changes: Any) -> "Scene":
-        """A changed copy, validated. Fields take the same values as in a scene file."""
+        """A changed copy, validated. Fields take the same values as in a scene file. Unless the
+        changes give `effects`, an effect whose parameter they turn on is added to the scene's."""
+        if "effects" not in changes:
+            turned_on = [e for e, (param, off) in EFFECTS.items()
+                         if param in changes and not _is_off(changes[param], off) and e not in self.effects]
+            changes = {**changes, "effects": tuple(self.effects) + tuple(turned_on)}
         return _from_mapping({**_to_mapping(self), **changes}, where="replace()")
 
     def to_toml(self) -> str:
@@ -371,6 +400,8 @@ def _validate(s: Scene) -> None:
     _set(s, "artificial_viscosity", _number(s.artificial_viscosity, "artificial_viscosity"))
     if not 0.0 <= s.artificial_viscosity <= 1.0:
         raise SceneError(f"field 'artificial_viscosity' must be in [0, 1], got {s.artificial_viscosity!r}")
+    _set(s, "gravity", _vec3(s.gravity, "gravity"))
+    _set(s, "effects", _effects(s))
     for name in ("walls", "clamp_negative_pressure", "separate_coincident"):
         if not isinstance(getattr(s, name), bool):
             raise SceneError(f"field '{name}' must be true or false, got {getattr(s, name)!r}")
@@ -409,6 +440,28 @@ def _validate(s: Scene) -> None:
     _set(s.light, "color", _color(s.light.color, "light.color"))
     _set(s, "water_color", _color(s.water_color, "water_color"))
     _validate_environment(s)
+
+
+def _effects(s: Scene) -> tuple[str, ...]:
+    """The scene's effects in EFFECTS order: as listed (checked), or inferred from its parameters."""
+    if s.effects is None:
+        return tuple(e for e, (param, off) in EFFECTS.items() if not _is_off(getattr(s, param), off))
+    listed = s.effects
+    if isinstance(listed, str) or not isinstance(listed, (list, tuple)):
+        raise SceneError(f"field 'effects' must be a list of effect names, got {listed!r}")
+    for e in listed:
+        if e in PLANNED_EFFECTS:
+            raise SceneError(f"field 'effects': the effect {e!r} is not built in this version of sphcore "
+                             f"(built: {', '.join(EFFECTS)})")
+        if e not in EFFECTS:
+            raise SceneError(f"field 'effects': unknown effect {e!r}; allowed: {', '.join(EFFECTS)}")
+        if list(listed).count(e) > 1:
+            raise SceneError(f"field 'effects' lists {e!r} twice")
+    for e, (param, off) in EFFECTS.items():
+        if e not in listed and not _is_off(getattr(s, param), off):
+            raise SceneError(f"field '{param}' = {getattr(s, param)!r} belongs to the effect {e!r}, which field "
+                             f"'effects' does not list: add {e!r} to effects, or set {param} to {off!r}")
+    return tuple(e for e in EFFECTS if e in listed)
 
 
 def _validate_environment(s: Scene) -> None:

@@ -38,6 +38,7 @@ def _config(scene: Scene) -> "_core.SceneConfig":
                  "clamp_negative_pressure", "artificial_viscosity", "check_every", "cfl_factor", "viscous_factor", "force_factor"):
         setattr(c, name, getattr(scene, name))
     c.adaptive = scene.time_stepping == "adaptive"
+    c.effects = sum(_core.EFFECT_BITS[e] for e in scene.effects if e in _core.EFFECT_BITS)
     return c
 
 

@@ -27,7 +27,8 @@ struct SceneConfig {
     double box_min[3] = {0.0, 0.0, 0.0};
     double box_max[3] = {1.0, 1.0, 1.0};
     bool clamp_negative_pressure = false;  // p = max(p, 0): no tensile (attracting) pressure
-    double artificial_viscosity = 0.0;     // Monaghan's alpha (stages.hpp: accumulate_force); 0: none
+    double artificial_viscosity = 0.0;     // Monaghan's alpha (effects.hpp)
+    unsigned effects = 1;                  // effects.hpp's mask (default: viscosity, the seed's)
     bool adaptive = false;                 // time step from the limits below (time_step is then the largest)
     double cfl_factor = 0.4;               // dt <= cfl_factor h / (c + v_max)
     double viscous_factor = 0.125;         // dt <= viscous_factor h^2 rho0 / mu

@@ -11,6 +11,7 @@
 #include <utility>
 #include <vector>
 
+#include "effects.hpp"
 #include "params.hpp"
 
 namespace sphcore {
@@ -63,15 +64,22 @@ public:
     virtual std::vector<std::pair<std::string, std::size_t>> memory() const = 0;
 };
 
-// A backend's solver in the scene's precision (Backend<float> or Backend<double>).
-template <template <class> class Backend>
-std::unique_ptr<Solver> make_in_precision(const SceneConfig& scene, Precision precision, const void* positions,
-                                          const void* velocities, std::size_t n) {
-    if (precision == Precision::Float32)
-        return std::make_unique<Backend<float>>(scene, static_cast<const float*>(positions),
-                                                static_cast<const float*>(velocities), n);
-    return std::make_unique<Backend<double>>(scene, static_cast<const double*>(positions),
-                                             static_cast<const double*>(velocities), n);
+// A backend's solver in the scene's precision and for its effect mask (effects.hpp):
+// Backend<float or double, mask>. Every mask up to kAllEffects is instantiated (all are reachable).
+template <template <class, unsigned> class Backend, unsigned Effects = 0>
+std::unique_ptr<Solver> make_for_effects(const SceneConfig& scene, Precision precision, const void* positions,
+                                         const void* velocities, std::size_t n) {
+    if constexpr (Effects > kAllEffects) {
+        throw std::invalid_argument("unknown effects in the scene's mask: " + std::to_string(scene.effects));
+    } else {
+        if (scene.effects != Effects)
+            return make_for_effects<Backend, Effects + 1>(scene, precision, positions, velocities, n);
+        if (precision == Precision::Float32)
+            return std::make_unique<Backend<float, Effects>>(scene, static_cast<const float*>(positions),
+                                                             static_cast<const float*>(velocities), n);
+        return std::make_unique<Backend<double, Effects>>(scene, static_cast<const double*>(positions),
+                                                          static_cast<const double*>(velocities), n);
+    }
 }
 
 // CPU backend (always built). positions/velocities: n * 3 values of the given precision.

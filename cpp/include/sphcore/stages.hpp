@@ -15,6 +15,7 @@
 // functions, so their sums round identically (config.hpp).
 #pragma once
 
+#include "effects.hpp"
 #include "kernels.hpp"
 #include "params.hpp"
 
@@ -37,38 +38,30 @@ SPH_HD inline Real pressure_of(Real rho, const SimParams<Real>& p) {
     return (p.clamp_negative_pressure && pressure < Real(0)) ? Real(0) : pressure;
 }
 
-// Artificial viscosity (Monaghan 1992, J. Comput. Phys. 110, eq. 4.1 with beta = 0), as the
-// pressure-like term rho_i Pi_ij of an approaching pair, 0 for a receding one:
-//   Pi_ij = -alpha c mu_ij / rho_ij,  mu_ij = h v_ij . x_ij / (r^2 + 0.01 h^2),  rho_ij = (rho_i + rho_j) / 2
-// It damps the compressions that the seed's pressure force (not derived from an energy) would
-// otherwise pump energy into: particle noise without physical viscosity, stiff equations of
-// state, pairs falling through each other. approach = (v_j - v_i) . (x_i - x_j) = -v_ij . x_ij.
-template <class Real>
-SPH_HD inline Real artificial_viscosity(Real approach, Real r2, Real inv_rho_i, Real inv_rho_j,
-                                        const SimParams<Real>& p) {
-    if (!(approach > Real(0))) return Real(0);
-    // rho_i / rho_ij = 2 inv_rho_j / (inv_rho_i + inv_rho_j)
-    return p.av_alpha_c_h * approach * Real(2) * inv_rho_j / ((r2 + p.av_eps_h2) * (inv_rho_i + inv_rho_j));
-}
-
-// Adds to (fx, fy, fz) the force density on particle i from neighbour j (pressure + viscosity).
+// Adds to (fx, fy, fz) the force density on particle i from neighbour j: pressure, and the pair
+// terms of the effects in the mask (effects.hpp).
 //   (dx, dy, dz) = x_i - x_j, (dvx, dvy, dvz) = v_j - v_i, r2 = |dx|^2, p_sum = p_i + p_j,
 //   inv_rho_i = 1 / rho_i, inv_rho_j = 1 / rho_j.
 // j = i (or a coincident j) adds nothing: dx = 0 gives no pressure term and dv = 0 no viscous
 // one, so the loops need no j != i test. (Scalars, not Vec3: GCC's SIMD loops vectorise these.)
-template <class Real>
+template <unsigned Effects, class Real>
 SPH_HD inline void accumulate_force(Real& fx, Real& fy, Real& fz, Real dx, Real dy, Real dz, Real dvx, Real dvy,
                                     Real dvz, Real p_sum, Real inv_rho_i, Real inv_rho_j, const SimParams<Real>& p) {
     const Real r2 = norm2(dx, dy, dz);
     const Real r = sph_sqrt(r2);
     Real pressure_like = Real(0.5) * p_sum * inv_rho_j;
-    if (p.av_alpha_c_h > Real(0))
+    if constexpr (has(Effects, kArtificialViscosity))
         pressure_like += artificial_viscosity(dot3(dx, dy, dz, dvx, dvy, dvz), r2, inv_rho_i, inv_rho_j, p);
     const Real pressure = -p.mass * pressure_like * grad_spiky_over_r(r2, r, p.kernel);
-    const Real viscous = p.viscosity * p.mass * inv_rho_j * lap_viscosity(r2, r, p.kernel);
-    fx = sph_fma(pressure, dx, sph_fma(viscous, dvx, fx));
-    fy = sph_fma(pressure, dy, sph_fma(viscous, dvy, fy));
-    fz = sph_fma(pressure, dz, sph_fma(viscous, dvz, fz));
+    if constexpr (has(Effects, kViscosity)) {
+        const Real viscous = viscous_factor(r2, r, inv_rho_j, p);
+        fx = sph_fma(viscous, dvx, fx);
+        fy = sph_fma(viscous, dvy, fy);
+        fz = sph_fma(viscous, dvz, fz);
+    }
+    fx = sph_fma(pressure, dx, fx);
+    fy = sph_fma(pressure, dy, fy);
+    fz = sph_fma(pressure, dz, fz);
 }
 
 // Acceleration from the summed force density (gravity's force rho_i g gives a = g).

@@ -1,0 +1,91 @@
+"""What each effect costs: ms/step of the water block with no pair effect, with each effect alone,
+with all of them, and with each effect listed but its coefficient set to 0 (which still runs its
+code: the price of the effect itself). Left out must be as fast as absent: "none" is the solver
+compiled without the terms (sphcore/scene.py: effects).
+
+    python bench/effects.py [--backends cpu,cuda] [--cpu-size 100000] [--cuda-size 1000000] [--no-append]
+
+All timings of one backend come from the same run, interleaved (each variant timed in turn, the
+round repeated), so drift of the machine falls on all of them alike.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+import report  # noqa: E402
+from backends import block_scene, time_steps  # noqa: E402
+
+import sphcore  # noqa: E402
+from sphcore import _core  # noqa: E402
+
+VISCOSITY, ALPHA = 3.5, 0.05
+# (label, effects besides gravity, viscosity, artificial viscosity)
+VARIANTS = [
+    ("none", (), 0.0, 0.0),
+    ("viscosity", ("viscosity",), VISCOSITY, 0.0),
+    ("viscosity listed, mu = 0", ("viscosity",), 0.0, 0.0),
+    ("artificial_viscosity", ("artificial_viscosity",), 0.0, ALPHA),
+    ("artificial_viscosity listed, alpha = 0", ("artificial_viscosity",), 0.0, 0.0),
+    ("all", ("viscosity", "artificial_viscosity"), VISCOSITY, ALPHA),
+]
+
+
+def measure(backend: str, n: int, seconds: float, rounds: int = 3) -> list[list]:
+    base = block_scene(n)
+    sims = []
+    for label, effects, mu, alpha in VARIANTS:
+        scene = base.replace(effects=("gravity",) + effects, viscosity=mu, artificial_viscosity=alpha,
+                             time_stepping="adaptive")  # alpha shortens the CFL step; adaptive keeps it legal
+        sim = sphcore.Solver(scene, backend=backend)
+        sim.step(20)  # warm-up (CUDA: graphs captured)
+        sims.append((label, sim))
+    samples: dict[str, list[float]] = {label: [] for label, _ in sims}
+    for _ in range(rounds):
+        for label, sim in sims:
+            samples[label].append(time_steps(sim, seconds / rounds)[0])
+    none = float(np.median(samples["none"]))
+    rows = []
+    for label, sim in sims:
+        ms = float(np.median(samples[label]))
+        rows.append([backend, f"{sim.n_particles:,}", label, f"{ms:.4f}", f"{ms / none:.3f}",
+                     f"{sim.n_particles / (ms * 1e-3):.3e}"])
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--backends", default="cpu,cuda")
+    ap.add_argument("--cpu-size", type=int, default=100_000)
+    ap.add_argument("--cuda-size", type=int, default=1_000_000)
+    ap.add_argument("--seconds", type=float, default=3.0, help="time budget per variant")
+    ap.add_argument("--no-append", action="store_true", help="print only; do not append to RESULTS.md")
+    args = ap.parse_args(argv)
+    usable = sphcore.backends()
+    info = sphcore.build_info()
+    rows, devices = [], []
+    for backend in args.backends.split(","):
+        if not usable[backend]["usable"]:
+            devices.append(f"{backend} not run: {usable[backend]['why']}")
+            continue
+        n = args.cpu_size if backend == "cpu" else args.cuda_size
+        rows += measure(backend, n, args.seconds)
+        devices.append(f"CPU: {report.cpu_name()}, {info['openmp_threads']} OpenMP threads" if backend == "cpu"
+                       else f"GPU: {_core.cuda_device_name()} ({info['cuda']})")
+    table = report.markdown_table(
+        ["backend", "particles", "effects (with gravity)", "ms/step", "vs none", "particle-steps/s"], rows)
+    print(table)
+    if not args.no_append:
+        report.append_results("Effects: the price of each (bench/effects.py)", "; ".join(devices), table,
+                              notes=f"Water block, adaptive steps, viscosity {VISCOSITY} Pa s, alpha {ALPHA}; "
+                                    "median of 3 interleaved rounds per variant.")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

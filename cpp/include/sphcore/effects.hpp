@@ -1,0 +1,42 @@
+// The effects a scene can call for, beyond the seed's pressure and gravity, as a bit mask that is
+// fixed at compile time: each backend is instantiated for every mask the dispatcher can reach
+// (solver.hpp: make_for_effects), and picks the scene's at construction, so an effect that is off
+// is not in the inner loop at all. Adding an effect: a bit here, its term below, its name in
+// python/sphcore/scene.py's EFFECTS, tests and a row of bench/effects.py.
+// (Gravity is an effect of the scene as well, but a per-particle constant: off, it is zero.)
+#pragma once
+
+#include "params.hpp"
+
+namespace sphcore {
+
+enum Effect : unsigned {
+    kViscosity = 1u << 0,             // the seed's viscosity force (Mueller 2003, eq. 14)
+    kArtificialViscosity = 1u << 1,   // Monaghan 1992
+};
+constexpr unsigned kAllEffects = kViscosity | kArtificialViscosity;
+
+SPH_HD constexpr bool has(unsigned effects, Effect e) { return (effects & e) != 0; }
+
+// Viscosity's force density on i from j: mu m (v_j - v_i) / rho_j lap W_viscosity, as the factor
+// of (v_j - v_i).
+template <class Real>
+SPH_HD inline Real viscous_factor(Real r2, Real r, Real inv_rho_j, const SimParams<Real>& p) {
+    return p.viscosity * p.mass * inv_rho_j * lap_viscosity(r2, r, p.kernel);
+}
+
+// Artificial viscosity (Monaghan 1992, J. Comput. Phys. 110, eq. 4.1 with beta = 0), as the
+// pressure-like term rho_i Pi_ij of an approaching pair, 0 for a receding one:
+//   Pi_ij = -alpha c mu_ij / rho_ij,  mu_ij = h v_ij . x_ij / (r^2 + 0.01 h^2),  rho_ij = (rho_i + rho_j) / 2
+// It damps the compressions that the seed's pressure force (not derived from an energy) would
+// otherwise pump energy into: particle noise without physical viscosity, stiff equations of
+// state, pairs falling through each other. approach = (v_j - v_i) . (x_i - x_j) = -v_ij . x_ij.
+template <class Real>
+SPH_HD inline Real artificial_viscosity(Real approach, Real r2, Real inv_rho_i, Real inv_rho_j,
+                                        const SimParams<Real>& p) {
+    if (!(approach > Real(0))) return Real(0);
+    // rho_i / rho_ij = 2 inv_rho_j / (inv_rho_i + inv_rho_j)
+    return p.av_alpha_c_h * approach * Real(2) * inv_rho_j / ((r2 + p.av_eps_h2) * (inv_rho_i + inv_rho_j));
+}
+
+}  // namespace sphcore
