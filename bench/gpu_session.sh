@@ -15,11 +15,14 @@ in_time() { [ "$SECONDS" -lt "${DEADLINE:-540}" ] || { echo "skipped (deadline):
 export SPHCORE_GIT_COMMIT="${1:-unknown}"
 out="${OUT:-/tmp/sphcore_out}"
 mkdir -p "$out"
-# .gpu_builds/<name>: packages built on the dev machine for this one (python3.12, sm_90), saving the
-# device the compile; main is the tree under test, others stand in for the build of that name.
-[ -d .gpu_builds/main ] && export SPHCORE_SKIP_BUILD=1
+# .gpu_builds/<name>: packages built on the dev machine for this one (bench/prebuild_gpu.sh),
+# saving the device the compile; main is the tree under test (used only if its stamp names the
+# commit given), others stand in for the build of that name.
+prebuilt=""
+[ -f .gpu_builds/main/COMMIT ] && [ "$(cat .gpu_builds/main/COMMIT)" = "$SPHCORE_GIT_COMMIT" ] && prebuilt=1
+[ -n "$prebuilt" ] && export SPHCORE_SKIP_BUILD=1
 source .gpu/setup.sh >/dev/null || { echo "setup failed"; exit 3; }
-if [ -d .gpu_builds/main ]; then
+if [ -n "$prebuilt" ]; then
   export PYTHONPATH="$PWD/.gpu_builds/main:$PYTHONPATH"
   python -c "import sphcore; print('prebuilt:', sphcore.build_info()['cuda'], sphcore.backends()['cuda'])" || {
     echo "prebuilt package unusable here: building"
