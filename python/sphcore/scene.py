@@ -410,7 +410,7 @@ def _validate(s: Scene) -> None:
     _set(s, "wall_damping", _number(s.wall_damping, "wall_damping"))
     if not -1.0 <= s.wall_damping <= 0.0:
         raise SceneError(f"field 'wall_damping' must be in [-1, 0] (a factor on the wall-normal velocity), got {s.wall_damping!r}")
-    for name in ("gravity", "box_min", "box_max"):
+    for name in ("box_min", "box_max"):
         _set(s, name, _vec3(getattr(s, name), name))
     for a in range(3):
         if s.box_max[a] <= s.box_min[a]:

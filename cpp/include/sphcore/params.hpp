@@ -90,8 +90,10 @@ struct SimParams {
     // artificial viscosity: alpha c h (0: off) and the 0.01 h^2 that keeps its 1 / r^2 finite
     Real av_alpha_c_h, av_eps_h2;
     // time-step limits (stages.hpp: step_limit)
-    Real sound_speed, cfl_factor, viscous_factor, force_factor;
-    Real cfl_sound_speed;  // c (1 + 1.2 alpha): the signal speed with artificial viscosity (Monaghan 1992)
+    Real cfl_factor, viscous_factor, force_factor;
+    // c (1 + 1.2 alpha): the linear EOS's speed of sound c = sqrt(k), raised by artificial
+    // viscosity alpha to the signal speed of Monaghan 1992, eq. 4.12
+    Real cfl_sound_speed;
     // grid
     Vec3<Real> grid_origin;
     Real inv_cell, inv_column;  // 1 / cell edge, kSubCells / cell edge
@@ -126,10 +128,10 @@ SimParams<Real> make_params(const SceneConfig& s) {
     p.box_max = {round_down<Real>(s.box_max[0]), round_down<Real>(s.box_max[1]), round_down<Real>(s.box_max[2])};
     p.walls = s.walls;
     p.clamp_negative_pressure = s.clamp_negative_pressure;
-    p.sound_speed = Real(std::sqrt(s.gas_constant));  // linear EOS: c^2 = dp/drho = k
-    p.av_alpha_c_h = Real(s.artificial_viscosity * std::sqrt(s.gas_constant) * s.smoothing_radius);
+    const double c = std::sqrt(s.gas_constant);  // linear EOS: c^2 = dp/drho = k
+    p.av_alpha_c_h = Real(s.artificial_viscosity * c * s.smoothing_radius);
     p.av_eps_h2 = Real(0.01 * s.smoothing_radius * s.smoothing_radius);
-    p.cfl_sound_speed = Real(std::sqrt(s.gas_constant) * (1.0 + 1.2 * s.artificial_viscosity));
+    p.cfl_sound_speed = Real(c * (1.0 + 1.2 * s.artificial_viscosity));
     p.cfl_factor = Real(s.cfl_factor);
     p.viscous_factor = Real(s.viscous_factor);
     p.force_factor = Real(s.force_factor);
