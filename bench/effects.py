@@ -24,23 +24,19 @@ from backends import block_scene, time_steps  # noqa: E402
 import sphcore  # noqa: E402
 from sphcore import _core  # noqa: E402
 
-VISCOSITY, ALPHA = 3.5, 0.05
-# (label, effects besides gravity, viscosity, artificial viscosity)
-VARIANTS = [
-    ("none", (), 0.0, 0.0),
-    ("viscosity", ("viscosity",), VISCOSITY, 0.0),
-    ("viscosity listed, mu = 0", ("viscosity",), 0.0, 0.0),
-    ("artificial_viscosity", ("artificial_viscosity",), 0.0, ALPHA),
-    ("artificial_viscosity listed, alpha = 0", ("artificial_viscosity",), 0.0, 0.0),
-    ("all", ("viscosity", "artificial_viscosity"), VISCOSITY, ALPHA),
-]
+# each pair effect's parameter as priced (the scene's parameters of the others are 0)
+PRICED = {"viscosity": 3.5, "artificial_viscosity": 0.05, "xsph": 0.5}
+# (label, {effect: its parameter}): none, each alone, each listed at 0, all
+VARIANTS = ([("none", {})] + [(e, {e: v}) for e, v in PRICED.items()]
+            + [(f"{e} listed, at 0", {e: 0.0}) for e in PRICED] + [("all", dict(PRICED))])
 
 
 def measure(backend: str, n: int, seconds: float, rounds: int = 3) -> list[list]:
     base = block_scene(n)
     sims = []
-    for label, effects, mu, alpha in VARIANTS:
-        scene = base.replace(effects=("gravity",) + effects, viscosity=mu, artificial_viscosity=alpha,
+    for label, effects in VARIANTS:
+        params = {e: effects.get(e, 0.0) for e in PRICED}
+        scene = base.replace(effects=("gravity",) + tuple(effects), **params,
                              time_stepping="adaptive")  # alpha shortens the CFL step; adaptive keeps it legal
         sim = sphcore.Solver(scene, backend=backend)
         sim.step(20)  # warm-up (CUDA: graphs captured)
@@ -82,7 +78,7 @@ def main(argv=None) -> int:
     print(table)
     if not args.no_append:
         report.append_results("Effects: the price of each (bench/effects.py)", "; ".join(devices), table,
-                              notes=f"Water block, adaptive steps, viscosity {VISCOSITY} Pa s, alpha {ALPHA}; "
+                              notes=f"Water block, adaptive steps, parameters {PRICED}; "
                                     "median of 3 interleaved rounds per variant.")
     return 0
 

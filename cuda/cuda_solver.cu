@@ -246,21 +246,26 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
         const unsigned i = t.particle;
         const Real4<Real> xi = sx[i], vi = sv[i];
         const Real pi = prs[i];
-        Real fx = 0, fy = 0, fz = 0;
+        Real fx = 0, fy = 0, fz = 0, ux = 0, uy = 0, uz = 0;  // force density; XSPH's correction
         for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
             for (unsigned j = first_in_lane(b, t.lane); j < e; j += kSumLanes) {
                 const Real4<Real> xj = sx[j], vj = sv[j];
-                accumulate_force<Effects>(fx, fy, fz, xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vj.x - vi.x, vj.y - vi.y,
-                                 vj.z - vi.z, pi + prs[j], vi.w, vj.w, p);
+                accumulate_force<Effects>(fx, fy, fz, ux, uy, uz, xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vj.x - vi.x,
+                                          vj.y - vi.y, vj.z - vi.z, pi + prs[j], vi.w, vj.w, p);
             }
         });
         fx = t.fold(fx);
         fy = t.fold(fy);
         fz = t.fold(fz);
+        if constexpr (has(Effects, kXsph)) {
+            ux = t.fold(ux);
+            uy = t.fold(uy);
+            uz = t.fold(uz);
+        }
         if (t.lane == 0) {
             Vec3<Real> xn{xi.x, xi.y, xi.z}, vn{vi.x, vi.y, vi.z};
             const Vec3<Real> a = acceleration(Vec3<Real>{fx, fy, fz}, vi.w, p);
-            integrate(xn, vn, a, clock->dt, p);
+            integrate(xn, vn, a, Vec3<Real>{ux, uy, uz}, clock->dt, p);
             const unsigned id = sorted_ids[i];
             x[id] = {xn.x, xn.y, xn.z};
             v[id] = {vn.x, vn.y, vn.z};

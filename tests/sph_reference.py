@@ -9,7 +9,9 @@ directly from the equations with dense O(N^2) NumPy arrays (no grid, no shared c
             + rho_i g
     Pi_ij = alpha c h max(-v_ij.x_ij, 0) / ((r^2 + 0.01 h^2) (rho_i + rho_j) / 2), c = sqrt(k)
           (Monaghan 1992 artificial viscosity; alpha = artificial_viscosity, 0 by default)
-    a_i = F_i / rho_i ; v += a dt ; x += v dt ; walls per axis (clamp, v_axis *= damping)
+    a_i = F_i / rho_i ; v += a dt ; x += (v + u_i) dt ; walls per axis (clamp, v_axis *= damping)
+    u_i = eps sum_{j!=i} m (v_j - v_i) W_poly6(r_ij, h) / ((rho_i + rho_j) / 2), with the velocities of
+          the start of the step (XSPH, Monaghan 1989; eps = xsph, 0 by default)
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ class Params:
     box_min: tuple
     box_max: tuple
     artificial_viscosity: float = 0.0
+    xsph: float = 0.0
 
     @classmethod
     def of(cls, scene) -> "Params":
@@ -84,8 +87,10 @@ def step(x: np.ndarray, v: np.ndarray, P: Params):
 
     f_grav = rho[:, None] * np.asarray(P.gravity, dtype=np.float64)[None, :]
     a = (f_pressure + f_visc + f_av + f_grav) / rho[:, None]
+    w = np.where(inside, 315.0 / (64.0 * math.pi * h**9) * (h * h - r2) ** 3, 0.0)
+    u = P.xsph * np.einsum("ij,ijk->ik", m * w / (0.5 * (rho[:, None] + rho[None, :])), dv)
     v = v + a * P.time_step
-    x = x + v * P.time_step
+    x = x + (v + u) * P.time_step
     hits = 0
     if P.walls:
         for ax in range(3):

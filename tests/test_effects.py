@@ -13,8 +13,8 @@ import sph_reference as ref
 from sphcore.scene import EFFECTS, PLANNED_EFFECTS, scene_from_toml
 from test_reference_step import DTYPE, TOL_X, base_scene, initial_state, run_reference
 
-PAIR_EFFECTS = ("viscosity", "artificial_viscosity")
-PARAMS = {"viscosity": 3.5, "artificial_viscosity": 0.1}
+PAIR_EFFECTS = ("viscosity", "artificial_viscosity", "xsph")
+PARAMS = {"viscosity": 3.5, "artificial_viscosity": 0.1, "xsph": 0.5}
 # every subset of the pair effects: the masks the solver's dispatcher instantiates
 SUBSETS = [c for k in range(len(PAIR_EFFECTS) + 1) for c in itertools.combinations(PAIR_EFFECTS, k)]
 
@@ -43,9 +43,9 @@ def test_effects_are_inferred_from_parameters_when_not_listed():
 
 
 def test_effects_round_trip_through_toml_in_canonical_order():
-    s = sphcore.load_scene("seed_cube").replace(effects=["artificial_viscosity", "gravity", "viscosity"],
-                                                artificial_viscosity=0.05)
-    assert s.effects == ("gravity", "viscosity", "artificial_viscosity")
+    s = sphcore.load_scene("seed_cube").replace(effects=["xsph", "artificial_viscosity", "gravity", "viscosity"],
+                                                artificial_viscosity=0.05, xsph=0.2)
+    assert s.effects == ("gravity", "viscosity", "artificial_viscosity", "xsph")
     assert scene_from_toml(s.to_toml()) == s
 
 
@@ -69,7 +69,7 @@ def test_bad_effect_lists_are_refused(effects, match):
 @pytest.mark.parametrize("effect", list(EFFECTS))
 def test_a_parameter_of_an_effect_not_listed_is_refused(effect):
     param, _ = EFFECTS[effect]
-    value = {"gravity": [0.0, -9.81, 0.0], "viscosity": 3.5, "artificial_viscosity": 0.05}[effect]
+    value = {"gravity": [0.0, -9.81, 0.0], "viscosity": 3.5, "artificial_viscosity": 0.05, "xsph": 0.3}[effect]
     others = [e for e in EFFECTS if e != effect]
     s = sphcore.load_scene("seed_cube").replace(**{EFFECTS[e][0]: 0.0 if e != "gravity" else [0, 0, 0] for e in others})
     with pytest.raises(sphcore.SceneError, match=f"field '{param}' = .* belongs to the effect '{effect}'"):
@@ -109,8 +109,8 @@ def test_an_effect_listed_at_zero_gives_the_same_bits_as_left_out(effect):
     # the compiled-out term and the term with a zero coefficient round alike: the mask changes cost,
     # never results
     base = sphcore.load_scene("seed_cube").replace(**{effect: 0.0})
-    listed = base.replace(effects=("gravity", "viscosity", "artificial_viscosity"))
-    left_out = base.replace(effects=[e for e in ("gravity", "viscosity", "artificial_viscosity") if e != effect])
+    listed = base.replace(effects=("gravity",) + PAIR_EFFECTS)
+    left_out = base.replace(effects=[e for e in ("gravity",) + PAIR_EFFECTS if e != effect])
     a, b = sphcore.Solver(listed, backend="cpu"), sphcore.Solver(left_out, backend="cpu")
     a.step(60)
     b.step(60)

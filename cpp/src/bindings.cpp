@@ -80,6 +80,7 @@ PYBIND11_MODULE(_core, m) {
         .def_readwrite("walls", &SceneConfig::walls)
         .def_readwrite("clamp_negative_pressure", &SceneConfig::clamp_negative_pressure)
         .def_readwrite("artificial_viscosity", &SceneConfig::artificial_viscosity)
+        .def_readwrite("xsph", &SceneConfig::xsph)
         .def_readwrite("effects", &SceneConfig::effects)
         .def_readwrite("check_every", &SceneConfig::check_every)
         .def_readwrite("adaptive", &SceneConfig::adaptive)
@@ -174,6 +175,7 @@ PYBIND11_MODULE(_core, m) {
     py::dict effect_bits;
     effect_bits["viscosity"] = unsigned(kViscosity);
     effect_bits["artificial_viscosity"] = unsigned(kArtificialViscosity);
+    effect_bits["xsph"] = unsigned(kXsph);
     m.attr("EFFECT_BITS") = effect_bits;
     m.attr("CELL_OVERSIZE") = kCellOversize;
 

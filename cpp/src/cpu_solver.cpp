@@ -225,7 +225,9 @@ private:
         const Real *INV = inv_rho_.data(), *P = prs_.data();
         const SimParams<Real> p = p_;
         Real xi[kLanes], yi[kLanes], zi[kLanes], vxi[kLanes], vyi[kLanes], vzi[kLanes], pi[kLanes], inv_rho_i[kLanes];
+        // partial sums: force density f, and XSPH's velocity correction u (effects.hpp)
         Real fx[kSumLanes][kLanes], fy[kSumLanes][kLanes], fz[kSumLanes][kLanes];
+        Real ux[kSumLanes][kLanes], uy[kSumLanes][kLanes], uz[kSumLanes][kLanes];
         for (int k = 0; k < kLanes; ++k) {
             const unsigned i = std::min(first + unsigned(k), last);
             xi[k] = X[i]; yi[k] = Y[i]; zi[k] = Z[i];
@@ -235,29 +237,38 @@ private:
         }
         const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, cell_start_.data());
         for (unsigned q = 0; q < kSumLanes; ++q) {
-            Real fxq[kLanes] = {}, fyq[kLanes] = {}, fzq[kLanes] = {};
+            Real fxq[kLanes] = {}, fyq[kLanes] = {}, fzq[kLanes] = {}, uxq[kLanes] = {}, uyq[kLanes] = {}, uzq[kLanes] = {};
             for (int r = 0; r < rows.count; ++r)
                 for (unsigned j = first_in_lane(rows.begin[r], q); j < rows.end[r]; j += kSumLanes) {
                     const Real xj = X[j], yj = Y[j], zj = Z[j], vxj = VX[j], vyj = VY[j], vzj = VZ[j];
                     const Real pj = P[j], inv_rho_j = INV[j];
 #pragma omp simd
                     for (int k = 0; k < kLanes; ++k) {
-                        accumulate_force<Effects>(fxq[k], fyq[k], fzq[k], xi[k] - xj, yi[k] - yj, zi[k] - zj, vxj - vxi[k],
-                                         vyj - vyi[k], vzj - vzi[k], pi[k] + pj, inv_rho_i[k], inv_rho_j, p);
+                        accumulate_force<Effects>(fxq[k], fyq[k], fzq[k], uxq[k], uyq[k], uzq[k], xi[k] - xj, yi[k] - yj,
+                                                  zi[k] - zj, vxj - vxi[k], vyj - vyi[k], vzj - vzi[k], pi[k] + pj,
+                                                  inv_rho_i[k], inv_rho_j, p);
                     }
                 }
             std::copy(fxq, fxq + kLanes, fx[q]);
             std::copy(fyq, fyq + kLanes, fy[q]);
             std::copy(fzq, fzq + kLanes, fz[q]);
+            std::copy(uxq, uxq + kLanes, ux[q]);
+            std::copy(uyq, uyq + kLanes, uy[q]);
+            std::copy(uzq, uzq + kLanes, uz[q]);
         }
         fold_partials(fx);
         fold_partials(fy);
         fold_partials(fz);
+        if constexpr (has(Effects, kXsph)) {
+            fold_partials(ux);
+            fold_partials(uy);
+            fold_partials(uz);
+        }
         for (unsigned i = first; i <= last; ++i) {
             const int k = int(i - first);
             Vec3<Real> x{X[i], Y[i], Z[i]}, v{VX[i], VY[i], VZ[i]};
             const Vec3<Real> a = acceleration(Vec3<Real>{fx[0][k], fy[0][k], fz[0][k]}, INV[i], p);
-            integrate(x, v, a, dt_now_, p);
+            integrate(x, v, a, Vec3<Real>{ux[0][k], uy[0][k], uz[0][k]}, dt_now_, p);
             maxima.a2 = std::max(maxima.a2, norm2(a.x, a.y, a.z));
             maxima.v2 = std::max(maxima.v2, norm2(v.x, v.y, v.z));
             const std::uint32_t id = order_[i];

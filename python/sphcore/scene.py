@@ -26,8 +26,8 @@ Schema (SI units). Top-level keys:
     clamp_negative_pressure    true: no negative pressure (p = max(k (rho - rho0), 0)), against the
                                tensile instability; default false (the seed's model)
     effects                    the effects the scene simulates, from "gravity" (its parameter:
-                               gravity), "viscosity" (viscosity) and "artificial_viscosity"
-                               (artificial_viscosity); the solver is compiled for each set, so an
+                               gravity), "viscosity" (viscosity), "artificial_viscosity"
+                               (artificial_viscosity) and "xsph" (xsph); the solver is compiled for each set, so an
                                effect that is not listed costs nothing. A parameter of an effect not
                                listed must be off (0). Without this field: the effects whose
                                parameters are not 0. (replace() adds the effects it turns on.)
@@ -35,6 +35,9 @@ Schema (SI units). Top-level keys:
                                pressure alpha c h |v.r| / ((r^2 + 0.01 h^2) rho) between approaching
                                pairs that keeps runs without physical viscosity, with a stiff
                                equation of state, or with few particles from gaining energy
+    xsph                       XSPH's epsilon, in [0, 1] (default 0): particles move with their
+                               velocity plus epsilon times the kernel-weighted mean of their
+                               neighbours' velocity differences (Monaghan 1989), keeping them ordered
     check_every                CUDA: steps between checks for a non-finite state, >= 1 (default 100)
     separate_coincident        true (default): particles given at exactly one position are nudged
                                apart (by ~1e-3 h) when the state is set; false keeps them coincident
@@ -77,9 +80,10 @@ EFFECTS = {
     "gravity": ("gravity", (0.0, 0.0, 0.0)),
     "viscosity": ("viscosity", 0.0),
     "artificial_viscosity": ("artificial_viscosity", 0.0),
+    "xsph": ("xsph", 0.0),
 }
 # Effects planned (issue 6) but not built in this version: asking for one is an error that says so.
-PLANNED_EFFECTS = ("surface_tension", "obstacles", "foam", "xsph")
+PLANNED_EFFECTS = ("surface_tension", "obstacles", "foam")
 
 
 def _is_off(value, off) -> bool:
@@ -145,6 +149,7 @@ class Scene:
     clamp_negative_pressure: bool = False
     effects: tuple[str, ...] | None = None  # None: the effects whose parameters are not off
     artificial_viscosity: float = 0.0
+    xsph: float = 0.0
     check_every: int = 100
     separate_coincident: bool = True
     jitter: float = 0.0
@@ -400,6 +405,9 @@ def _validate(s: Scene) -> None:
     _set(s, "artificial_viscosity", _number(s.artificial_viscosity, "artificial_viscosity"))
     if not 0.0 <= s.artificial_viscosity <= 1.0:
         raise SceneError(f"field 'artificial_viscosity' must be in [0, 1], got {s.artificial_viscosity!r}")
+    _set(s, "xsph", _number(s.xsph, "xsph"))
+    if not 0.0 <= s.xsph <= 1.0:
+        raise SceneError(f"field 'xsph' must be in [0, 1], got {s.xsph!r}")
     _set(s, "gravity", _vec3(s.gravity, "gravity"))
     _set(s, "effects", _effects(s))
     for name in ("walls", "clamp_negative_pressure", "separate_coincident"):

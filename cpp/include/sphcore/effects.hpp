@@ -13,8 +13,9 @@ namespace sphcore {
 enum Effect : unsigned {
     kViscosity = 1u << 0,             // the seed's viscosity force (Mueller 2003, eq. 14)
     kArtificialViscosity = 1u << 1,   // Monaghan 1992
+    kXsph = 1u << 2,                  // Monaghan 1989
 };
-constexpr unsigned kAllEffects = kViscosity | kArtificialViscosity;
+constexpr unsigned kAllEffects = kViscosity | kArtificialViscosity | kXsph;
 
 SPH_HD constexpr bool has(unsigned effects, Effect e) { return (effects & e) != 0; }
 
@@ -37,6 +38,17 @@ SPH_HD inline Real artificial_viscosity(Real approach, Real r2, Real inv_rho_i, 
     if (!(approach > Real(0))) return Real(0);
     // rho_i / rho_ij = 2 inv_rho_j / (inv_rho_i + inv_rho_j)
     return p.av_alpha_c_h * approach * Real(2) * inv_rho_j / ((r2 + p.av_eps_h2) * (inv_rho_i + inv_rho_j));
+}
+
+// XSPH (Monaghan 1989, J. Comput. Phys. 82, eq. 2.6): particles move with their velocity plus
+// epsilon times its neighbours' smoothed difference,
+//   dx_i/dt = v_i + epsilon sum_j m (v_j - v_i) W_poly6(r_ij, h) / rho_ij,  rho_ij = (rho_i + rho_j) / 2,
+// which keeps particles ordered without changing momentum. As the factor of (v_j - v_i); the
+// velocities are those the force pass reads (the start of the step).
+template <class Real>
+SPH_HD inline Real xsph_factor(Real r2, Real inv_rho_i, Real inv_rho_j, const SimParams<Real>& p) {
+    // m / rho_ij = 2 m inv_rho_i inv_rho_j / (inv_rho_i + inv_rho_j)
+    return p.xsph_epsilon_m * w_poly6(r2, p.kernel) * Real(2) * inv_rho_i * inv_rho_j / (inv_rho_i + inv_rho_j);
 }
 
 }  // namespace sphcore

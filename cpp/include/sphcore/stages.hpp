@@ -8,7 +8,7 @@
 //           + mu sum_{j!=i} m (v_j - v_i) / rho_j lap W_viscosity(r_ij, h)
 //           - rho_i sum_{j!=i} m Pi_ij grad W_spiky(r_ij, h)      (artificial viscosity, optional)
 //           + rho_i g
-//   a_i = F_i / rho_i ;  v += a dt ;  x += v dt            (symplectic Euler)
+//   a_i = F_i / rho_i ;  v += a dt ;  x += (v + u_i) dt    (symplectic Euler; u_i: XSPH, optional)
 //   walls: a particle past a face is put on it, its normal velocity times wall_damping.
 //
 // Both backends visit neighbours in the same order (grid.hpp) and accumulate with these
@@ -39,14 +39,15 @@ SPH_HD inline Real pressure_of(Real rho, const SimParams<Real>& p) {
 }
 
 // Adds to (fx, fy, fz) the force density on particle i from neighbour j: pressure, and the pair
-// terms of the effects in the mask (effects.hpp).
+// terms of the effects in the mask (effects.hpp); with XSPH, its velocity correction to (ux, uy, uz).
 //   (dx, dy, dz) = x_i - x_j, (dvx, dvy, dvz) = v_j - v_i, r2 = |dx|^2, p_sum = p_i + p_j,
 //   inv_rho_i = 1 / rho_i, inv_rho_j = 1 / rho_j.
 // j = i (or a coincident j) adds nothing: dx = 0 gives no pressure term and dv = 0 no viscous
 // one, so the loops need no j != i test. (Scalars, not Vec3: GCC's SIMD loops vectorise these.)
 template <unsigned Effects, class Real>
-SPH_HD inline void accumulate_force(Real& fx, Real& fy, Real& fz, Real dx, Real dy, Real dz, Real dvx, Real dvy,
-                                    Real dvz, Real p_sum, Real inv_rho_i, Real inv_rho_j, const SimParams<Real>& p) {
+SPH_HD inline void accumulate_force(Real& fx, Real& fy, Real& fz, Real& ux, Real& uy, Real& uz, Real dx, Real dy,
+                                    Real dz, Real dvx, Real dvy, Real dvz, Real p_sum, Real inv_rho_i, Real inv_rho_j,
+                                    const SimParams<Real>& p) {
     const Real r2 = norm2(dx, dy, dz);
     const Real r = sph_sqrt(r2);
     Real pressure_like = Real(0.5) * p_sum * inv_rho_j;
@@ -62,6 +63,12 @@ SPH_HD inline void accumulate_force(Real& fx, Real& fy, Real& fz, Real dx, Real 
     fx = sph_fma(pressure, dx, fx);
     fy = sph_fma(pressure, dy, fy);
     fz = sph_fma(pressure, dz, fz);
+    if constexpr (has(Effects, kXsph)) {
+        const Real xsph = xsph_factor(r2, inv_rho_i, inv_rho_j, p);
+        ux = sph_fma(xsph, dvx, ux);
+        uy = sph_fma(xsph, dvy, uy);
+        uz = sph_fma(xsph, dvz, uz);
+    }
 }
 
 // Acceleration from the summed force density (gravity's force rho_i g gives a = g).
@@ -78,11 +85,13 @@ SPH_HD inline void wall_axis(Real& x, Real& v, Real lo, Real hi, Real damping) {
     if (x > hi) { x = hi; v *= damping; }
 }
 
-// Symplectic Euler step of dt followed by the walls.
+// Symplectic Euler step of dt followed by the walls; the position moves with v + u (u: XSPH's
+// correction, 0 without it).
 template <class Real>
-SPH_HD inline void integrate(Vec3<Real>& x, Vec3<Real>& v, Vec3<Real> a, Real dt, const SimParams<Real>& p) {
+SPH_HD inline void integrate(Vec3<Real>& x, Vec3<Real>& v, Vec3<Real> a, Vec3<Real> u, Real dt,
+                             const SimParams<Real>& p) {
     v = {sph_fma(dt, a.x, v.x), sph_fma(dt, a.y, v.y), sph_fma(dt, a.z, v.z)};
-    x = {sph_fma(dt, v.x, x.x), sph_fma(dt, v.y, x.y), sph_fma(dt, v.z, x.z)};
+    x = {sph_fma(dt, v.x + u.x, x.x), sph_fma(dt, v.y + u.y, x.y), sph_fma(dt, v.z + u.z, x.z)};
     if (p.walls) {
         wall_axis(x.x, v.x, p.box_min.x, p.box_max.x, p.wall_damping);
         wall_axis(x.y, v.y, p.box_min.y, p.box_max.y, p.wall_damping);
