@@ -491,10 +491,11 @@ private:
         const unsigned reorder_blocks = blocks_for(std::max<std::size_t>(n, std::size_t(columns_) + 1));
         launch_after_previous(cell_starts_and_reorder<Real>, reorder_blocks, keys_out_.get(), ids_out_.get(), x_.get(),
                               v_.get(), cell_start_.get(), sx_.get(), sv_.get(), n, columns_,
-                              fits_at_once(reorder_blocks));
+                              fits_at_once(cell_starts_and_reorder<Real>, reorder_blocks));
         const unsigned pair_blocks = blocks_for(std::size_t(n) * kSumLanes);
         launch_after_previous(density_pressure<Real>, pair_blocks, sx_.get(), cell_start_.get(), sv_.get(), rho_.get(),
-                              prs_.get(), n, clock_.get(), count_step, adaptive_, fits_at_once(pair_blocks), p_);
+                              prs_.get(), n, clock_.get(), count_step, adaptive_,
+                              fits_at_once(density_pressure<Real>, pair_blocks), p_);
     }
 
     // One step: the sort and density, then forces and integration (which also write the next keys).
@@ -524,9 +525,14 @@ private:
         check_cuda(cudaLaunchKernelEx(&config, kernel, static_cast<Params>(args)...), "cudaLaunchKernelEx");
     }
 
-    // Whether `blocks` blocks of kBlock threads are all resident at once (a rough bound from the
-    // SM count: 8 blocks an SM), so that an early start of the next kernel takes no slot from them.
-    bool fits_at_once(unsigned blocks) const { return blocks <= 8u * unsigned(sm_count_); }
+    // Whether `blocks` blocks of kBlock threads of `kernel` are all resident at once (its occupancy
+    // on this device), so that an early start of the next kernel takes no slot from them.
+    template <class... Params>
+    bool fits_at_once(void (*kernel)(Params...), unsigned blocks) const {
+        int per_sm = 0;
+        CUDA_CHECK(cudaOccupancyMaxActiveBlocksPerMultiprocessor(&per_sm, kernel, kBlock, 0));
+        return blocks <= unsigned(per_sm) * unsigned(sm_count_);
+    }
 
     cudaGraphExec_t capture_steps(int steps) {
         cudaGraph_t graph = nullptr;

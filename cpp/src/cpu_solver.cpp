@@ -252,9 +252,11 @@ private:
             std::copy(fxq, fxq + kLanes, fx[q]);
             std::copy(fyq, fyq + kLanes, fy[q]);
             std::copy(fzq, fzq + kLanes, fz[q]);
-            std::copy(uxq, uxq + kLanes, ux[q]);
-            std::copy(uyq, uyq + kLanes, uy[q]);
-            std::copy(uzq, uzq + kLanes, uz[q]);
+            if constexpr (has(Effects, kXsph)) {
+                std::copy(uxq, uxq + kLanes, ux[q]);
+                std::copy(uyq, uyq + kLanes, uy[q]);
+                std::copy(uzq, uzq + kLanes, uz[q]);
+            }
         }
         fold_partials(fx);
         fold_partials(fy);
@@ -268,7 +270,8 @@ private:
             const int k = int(i - first);
             Vec3<Real> x{X[i], Y[i], Z[i]}, v{VX[i], VY[i], VZ[i]};
             const Vec3<Real> a = acceleration(Vec3<Real>{fx[0][k], fy[0][k], fz[0][k]}, INV[i], p);
-            integrate(x, v, a, Vec3<Real>{ux[0][k], uy[0][k], uz[0][k]}, dt_now_, p);
+            const Vec3<Real> u = has(Effects, kXsph) ? Vec3<Real>{ux[0][k], uy[0][k], uz[0][k]} : Vec3<Real>{0, 0, 0};
+            integrate(x, v, a, u, dt_now_, p);
             maxima.a2 = std::max(maxima.a2, norm2(a.x, a.y, a.z));
             maxima.v2 = std::max(maxima.v2, norm2(v.x, v.y, v.z));
             const std::uint32_t id = order_[i];
