@@ -23,14 +23,18 @@ from backends import block_scene, time_steps  # noqa: E402
 
 import sphcore  # noqa: E402
 from sphcore import _core  # noqa: E402
-from sphcore.scene import EFFECTS  # noqa: E402
+from sphcore.scene import EFFECTS, Foam  # noqa: E402
 
 # each effect's parameter as priced (the scene's parameters of the others are off); obstacles: a
-# box standing on the floor in the tank's empty half, in the way of the collapsing block
-PRICED = {"viscosity": 3.5, "artificial_viscosity": 0.05, "xsph": 0.5, "surface_tension": 0.5, "obstacles": "box"}
+# box standing on the floor in the tank's empty half, in the way of the collapsing block; foam:
+# its defaults (the collapse emits)
+PRICED = {"viscosity": 3.5, "artificial_viscosity": 0.05, "xsph": 0.5, "surface_tension": 0.5, "obstacles": "box",
+          "foam": Foam()}
+# each listed but off: its coefficient 0 (foam: no emission, but its potentials pass still runs)
+LISTED_OFF = {**{e: EFFECTS[e][1] for e in PRICED}, "foam": Foam(trapped_air_rate=0.0, wave_crest_rate=0.0)}
 # (label, {effect: its parameter}): none, each alone, each listed but off, all
 VARIANTS = ([("none", {})] + [(e, {e: v}) for e, v in PRICED.items()]
-            + [(f"{e} listed, at 0", {e: EFFECTS[e][1]}) for e in PRICED] + [("all", dict(PRICED))])
+            + [(f"{e} listed, at 0", {e: LISTED_OFF[e]}) for e in PRICED] + [("all", dict(PRICED))])
 
 
 def in_the_way(base: sphcore.Scene) -> list[dict]:

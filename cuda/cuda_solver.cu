@@ -4,9 +4,11 @@
 //      into sorted order (4-vectors: one 16-byte load each), in one launch
 //   3. density and pressure of each sorted particle, over neighbour rows pruned to the columns
 //      that can hold neighbours (grid.hpp: the pruning drops only exact-zero terms)
-//   (3b. with surface tension, the surface normals of each sorted particle: effects.hpp)
+//   (3b. with surface tension or foam, the surface normals of each sorted particle: effects.hpp)
 //   4. forces, integration and walls; the result is scattered back to particle-id order, with
 //      the sort keys of the next step
+//   (5. with foam, its pass on the step's start state (foam.hpp): potentials and emission counts,
+//      the diffuse particles moved, the survivors compacted and the new ones appended, by scans)
 // In 3 and 4 each particle has kSumLanes threads, one per partial sum of grid.hpp's order, when the
 // scene's threads fit on the device at once: they walk its neighbour rows together (adjacent
 // threads load adjacent particles) and combine their partials with warp shuffles in that order.
@@ -19,6 +21,7 @@
 #include <cuda_runtime.h>
 
 #include <cub/device/device_radix_sort.cuh>
+#include <cub/device/device_scan.cuh>
 #include <cstdlib>
 #include <sstream>
 #include <stdexcept>
@@ -26,6 +29,7 @@
 #include <vector>
 
 #include "sphcore/boundary.hpp"
+#include "sphcore/foam.hpp"
 #include "sphcore/grid.hpp"
 #include "sphcore/solver.hpp"
 #include "sphcore/stages.hpp"
@@ -371,6 +375,112 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
     }
 }
 
+// --- foam (foam.hpp) --------------------------------------------------------------------------
+
+// The sorted fluid as foam.hpp reads it; sv.w holds 1 / rho, ignored here.
+template <class Real>
+struct DeviceFluid {
+    const Real4<Real>* __restrict__ x;
+    const Real4<Real>* __restrict__ v;
+    const Real4<Real>* __restrict__ n;
+    SPH_HD Vec3<Real> position(unsigned j) const { const Real4<Real> a = x[j]; return {a.x, a.y, a.z}; }
+    SPH_HD Vec3<Real> velocity(unsigned j) const { const Real4<Real> a = v[j]; return {a.x, a.y, a.z}; }
+    SPH_HD Vec3<Real> normal(unsigned j) const { const Real4<Real> a = n[j]; return {a.x, a.y, a.z}; }
+};
+
+// A diffuse particle in two 4-vectors: (x, lifetime) and (v, kind).
+template <class Real>
+struct DiffuseSlot {
+    Real4<Real> x, v;
+};
+template <class Real>
+__device__ inline DiffuseParticle<Real> unpack(const DiffuseSlot<Real>& s) {
+    return {{s.x.x, s.x.y, s.x.z}, s.x.w, {s.v.x, s.v.y, s.v.z}, s.v.w};
+}
+template <class Real>
+__device__ inline DiffuseSlot<Real> pack(const DiffuseParticle<Real>& d) {
+    return {{d.x.x, d.x.y, d.x.z, d.lifetime}, {d.v.x, d.v.y, d.v.z, d.kind}};
+}
+
+// The diffuse particles' count, and the emitted and dropped totals (foam_counts()).
+struct FoamCounters {
+    unsigned alive;
+    unsigned long long emitted, dropped;
+};
+
+// Per sorted fluid particle: its potentials and emission count, both by particle id.
+template <class Real>
+__global__ void foam_potentials_kernel(DeviceFluid<Real> fluid, const unsigned* __restrict__ cell_start,
+                                       const unsigned* __restrict__ sorted_ids, FoamPotentials<Real>* __restrict__ potentials,
+                                       unsigned* __restrict__ counts, const DeviceClock<Real>* __restrict__ clock,
+                                       unsigned n, SimParams<Real> p, FoamParams<Real> f) {
+    wait_for_previous_kernel(false);
+    const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
+    if (i >= n) return;
+    const unsigned id = sorted_ids[i];
+    const FoamPotentials<Real> u = foam_potentials(i, fluid, cell_start, p, f);
+    potentials[id] = u;
+    counts[id] = emission_count(u, clock->step_dt, clock->steps, id, f);
+}
+
+// Per diffuse slot d < alive: the particle moved into `moved`, and whether it lives on.
+template <class Real>
+__global__ void advect_diffuse_kernel(const DiffuseSlot<Real>* __restrict__ diffuse, DiffuseSlot<Real>* __restrict__ moved,
+                                      unsigned* __restrict__ keep, DeviceFluid<Real> fluid,
+                                      const unsigned* __restrict__ cell_start, const FoamCounters* __restrict__ counters,
+                                      const DeviceClock<Real>* __restrict__ clock, unsigned capacity, SimParams<Real> p,
+                                      FoamParams<Real> f) {
+    wait_for_previous_kernel(false);
+    const unsigned d = blockIdx.x * blockDim.x + threadIdx.x;
+    if (d >= capacity) return;
+    bool lives = false;
+    if (d < counters->alive) {
+        DiffuseParticle<Real> particle = unpack(diffuse[d]);
+        lives = advect_diffuse(particle, clock->step_dt, fluid, cell_start, p, f);
+        moved[d] = pack(particle);
+    }
+    keep[d] = lives ? 1u : 0u;
+}
+
+// The survivors into `diffuse`, in order (keep_at: the exclusive scan of keep).
+template <class Real>
+__global__ void compact_diffuse(const DiffuseSlot<Real>* __restrict__ moved, const unsigned* __restrict__ keep,
+                                const unsigned* __restrict__ keep_at, DiffuseSlot<Real>* __restrict__ diffuse,
+                                unsigned capacity) {
+    wait_for_previous_kernel(false);
+    const unsigned d = blockIdx.x * blockDim.x + threadIdx.x;
+    if (d < capacity && keep[d]) diffuse[keep_at[d]] = moved[d];
+}
+
+// Per sorted fluid particle: its new diffuse particles after the survivors, at its place in id
+// order (emit_at: the exclusive scan of counts), as far as the capacity goes; the particle of the
+// last id also sets the new count and totals.
+template <class Real>
+__global__ void emit_diffuse_kernel(DeviceFluid<Real> fluid, const unsigned* __restrict__ sorted_ids,
+                                    const FoamPotentials<Real>* __restrict__ potentials,
+                                    const unsigned* __restrict__ counts, const unsigned* __restrict__ emit_at,
+                                    const unsigned* __restrict__ keep, const unsigned* __restrict__ keep_at,
+                                    DiffuseSlot<Real>* __restrict__ diffuse, FoamCounters* __restrict__ counters,
+                                    const DeviceClock<Real>* __restrict__ clock, unsigned n, unsigned capacity,
+                                    FoamParams<Real> f) {
+    wait_for_previous_kernel(false);
+    const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
+    if (i >= n) return;
+    const unsigned id = sorted_ids[i];
+    const unsigned kept = keep_at[capacity - 1] + keep[capacity - 1];
+    const unsigned count = counts[id];
+    const unsigned long long first = 1ull * kept + emit_at[id];
+    for (unsigned k = 0; k < count && first + k < capacity; ++k)
+        diffuse[first + k] = pack(emit_diffuse(fluid.position(i), fluid.velocity(i), potentials[id].neighbours,
+                                               clock->step_dt, clock->steps, id, k, f));
+    if (id != n - 1) return;
+    const unsigned long long wanted = first + count;
+    const unsigned long long placed_total = wanted < capacity ? wanted : capacity;
+    counters->alive = unsigned(placed_total);
+    counters->emitted += placed_total - kept;
+    counters->dropped += wanted - placed_total;
+}
+
 __global__ void probe_kernel() {}
 
 // --- the solver -----------------------------------------------------------------------------
@@ -383,7 +493,10 @@ public:
           dt_(scene.time_step),
           columns_(unsigned(make_grid_shape(scene).columns())),
           check_every_(scene.check_every > 0 ? scene.check_every : 1),
-          adaptive_(scene.adaptive) {
+          adaptive_(scene.adaptive),
+          foam_(has(scene.effects, kFoam)),
+          normals_(kNormals || foam_),
+          fp_(make_foam_params<Real>(scene)) {
         std::string why;
         if (!cuda_usable(why)) throw std::runtime_error("the CUDA backend cannot run here: " + why);
         CUDA_CHECK(cudaStreamCreateWithFlags(&stream_, cudaStreamNonBlocking));
@@ -399,6 +512,12 @@ public:
         while ((1ull << key_bits_) < columns_) ++key_bits_;
         cell_start_.allocate(columns_ + 1);
         if constexpr (kBoundary) upload_boundary(make_boundary<Real>(scene, p_));
+        if (foam_) {
+            for (DeviceBuffer<DiffuseSlot<Real>>* b : {&diffuse_, &diffuse_moved_}) b->allocate(fp_.capacity);
+            for (DeviceBuffer<unsigned>* b : {&keep_, &keep_at_}) b->allocate(fp_.capacity);
+            foam_counters_.allocate(1);
+            CUDA_CHECK(cudaMemset(foam_counters_.get(), 0, sizeof(FoamCounters)));
+        }
         load(positions, velocities, n);
     }
 
@@ -481,8 +600,43 @@ public:
                                   (rho_.size() + prs_.size()) * sizeof(Real);
         const std::size_t sort = (keys_in_.size() + keys_out_.size() + ids_in_.size() + ids_out_.size()) * sizeof(unsigned) +
                                  sort_temp_.size();
+        const std::size_t foam = (diffuse_.size() + diffuse_moved_.size()) * sizeof(DiffuseSlot<Real>) +
+                                 (keep_.size() + keep_at_.size() + counts_.size() + emit_at_.size()) * sizeof(unsigned) +
+                                 potentials_.size() * sizeof(FoamPotentials<Real>) + scan_temp_.size();
         return {{"state", state}, {"sort", sort}, {"grid", cell_start_.size() * sizeof(unsigned)},
-                {"obstacles", bx_.size() * sizeof(Real4<Real>) + boundary_start_.size() * sizeof(unsigned)}};
+                {"obstacles", bx_.size() * sizeof(Real4<Real>) + boundary_start_.size() * sizeof(unsigned)},
+                {"foam", foam}};
+    }
+
+    std::size_t n_diffuse() const override { return foam_ ? read_foam_counters().alive : 0; }
+    void read_diffuse(void* dst) const override {
+        const std::size_t m = n_diffuse();
+        static_assert(sizeof(DiffuseSlot<Real>) == Solver::kDiffuseValues * sizeof(Real), "diffuse slots are packed");
+        if (m) CUDA_CHECK(cudaMemcpy(dst, diffuse_.get(), m * sizeof(DiffuseSlot<Real>), cudaMemcpyDeviceToHost));
+    }
+    void set_diffuse(const void* src, std::size_t m) override {
+        if (!foam_) throw std::invalid_argument(kNoFoam);
+        if (m > fp_.capacity)
+            throw std::invalid_argument("foam: " + std::to_string(m) + " diffuse particles given, the capacity is " +
+                                        std::to_string(fp_.capacity));
+        if (m) CUDA_CHECK(cudaMemcpy(diffuse_.get(), src, m * sizeof(DiffuseSlot<Real>), cudaMemcpyHostToDevice));
+        FoamCounters c = read_foam_counters();
+        c.alive = unsigned(m);
+        CUDA_CHECK(cudaMemcpy(foam_counters_.get(), &c, sizeof(c), cudaMemcpyHostToDevice));
+    }
+    void read_foam_potentials(void* dst) const override {
+        if (!foam_) throw std::invalid_argument(kNoFoam);
+        std::vector<FoamPotentials<Real>> u(n_);
+        CUDA_CHECK(cudaMemcpy(u.data(), potentials_.get(), n_ * sizeof(FoamPotentials<Real>), cudaMemcpyDeviceToHost));
+        Real* out = static_cast<Real*>(dst);
+        for (const FoamPotentials<Real>& e : u) {
+            *out++ = e.trapped_air; *out++ = e.wave_crest; *out++ = e.kinetic_energy; *out++ = Real(e.neighbours);
+        }
+    }
+    std::pair<std::uint64_t, std::uint64_t> foam_counts() const override {
+        if (!foam_) return {0, 0};
+        const FoamCounters c = read_foam_counters();
+        return {c.emitted, c.dropped};
     }
 
 private:
@@ -499,7 +653,18 @@ private:
             v_.allocate(n);
             sx_.allocate(n);
             sv_.allocate(n);
-            sn_.allocate(kNormals ? n : 0);
+            sn_.allocate(normals_ ? n : 0);
+            if (foam_) {
+                potentials_.allocate(n);
+                CUDA_CHECK(cudaMemset(potentials_.get(), 0, n * sizeof(FoamPotentials<Real>)));
+                counts_.allocate(n);
+                emit_at_.allocate(n);
+                std::size_t bytes_n = 0, bytes_capacity = 0;
+                CUDA_CHECK(cub::DeviceScan::ExclusiveSum(nullptr, bytes_n, counts_.get(), emit_at_.get(), int(n), stream_));
+                CUDA_CHECK(cub::DeviceScan::ExclusiveSum(nullptr, bytes_capacity, keep_.get(), keep_at_.get(),
+                                                         int(fp_.capacity), stream_));
+                scan_temp_.allocate(std::max(bytes_n, bytes_capacity));
+            }
             rho_.allocate(n);
             prs_.allocate(n);
             for (DeviceBuffer<unsigned>* b : {&keys_in_, &keys_out_, &ids_in_, &ids_out_}) b->allocate(n);
@@ -523,6 +688,12 @@ private:
     }
 
     const unsigned* sorted_ids() const { return ids_out_.get(); }
+
+    FoamCounters read_foam_counters() const {
+        FoamCounters c{};
+        CUDA_CHECK(cudaMemcpy(&c, foam_counters_.get(), sizeof(c), cudaMemcpyDeviceToHost));
+        return c;
+    }
 
     void upload_boundary(const BoundaryParticles<Real>& b) {
         std::vector<Real4<Real>> packed(b.size());
@@ -611,13 +782,35 @@ private:
         enqueue_sort_and_density(true);
         if (wide_) enqueue_forces<kSumLanes>();
         else enqueue_forces<1>();
+        if (foam_) enqueue_foam();
+    }
+
+    // Foam's pass (foam.hpp) on the step's start state: potentials and counts, the diffuse
+    // particles moved and compacted, the new ones appended (the scans give each its slot).
+    void enqueue_foam() {
+        const unsigned n = unsigned(n_), capacity = fp_.capacity;
+        const DeviceFluid<Real> fluid{sx_.get(), sv_.get(), sn_.get()};
+        launch_after_previous(foam_potentials_kernel<Real>, blocks_for(n), fluid, cell_start_.get(), ids_out_.get(),
+                              potentials_.get(), counts_.get(), clock_.get(), n, p_, fp_);
+        launch_after_previous(advect_diffuse_kernel<Real>, blocks_for(capacity), diffuse_.get(), diffuse_moved_.get(),
+                              keep_.get(), fluid, cell_start_.get(), foam_counters_.get(), clock_.get(), capacity, p_, fp_);
+        std::size_t bytes = scan_temp_.size();
+        CUDA_CHECK(cub::DeviceScan::ExclusiveSum(scan_temp_.get(), bytes, counts_.get(), emit_at_.get(), int(n), stream_));
+        bytes = scan_temp_.size();
+        CUDA_CHECK(cub::DeviceScan::ExclusiveSum(scan_temp_.get(), bytes, keep_.get(), keep_at_.get(), int(capacity),
+                                                 stream_));
+        launch_after_previous(compact_diffuse<Real>, blocks_for(capacity), diffuse_moved_.get(), keep_.get(),
+                              keep_at_.get(), diffuse_.get(), capacity);
+        launch_after_previous(emit_diffuse_kernel<Real>, blocks_for(n), fluid, ids_out_.get(), potentials_.get(),
+                              counts_.get(), emit_at_.get(), keep_.get(), keep_at_.get(), diffuse_.get(),
+                              foam_counters_.get(), clock_.get(), n, capacity, fp_);
     }
 
     template <unsigned Threads>
     void enqueue_forces() {
         const unsigned n = unsigned(n_);
         const unsigned pair_blocks = blocks_for(std::size_t(n) * Threads);
-        if constexpr (kNormals)
+        if (normals_)
             launch_after_previous(surface_normals<Real, Threads>, pair_blocks, sx_.get(), sv_.get(), cell_start_.get(),
                                   sn_.get(), n, fits_at_once(surface_normals<Real, Threads>, pair_blocks), p_);
         // the next kernel is CUB's sort, launched plainly: no early start
@@ -717,6 +910,17 @@ private:
     std::int64_t clock_steps_ = 0;  // the clock: time = clock_time_ + (steps_ - clock_steps_) dt
     double clock_time_ = 0.0;
     DeviceBuffer<unsigned char> sort_temp_;
+    // foam (empty without it): the diffuse particles and their moved copies, whether each lives on
+    // and its slot among the survivors; per fluid particle (id order) its potentials, emission
+    // count and first slot among the new; the counters, and the scans' scratch
+    bool foam_;
+    bool normals_;  // a normal pass: surface tension or foam
+    FoamParams<Real> fp_;
+    DeviceBuffer<DiffuseSlot<Real>> diffuse_, diffuse_moved_;
+    DeviceBuffer<unsigned> keep_, keep_at_, counts_, emit_at_;
+    DeviceBuffer<FoamPotentials<Real>> potentials_;
+    DeviceBuffer<FoamCounters> foam_counters_;
+    DeviceBuffer<unsigned char> scan_temp_;
 };
 
 }  // namespace

@@ -10,7 +10,7 @@ import pytest
 
 import sphcore
 import sph_reference as ref
-from sphcore.scene import EFFECTS, PLANNED_EFFECTS, scene_from_toml
+from sphcore.scene import EFFECTS, scene_from_toml
 from test_reference_step import DTYPE, TOL_X, base_scene, initial_state, run_reference
 
 PAIR_EFFECTS = ("viscosity", "artificial_viscosity", "xsph", "surface_tension")
@@ -60,7 +60,7 @@ def test_replace_adds_the_effects_it_turns_on_but_keeps_a_listed_one_at_zero():
     ("viscosity", "must be a list"),
     (["gravity", "gravity", "viscosity"], "twice"),
     (["gravity", "viscosity", "magnetism"], "unknown effect 'magnetism'; allowed: gravity, viscosity"),
-] + [(["gravity", "viscosity", e], f"the effect '{e}' is not built") for e in PLANNED_EFFECTS])
+])
 def test_bad_effect_lists_are_refused(effects, match):
     with pytest.raises(sphcore.SceneError, match=match):
         sphcore.load_scene("seed_cube").replace(effects=effects)
@@ -70,10 +70,13 @@ def test_bad_effect_lists_are_refused(effects, match):
 def test_a_parameter_of_an_effect_not_listed_is_refused(effect):
     param, _ = EFFECTS[effect]
     value = {"gravity": [0.0, -9.81, 0.0], "viscosity": 3.5, "artificial_viscosity": 0.05, "xsph": 0.3,
-             "surface_tension": 1.0, "obstacles": [dict(shape="box", min=[0.4] * 3, max=[0.45] * 3)]}[effect]
+             "surface_tension": 1.0, "obstacles": [dict(shape="box", min=[0.4] * 3, max=[0.45] * 3)],
+             "foam": {"lifetime": [1.0, 2.0]}}[effect]
     others = [e for e in EFFECTS if e != effect]
     s = sphcore.load_scene("seed_cube").replace(**{EFFECTS[e][0]: EFFECTS[e][1] for e in others})
-    with pytest.raises(sphcore.SceneError, match=f"field '{param}' = .* belongs to the effect '{effect}'"):
+    match = (r"the \[foam\] table belongs to the effect 'foam'" if effect == "foam"
+             else f"field '{param}' = .* belongs to the effect '{effect}'")
+    with pytest.raises(sphcore.SceneError, match=match):
         s.replace(effects=[], **{param: value})
 
 

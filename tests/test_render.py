@@ -336,3 +336,46 @@ def test_obstacles_are_drawn_only_where_the_scene_has_them(scene, ctx):
     at = round(rows.mean()), round(cols.mean())
     assert np.array_equal(r.render(behind)[at], img[at].astype(np.uint8))
     assert np.abs(make(scene, ctx, radius=0.02).render(behind)[at].astype(float) - bg[at]).max() > 8  # else seen
+
+
+def test_diffuse_particles_are_drawn_only_where_the_scene_has_foam(scene, ctx):
+    assert make(scene, ctx)._diffuse is None  # no foam: no program, no pass
+    with pytest.raises(ValueError, match="no foam"):
+        make(scene, ctx).draw(np.zeros((0, 3)), diffuse={"positions": np.zeros((0, 3))})
+    foamy = scene.replace(effects=list(scene.effects) + ["foam"])
+    r = make(foamy, ctx)
+    bg = r.render(np.zeros((0, 3))).astype(float)
+    point = np.array([0.5, 0.5, 0.5])
+    col, row, _ = pixel_of(scene.camera, point)
+    for kind, brightness in enumerate(render.DIFFUSE_BRIGHTNESS):
+        r.draw(np.zeros((0, 3)), diffuse={"positions": point[None], "velocities": np.zeros((1, 3)),
+                                          "kinds": np.array([kind])})
+        img = r.read().astype(float)
+        added = img - bg
+        # additive and grey: at the particle's pixel, its class's brightness added to every channel
+        centre = added[round(row), round(col)]
+        assert centre.min() > 0.5 * 255 * brightness and np.ptp(centre) <= 2
+        ys, xs = np.nonzero(np.abs(added).sum(axis=2) > 3)
+        assert np.abs(xs - col).max() <= render.DIFFUSE_WIDTH_PX and np.abs(ys - row).max() <= render.DIFFUSE_WIDTH_PX
+    # a fast one is a streak along its motion on screen: from its position back over stretch_time
+    v = np.array([[3.0, 0.0, 0.0]])
+    r.draw(np.zeros((0, 3)), diffuse={"positions": point[None], "velocities": v, "kinds": np.array([0])})
+    ys, xs = np.nonzero(np.abs(r.read().astype(float) - bg).sum(axis=2) > 3)
+    tail, _, _ = pixel_of(scene.camera, point - v[0] * render.DIFFUSE_STRETCH_S)
+    assert xs.min() <= min(col, tail) + 1.5 and xs.max() >= max(col, tail) - 1.5
+    assert np.abs(ys - row).max() <= render.DIFFUSE_WIDTH_PX
+    # behind a water particle, a bubble shows through its veil, dimmed (bubbles are drawn first) and
+    # spray is hidden (depth-tested against it); in front of it, spray adds its full brightness
+    eye = np.asarray(scene.camera.position)
+    water = (eye + 0.9 * (point - eye))[None]
+    at = round(row), round(col)
+    plain = r.render(water)[at].astype(float)
+
+    def added(kind, where):
+        r.draw(water, diffuse={"positions": where[None], "velocities": np.zeros((1, 3)), "kinds": np.array([kind])})
+        return (r.read()[at].astype(float) - plain).mean()
+
+    full_bubble = 255 * render.DIFFUSE_BRIGHTNESS[2]
+    assert 0.2 * full_bubble < added(2, point) < 0.9 * full_bubble
+    assert added(0, point) <= 1
+    assert added(0, eye + 0.8 * (point - eye)) >= 0.5 * 255 * render.DIFFUSE_BRIGHTNESS[0]

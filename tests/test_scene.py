@@ -84,9 +84,9 @@ def test_a_bad_block_shape_is_refused():
                                                              shape="cube")])
 
 
-def test_drop_in_pool_is_a_ball_above_a_pool_with_surface_tension():
+def test_drop_in_pool_is_a_ball_above_a_pool_with_surface_tension_and_foam():
     s = sphcore.load_scene("drop_in_pool")
-    assert s.effects == ("gravity", "viscosity", "surface_tension") and s.clamp_negative_pressure
+    assert s.effects == ("gravity", "viscosity", "surface_tension", "foam") and s.clamp_negative_pressure
     pool, drop = s.blocks
     assert pool.shape == "box" and drop.shape == "ball" and drop.velocity[1] < 0
     assert drop.min[1] > pool.max[1] + s.smoothing_radius  # apart at the start

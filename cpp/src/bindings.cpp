@@ -63,6 +63,17 @@ std::unique_ptr<Solver> make_solver(const SceneConfig& cfg, const std::string& b
     throw std::invalid_argument("unknown backend '" + backend + "'");
 }
 
+template <class Real>
+py::array read_foam(const Solver& s, bool potentials) {
+    const auto rows = py::ssize_t(potentials ? s.n_particles() : s.n_diffuse());
+    const auto cols = py::ssize_t(potentials ? Solver::kPotentialValues : Solver::kDiffuseValues);
+    py::array_t<Real> out({rows, cols});
+    py::gil_scoped_release nogil;
+    if (potentials) s.read_foam_potentials(out.mutable_data());
+    else s.read_diffuse(out.mutable_data());
+    return out;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_core, m) {
@@ -78,6 +89,29 @@ PYBIND11_MODULE(_core, m) {
                       [](ObstacleShape& o, const std::array<double, 3>& v) { set3(o.b, v); });
     m.attr("OBSTACLE_BOX") = int(kObstacleBox);
     m.attr("OBSTACLE_SPHERE") = int(kObstacleSphere);
+
+    using Pair = std::array<double, 2>;
+    auto pair = [](double (FoamConfig::*field)[2]) {
+        return std::make_pair([field](const FoamConfig& f) { return Pair{(f.*field)[0], (f.*field)[1]}; },
+                              [field](FoamConfig& f, const Pair& v) { (f.*field)[0] = v[0]; (f.*field)[1] = v[1]; });
+    };
+    py::class_<FoamConfig> foam(m, "FoamConfig");
+    foam.def(py::init<>());
+    for (auto [name, field] : {std::make_pair("trapped_air", &FoamConfig::trapped_air),
+                               std::make_pair("wave_crest", &FoamConfig::wave_crest),
+                               std::make_pair("speed", &FoamConfig::speed),
+                               std::make_pair("lifetime", &FoamConfig::lifetime)}) {
+        auto [get, set] = pair(field);
+        foam.def_property(name, get, set);
+    }
+    foam.def_readwrite("trapped_air_rate", &FoamConfig::trapped_air_rate)
+        .def_readwrite("wave_crest_rate", &FoamConfig::wave_crest_rate)
+        .def_readwrite("buoyancy", &FoamConfig::buoyancy)
+        .def_readwrite("drag", &FoamConfig::drag)
+        .def_readwrite("surface_normal_min", &FoamConfig::surface_normal_min)
+        .def_readwrite("spray_below", &FoamConfig::spray_below)
+        .def_readwrite("bubble_above", &FoamConfig::bubble_above)
+        .def_readwrite("capacity", &FoamConfig::capacity);
 
     py::class_<SceneConfig>(m, "SceneConfig")
         .def(py::init<>())
@@ -95,6 +129,7 @@ PYBIND11_MODULE(_core, m) {
         .def_readwrite("surface_tension", &SceneConfig::surface_tension)
         .def_readwrite("effects", &SceneConfig::effects)
         .def_readwrite("obstacles", &SceneConfig::obstacles)
+        .def_readwrite("foam", &SceneConfig::foam)
         .def_property("boundary_particles",
                       [](const SceneConfig& c) {
                           py::array_t<double> out({py::ssize_t(c.boundary_particles.size() / 3), py::ssize_t(3)});
@@ -153,6 +188,24 @@ PYBIND11_MODULE(_core, m) {
         })
         .def_property_readonly("last_dt", &Solver::last_dt)
         .def_property_readonly("last_limiter", [](const Solver& s) { return kStepLimiterNames[s.last_limiter()]; })
+        .def_property_readonly("n_diffuse", &Solver::n_diffuse)
+        .def("read_diffuse", [](const Solver& s) {
+            return s.precision() == Precision::Float64 ? read_foam<double>(s, false) : read_foam<float>(s, false);
+        }, "the diffuse particles, (n, 8): x, y, z, lifetime, vx, vy, vz, kind (0 spray, 1 foam, 2 bubble)")
+        .def("read_foam_potentials", [](const Solver& s) {
+            return s.precision() == Precision::Float64 ? read_foam<double>(s, true) : read_foam<float>(s, true);
+        }, "each fluid particle's last potentials, (n, 4): trapped air, wave crest, kinetic energy, neighbours")
+        .def("set_diffuse", [](Solver& s, const py::array& d) {
+            const bool f64 = s.precision() == Precision::Float64;
+            if (!(f64 ? py::isinstance<py::array_t<double>>(d) : py::isinstance<py::array_t<float>>(d)))
+                throw py::type_error("diffuse particles must have the solver's dtype");
+            if (d.ndim() != 2 || d.shape(1) != Solver::kDiffuseValues || !(d.flags() & py::array::c_style))
+                throw py::value_error("diffuse particles must be a C-contiguous array of shape (n, 8)");
+            const auto n = std::size_t(d.shape(0));
+            py::gil_scoped_release nogil;
+            s.set_diffuse(d.data(), n);
+        })
+        .def_property_readonly("foam_counts", &Solver::foam_counts, "diffuse particles emitted, and dropped (capacity full)")
         .def("memory", [](const Solver& s) {
             py::dict d;
             for (const auto& [k, v] : s.memory()) d[py::str(k)] = v;
@@ -216,6 +269,7 @@ PYBIND11_MODULE(_core, m) {
     effect_bits["xsph"] = unsigned(kXsph);
     effect_bits["surface_tension"] = unsigned(kSurfaceTension);
     effect_bits["obstacles"] = unsigned(kObstacles);
+    effect_bits["foam"] = unsigned(kFoam);
     m.attr("EFFECT_BITS") = effect_bits;
     m.attr("CELL_OVERSIZE") = kCellOversize;
 

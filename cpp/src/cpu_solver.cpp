@@ -1,6 +1,6 @@
 // CPU backend. State in particle-id order (Eigen columns); each step a stable sort by grid column
 // (grid.hpp; the same order as the GPU's), a gather into that order, and two passes over the
-// cells (three with surface tension: its normals between them). Each pass takes a cell's particles kLanes at a time and vectorises across them (OpenMP
+// cells (three with surface tension or foam: the normals between them), then foam's pass if any. Each pass takes a cell's particles kLanes at a time and vectorises across them (OpenMP
 // SIMD), visiting neighbours j one by one and summing them in grid.hpp's kSumLanes partial sums:
 // every particle's sum runs in the same order as the CUDA backend's, so the two agree bit for bit.
 // Physics: stages.hpp.
@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "sphcore/boundary.hpp"
+#include "sphcore/foam.hpp"
 #include "sphcore/grid.hpp"
 #include "sphcore/solver.hpp"
 #include "sphcore/stages.hpp"
@@ -35,7 +36,10 @@ class CpuSolver final : public Solver {
 public:
     CpuSolver(const SceneConfig& scene, const Real* positions, const Real* velocities, std::size_t n)
         : adaptive_(scene.adaptive),
+          foam_(has(scene.effects, kFoam)),
+          normals_(kNormals || foam_),
           p_(make_params<Real>(scene)),
+          fp_(make_foam_params<Real>(scene)),
           dt_(scene.time_step),
           cell_start_(std::size_t(make_grid_shape(scene).columns()) + 1) {
         if constexpr (kBoundary) boundary_ = make_boundary<Real>(scene, p_);
@@ -94,19 +98,50 @@ public:
     }
     std::vector<std::pair<std::string, std::size_t>> memory() const override {
         const std::size_t n = order_.size();
-        return {{"state", n * (kNormals ? 18 : 15) * sizeof(Real)},
+        return {{"state", n * (normals_ ? 18 : 15) * sizeof(Real)},
                 {"sort", n * 2 * sizeof(unsigned) + fill_.size() * sizeof(unsigned)},
                 {"grid", cell_start_.size() * sizeof(unsigned)},
-                {"obstacles", boundary_.size() * 4 * sizeof(Real) + boundary_.cell_start.size() * sizeof(unsigned)}};
+                {"obstacles", boundary_.size() * 4 * sizeof(Real) + boundary_.cell_start.size() * sizeof(unsigned)},
+                {"foam", diffuse_.capacity() * sizeof(DiffuseParticle<Real>) + potentials_.size() * sizeof(FoamPotentials<Real>) +
+                             (counts_.size() + slot_.size()) * sizeof(unsigned) + alive_.size()}};
     }
+
+    std::size_t n_diffuse() const override { return diffuse_.size(); }
+    void read_diffuse(void* dst) const override {
+        Real* out = static_cast<Real*>(dst);
+        for (const DiffuseParticle<Real>& d : diffuse_) {
+            const Real values[kDiffuseValues] = {d.x.x, d.x.y, d.x.z, d.lifetime, d.v.x, d.v.y, d.v.z, d.kind};
+            out = std::copy(values, values + kDiffuseValues, out);
+        }
+    }
+    void set_diffuse(const void* src, std::size_t n) override {
+        if (!foam_) throw std::invalid_argument(kNoFoam);
+        if (n > fp_.capacity)
+            throw std::invalid_argument("foam: " + std::to_string(n) + " diffuse particles given, the capacity is " +
+                                        std::to_string(fp_.capacity));
+        const Real* in = static_cast<const Real*>(src);
+        diffuse_.resize(n);
+        for (std::size_t k = 0; k < n; ++k, in += kDiffuseValues)
+            diffuse_[k] = {{in[0], in[1], in[2]}, in[3], {in[4], in[5], in[6]}, in[7]};
+    }
+    void read_foam_potentials(void* dst) const override {
+        if (!foam_) throw std::invalid_argument(kNoFoam);
+        Real* out = static_cast<Real*>(dst);
+        for (const FoamPotentials<Real>& u : potentials_) {
+            const Real values[kPotentialValues] = {u.trapped_air, u.wave_crest, u.kinetic_energy, Real(u.neighbours)};
+            out = std::copy(values, values + kPotentialValues, out);
+        }
+    }
+    std::pair<std::uint64_t, std::uint64_t> foam_counts() const override { return {emitted_, dropped_}; }
 
 private:
     void one_step(Real dt) {
         dt_now_ = dt;
         sort_by_cell();
         density_and_pressure();
-        if constexpr (kNormals) surface_normals();
+        if (normals_) surface_normals();
         forces_and_integrate();
+        if (foam_) foam_step(dt, std::uint64_t(steps_) + 1);
         ++steps_;
         if (adaptive_) clock_time_ += double(dt);
         throw_if_nonfinite();
@@ -116,7 +151,12 @@ private:
         const Eigen::Index m = Eigen::Index(n);
         for (Column* c : {&x_, &y_, &z_, &vx_, &vy_, &vz_, &sx_, &sy_, &sz_, &svx_, &svy_, &svz_, &rho_, &inv_rho_, &prs_})
             c->resize(m);
-        for (Column* c : {&snx_, &sny_, &snz_}) c->resize(kNormals ? m : 0);
+        for (Column* c : {&snx_, &sny_, &snz_}) c->resize(normals_ ? m : 0);
+        if (foam_) {
+            potentials_.assign(n, FoamPotentials<Real>{});
+            counts_.assign(n, 0u);
+            slot_.resize(n);
+        }
         for (Eigen::Index i = 0; i < m; ++i) {
             x_[i] = positions[3 * i]; y_[i] = positions[3 * i + 1]; z_[i] = positions[3 * i + 2];
             vx_[i] = velocities[3 * i]; vy_[i] = velocities[3 * i + 1]; vz_[i] = velocities[3 * i + 2];
@@ -362,6 +402,52 @@ private:
         }
     }
 
+    // The sorted fluid of this step, as foam.hpp reads it.
+    struct FluidView {
+        const Real *x, *y, *z, *vx, *vy, *vz, *nx, *ny, *nz;
+        Vec3<Real> position(unsigned j) const { return {x[j], y[j], z[j]}; }
+        Vec3<Real> velocity(unsigned j) const { return {vx[j], vy[j], vz[j]}; }
+        Vec3<Real> normal(unsigned j) const { return {nx[j], ny[j], nz[j]}; }
+    };
+
+    // Foam's pass (foam.hpp) on this step's start state; `step` numbers this step from 1.
+    void foam_step(Real dt, std::uint64_t step) {
+        const FluidView fluid{sx_.data(),  sy_.data(),  sz_.data(),  svx_.data(), svy_.data(),
+                              svz_.data(), snx_.data(), sny_.data(), snz_.data()};
+        const unsigned* start = cell_start_.data();
+        const std::int64_t n = std::int64_t(order_.size());
+#pragma omp parallel for schedule(static)
+        for (std::int64_t s = 0; s < n; ++s) {
+            const std::uint32_t id = order_[std::size_t(s)];
+            const FoamPotentials<Real> u = foam_potentials(unsigned(s), fluid, start, p_, fp_);
+            potentials_[id] = u;
+            counts_[id] = emission_count(u, dt, step, id, fp_);
+            slot_[id] = unsigned(s);
+        }
+        const std::int64_t m = std::int64_t(diffuse_.size());
+        alive_.resize(diffuse_.size());
+#pragma omp parallel for schedule(static)
+        for (std::int64_t d = 0; d < m; ++d)
+            alive_[std::size_t(d)] = advect_diffuse(diffuse_[std::size_t(d)], dt, fluid, start, p_, fp_);
+        std::size_t kept = 0;
+        for (std::size_t d = 0; d < diffuse_.size(); ++d)
+            if (alive_[d]) diffuse_[kept++] = diffuse_[d];
+        diffuse_.resize(kept);
+        for (std::int64_t id = 0; id < n; ++id) {
+            const unsigned count = counts_[std::size_t(id)];
+            if (count == 0) continue;
+            const unsigned s = slot_[std::size_t(id)];
+            const unsigned room = diffuse_.size() < fp_.capacity ? unsigned(fp_.capacity - diffuse_.size()) : 0u;
+            const unsigned placed = std::min(count, room);
+            for (unsigned k = 0; k < placed; ++k)
+                diffuse_.push_back(emit_diffuse(fluid.position(s), fluid.velocity(s),
+                                                potentials_[std::size_t(id)].neighbours, dt, step,
+                                                std::uint32_t(id), k, fp_));
+            emitted_ += placed;
+            dropped_ += count - placed;
+        }
+    }
+
     // The first particle (lowest id) of this step whose density, velocity or position went
     // non-finite, by quantity; raised as NonFiniteError.
     void throw_if_nonfinite() {
@@ -386,12 +472,15 @@ private:
 
     std::vector<Maxima> thread_max_ = std::vector<Maxima>(std::size_t(omp_get_max_threads()));
     bool adaptive_;
+    bool foam_;     // the scene has foam: its pass after each step
+    bool normals_;  // a normal pass: surface tension or foam
     Real dt_now_ = 0, v2max_ = 0, a2max_ = 0;
     int limiter_ = kLimitMax;
 
     static constexpr std::uint32_t kNone = 0xffffffffu;
     std::uint32_t first_bad_[3] = {kNone, kNone, kNone};
     SimParams<Real> p_;
+    FoamParams<Real> fp_;
     double dt_;  // the scene's step in double, for the clock
     std::int64_t clock_steps_ = 0;  // the clock: time = clock_time_ + (steps_ - clock_steps_) dt
     double clock_time_ = 0.0;
@@ -402,6 +491,13 @@ private:
     std::vector<unsigned> keys_, fill_;
     std::vector<unsigned> cell_start_;
     BoundaryParticles<Real> boundary_;  // the obstacles' (empty without them)
+    // foam (empty without it): the diffuse particles; per fluid particle (id order) the last
+    // step's potentials, emission count and sorted slot; per diffuse particle, whether it lives on
+    std::vector<DiffuseParticle<Real>> diffuse_;
+    std::vector<FoamPotentials<Real>> potentials_;
+    std::vector<unsigned> counts_, slot_;
+    std::vector<unsigned char> alive_;
+    std::uint64_t emitted_ = 0, dropped_ = 0;
     std::int64_t steps_ = 0;
 };
 

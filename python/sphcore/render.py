@@ -13,6 +13,10 @@ exact per-fragment sphere depth) stays on, so where spheres intersect the nearer
 Sorting, not an order-independent method: "over" with alpha 0.2 is order dependent, and a sort
 gives the exact result from any view.
 
+Diffuse particles (a scene with foam, and only then): streaks added to the image (additive
+blending, no depth writes), stretched along their motion. Bubbles are drawn before the water, so
+that the water in front of them veils them; spray and foam after it, depth-tested against it.
+
 Contexts: headless EGL by default (`create_context`); a window passes its own (sphcore.window).
 """
 
@@ -30,6 +34,11 @@ GL_VERSION = 330  # what the shaders need: GLSL 3.30 core (gl_PointCoord, gl_Ver
 #: Direction towards the sun of the generated environment (world space, y up).
 SUN_DIRECTION = (0.55, 0.6, 0.58)
 OBSTACLE_COLOR = (0.72, 0.7, 0.66)  # a light stone grey
+# Diffuse particles (foam): brightness of spray, foam and bubbles, added to the image; the streak's
+# width [px] and the time over which a particle's motion stretches it [s].
+DIFFUSE_BRIGHTNESS = (0.55, 0.45, 0.25)
+DIFFUSE_WIDTH_PX = 3.0
+DIFFUSE_STRETCH_S = 0.01
 
 
 class RenderUnavailable(RuntimeError):
@@ -266,6 +275,41 @@ def context_info(ctx) -> dict:
 # The renderer
 
 
+class _InstanceBatch:
+    """A growing buffer of diffuse-particle records (3f position, 3f velocity, 1f kind), drawn as
+    instanced quads (a triangle strip of 4 corners) with `program`."""
+
+    RECORD = "3f 3f 1f/i"
+
+    def __init__(self, ctx, program):
+        import moderngl
+
+        self._mgl = moderngl
+        self.ctx, self.program = ctx, program
+        corners = np.array([[-1, -1], [1, -1], [-1, 1], [1, 1]], dtype=np.float32)
+        self.corners = ctx.buffer(corners.tobytes())
+        self.capacity = 0
+        self.vbo = self.vao = None
+
+    def render(self, records: np.ndarray) -> None:
+        n = len(records)
+        if n > self.capacity:
+            for b in (self.vao, self.vbo):
+                if b is not None:
+                    b.release()
+            self.capacity = max(1024, 1 << (n - 1).bit_length())
+            self.vbo = self.ctx.buffer(reserve=self.capacity * records.itemsize * records.shape[1], dynamic=True)
+            self.vao = self.ctx.vertex_array(self.program, [(self.corners, "2f", "in_corner"),
+                                                            (self.vbo, self.RECORD, "in_position", "in_velocity", "in_kind")])
+        self.vbo.write(records)
+        self.vao.render(self._mgl.TRIANGLE_STRIP, vertices=4, instances=n)
+
+    def release(self) -> None:
+        for b in (self.vao, self.vbo, self.corners):
+            if b is not None:
+                b.release()
+
+
 class Renderer:
     """Renders particle states of `scene` (its camera, light, water colour) into images.
 
@@ -313,6 +357,14 @@ class Renderer:
             self._obstacle_vbo = self.ctx.buffer(np.ascontiguousarray(vertices).tobytes())
             self._obstacle_vao = self.ctx.vertex_array(
                 self._obstacles, [(self._obstacle_vbo, "3f 3f", "in_position", "in_normal")])
+
+        # the scene's foam: a pass of its own, only where the scene has it (bubbles, the rest)
+        self._diffuse = None
+        self._diffuse_batches: tuple[_InstanceBatch, ...] = ()
+        if getattr(scene, "foam", None) is not None:
+            self._diffuse = self.ctx.program(vertex_shader=shader_source("diffuse.vert"),
+                                             fragment_shader=shader_source("diffuse.frag"))
+            self._diffuse_batches = (_InstanceBatch(self.ctx, self._diffuse), _InstanceBatch(self.ctx, self._diffuse))
 
         environment = environment if environment is not None else getattr(scene, "environment", None)
         faces = load_cubemap_images(environment) if environment else cubemap_faces(cubemap_size)
@@ -372,8 +424,50 @@ class Renderer:
             return foam_factor(velocities, densities, self.scene.rest_density)
         return np.zeros(n, dtype=np.float32)
 
-    def draw(self, positions, velocities=None, densities=None, foam=None, framebuffer=None) -> None:
-        """Draw one state into `framebuffer` (default: the renderer's own offscreen one)."""
+    def _diffuse_records(self, diffuse) -> tuple[np.ndarray, np.ndarray]:
+        """The diffuse particles as instance records (position, velocity, kind): bubbles, the rest."""
+        x = np.asarray(diffuse["positions"], dtype=np.float32).reshape(-1, 3)
+        v = np.asarray(diffuse["velocities"], dtype=np.float32).reshape(-1, 3)
+        kinds = np.asarray(diffuse["kinds"]).reshape(-1)
+        if v.shape != x.shape or kinds.shape != (len(x),):
+            raise ValueError(f"diffuse: positions {x.shape}, velocities {v.shape} and kinds {kinds.shape} must agree")
+        records = np.ascontiguousarray(np.concatenate([x, v, kinds[:, None].astype(np.float32)], axis=1))
+        bubble = kinds == 2
+        return records[bubble], records[~bubble]
+
+    def _draw_diffuse(self, batch: "_InstanceBatch", records, view, proj, w, h) -> None:
+        if len(records) == 0:
+            return
+        mgl, ctx, d = self._mgl, self.ctx, self._diffuse
+        d["view"].write(_gl(view))
+        d["projection"].write(_gl(proj))
+        d["viewport"].value = (float(w), float(h))
+        d["width"].value = DIFFUSE_WIDTH_PX
+        d["stretch_time"].value = DIFFUSE_STRETCH_S
+        d["kindBrightness"].value = DIFFUSE_BRIGHTNESS
+        ctx.enable(mgl.DEPTH_TEST | mgl.BLEND)
+        ctx.depth_func = "<"
+        ctx.depth_mask = False  # streaks add light; they hide nothing
+        ctx.blend_func = mgl.ONE, mgl.ONE
+        batch.render(records)
+        ctx.depth_mask = True
+        ctx.disable(mgl.DEPTH_TEST | mgl.BLEND)
+
+    def draw_solver(self, solver, framebuffer=None) -> None:
+        """Draw a solver's state: its particles and, in a scene with foam, its diffuse particles."""
+        diffuse = solver.diffuse() if self._diffuse is not None else None
+        self.draw(solver.positions, solver.velocities, solver.densities, framebuffer=framebuffer, diffuse=diffuse)
+
+    def render_solver(self, solver) -> np.ndarray:
+        """A solver's state as an image (draw_solver, then read)."""
+        self.draw_solver(solver)
+        return self.read()
+
+    def draw(self, positions, velocities=None, densities=None, foam=None, framebuffer=None, diffuse=None) -> None:
+        """Draw one state into `framebuffer` (default: the renderer's own offscreen one). diffuse: the
+        diffuse particles (Solver.diffuse(): positions, velocities, kinds), in a scene with foam."""
+        if diffuse is not None and self._diffuse is None:
+            raise ValueError(f"diffuse particles given, but scene {self.scene.name!r} has no foam")
         x = np.ascontiguousarray(np.asarray(positions, dtype=np.float32).reshape(-1, 3))
         n = len(x)
         f = self._foam(n, velocities, densities, foam)
@@ -407,7 +501,13 @@ class Renderer:
             ctx.depth_func = "<"
             self._obstacle_vao.render(mgl.TRIANGLES)
             ctx.disable(mgl.DEPTH_TEST)
+        rest = None
+        if diffuse is not None:
+            bubbles, rest = self._diffuse_records(diffuse)
+            self._draw_diffuse(self._diffuse_batches[0], bubbles, view, proj, w, h)  # behind the water's veil
         if n == 0:
+            if rest is not None:
+                self._draw_diffuse(self._diffuse_batches[1], rest, view, proj, w, h)
             return
 
         # Back-to-front order: depth along the view axis, quantised to 16 bits, stable radix sort.
@@ -442,6 +542,8 @@ class Renderer:
         ctx.blend_func = mgl.SRC_ALPHA, mgl.ONE_MINUS_SRC_ALPHA
         self._vao.render(mgl.POINTS, vertices=n)
         ctx.disable(mgl.DEPTH_TEST | mgl.BLEND)
+        if rest is not None:
+            self._draw_diffuse(self._diffuse_batches[1], rest, view, proj, w, h)  # spray and foam, on top
 
     def render(self, positions, velocities=None, densities=None, foam=None) -> np.ndarray:
         """One state as an image: uint8 array (height, width, 3), top row first.
@@ -468,7 +570,7 @@ class Renderer:
             return
         for r in (self._vao, self._vbo_pos, self._vbo_foam, self._ibo, self._background_vao,
                   self._skybox, self._particles, self._background, self._obstacle_vao, self._obstacle_vbo,
-                  self._obstacles):
+                  self._obstacles, *self._diffuse_batches, self._diffuse):
             if r is not None:
                 r.release()
         if self.fbo is not None:

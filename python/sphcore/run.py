@@ -336,8 +336,7 @@ class PanelRenderer:
         self.info = self.renderers[0].info
 
     def frame(self, panels: Panels) -> np.ndarray:
-        return np.concatenate([r.render(s.positions, s.velocities, s.densities)
-                               for r, s in zip(self.renderers, panels.solvers)], axis=1)
+        return np.concatenate([r.render_solver(s) for r, s in zip(self.renderers, panels.solvers)], axis=1)
 
     def release(self) -> None:
         for r in self.renderers:
@@ -347,7 +346,7 @@ class PanelRenderer:
 def _frame(renderer, solver) -> np.ndarray:
     if isinstance(renderer, PanelRenderer):
         return renderer.frame(solver)
-    return renderer.render(solver.positions, solver.velocities, solver.densities)
+    return renderer.render_solver(solver)
 
 
 def _run(args) -> int:

@@ -28,7 +28,8 @@ Schema (SI units). Top-level keys:
     effects                    the effects the scene simulates, from "gravity" (its parameter:
                                gravity), "viscosity" (viscosity), "artificial_viscosity"
                                (artificial_viscosity), "xsph" (xsph) and "surface_tension"
-                               (surface_tension), "obstacles" (the [[obstacle]] tables); the solver
+                               (surface_tension), "obstacles" (the [[obstacle]] tables), "foam" (the
+                               [foam] table; listed without one, its defaults); the solver
                                is compiled for each set, so an
                                effect that is not listed costs nothing. A parameter of an effect not
                                listed must be off (0). Without this field: the effects whose
@@ -60,6 +61,28 @@ Schema (SI units). Top-level keys:
     [[obstacle]]               static solid boxes and spheres (sphcore/obstacles.py says how)
     obstacle_spacing           spacing of the obstacles' boundary particles [m]; 0 (default): half
                                the smoothing radius
+    [foam]                     diffuse spray, foam and air bubbles (Ihmsen et al. 2012; core foam.hpp),
+                               emitted where the fluid traps air or breaks into crests and moves fast:
+        trapped_air            [min, max] of the trapped-air potential [m/s] (default [5, 20]):
+                               sum_j |v_ij| (1 - v^_ij . x^_ij) (1 - r_ij / h), ramped from 0 to 1
+        wave_crest             [min, max] of the wave-crest potential (default [2, 8]): the surface's
+                               convex curvature, sum_j (1 - n^_i . n^_j) (1 - r_ij / h), where it moves
+                               outwards
+        speed                  [min, max] speeds whose kinetic energies m v^2 / 2 ramp the emission
+                               from 0 to 1 [m/s] (default [0.5, 2])
+        trapped_air_rate, wave_crest_rate
+                               diffuse particles per second a fluid particle emits at full potential
+                               (defaults 2000, 2000), >= 0
+        lifetime               [min, max] [s] (default [1, 3]): each particle's, uniform between them
+        buoyancy, drag         a bubble's rise, -buoyancy g, and its pull towards the fluid's
+                               velocity, a fraction in [0, 1] per step (defaults 10, 0.5): their terminal
+                               speed relative to the fluid is buoyancy |g| time_step / drag
+        surface_normal_min     |n| (h sum_j m / rho_j grad W) from which a particle counts as at the
+                               surface, for the crests (default 0.2), > 0
+        spray_below, bubble_above
+                               fluid neighbours within h: fewer, spray (ballistic); more, a bubble;
+                               between, foam (carried by the surface) (defaults 6, 20)
+        capacity               diffuse particles at most (default 262144); beyond, none are emitted
     [[panel]]                  2 to 4 tables, each a set of changes to this scene (e.g. viscosity =
                                0.5): the CLI runs them side by side, left to right, in one video;
                                they share the clock, camera, light, particles and obstacles
@@ -102,12 +125,13 @@ EFFECTS = {
     "xsph": ("xsph", 0.0),
     "surface_tension": ("surface_tension", 0.0),
     "obstacles": ("obstacles", ()),
+    "foam": ("foam", None),
 }
-# Effects planned (issue 6) but not built in this version: asking for one is an error that says so.
-PLANNED_EFFECTS = ("foam",)
 
 
 def _is_off(value, off) -> bool:
+    if off is None:
+        return value is None
     try:
         return bool(np.all(np.asarray(value, dtype=float) == np.asarray(off, dtype=float)))
     except (TypeError, ValueError):
@@ -164,6 +188,32 @@ class Light:
 
 
 @dataclass(frozen=True)
+class Foam:
+    """The foam effect's parameters (the [foam] table; the module docstring says what each means)."""
+    trapped_air: tuple[float, float] = (5.0, 20.0)
+    wave_crest: tuple[float, float] = (2.0, 8.0)
+    speed: tuple[float, float] = (0.5, 2.0)
+    trapped_air_rate: float = 2000.0
+    wave_crest_rate: float = 2000.0
+    lifetime: tuple[float, float] = (1.0, 3.0)
+    buoyancy: float = 10.0
+    drag: float = 0.5
+    surface_normal_min: float = 0.2
+    spray_below: int = 6
+    bubble_above: int = 20
+    capacity: int = 262144
+
+    def to_core(self) -> "_core.FoamConfig":
+        c = _core.FoamConfig()
+        for f in dataclasses.fields(Foam):
+            setattr(c, f.name, getattr(self, f.name))
+        return c
+
+
+MAX_DIFFUSE = 2**28
+
+
+@dataclass(frozen=True)
 class Scene:
     name: str = "custom"
     description: str = ""
@@ -196,6 +246,7 @@ class Scene:
     blocks: tuple[Block, ...] = ()
     obstacles: tuple[_obstacles.Obstacle, ...] = ()
     obstacle_spacing: float = 0.0
+    foam: Foam | None = None  # None: no foam (unless effects lists it: then Foam())
     panels: tuple[dict, ...] = ()
     camera: Camera = field(default_factory=Camera)
     light: Light = field(default_factory=Light)
@@ -224,13 +275,15 @@ class Scene:
         lines = []
         for f in dataclasses.fields(Scene):
             value = getattr(self, f.name)
-            if f.name in ("blocks", "camera", "light", "obstacles", "panels"):
+            if f.name in ("blocks", "camera", "light", "obstacles", "panels", "foam"):
                 continue
             if f.name == "environment" and value == "":
                 continue
             lines.append(f"{f.name} = {_toml_value(value)}")
-        for name in ("camera", "light"):
+        for name in ("camera", "light", "foam"):
             sub = getattr(self, name)
+            if sub is None:
+                continue
             lines.append(f"\n[{name}]")
             lines += [f"{g.name} = {_toml_value(getattr(sub, g.name))}" for g in dataclasses.fields(sub)]
         for b in self.blocks:
@@ -351,6 +404,8 @@ def _from_mapping(table: dict, where: str) -> Scene:
                 kwargs[key] = _sub(Camera, value, "camera")
             elif key == "light":
                 kwargs[key] = _sub(Light, value, "light")
+            elif key == "foam" and value is not None:
+                kwargs[key] = _sub(Foam, value, "foam")
             else:
                 kwargs[key] = value
         kwargs["blocks"] = tuple(_block(b, i) for i, b in enumerate(blocks))
@@ -485,6 +540,8 @@ def _validate(s: Scene) -> None:
     if s.obstacle_spacing < 0:
         raise SceneError(f"field 'obstacle_spacing' must be >= 0 (0: half the smoothing radius), got {s.obstacle_spacing!r}")
     _set(s, "effects", _effects(s))
+    if "foam" in s.effects:
+        _set(s, "foam", _validate_foam(Foam() if s.foam is None else s.foam))
     for name in ("walls", "clamp_negative_pressure", "separate_coincident", "environment_reflections"):
         if not isinstance(getattr(s, name), bool):
             raise SceneError(f"field '{name}' must be true or false, got {getattr(s, name)!r}")
@@ -566,18 +623,61 @@ def _effects(s: Scene) -> tuple[str, ...]:
     if isinstance(listed, str) or not isinstance(listed, (list, tuple)):
         raise SceneError(f"field 'effects' must be a list of effect names, got {listed!r}")
     for e in listed:
-        if e in PLANNED_EFFECTS:
-            raise SceneError(f"field 'effects': the effect {e!r} is not built in this version of sphcore "
-                             f"(built: {', '.join(EFFECTS)})")
         if e not in EFFECTS:
             raise SceneError(f"field 'effects': unknown effect {e!r}; allowed: {', '.join(EFFECTS)}")
         if list(listed).count(e) > 1:
             raise SceneError(f"field 'effects' lists {e!r} twice")
+    if "foam" not in listed and s.foam is not None:
+        raise SceneError("the [foam] table belongs to the effect 'foam', which field 'effects' does not list: "
+                         "add 'foam' to effects, or remove the [foam] table")
     for e, (param, off) in EFFECTS.items():
         if e not in listed and not _is_off(getattr(s, param), off):
             raise SceneError(f"field '{param}' = {getattr(s, param)!r} belongs to the effect {e!r}, which field "
                              f"'effects' does not list: add {e!r} to effects, or set {param} to {off!r}")
     return tuple(e for e in EFFECTS if e in listed)
+
+
+def _range(v, name: str, lowest: float, strict: bool) -> tuple[float, float]:
+    """[min, max] with lowest <= min and min < max (strict) or min <= max."""
+    if isinstance(v, (str, bytes)) or not hasattr(v, "__len__") or len(v) != 2:
+        raise SceneError(f"field '{name}' must be a list [min, max] of 2 numbers, got {v!r}")
+    lo, hi = (_number(x, f"{name}[{i}]") for i, x in enumerate(v))
+    if lo < lowest or (hi <= lo if strict else hi < lo):
+        order = "min < max" if strict else "min <= max"
+        bound = "min > 0" if lowest > 0 else f"min >= {lowest:g}"
+        raise SceneError(f"field '{name}' must be [min, max] with {bound} and {order}, got {list(v)!r}")
+    return lo, hi
+
+
+def _integer(v, name: str, lo: int, hi: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
+        raise SceneError(f"field '{name}' must be an integer in [{lo}, {hi}], got {v!r}")
+    return int(v)
+
+
+def _validate_foam(f: Foam) -> Foam:
+    """The [foam] table checked field by field (a new Foam: the scene's own may be shared)."""
+    if not isinstance(f, Foam):
+        raise SceneError(f"field 'foam' must be a table, got {f!r}")
+    out = {}
+    for name in ("trapped_air", "wave_crest", "speed"):
+        out[name] = _range(getattr(f, name), f"foam.{name}", 0.0, strict=True)
+    lo, hi = _range(f.lifetime, "foam.lifetime", 0.0, strict=False)
+    if lo <= 0:
+        raise SceneError(f"field 'foam.lifetime' must be [min, max] with min > 0 and min <= max, got {list(f.lifetime)!r}")
+    out["lifetime"] = (lo, hi)
+    for name in ("trapped_air_rate", "wave_crest_rate", "buoyancy"):
+        out[name] = _number(getattr(f, name), f"foam.{name}")
+        if out[name] < 0:
+            raise SceneError(f"field 'foam.{name}' must be >= 0, got {getattr(f, name)!r}")
+    out["drag"] = _number(f.drag, "foam.drag")
+    if not 0.0 <= out["drag"] <= 1.0:
+        raise SceneError(f"field 'foam.drag' must be in [0, 1] (a fraction per step), got {f.drag!r}")
+    out["surface_normal_min"] = _positive(f.surface_normal_min, "foam.surface_normal_min")
+    out["spray_below"] = _integer(f.spray_below, "foam.spray_below", 0, 10**6)
+    out["bubble_above"] = _integer(f.bubble_above, "foam.bubble_above", out["spray_below"], 10**6)
+    out["capacity"] = _integer(f.capacity, "foam.capacity", 1, MAX_DIFFUSE)
+    return Foam(**out)
 
 
 def _validate_environment(s: Scene) -> None:

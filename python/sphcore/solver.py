@@ -13,7 +13,10 @@ from .errors import BackendError, SceneError, SimulationError
 from .obstacles import boundary_particles
 from .scene import Scene, load_scene, scene_from_toml
 
-CHECKPOINT_FORMAT = 1
+CHECKPOINT_FORMAT = 2  # 2: with the diffuse particles (foam)
+
+# the diffuse particles' classes (core foam.hpp: DiffuseKind), by their kind value
+DIFFUSE_KINDS = ("spray", "foam", "bubble")
 
 BACKENDS = ("cpu", "cuda", "auto")
 
@@ -43,6 +46,8 @@ def _config(scene: Scene) -> "_core.SceneConfig":
     c.effects = sum(_core.EFFECT_BITS[e] for e in scene.effects if e in _core.EFFECT_BITS)
     c.obstacles = [o.to_core() for o in scene.obstacles]
     c.boundary_particles = boundary_particles(scene.obstacles, scene.obstacle_spacing or 0.5 * scene.smoothing_radius)
+    if scene.foam is not None:
+        c.foam = scene.foam.to_core()
     return c
 
 
@@ -237,6 +242,52 @@ class Solver:
     def pressures(self) -> np.ndarray:
         return self._core.read("pressures")
 
+    # --- foam (a scene with the effect "foam") --------------------------------------------------
+    @property
+    def n_diffuse(self) -> int:
+        """Diffuse (spray, foam, bubble) particles now; 0 in a scene without foam."""
+        return self._core.n_diffuse
+
+    def diffuse(self) -> dict:
+        """The diffuse particles: positions and velocities (n, 3), lifetimes left [s] (n,), and
+        kinds (n,) (0 spray, 1 foam, 2 bubble: DIFFUSE_KINDS), in the solver's precision (kinds int8)."""
+        d = self._core.read_diffuse()
+        return {"positions": d[:, 0:3].copy(), "velocities": d[:, 4:7].copy(), "lifetimes": d[:, 3].copy(),
+                "kinds": d[:, 7].astype(np.int8)}
+
+    def set_diffuse(self, positions, velocities, lifetimes, kinds) -> None:
+        """Replace the diffuse particles (a scene with foam): positions and velocities (n, 3),
+        lifetimes (n,) > 0 [s], kinds (n,) in 0..2; n may be 0 (none), at most the foam's capacity."""
+        if self.scene.foam is None:
+            raise ValueError(f"scene {self.scene.name!r} has no foam: its effects do not list 'foam'")
+        lifetimes = np.asarray(lifetimes, dtype=np.float64)
+        kinds = np.asarray(kinds)
+        n = len(lifetimes)
+        if lifetimes.shape != (n,) or kinds.shape != (n,):
+            raise ValueError(f"lifetimes and kinds must have shape (n,), got {lifetimes.shape} and {kinds.shape}")
+        if n and not (np.isfinite(lifetimes).all() and (lifetimes > 0).all()):
+            raise ValueError("lifetimes must be finite and > 0")
+        if n and not (np.issubdtype(kinds.dtype, np.integer) and ((kinds >= 0) & (kinds < len(DIFFUSE_KINDS))).all()):
+            raise ValueError(f"kinds must be integers in 0..{len(DIFFUSE_KINDS) - 1} ({', '.join(DIFFUSE_KINDS)})")
+        if n > self.scene.foam.capacity:
+            raise ValueError(f"{n} diffuse particles given; the scene's foam.capacity is {self.scene.foam.capacity}")
+        state = np.zeros((n, 8), dtype=self._dtype)
+        if n:
+            state[:, 0:3] = _state_array(positions, "positions", self._dtype, n)
+            state[:, 4:7] = _state_array(velocities, "velocities", self._dtype, n)
+            state[:, 3] = lifetimes
+            state[:, 7] = kinds
+        self._core.set_diffuse(state)
+
+    def foam_potentials(self) -> dict:
+        """Each fluid particle's foam potentials of the last step (particle order): trapped_air [m/s],
+        wave_crest, kinetic_energy [J] (before the thresholds), and neighbours (fluid within h)."""
+        if self.scene.foam is None:
+            raise ValueError(f"scene {self.scene.name!r} has no foam: its effects do not list 'foam'")
+        u = self._core.read_foam_potentials()
+        return {"trapped_air": u[:, 0].copy(), "wave_crest": u[:, 1].copy(), "kinetic_energy": u[:, 2].copy(),
+                "neighbours": u[:, 3].astype(np.int64)}
+
     @property
     def time(self) -> float:
         return self._core.time
@@ -268,6 +319,7 @@ class Solver:
             with os.fdopen(fd, "wb") as f:
                 np.savez(f, format=CHECKPOINT_FORMAT, scene=self.scene.to_toml(), backend=self.backend,
                          positions=self.positions, velocities=self.velocities,
+                         diffuse=self._core.read_diffuse(),
                          steps=np.int64(self.steps), time=np.float64(self.time))
                 f.flush()
                 os.fsync(f.fileno())
@@ -289,6 +341,7 @@ class Solver:
                     raise ValueError(f"checkpoint {path!r} has format {fmt}; this sphcore reads format {CHECKPOINT_FORMAT}")
                 scene = scene_from_toml(str(data["scene"]), where=f"checkpoint {path}")
                 x, v = data["positions"], data["velocities"]
+                diffuse = data["diffuse"]
                 steps, time = int(data["steps"]), float(data["time"])
         except (OSError, KeyError, ValueError) as e:
             if isinstance(e, SceneError):
@@ -296,6 +349,8 @@ class Solver:
             raise ValueError(f"{path!r} is not a readable sphcore checkpoint: {e}") from None
         sim = cls(scene, backend=backend, positions=x, velocities=v)
         sim._core.set_clock(steps, time)
+        if len(diffuse):
+            sim.set_diffuse(diffuse[:, 0:3], diffuse[:, 4:7], diffuse[:, 3], diffuse[:, 7].astype(np.int64))
         return sim
 
     def memory(self) -> dict:
@@ -325,7 +380,16 @@ class Solver:
             "potential_energy": float(-m * (x @ g).sum()),
             "momentum": (m * v.sum(axis=0)).tolist(),
             "finite": bool(np.isfinite(x).all() and np.isfinite(v).all() and np.isfinite(rho).all()),
+            **self._foam_stats(),
         }
+
+    def _foam_stats(self) -> dict:
+        if self.scene.foam is None:
+            return {}
+        kinds = self._core.read_diffuse()[:, 7].astype(np.int64)
+        emitted, dropped = self._core.foam_counts
+        return {"diffuse": {k: int((kinds == i).sum()) for i, k in enumerate(DIFFUSE_KINDS)},
+                "diffuse_emitted": int(emitted), "diffuse_dropped": int(dropped)}
 
     def __repr__(self) -> str:
         return (f"Solver(scene={self.scene.name!r}, backend={self.backend!r}, precision={self.precision!r}, "

@@ -152,7 +152,7 @@ def run_window(solver, plan, radius=None) -> int:
             state["step"] = False
             renderer.resize(glfw.get_framebuffer_size(win))
             renderer.camera = orbit.camera()
-            renderer.draw(solver.positions, solver.velocities, solver.densities, framebuffer=ctx.screen)
+            renderer.draw_solver(solver, framebuffer=ctx.screen)
             frames += 1
             last = plan.frames is not None and frames >= plan.frames
             if state["shot"] or last:

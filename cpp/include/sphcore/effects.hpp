@@ -16,8 +16,13 @@ enum Effect : unsigned {
     kXsph = 1u << 2,                  // Monaghan 1989
     kSurfaceTension = 1u << 3,        // Akinci et al. 2013: cohesion and curvature (a normal pass)
     kObstacles = 1u << 4,             // Akinci et al. 2012 boundary particles, and no entry
+    kFoam = 1u << 5,                  // Ihmsen et al. 2012 diffuse particles (foam.hpp)
 };
+// The effects that are terms of the fluid's loops: the kernels are instantiated for each mask of
+// them. Foam is a pass of its own after the fluid's (foam.hpp), which the solvers create only for a
+// scene with foam: it doubles no kernel.
 constexpr unsigned kAllEffects = kViscosity | kArtificialViscosity | kXsph | kSurfaceTension | kObstacles;
+constexpr unsigned kPassEffects = kFoam;
 
 SPH_HD constexpr bool has(unsigned effects, Effect e) { return (effects & e) != 0; }
 

@@ -23,6 +23,21 @@ struct ObstacleShape {
 };
 constexpr int kMaxObstacles = 16;
 
+// Foam's parameters (foam.hpp; python/sphcore/scene.py's [foam] table says what each means).
+struct FoamConfig {
+    double trapped_air[2] = {5.0, 20.0};   // [m/s]
+    double wave_crest[2] = {2.0, 8.0};     // [1]
+    double speed[2] = {0.5, 2.0};          // kinetic energy's thresholds, as speeds [m/s]
+    double trapped_air_rate = 2000.0;      // [1/s]
+    double wave_crest_rate = 2000.0;       // [1/s]
+    double lifetime[2] = {1.0, 3.0};       // [s]
+    double buoyancy = 10.0;
+    double drag = 0.5;
+    double surface_normal_min = 0.2;
+    int spray_below = 6, bubble_above = 20;
+    unsigned capacity = 1u << 18;
+};
+
 // What the Python scene hands to a backend (SI units, always double).
 struct SceneConfig {
     double rest_density = 1000.0;   // rho0 [kg/m^3]
@@ -43,6 +58,7 @@ struct SceneConfig {
     unsigned effects = 1;                  // effects.hpp's mask (default: viscosity, the seed's)
     std::vector<ObstacleShape> obstacles;  // at most kMaxObstacles; no fluid particle enters one
     std::vector<double> boundary_particles;  // 3 per particle: the obstacles' sampled surfaces
+    FoamConfig foam;                       // used when effects has kFoam
     bool adaptive = false;                 // time step from the limits below (time_step is then the largest)
     double cfl_factor = 0.4;               // dt <= cfl_factor h / (c + v_max)
     double viscous_factor = 0.125;         // dt <= viscous_factor h^2 rho0 / mu

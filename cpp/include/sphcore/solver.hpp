@@ -62,17 +62,32 @@ public:
     virtual int last_limiter() const = 0;
     // Memory the backend holds, by purpose ("state", "sort", "grid"), in bytes.
     virtual std::vector<std::pair<std::string, std::size_t>> memory() const = 0;
+
+    // Foam (foam.hpp), in a scene with it; without, there are no diffuse particles and the setters throw.
+    // The diffuse particles, kDiffuseValues values each of the solver's precision: x, y, z, lifetime,
+    // vx, vy, vz, kind (DiffuseKind), in their order (survivors first, then the newest by parent id).
+    virtual std::size_t n_diffuse() const { return 0; }
+    virtual void read_diffuse(void* /*dst*/) const {}
+    virtual void set_diffuse(const void* /*src*/, std::size_t /*n*/) { throw std::invalid_argument(kNoFoam); }
+    // Each fluid particle's potentials of the last step (id order, kPotentialValues values each: trapped
+    // air, wave crest, kinetic energy, neighbours), and the diffuse particles emitted and dropped (the
+    // capacity full) since the solver was made.
+    virtual void read_foam_potentials(void* /*dst*/) const { throw std::invalid_argument(kNoFoam); }
+    virtual std::pair<std::uint64_t, std::uint64_t> foam_counts() const { return {0, 0}; }
+    static constexpr int kDiffuseValues = 8, kPotentialValues = 4;
+    static constexpr const char* kNoFoam = "the scene has no foam (its effects do not list \"foam\")";
 };
 
 // A backend's solver in the scene's precision and for its effect mask (effects.hpp):
-// Backend<float or double, mask>. Every mask up to kAllEffects is instantiated (all are reachable).
+// Backend<float or double, mask>, the mask without the pass effects (foam), which the solver runs
+// by the scene's bit. Every mask up to kAllEffects is instantiated (all are reachable).
 template <template <class, unsigned> class Backend, unsigned Effects = 0>
 std::unique_ptr<Solver> make_for_effects(const SceneConfig& scene, Precision precision, const void* positions,
                                          const void* velocities, std::size_t n) {
     if constexpr (Effects > kAllEffects) {
         throw std::invalid_argument("unknown effects in the scene's mask: " + std::to_string(scene.effects));
     } else {
-        if (scene.effects != Effects)
+        if ((scene.effects & ~kPassEffects) != Effects)
             return make_for_effects<Backend, Effects + 1>(scene, precision, positions, velocities, n);
         if (precision == Precision::Float32)
             return std::make_unique<Backend<float, Effects>>(scene, static_cast<const float*>(positions),
