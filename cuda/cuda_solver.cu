@@ -377,16 +377,28 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
 
 // --- foam (foam.hpp) --------------------------------------------------------------------------
 
-// The sorted fluid as foam.hpp reads it; sv.w holds 1 / rho, ignored here.
+// The sorted fluid as foam.hpp's advection reads it; sv.w holds 1 / rho, ignored here.
 template <class Real>
 struct DeviceFluid {
     const Real4<Real>* __restrict__ x;
     const Real4<Real>* __restrict__ v;
-    const Real4<Real>* __restrict__ n;
     SPH_HD Vec3<Real> position(unsigned j) const { const Real4<Real> a = x[j]; return {a.x, a.y, a.z}; }
     SPH_HD Vec3<Real> velocity(unsigned j) const { const Real4<Real> a = v[j]; return {a.x, a.y, a.z}; }
-    SPH_HD Vec3<Real> normal(unsigned j) const { const Real4<Real> a = n[j]; return {a.x, a.y, a.z}; }
 };
+
+template <class Real>
+SPH_HD inline Vec3<Real> xyz(const Real4<Real>& a) { return {a.x, a.y, a.z}; }
+
+// Per sorted fluid particle: its outward unit normal (foam.hpp) from the surface normal.
+template <class Real>
+__global__ void outward_normals(const Real4<Real>* __restrict__ sn, Real4<Real>* __restrict__ un, unsigned n,
+                                FoamParams<Real> f) {
+    wait_for_previous_kernel(false);
+    const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
+    if (i >= n) return;
+    const Vec3<Real> u = outward_unit_normal(xyz(sn[i]), f);
+    un[i] = {u.x, u.y, u.z, Real(0)};
+}
 
 // A diffuse particle in two 4-vectors: (x, lifetime) and (v, kind).
 template <class Real>
@@ -408,17 +420,30 @@ struct FoamCounters {
     unsigned long long emitted, dropped;
 };
 
-// Per sorted fluid particle: its potentials and emission count, both by particle id.
+// Per sorted fluid particle (one thread, all its partials): its potentials and emission count,
+// both by particle id. un: the outward unit normals.
 template <class Real>
-__global__ void foam_potentials_kernel(DeviceFluid<Real> fluid, const unsigned* __restrict__ cell_start,
+__global__ void foam_potentials_kernel(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv,
+                                       const Real4<Real>* __restrict__ un, const unsigned* __restrict__ cell_start,
                                        const unsigned* __restrict__ sorted_ids, FoamPotentials<Real>* __restrict__ potentials,
                                        unsigned* __restrict__ counts, const DeviceClock<Real>* __restrict__ clock,
                                        unsigned n, SimParams<Real> p, FoamParams<Real> f) {
     wait_for_previous_kernel(false);
-    const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
-    if (i >= n) return;
+    const ParticleThreads<1> t;
+    if (t.particle >= n) return;
+    const unsigned i = t.particle;
+    const Real4<Real> xi = sx[i], vi = sv[i];
+    const Vec3<Real> ni = xyz(un[i]);
+    Real trapped[kSumLanes] = {}, crest[kSumLanes] = {}, count[kSumLanes] = {};
+    for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
+        t.for_each_neighbour(b, e, [&](unsigned j, unsigned k) {
+            const Real4<Real> xj = sx[j], vj = sv[j];
+            accumulate_foam_pair(trapped[k], crest[k], count[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vi.x - vj.x,
+                                 vi.y - vj.y, vi.z - vj.z, ni, xyz(un[j]), p, f);
+        });
+    });
     const unsigned id = sorted_ids[i];
-    const FoamPotentials<Real> u = foam_potentials(i, fluid, cell_start, p, f);
+    const FoamPotentials<Real> u = foam_potentials(t.fold(trapped), t.fold(crest), t.fold(count), xyz(vi), ni, p);
     potentials[id] = u;
     counts[id] = emission_count(u, clock->step_dt, clock->steps, id, f);
 }
@@ -602,7 +627,8 @@ public:
                                  sort_temp_.size();
         const std::size_t foam = (diffuse_.size() + diffuse_moved_.size()) * sizeof(DiffuseSlot<Real>) +
                                  (keep_.size() + keep_at_.size() + counts_.size() + emit_at_.size()) * sizeof(unsigned) +
-                                 potentials_.size() * sizeof(FoamPotentials<Real>) + scan_temp_.size();
+                                 potentials_.size() * sizeof(FoamPotentials<Real>) + un_.size() * sizeof(Real4<Real>) +
+                                 scan_temp_.size();
         return {{"state", state}, {"sort", sort}, {"grid", cell_start_.size() * sizeof(unsigned)},
                 {"obstacles", bx_.size() * sizeof(Real4<Real>) + boundary_start_.size() * sizeof(unsigned)},
                 {"foam", foam}};
@@ -656,6 +682,7 @@ private:
             sn_.allocate(normals_ ? n : 0);
             if (foam_) {
                 potentials_.allocate(n);
+                un_.allocate(n);
                 CUDA_CHECK(cudaMemset(potentials_.get(), 0, n * sizeof(FoamPotentials<Real>)));
                 counts_.allocate(n);
                 emit_at_.allocate(n);
@@ -789,9 +816,10 @@ private:
     // particles moved and compacted, the new ones appended (the scans give each its slot).
     void enqueue_foam() {
         const unsigned n = unsigned(n_), capacity = fp_.capacity;
-        const DeviceFluid<Real> fluid{sx_.get(), sv_.get(), sn_.get()};
-        launch_after_previous(foam_potentials_kernel<Real>, blocks_for(n), fluid, cell_start_.get(), ids_out_.get(),
-                              potentials_.get(), counts_.get(), clock_.get(), n, p_, fp_);
+        const DeviceFluid<Real> fluid{sx_.get(), sv_.get()};
+        launch_after_previous(outward_normals<Real>, blocks_for(n), sn_.get(), un_.get(), n, fp_);
+        launch_after_previous(foam_potentials_kernel<Real>, blocks_for(n), sx_.get(), sv_.get(), un_.get(),
+                              cell_start_.get(), ids_out_.get(), potentials_.get(), counts_.get(), clock_.get(), n, p_, fp_);
         launch_after_previous(advect_diffuse_kernel<Real>, blocks_for(capacity), diffuse_.get(), diffuse_moved_.get(),
                               keep_.get(), fluid, cell_start_.get(), foam_counters_.get(), clock_.get(), capacity, p_, fp_);
         std::size_t bytes = scan_temp_.size();
@@ -912,13 +940,15 @@ private:
     DeviceBuffer<unsigned char> sort_temp_;
     // foam (empty without it): the diffuse particles and their moved copies, whether each lives on
     // and its slot among the survivors; per fluid particle (id order) its potentials, emission
-    // count and first slot among the new; the counters, and the scans' scratch
+    // count and first slot among the new, and (cell order) its outward unit normal; the
+    // counters, and the scans' scratch
     bool foam_;
     bool normals_;  // a normal pass: surface tension or foam
     FoamParams<Real> fp_;
     DeviceBuffer<DiffuseSlot<Real>> diffuse_, diffuse_moved_;
     DeviceBuffer<unsigned> keep_, keep_at_, counts_, emit_at_;
     DeviceBuffer<FoamPotentials<Real>> potentials_;
+    DeviceBuffer<Real4<Real>> un_;  // outward unit normals (cell order)
     DeviceBuffer<FoamCounters> foam_counters_;
     DeviceBuffer<unsigned char> scan_temp_;
 };

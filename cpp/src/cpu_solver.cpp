@@ -103,6 +103,7 @@ public:
                 {"grid", cell_start_.size() * sizeof(unsigned)},
                 {"obstacles", boundary_.size() * 4 * sizeof(Real) + boundary_.cell_start.size() * sizeof(unsigned)},
                 {"foam", diffuse_.capacity() * sizeof(DiffuseParticle<Real>) + potentials_.size() * sizeof(FoamPotentials<Real>) +
+                             std::size_t(unx_.size()) * 3 * sizeof(Real) +
                              (counts_.size() + slot_.size()) * sizeof(unsigned) + alive_.size()}};
     }
 
@@ -152,6 +153,7 @@ private:
         for (Column* c : {&x_, &y_, &z_, &vx_, &vy_, &vz_, &sx_, &sy_, &sz_, &svx_, &svy_, &svz_, &rho_, &inv_rho_, &prs_})
             c->resize(m);
         for (Column* c : {&snx_, &sny_, &snz_}) c->resize(normals_ ? m : 0);
+        for (Column* c : {&unx_, &uny_, &unz_}) c->resize(foam_ ? m : 0);
         if (foam_) {
             potentials_.assign(n, FoamPotentials<Real>{});
             counts_.assign(n, 0u);
@@ -328,6 +330,50 @@ private:
         }
     }
 
+    // Foam's potentials (foam.hpp) and emission counts of the particles first..last of cell (cx, cy, cz).
+    void foam_block(int cx, int cy, int cz, unsigned first, unsigned last, Real dt, std::uint64_t step) {
+        const Real *X = sx_.data(), *Y = sy_.data(), *Z = sz_.data();
+        const Real *VX = svx_.data(), *VY = svy_.data(), *VZ = svz_.data();
+        const Real *NX = unx_.data(), *NY = uny_.data(), *NZ = unz_.data();
+        const SimParams<Real> p = p_;
+        const FoamParams<Real> f = fp_;
+        Real xi[kLanes], yi[kLanes], zi[kLanes], vxi[kLanes], vyi[kLanes], vzi[kLanes], nxi[kLanes], nyi[kLanes],
+            nzi[kLanes];
+        Partials trapped, crest, count;
+        for (int k = 0; k < kLanes; ++k) {
+            const unsigned i = std::min(first + unsigned(k), last);
+            xi[k] = X[i]; yi[k] = Y[i]; zi[k] = Z[i];
+            vxi[k] = VX[i]; vyi[k] = VY[i]; vzi[k] = VZ[i];
+            nxi[k] = NX[i]; nyi[k] = NY[i]; nzi[k] = NZ[i];
+        }
+        const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, cell_start_.data());
+        for (unsigned q = 0; q < kSumLanes; ++q) {
+            Real tq[kLanes] = {}, cq[kLanes] = {}, nq[kLanes] = {};
+            for (int r = 0; r < rows.count; ++r)
+                for (unsigned j = first_in_lane(rows.begin[r], q); j < rows.end[r]; j += kSumLanes) {
+                    const Real xj = X[j], yj = Y[j], zj = Z[j], vxj = VX[j], vyj = VY[j], vzj = VZ[j];
+                    const Vec3<Real> nj{NX[j], NY[j], NZ[j]};
+#pragma omp simd
+                    for (int k = 0; k < kLanes; ++k)
+                        accumulate_foam_pair(tq[k], cq[k], nq[k], xi[k] - xj, yi[k] - yj, zi[k] - zj, vxi[k] - vxj,
+                                             vyi[k] - vyj, vzi[k] - vzj, Vec3<Real>{nxi[k], nyi[k], nzi[k]}, nj, p, f);
+                }
+            std::copy(tq, tq + kLanes, trapped[q]);
+            std::copy(cq, cq + kLanes, crest[q]);
+            std::copy(nq, nq + kLanes, count[q]);
+        }
+        for (Partials* s : {&trapped, &crest, &count}) fold_partials(*s);
+        for (unsigned i = first; i <= last; ++i) {
+            const int k = int(i - first);
+            const std::uint32_t id = order_[i];
+            const FoamPotentials<Real> u = foam_potentials(trapped[0][k], crest[0][k], count[0][k],
+                                                           Vec3<Real>{VX[i], VY[i], VZ[i]}, Vec3<Real>{NX[i], NY[i], NZ[i]}, p);
+            potentials_[id] = u;
+            counts_[id] = emission_count(u, dt, step, id, f);
+            slot_[id] = i;
+        }
+    }
+
     // Forces on the particles first..last of cell (cx, cy, cz), then their integration.
     void force_block(int cx, int cy, int cz, unsigned first, unsigned last, Maxima& maxima) {
         const Real *X = sx_.data(), *Y = sy_.data(), *Z = sz_.data();
@@ -402,28 +448,26 @@ private:
         }
     }
 
-    // The sorted fluid of this step, as foam.hpp reads it.
+    // The sorted fluid of this step, as foam.hpp's advection reads it.
     struct FluidView {
-        const Real *x, *y, *z, *vx, *vy, *vz, *nx, *ny, *nz;
+        const Real *x, *y, *z, *vx, *vy, *vz;
         Vec3<Real> position(unsigned j) const { return {x[j], y[j], z[j]}; }
         Vec3<Real> velocity(unsigned j) const { return {vx[j], vy[j], vz[j]}; }
-        Vec3<Real> normal(unsigned j) const { return {nx[j], ny[j], nz[j]}; }
     };
 
     // Foam's pass (foam.hpp) on this step's start state; `step` numbers this step from 1.
     void foam_step(Real dt, std::uint64_t step) {
-        const FluidView fluid{sx_.data(),  sy_.data(),  sz_.data(),  svx_.data(), svy_.data(),
-                              svz_.data(), snx_.data(), sny_.data(), snz_.data()};
+        const FluidView fluid{sx_.data(), sy_.data(), sz_.data(), svx_.data(), svy_.data(), svz_.data()};
         const unsigned* start = cell_start_.data();
         const std::int64_t n = std::int64_t(order_.size());
 #pragma omp parallel for schedule(static)
         for (std::int64_t s = 0; s < n; ++s) {
-            const std::uint32_t id = order_[std::size_t(s)];
-            const FoamPotentials<Real> u = foam_potentials(unsigned(s), fluid, start, p_, fp_);
-            potentials_[id] = u;
-            counts_[id] = emission_count(u, dt, step, id, fp_);
-            slot_[id] = unsigned(s);
+            const Vec3<Real> u = outward_unit_normal(Vec3<Real>{snx_[s], sny_[s], snz_[s]}, fp_);
+            unx_[s] = u.x; uny_[s] = u.y; unz_[s] = u.z;
         }
+        for_each_lane_block([this, dt, step](int cx, int cy, int cz, unsigned first, unsigned last) {
+            foam_block(cx, cy, cz, first, last, dt, step);
+        });
         const std::int64_t m = std::int64_t(diffuse_.size());
         alive_.resize(diffuse_.size());
 #pragma omp parallel for schedule(static)
@@ -487,6 +531,7 @@ private:
     Column x_, y_, z_, vx_, vy_, vz_;                           // state, particle-id order
     Column sx_, sy_, sz_, svx_, svy_, svz_, rho_, inv_rho_, prs_;  // cell order, this step
     Column snx_, sny_, snz_;                                    // surface normals (cell order), if any
+    Column unx_, uny_, unz_;                                    // foam: outward unit normals (cell order)
     std::vector<std::uint32_t> order_;                          // cell-order slot -> particle id
     std::vector<unsigned> keys_, fill_;
     std::vector<unsigned> cell_start_;

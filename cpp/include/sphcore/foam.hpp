@@ -3,14 +3,15 @@
 // A pass of its own after the fluid's step, not a term of the fluid's loops: the diffuse particles
 // do not act on the fluid. The backends run it only when the scene has foam (effects.hpp: kFoam),
 // on the step's start state (the sorted fluid and its grid), in this order:
-//   1. each fluid particle's potentials (foam_potentials) and how many diffuse particles it emits
-//      this step (emission_count);
+//   1. each fluid particle's outward unit normal, then its potentials (accumulate_foam_pair over
+//      its neighbours, foam_potentials) and how many diffuse particles it emits (emission_count);
 //   2. each diffuse particle classified by its fluid neighbours and moved (advect_diffuse);
 //      those whose lifetime is over are dropped, the rest kept in order;
 //   3. the new ones appended in parent id order, k-th of parent i from emit_diffuse (up to the
 //      scene's capacity; the rest are counted as dropped).
 // Random numbers come from a hash of (step, parent id, k, draw), and every sum runs in grid.hpp's
-// order: the two backends emit and move the same particles, bit for bit.
+// order (the partial of neighbour j is j % kSumLanes): the two backends emit and move the same
+// particles, bit for bit.
 #pragma once
 
 #include <cstdint>
@@ -109,7 +110,7 @@ struct FoamPotentials {
     int neighbours;
 };
 
-// The outward unit normal of effects.hpp's n, or 0 below the surface threshold.
+// The outward unit normal of effects.hpp's n, or 0 below the surface threshold (once per particle).
 template <class Real>
 SPH_HD inline Vec3<Real> outward_unit_normal(Vec3<Real> n, const FoamParams<Real>& f) {
     const Real len = sph_sqrt(dot(n, n));
@@ -118,47 +119,36 @@ SPH_HD inline Vec3<Real> outward_unit_normal(Vec3<Real> n, const FoamParams<Real
     return {s * n.x, s * n.y, s * n.z};
 }
 
-// Fluid: the sorted fluid, with position(j), velocity(j) and normal(j) (effects.hpp's n).
-template <class Real, class Fluid>
-SPH_HD inline FoamPotentials<Real> foam_potentials(unsigned i, const Fluid& fluid, const unsigned* cell_start,
-                                                   const SimParams<Real>& p, const FoamParams<Real>& f) {
-    const Vec3<Real> xi = fluid.position(i), vi = fluid.velocity(i);
-    const Vec3<Real> ni = outward_unit_normal(fluid.normal(i), f);
-    const bool surface = dot(ni, ni) > Real(0);
-    Real ta[kSumLanes] = {}, wc[kSumLanes] = {};
-    int neighbours = 0;
-    for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
-        for (unsigned j = b; j < e; ++j) {
-            const Vec3<Real> xj = fluid.position(j);
-            const Real dx = xi.x - xj.x, dy = xi.y - xj.y, dz = xi.z - xj.z;
-            const Real r2 = norm2(dx, dy, dz);
-            if (!(r2 < p.kernel.h2)) continue;
-            ++neighbours;
-            if (r2 < p.kernel.min_r2) continue;  // i itself, or coincident: no direction
-            const Real r = sph_sqrt(r2);
-            const Real w = foam_weight(r2, r, p, f);
-            const unsigned q = j & (kSumLanes - 1);
-            const Vec3<Real> vj = fluid.velocity(j);
-            const Real wx = vi.x - vj.x, wy = vi.y - vj.y, wz = vi.z - vj.z;
-            const Real speed = sph_sqrt(norm2(wx, wy, wz));
-            // |v_ij| (1 - v^_ij . x^_ij) = |v_ij| - v_ij . x_ij / r
-            ta[q] = sph_fma(speed - dot3(wx, wy, wz, dx, dy, dz) / r, w, ta[q]);
-            if (surface && dot3(-dx, -dy, -dz, ni.x, ni.y, ni.z) < Real(0)) {
-                const Vec3<Real> nj = outward_unit_normal(fluid.normal(j), f);
-                if (dot(nj, nj) > Real(0)) wc[q] = sph_fma(Real(1) - dot(ni, nj), w, wc[q]);
-            }
-        }
-    });
-    for_each_fold([&](unsigned o) {
-        for (unsigned q = 0; q < o; ++q) {
-            ta[q] = ta[q] + ta[q + o];
-            wc[q] = wc[q] + wc[q + o];
-        }
-    });
+// The pair (i, j)'s terms of the sums above, added to trapped, crest and count (the neighbour count,
+// as a Real): (dx, dy, dz) = x_i - x_j, (wx, wy, wz) = v_i - v_j, n_i and n_j the outward unit
+// normals (0 off the surface). j = i, or a coincident j, adds 1 to the count and nothing else.
+// Selects, no branches: the CPU's SIMD loops vectorise it.
+template <class Real>
+SPH_HD inline void accumulate_foam_pair(Real& trapped, Real& crest, Real& count, Real dx, Real dy, Real dz, Real wx,
+                                        Real wy, Real wz, Vec3<Real> ni, Vec3<Real> nj, const SimParams<Real>& p,
+                                        const FoamParams<Real>& f) {
+    const Real r2 = norm2(dx, dy, dz);
+    const bool within = r2 < p.kernel.h2;
+    const bool apart = within & (r2 >= p.kernel.min_r2);
+    const Real r = sph_sqrt(r2);
+    const Real w = apart ? Real(1) - r * f.inv_h : Real(0);
+    const Real inv_r = apart ? Real(1) / r : Real(0);
+    // |v_ij| (1 - v^_ij . x^_ij) = |v_ij| - v_ij . x_ij / r
+    trapped = sph_fma(sph_sqrt(norm2(wx, wy, wz)) - dot3(wx, wy, wz, dx, dy, dz) * inv_r, w, trapped);
+    const bool behind = dot3(dx, dy, dz, ni.x, ni.y, ni.z) > Real(0);  // x_ji . n_i < 0
+    const Real bend = Real(1) - dot(ni, nj);
+    crest = sph_fma((behind & (dot(nj, nj) > Real(0))) ? bend : Real(0), w, crest);
+    count = count + (within ? Real(1) : Real(0));
+}
+
+// The potentials from the pair sums, with the particle's velocity and outward unit normal.
+template <class Real>
+SPH_HD inline FoamPotentials<Real> foam_potentials(Real trapped, Real crest, Real count, Vec3<Real> vi, Vec3<Real> ni,
+                                                   const SimParams<Real>& p) {
     const Real speed2 = dot(vi, vi);
-    // delta^vn: the crest moves outwards, v^_i . n^_i >= 0.6
-    const bool cresting = surface && speed2 > Real(0) && dot(vi, ni) >= Real(0.6) * sph_sqrt(speed2);
-    return {ta[0], cresting ? wc[0] : Real(0), Real(0.5) * p.mass * speed2, neighbours};
+    // delta^vn: a surface particle moving outwards, v^_i . n^_i >= 0.6
+    const bool cresting = dot(ni, ni) > Real(0) && speed2 > Real(0) && dot(vi, ni) >= Real(0.6) * sph_sqrt(speed2);
+    return {trapped, cresting ? crest : Real(0), Real(0.5) * p.mass * speed2, int(count)};
 }
 
 // How many diffuse particles fluid particle `id` emits this step: n_d = I_k (k_ta I_ta + k_wc I_wc) dt
