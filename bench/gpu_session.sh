@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Everything a GPU lease should do, in one call (device time is scarce; a start costs minutes):
 # build (via .gpu/setup.sh), the CUDA tests, the backend benchmark, the stability benchmark, the
-# same-lease comparisons (baseline, thread layouts), the effects, SPHERIC and droplet benchmarks
+# same-lease comparisons (baseline, thread layouts), the effects, SPHERIC, droplet and accuracy benchmarks
 # (appended to bench/RESULTS.md, which comes back under $OUT after each), and ncu profiles of 1M-
 # and 1k-particle steps. Most valuable first: a call cut short still brings back what it did.
 #   run(command="bash bench/gpu_session.sh <commit> [<baseline tree>]", carry=[".gpu", ...])
@@ -59,6 +59,8 @@ cp bench/RESULTS.md "$out/RESULTS.md"
 in_time spheric2 && python bench/spheric2.py --backend cuda 2>&1 | tee "$out/spheric2.log" | tail -8
 cp bench/RESULTS.md "$out/RESULTS.md"
 in_time droplet && python bench/droplet.py --backend cuda --radii 6,10,15,20 2>&1 | tee "$out/droplet.log" | tail -6
+cp bench/RESULTS.md "$out/RESULTS.md"
+in_time accuracy && python bench/accuracy.py --backend cuda --out "$out/accuracy" 2>&1 | tail -30
 cp bench/RESULTS.md "$out/RESULTS.md"
 for lanes in ${SUM_LANES:-}; do timed_build "lanes$lanes" . -Ccmake.define.SPHCORE_SUM_LANES="$lanes"; done
 if [ "${NCU:-1}" != 0 ] && command -v ncu >/dev/null; then

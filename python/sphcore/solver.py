@@ -10,7 +10,7 @@ import numpy as np
 
 from . import _core
 from .errors import BackendError, SceneError, SimulationError
-from .obstacles import boundary_particles
+from .obstacles import Obstacle, boundary_particles
 from .scene import Scene, load_scene, scene_from_toml
 
 CHECKPOINT_FORMAT = 2  # 2: with the diffuse particles (foam)
@@ -45,7 +45,12 @@ def _config(scene: Scene) -> "_core.SceneConfig":
     c.adaptive = scene.time_stepping == "adaptive"
     c.effects = sum(_core.EFFECT_BITS[e] for e in scene.effects if e in _core.EFFECT_BITS)
     c.obstacles = [o.to_core() for o in scene.obstacles]
-    c.boundary_particles = boundary_particles(scene.obstacles, scene.obstacle_spacing or 0.5 * scene.smoothing_radius)
+    spacing = scene.obstacle_spacing or 0.5 * scene.smoothing_radius
+    solids = scene.obstacles
+    if scene.wall_particles:  # the box's faces, sampled as an obstacle's are (the core's boundary terms)
+        solids = solids + (Obstacle("box", min=scene.box_min, max=scene.box_max),)
+        c.effects |= _core.EFFECT_BITS["obstacles"]
+    c.boundary_particles = boundary_particles(solids, spacing)
     if scene.foam is not None:
         c.foam = scene.foam.to_core()
     return c

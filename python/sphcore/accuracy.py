@@ -1,0 +1,174 @@
+"""`python -m sphcore.accuracy`: what accuracy costs in time. Sweeps the accuracy knobs over the
+validation cases (sphcore.validation) on one backend and writes, into --out:
+
+    accuracy.csv      one row per run: case, knob, setting, error(s), wall time, steps, particles
+    accuracy.md       the same as markdown tables, Pareto-optimal rows marked
+    <case>.svg        error against wall time, log-log, the Pareto front drawn
+
+and prints the cheapest setting that meets --target (the case's error measure) for each case.
+
+Cases and their error measure: "martin_moyce", the surge front's largest error after the fitted
+time shift over T <= 3, in column widths a; "hydrostatic", the bottom layer's pressure error,
+relative to rho g H. Knobs: resolution, precision, time step (adaptive CFL factor, fixed steps),
+stiffness (gas constant), walls (the seed's, or boundary particles on them). `--quick` is a
+small sweep for a 2-core machine (minutes); the full one is for the GPU machine.
+
+    python -m sphcore.accuracy [--quick] [--backend auto|cpu|cuda] [--out accuracy] [--target 0.05]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import math
+import sys
+from pathlib import Path
+
+from . import validation as V
+from .export import atomic_write
+
+MEASURE = {"martin_moyce": "front_error_shifted", "hydrostatic": "bottom_pressure_error"}
+
+
+def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
+    """(case, knob, setting label, scene-builder keyword arguments) of every run."""
+    runs = []
+    mm_res = (12, 16, 24, 32) if quick else (16, 24, 32, 48, 64)
+    mm_base = 24 if quick else 32
+    for n in mm_res:
+        runs.append(("martin_moyce", "resolution", f"{n} across", {"particles_per_width": n}))
+    for precision in ("float64",):
+        runs.append(("martin_moyce", "precision", precision, {"particles_per_width": mm_base, "precision": precision}))
+    for cfl in (0.2, 0.8):
+        runs.append(("martin_moyce", "time step", f"adaptive, cfl {cfl}",
+                     {"particles_per_width": mm_base, "cfl_factor": cfl}))
+    spacing = V.MARTIN_MOYCE_A / mm_base
+    for factor in (0.2, 0.35):  # of h / c, inside the CFL limit 0.4 h / (c (1 + 1.2 alpha))
+        dt = factor * 2 * spacing / (math.sqrt(112.0) * (1 + 1.2 * 0.05))
+        runs.append(("martin_moyce", "time step", f"fixed {dt:.2e} s",
+                     {"particles_per_width": mm_base, "time_stepping": "fixed", "time_step": dt}))
+    for k in (56.0, 448.0):
+        runs.append(("martin_moyce", "stiffness", f"gas constant {k:g}",
+                     {"particles_per_width": mm_base, "gas_constant": k}))
+    hs_res = (10, 20) if quick else (10, 20, 30, 40)
+    for n in hs_res:
+        runs.append(("hydrostatic", "resolution", f"{n} deep", {"particles_per_depth": n}))
+        s = V.HYDROSTATIC_DEPTH / n
+        runs.append(("hydrostatic", "walls", f"{n} deep, wall particles",
+                     {"particles_per_depth": n, "wall_particles": True,
+                      "block": [dict(min=[s] * 3, count=[n // 2 - 1, n, n // 2 - 1], spacing=s)]}))
+    return runs
+
+
+def run(case: str, kwargs: dict, backend: str) -> dict:
+    if case == "martin_moyce":
+        return V.run_martin_moyce(V.martin_moyce_scene(**kwargs), backend=backend)
+    return V.run_hydrostatic(V.hydrostatic_scene(**kwargs), backend=backend)
+
+
+def pareto(rows: list[dict]) -> set[int]:
+    """Indices of the rows no other row beats in both wall time and error."""
+    front, best = set(), math.inf
+    for i in sorted(range(len(rows)), key=lambda i: (rows[i]["wall_s"], rows[i]["error"])):
+        if rows[i]["error"] < best:
+            front.add(i)
+            best = rows[i]["error"]
+    return front
+
+
+def svg_plot(case: str, rows: list[dict], front: set[int], measure: str) -> str:
+    """Error against wall time, log-log, each run a labelled point, the Pareto front a line."""
+    width, height, m = 720, 440, 70
+    xs = [math.log10(max(r["wall_s"], 1e-6)) for r in rows]
+    ys = [math.log10(max(r["error"], 1e-6)) for r in rows]
+    x0, x1 = math.floor(min(xs)), math.ceil(max(xs) + 1e-9)
+    y0, y1 = math.floor(min(ys)), math.ceil(max(ys) + 1e-9)
+    x1, y1 = max(x1, x0 + 1), max(y1, y0 + 1)
+    px = lambda v: m + (v - x0) / (x1 - x0) * (width - 2 * m)
+    py = lambda v: height - m - (v - y0) / (y1 - y0) * (height - 2 * m)
+    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" font-family="sans-serif" '
+           f'font-size="11"><rect width="100%" height="100%" fill="white"/>',
+           f'<text x="{width / 2}" y="20" text-anchor="middle" font-size="14">{case}: {measure} against wall time</text>']
+    for d in range(x0, x1 + 1):
+        out.append(f'<line x1="{px(d)}" y1="{m}" x2="{px(d)}" y2="{height - m}" stroke="#ddd"/>'
+                   f'<text x="{px(d)}" y="{height - m + 16}" text-anchor="middle">1e{d} s</text>')
+    for d in range(y0, y1 + 1):
+        out.append(f'<line x1="{m}" y1="{py(d)}" x2="{width - m}" y2="{py(d)}" stroke="#ddd"/>'
+                   f'<text x="{m - 6}" y="{py(d) + 4}" text-anchor="end">1e{d}</text>')
+    chain = sorted(front, key=lambda i: xs[i])
+    out.append('<polyline fill="none" stroke="#c33" stroke-width="1.5" points="'
+               + " ".join(f"{px(xs[i]):.1f},{py(ys[i]):.1f}" for i in chain) + '"/>')
+    for i, r in enumerate(rows):
+        colour = "#c33" if i in front else "#369"
+        out.append(f'<circle cx="{px(xs[i]):.1f}" cy="{py(ys[i]):.1f}" r="4" fill="{colour}"/>'
+                   f'<text x="{px(xs[i]) + 6:.1f}" y="{py(ys[i]) - 6:.1f}" fill="{colour}">{r["setting"]}</text>')
+    out.append(f'<text x="{width / 2}" y="{height - 20}" text-anchor="middle">wall time of the run (log)</text>')
+    out.append("</svg>")
+    return "\n".join(out) + "\n"
+
+
+def markdown(case: str, rows: list[dict], front: set[int], measure: str, backend: str) -> str:
+    lines = [f"### {case} ({measure}; {backend})", "",
+             "| knob | setting | particles | steps | wall s | error | Pareto |", "|---|---|---|---|---|---|---|"]
+    for i, r in enumerate(rows):
+        lines.append(f"| {r['knob']} | {r['setting']} | {r['particles']:,} | {r['steps']:,} | {r['wall_s']:.3f} | "
+                     f"{r['error']:.4f} | {'yes' if i in front else ''} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m sphcore.accuracy", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="the small sweep (2-core machine, minutes)")
+    ap.add_argument("--backend", default="auto", choices=("auto", "cpu", "cuda"))
+    ap.add_argument("--out", default="accuracy", help="folder for accuracy.csv, accuracy.md and the plots")
+    ap.add_argument("--target", type=float, default=0.05, help="error to meet (the case's measure)")
+    args = ap.parse_args(argv)
+    if not (args.target > 0):
+        ap.error(f"--target must be > 0, got {args.target}")
+    from .solver import backends
+
+    backend = args.backend
+    if backend == "auto":
+        backend = "cuda" if backends()["cuda"]["usable"] else "cpu"
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    by_case: dict[str, list[dict]] = {}
+    for case, knob, setting, kwargs in sweep(args.quick):
+        r = run(case, kwargs, backend)
+        error = abs(r[MEASURE[case]])
+        row = {"case": case, "knob": knob, "setting": setting, "error": error, **{k: v for k, v in r.items()
+               if isinstance(v, (int, float))}}
+        by_case.setdefault(case, []).append(row)
+        print(f"{case:13s} {setting:34s} error {error:8.4f}  wall {r['wall_s']:7.3f} s  steps {r['steps']}", flush=True)
+    text = io.StringIO()
+    fields = sorted({k for rows in by_case.values() for r in rows for k in r})
+    first = ["case", "knob", "setting", "error", "wall_s", "steps", "particles"]
+    writer = csv.DictWriter(text, fieldnames=first + [f for f in fields if f not in first])
+    writer.writeheader()
+    for rows in by_case.values():
+        writer.writerows(rows)
+    atomic_write(out / "accuracy.csv", lambda f: f.write(text.getvalue().encode()))
+    tables = []
+    for case, rows in by_case.items():
+        front = pareto(rows)
+        tables.append(markdown(case, rows, front, MEASURE[case], backend))
+        atomic_write(out / f"{case}.svg", lambda f, c=case, r=rows, p=front: f.write(svg_plot(c, r, p, MEASURE[c]).encode()))
+        meets = [r for r in rows if r["error"] <= args.target]
+        if meets:
+            best = min(meets, key=lambda r: r["wall_s"])
+            print(f"{case}: cheapest setting with {MEASURE[case]} <= {args.target}: {best['knob']}: {best['setting']} "
+                  f"({best['error']:.4f} in {best['wall_s']:.3f} s)")
+        else:
+            best = min(rows, key=lambda r: r["error"])
+            print(f"{case}: no setting meets {MEASURE[case]} <= {args.target}; the best: {best['knob']}: "
+                  f"{best['setting']} ({best['error']:.4f})")
+    atomic_write(out / "accuracy.md", lambda f: f.write("\n".join(tables).encode()))
+    print("\n".join(tables))
+    print(f"wrote {out}/accuracy.csv, accuracy.md, " + ", ".join(f"{c}.svg" for c in by_case))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

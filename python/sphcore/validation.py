@@ -1,0 +1,223 @@
+"""Validation cases: what a simulated state measures, and how far that is from experiment or theory.
+
+Measurements (from particle positions and pressures; pure NumPy, tested on synthetic particle sets
+with known answers in tests/test_validation.py):
+
+- `surge_front`: the leading edge of a collapsing column along the floor: the far end of the run
+  of occupied bins (one spacing wide) that starts at the back wall, plus half a spacing (a
+  particle's extent). Droplets ahead of a gap are not the front.
+- `residual_height`: the water height at the back wall: the highest particle within two spacings
+  of it that has neighbours (not a droplet), plus half a spacing.
+- `hydrostatic_errors`: pressures of a resting tank against p = rho g d, d the depth below the
+  free surface (taken half a spacing above the top particles), layer by layer.
+
+Cases:
+- Martin & Moyce (1952), square column (sphcore/data/martin_moyce_1952_square*.csv, copies of
+  the project's shared validation data, sources in their headers): `martin_moyce_scene` builds it at a resolution, `martin_moyce_errors`
+  compares a run's front and residual height with the measurements, with and without a fitted
+  time shift for the front (the gate's opening).
+- the hydrostatic tank: `hydrostatic_scene`.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .scene import Scene, load_scene
+
+# Martin & Moyce's square column: height = width = a = 2.25 in.
+MARTIN_MOYCE_A = 0.05715
+DATA = Path(__file__).parent / "data"
+
+
+def _run_end(occupied: np.ndarray) -> int:
+    """Index of the last True of the run of Trues starting at index 0 (-1 if occupied[0] is False)."""
+    gaps = np.flatnonzero(~occupied)
+    return (len(occupied) if gaps.size == 0 else int(gaps[0])) - 1
+
+
+def surge_front(positions, spacing: float, back: float = 0.0, axis: int = 0) -> float:
+    """Distance from the back wall (coordinate `back` along `axis`) to the surge front [m]."""
+    x = np.asarray(positions, dtype=np.float64)[:, axis] - back
+    if len(x) == 0:
+        raise ValueError("surge_front: no particles")
+    bins = np.floor(np.maximum(x, 0.0) / spacing).astype(np.int64)
+    occupied = np.zeros(bins.max() + 2, dtype=bool)
+    occupied[bins] = True
+    last = _run_end(occupied)
+    if last < 0:
+        raise ValueError("surge_front: no particle within a spacing of the back wall")
+    return float(x[bins <= last].max() + 0.5 * spacing)
+
+
+def residual_height(positions, spacing: float, back: float = 0.0, floor: float = 0.0,
+                    axis: int = 0, up: int = 1, min_neighbours: int = 3) -> float:
+    """Height above the floor of the water at the back wall [m] (0 if none there): the highest of
+    the particles within two spacings of the wall that have at least `min_neighbours` others
+    within two spacings (so a droplet flying past is not the water), plus half a spacing."""
+    p = np.asarray(positions, dtype=np.float64)
+    near = np.flatnonzero(p[:, axis] - back < 2.0 * spacing)
+    if near.size == 0:
+        return 0.0
+    for i in near[np.argsort(-p[near, up])]:  # highest first
+        d2 = np.einsum("ij,ij->i", p - p[i], p - p[i])
+        if (d2 < (2.0 * spacing) ** 2).sum() - 1 >= min_neighbours:
+            return float(p[i, up] - floor + 0.5 * spacing)
+    return 0.0
+
+
+def hydrostatic_errors(positions, pressures, scene: Scene, spacing: float) -> dict:
+    """A resting tank's pressures against rho0 g d, d the depth below the surface (half a spacing
+    above the highest particle), layer by layer (layers one spacing thick from the lowest particle;
+    a layer's mean pressure against rho0 g at its mean depth, which averages the particles'
+    pressure noise out): the bottom layer's error and the largest error of the layers deeper than
+    two smoothing radii, both relative to rho0 g H (H: the water's depth)."""
+    y = np.asarray(positions, dtype=np.float64)[:, 1]
+    p = np.asarray(pressures, dtype=np.float64)
+    g = abs(scene.gravity[1])
+    surface = y.max() + 0.5 * spacing
+    scale = scene.rest_density * g * (surface - scene.box_min[1])
+    layer = np.floor((y - y.min()) / spacing + 0.5).astype(np.int64)
+    counts = np.bincount(layer)
+    filled = counts > 0
+    mean_p = np.bincount(layer, weights=p)[filled] / counts[filled]
+    mean_depth = surface - np.bincount(layer, weights=y)[filled] / counts[filled]
+    error = (mean_p - scene.rest_density * g * mean_depth) / scale
+    deep = mean_depth > 2 * scene.smoothing_radius
+    return {"bottom_pressure_error": float(error[0]),
+            "profile_pressure_error": float(np.abs(error[deep]).max()) if deep.any() else float("nan"),
+            "depth": float(surface - scene.box_min[1])}
+
+
+# --- Martin & Moyce (1952) -------------------------------------------------------------------
+
+
+def read_csv(path) -> np.ndarray:
+    """The numbers of a validation CSV: '#' lines (the source) and the header row skipped."""
+    rows = [line.split(",") for line in Path(path).read_text(encoding="utf-8").splitlines()
+            if line.strip() and not line.startswith("#")]
+    return np.array([[float(v) for v in row] for row in rows[1:]])
+
+
+def martin_moyce_data() -> tuple[np.ndarray, np.ndarray]:
+    """(front: rows T, Z), (height: rows tau, H) of the square column (non-dimensional)."""
+    return read_csv(DATA / "martin_moyce_1952_square.csv"), read_csv(DATA / "martin_moyce_1952_square_height.csv")
+
+
+def martin_moyce_scene(particles_per_width: int = 16, precision: str = "float32", **changes) -> Scene:
+    """The square column of side a = 2.25 in at `particles_per_width` particles across, 4 particles
+    deep between walls (a slab: the experiment is 2D), in a 6 a x 2 a tank; `changes` are further
+    scene fields (time_step, time_stepping, cfl_factor, gas_constant, ...)."""
+    n = int(particles_per_width)
+    if n < 4:
+        raise ValueError(f"particles_per_width must be >= 4, got {particles_per_width!r}")
+    base = load_scene("martin_moyce")
+    spacing = MARTIN_MOYCE_A / n
+    depth = 4 * spacing
+    fields = dict(
+        precision=precision, smoothing_radius=2 * spacing, particle_mass=base.rest_density * spacing**3,
+        box_max=[6 * MARTIN_MOYCE_A, 2 * MARTIN_MOYCE_A, depth],
+        block=[dict(min=[0.5 * spacing] * 3, count=[n, n, 4], spacing=spacing)])
+    fields.update(changes)
+    return base.replace(**fields)
+
+
+def martin_moyce_errors(times, fronts, heights, a: float = MARTIN_MOYCE_A, t_max: float = 3.0,
+                        max_shift: float = 0.5) -> dict:
+    """A run's surge fronts and residual heights [m] at `times` [s] against the measurements:
+    the largest |Z_sim - Z| over the measured T <= t_max (in units of a: 0.05 = 5% of the column
+    width), also with the simulated times shifted by the best T shift in [-max_shift, max_shift]
+    (the gate's opening delays the experiment), and the largest |H_sim - H| over the measured tau
+    the run covers."""
+    scale = math.sqrt(9.81 / a)
+    T = np.asarray(times, dtype=np.float64) * scale
+    Z = np.asarray(fronts, dtype=np.float64) / a
+    Hs = np.asarray(heights, dtype=np.float64) / a
+    front, height = martin_moyce_data()
+    use = front[:, 0] <= t_max
+
+    def front_error(shift: float) -> float:
+        t = front[use, 0] - shift  # the run at T_exp - shift
+        inside = (t >= T[0]) & (t <= T[-1])
+        if not inside.any():
+            return math.inf
+        return float(np.abs(np.interp(t[inside], T, Z) - front[use, 1][inside]).max())
+
+    shifts = np.linspace(-max_shift, max_shift, 201)
+    errors = [front_error(s) for s in shifts]
+    best = int(np.argmin(errors))
+    h_use = height[:, 0] <= T[-1]
+    return {"front_error": front_error(0.0), "front_error_shifted": float(errors[best]),
+            "shift": float(shifts[best]),
+            "height_error": float(np.abs(np.interp(height[h_use, 0], T, Hs) - height[h_use, 1]).max())}
+
+
+def run_martin_moyce(scene: Scene, backend: str = "auto", t_max: float = 3.2, samples: int = 65) -> dict:
+    """Runs the column to T = t_max, measuring front and residual height at `samples` times: the
+    errors (martin_moyce_errors), the wall time [s] and the steps taken."""
+    import time
+
+    from .solver import Solver
+
+    a = MARTIN_MOYCE_A
+    spacing = float(scene.blocks[0].spacing)
+    sim = Solver(scene, backend=backend)
+    times = np.linspace(0.0, t_max / math.sqrt(9.81 / a), samples)
+    fronts, heights = [], []
+    wall = 0.0
+    for k, t in enumerate(times):
+        if k:
+            start = time.perf_counter()
+            sim.advance(t - sim.time)
+            wall += time.perf_counter() - start
+        x = sim.positions
+        fronts.append(surge_front(x, spacing))
+        heights.append(residual_height(x, spacing))
+    return {**martin_moyce_errors(times, fronts, heights), "wall_s": wall, "steps": sim.steps,
+            "particles": sim.n_particles, "times": times, "fronts": np.array(fronts), "heights": np.array(heights)}
+
+
+# --- the hydrostatic tank ----------------------------------------------------------------------
+
+HYDROSTATIC_DEPTH = 0.2
+
+
+def hydrostatic_scene(particles_per_depth: int = 20, precision: str = "float32", **changes) -> Scene:
+    """The resting tank (scenes/hydrostatic_tank.toml) with `particles_per_depth` particles over its
+    0.2 m depth and half as many across each way; `changes` are further scene fields."""
+    n = int(particles_per_depth)
+    if n < 4 or n % 2:
+        raise ValueError(f"particles_per_depth must be even and >= 4, got {particles_per_depth!r}")
+    base = load_scene("hydrostatic_tank")
+    spacing = HYDROSTATIC_DEPTH / n
+    fields = dict(precision=precision, smoothing_radius=2 * spacing, particle_mass=base.rest_density * spacing**3,
+                  block=[dict(min=[0.5 * spacing] * 3, count=[n // 2, n, n // 2], spacing=spacing)])
+    fields.update(changes)
+    return base.replace(**fields)
+
+
+def run_hydrostatic(scene: Scene, backend: str = "auto", settle: float = 1.0) -> dict:
+    """Settles the tank for `settle` seconds: hydrostatic_errors, the depth's error against the depth
+    the water fills at rest density (the kernel's missing neighbours beside the seed's walls make
+    the water there look thin, and it packs closer than rho0), the mean density error, the wall
+    time [s] and the steps taken."""
+    import time
+
+    from .solver import Solver
+
+    sim = Solver(scene, backend=backend)
+    start = time.perf_counter()
+    sim.advance(settle)
+    wall = time.perf_counter() - start
+    spacing = float(scene.blocks[0].spacing)
+    rho = sim.densities.astype(np.float64)
+    errors = hydrostatic_errors(sim.positions, sim.pressures, scene, spacing)
+    # the depth the water's mass fills at rest density over the tank's floor
+    floor = (scene.box_max[0] - scene.box_min[0]) * (scene.box_max[2] - scene.box_min[2])
+    depth = sim.n_particles * scene.particle_mass / (scene.rest_density * floor)
+    return {**errors, "depth_error": errors["depth"] / depth - 1,
+            "density_error": float(np.abs(rho / scene.rest_density - 1).mean()), "wall_s": wall,
+            "steps": sim.steps, "particles": sim.n_particles}

@@ -1,0 +1,143 @@
+"""The validation measurements (sphcore.validation) on synthetic particle sets with known answers,
+and a coarse Martin & Moyce dam break held to a bound."""
+
+import math
+
+import numpy as np
+import pytest
+
+from sphcore import validation as V
+
+S = 0.01  # spacing of the synthetic sets
+
+
+def lattice(nx, ny, nz=2, origin=(0.0, 0.0, 0.0)):
+    g = np.stack(np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij"), axis=-1).reshape(-1, 3)
+    return (g + 0.5) * S + np.asarray(origin)
+
+
+def test_surge_front_of_a_block_is_its_far_face():
+    x = lattice(17, 5)
+    assert V.surge_front(x, S) == pytest.approx(0.17)
+
+
+def test_surge_front_ignores_droplets_beyond_a_gap_and_follows_a_thin_tongue():
+    column = lattice(10, 10)
+    tongue = lattice(15, 1, origin=(0.1, 0.0, 0.0))  # one particle high, reaching x = 0.25
+    droplet = np.array([[0.40, 0.02, 0.005], [0.41, 0.02, 0.005]])
+    x = np.concatenate([column, tongue, droplet])
+    assert V.surge_front(x, S) == pytest.approx(0.25)
+    # measured from a back wall elsewhere, along another axis
+    assert V.surge_front(x[:, ::-1] + [0, 0, 1.0], S, back=1.0, axis=2) == pytest.approx(0.25)
+
+
+def test_surge_front_needs_water_at_the_back_wall():
+    with pytest.raises(ValueError, match="back wall"):
+        V.surge_front(lattice(3, 3, origin=(0.5, 0, 0)), S)
+
+
+def test_residual_height_is_the_top_of_the_water_at_the_wall_not_a_droplet_above_it():
+    column = lattice(4, 13)  # 0.13 m high at the wall
+    droplet = np.array([[0.005, 0.30, 0.005]])
+    assert V.residual_height(np.concatenate([column, droplet]), S) == pytest.approx(0.13)
+    # lower further out does not matter; nothing at the wall gives 0
+    slope = np.concatenate([lattice(2, 7), lattice(6, 3, origin=(0.02, 0, 0))])
+    assert V.residual_height(slope, S) == pytest.approx(0.07)
+    assert V.residual_height(lattice(3, 3, origin=(0.2, 0, 0)), S) == 0.0
+
+
+def test_hydrostatic_errors_of_exact_and_offset_pressures():
+    scene = V.hydrostatic_scene(8)
+    x = lattice(6, 20, 6, origin=(0.0, 0.003, 0.0))  # the lowest layer need not touch the floor
+    surface = x[:, 1].max() + 0.5 * S
+    exact = scene.rest_density * 9.81 * (surface - x[:, 1])
+    rng = np.random.default_rng(0)
+    noise = rng.normal(0.0, 1.0, len(x))
+    noise -= np.bincount(np.round((x[:, 1] - x[:, 1].min()) / S).astype(int), weights=noise)[
+        np.round((x[:, 1] - x[:, 1].min()) / S).astype(int)] / 36  # zero mean in each layer
+    e = V.hydrostatic_errors(x, exact + noise, scene, S)
+    assert e["depth"] == pytest.approx(0.203)
+    assert abs(e["bottom_pressure_error"]) < 1e-12 and e["profile_pressure_error"] < 1e-12
+    e = V.hydrostatic_errors(x, 1.02 * exact + 50.0, scene, S)
+    scale = scene.rest_density * 9.81 * 0.203
+    assert e["bottom_pressure_error"] == pytest.approx((0.02 * exact.max() + 50.0) / scale, rel=1e-9)
+    assert e["profile_pressure_error"] == pytest.approx(e["bottom_pressure_error"], rel=1e-9)  # deepest is worst
+
+
+def test_martin_moyce_errors_of_the_measurements_themselves_and_of_a_delayed_copy():
+    front, height = V.martin_moyce_data()
+    a = V.MARTIN_MOYCE_A
+    scale = math.sqrt(9.81 / a)
+    T = np.union1d(np.linspace(0.0, 3.3, 400), np.r_[front[:, 0], height[height[:, 0] < 3.3, 0]])
+    Z = np.interp(T, *front.T)
+    H = np.interp(T, *height.T)
+    e = V.martin_moyce_errors(T / scale, Z * a, H * a)
+    assert e["front_error"] < 1e-9 and e["front_error_shifted"] < 1e-9 and e["height_error"] < 1e-9
+    # the same run 0.2 later in T: off by up to the front's rise over 0.2, and the shift finds it
+    late = V.martin_moyce_errors((T + 0.2) / scale, Z * a, H * a)
+    assert late["front_error"] > 0.2 and late["front_error_shifted"] < 1e-9
+    assert late["shift"] == pytest.approx(-0.2, abs=0.01)
+
+
+def test_martin_moyce_scene_at_a_resolution():
+    s = V.martin_moyce_scene(24)
+    spacing = V.MARTIN_MOYCE_A / 24
+    assert s.n_particles == 24 * 24 * 4
+    assert s.smoothing_radius == pytest.approx(2 * spacing)
+    assert s.particle_mass == pytest.approx(s.rest_density * spacing**3)
+    x, _ = s.initial_state()
+    assert V.surge_front(x, spacing) == pytest.approx(V.MARTIN_MOYCE_A)
+    assert V.residual_height(x, spacing) == pytest.approx(V.MARTIN_MOYCE_A)
+    with pytest.raises(ValueError, match="particles_per_width"):
+        V.martin_moyce_scene(2)
+
+
+def test_a_coarse_dam_break_follows_martin_and_moyce():
+    """24 particles across the column (2,304 in all, CPU, float32): the front after the fitted shift
+    within 0.1 a of the measurements over T <= 3 (measured: 0.067 a on this code, against 0.28 a at
+    16 across; the bound leaves room for rounding differences between machines, not for a model
+    change), and the residual height within 0.3 a (measured 0.25 a: without boundary particles
+    at the walls the corner at the back wall drains and the column slumps there early)."""
+    r = V.run_martin_moyce(V.martin_moyce_scene(24), backend="cpu")
+    assert r["front_error_shifted"] < 0.1
+    assert abs(r["shift"]) < 0.3
+    assert r["height_error"] < 0.3
+
+
+# --- the study (sphcore.accuracy) ----------------------------------------------------------------
+
+
+def test_pareto_front_keeps_the_runs_nothing_beats_in_both_time_and_error():
+    from sphcore.accuracy import pareto
+    rows = [{"wall_s": t, "error": e} for t, e in [(1.0, 0.5), (2.0, 0.2), (3.0, 0.3), (4.0, 0.1), (0.5, 0.9), (2.0, 0.25)]]
+    assert pareto(rows) == {0, 1, 3, 4}
+
+
+def test_the_study_writes_its_csv_tables_and_plots(tmp_path, monkeypatch, capsys):
+    from sphcore import accuracy
+    monkeypatch.setattr(accuracy, "sweep", lambda quick: [
+        ("martin_moyce", "resolution", "8 across", {"particles_per_width": 8}),
+        ("martin_moyce", "resolution", "12 across", {"particles_per_width": 12}),
+        ("hydrostatic", "resolution", "8 deep", {"particles_per_depth": 8})])
+    assert accuracy.main(["--quick", "--backend", "cpu", "--out", str(tmp_path), "--target", "10"]) == 0
+    rows = (tmp_path / "accuracy.csv").read_text().splitlines()
+    assert rows[0].startswith("case,knob,setting,error,wall_s,steps,particles") and len(rows) == 4
+    table = (tmp_path / "accuracy.md").read_text()
+    assert "| resolution | 12 across | 576 |" in table and "### hydrostatic" in table
+    for case in ("martin_moyce", "hydrostatic"):
+        svg = (tmp_path / f"{case}.svg").read_text()
+        assert svg.startswith("<svg") and svg.count("<circle") == (2 if case == "martin_moyce" else 1)
+    assert "cheapest setting with front_error_shifted <= 10.0" in capsys.readouterr().out
+
+
+def test_wall_particles_put_the_walls_boundary_particles_in_the_density():
+    import sphcore
+    plain = V.hydrostatic_scene(10)
+    walled = plain.replace(wall_particles=True)
+    a, b = sphcore.Solver(plain, backend="cpu"), sphcore.Solver(walled, backend="cpu")
+    assert a.memory()["obstacles"] == 0 < b.memory()["obstacles"]
+    assert walled.effects == plain.effects  # walls, not the obstacles effect
+    floor = a.positions[:, 1] < 0.01
+    assert (b.densities[floor] > a.densities[floor] + 0.2 * plain.rest_density).all()
+    with pytest.raises(sphcore.SceneError, match="'wall_particles' = true needs walls = true"):
+        plain.replace(wall_particles=True, walls=False)
