@@ -272,7 +272,7 @@ __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsig
         });
     const Real w_sum = t.fold(w);
     if (t.lane != 0) return;
-    const Real rho = density_of(w_sum, p);
+    const Real rho = density_of(w_sum, Vec3<Real>{xi.x, xi.y, xi.z}, p);
     rho_out[i] = rho;
     prs_out[i] = pressure_of(rho, p);
     sv[i].w = Real(1) / rho;
@@ -346,7 +346,7 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
         if constexpr (has(Effects, kXsph)) u = {t.fold(ux), t.fold(uy), t.fold(uz)};
         if (t.lane == 0) {
             Vec3<Real> xn{xi.x, xi.y, xi.z}, vn{vi.x, vi.y, vi.z};
-            const Vec3<Real> a = acceleration(f, vi.w, p);
+            const Vec3<Real> a = acceleration(f, xn, pi, vi.w, p);
             integrate<Effects>(xn, vn, a, u, clock->step_dt, p);
             const unsigned id = sorted_ids[i];
             x[id] = {xn.x, xn.y, xn.z};

@@ -31,9 +31,10 @@ def test_surge_front_ignores_droplets_beyond_a_gap_and_follows_a_thin_tongue():
     assert V.surge_front(x[:, ::-1] + [0, 0, 1.0], S, back=1.0, axis=2) == pytest.approx(0.25)
 
 
-def test_surge_front_needs_water_at_the_back_wall():
-    with pytest.raises(ValueError, match="back wall"):
-        V.surge_front(lattice(3, 3, origin=(0.5, 0, 0)), S)
+def test_surge_front_is_measured_from_the_back_wall_even_when_the_water_has_left_it():
+    assert V.surge_front(lattice(3, 3, origin=(0.5, 0, 0)), S) == pytest.approx(0.53)
+    with pytest.raises(ValueError, match="no particles"):
+        V.surge_front(np.zeros((0, 3)), S)
 
 
 def test_residual_height_is_the_top_of_the_water_at_the_wall_not_a_droplet_above_it():
@@ -123,21 +124,64 @@ def test_the_study_writes_its_csv_tables_and_plots(tmp_path, monkeypatch, capsys
     rows = (tmp_path / "accuracy.csv").read_text().splitlines()
     assert rows[0].startswith("case,knob,setting,error,wall_s,steps,particles") and len(rows) == 4
     table = (tmp_path / "accuracy.md").read_text()
-    assert "| resolution | 12 across | 576 |" in table and "### hydrostatic" in table
+    assert "| resolution | 12 across | 576 |" in table and "### hydrostatic" in table and "depth_error" in table
     for case in ("martin_moyce", "hydrostatic"):
         svg = (tmp_path / f"{case}.svg").read_text()
         assert svg.startswith("<svg") and svg.count("<circle") == (2 if case == "martin_moyce" else 1)
     assert "cheapest setting with front_error_shifted <= 10.0" in capsys.readouterr().out
 
 
-def test_wall_particles_put_the_walls_boundary_particles_in_the_density():
+def test_wall_boundary_particles_put_the_walls_boundary_particles_in_the_density():
     import sphcore
     plain = V.hydrostatic_scene(10)
-    walled = plain.replace(wall_particles=True)
+    walled = plain.replace(wall_boundary="particles")
     a, b = sphcore.Solver(plain, backend="cpu"), sphcore.Solver(walled, backend="cpu")
     assert a.memory()["obstacles"] == 0 < b.memory()["obstacles"]
     assert walled.effects == plain.effects  # walls, not the obstacles effect
     floor = a.positions[:, 1] < 0.01
     assert (b.densities[floor] > a.densities[floor] + 0.2 * plain.rest_density).all()
-    with pytest.raises(sphcore.SceneError, match="'wall_particles' = true needs walls = true"):
-        plain.replace(wall_particles=True, walls=False)
+    with pytest.raises(sphcore.SceneError, match="'wall_boundary' = 'particles' needs walls = true"):
+        plain.replace(wall_boundary="particles", walls=False)
+    with pytest.raises(sphcore.SceneError, match="'wall_boundary' must be one of seed, analytic, particles"):
+        plain.replace(wall_boundary="glass")
+
+
+def test_analytic_walls_fill_the_half_space_beyond_a_face():
+    """The core's phi(d) (stages.hpp), seen through a particle's density at distance d from the
+    floor, against the poly6 sum of a fine lattice filling the half-space below it (float64)."""
+    import sphcore
+    h = 0.02
+    base = V.hydrostatic_scene(10).replace(precision="float64", smoothing_radius=h, particle_mass=1e-3,
+                                           box_min=[-0.5, 0.0, -0.5], box_max=[0.5, 0.3, 0.5],
+                                           block=[dict(min=[0.0, 0.1, 0.0], count=[1, 1, 1], spacing=0.01)])
+    walled = base.replace(wall_boundary="analytic")
+    fine = h / 40
+    g = np.arange(-h, h + fine / 2, fine)
+    X, Y, Z = np.meshgrid(g, g[g < 0] + fine / 2, g, indexing="ij")
+    for d in (0.0, 0.25 * h, 0.5 * h, 0.9 * h, 1.1 * h):
+        x = np.array([[0.0, d, 0.0]])
+        rho = [sphcore.Solver(s, backend="cpu", positions=x).densities[0] for s in (base, walled)]
+        r2 = X**2 + (Y - d) ** 2 + Z**2
+        half_space = (315 / (64 * np.pi * h**9) * np.clip(h * h - r2, 0, None) ** 3).sum() * fine**3
+        # (the quadrature's own error: 1e-3 of the wall's largest share, rho0 / 2)
+        assert rho[1] - rho[0] == pytest.approx(walled.rest_density * half_space, rel=2e-3, abs=0.5), d
+    assert rho[1] == rho[0]  # beyond h: nothing
+
+
+def test_analytic_walls_keep_the_tank_at_the_depth_its_mass_fills():
+    seed = V.run_hydrostatic(V.hydrostatic_scene(10), backend="cpu", settle=0.5)
+    analytic = V.run_hydrostatic(V.hydrostatic_scene(10, wall_boundary="analytic"), backend="cpu", settle=0.5)
+    assert seed["depth_error"] < -0.3  # the seed's walls: the thin-looking fluid packs (measured -49%)
+    assert abs(analytic["depth_error"]) < 0.08  # measured +6.2% here (after 1 s: +4.6%; 20 deep: +1.5%)
+
+
+@pytest.mark.cuda
+@pytest.mark.parametrize("walls", ["analytic", "particles"])
+def test_cuda_walls_match_the_cpu(walls):
+    import sphcore
+    scene = V.hydrostatic_scene(10, wall_boundary=walls)
+    cpu, gpu = (sphcore.Solver(scene, backend=b) for b in ("cpu", "cuda"))
+    for s in (cpu, gpu):
+        s.step(200)
+    np.testing.assert_allclose(gpu.densities, cpu.densities, rtol=1e-5)
+    np.testing.assert_allclose(gpu.positions, cpu.positions, rtol=0, atol=1e-5)

@@ -123,6 +123,7 @@ PYBIND11_MODULE(_core, m) {
         .def_readwrite("time_step", &SceneConfig::time_step)
         .def_readwrite("wall_damping", &SceneConfig::wall_damping)
         .def_readwrite("walls", &SceneConfig::walls)
+        .def_readwrite("analytic_walls", &SceneConfig::analytic_walls)
         .def_readwrite("clamp_negative_pressure", &SceneConfig::clamp_negative_pressure)
         .def_readwrite("artificial_viscosity", &SceneConfig::artificial_viscosity)
         .def_readwrite("xsph", &SceneConfig::xsph)

@@ -294,7 +294,7 @@ private:
         }
         fold_partials(w);
         for (unsigned i = first; i <= last; ++i) {
-            const Real rho = density_of(w[0][i - first], p);
+            const Real rho = density_of(w[0][i - first], Vec3<Real>{X[i], Y[i], Z[i]}, p);
             rho_[i] = rho;
             inv_rho_[i] = Real(1) / rho;
             prs_[i] = pressure_of(rho, p);
@@ -432,7 +432,7 @@ private:
         for (unsigned i = first; i <= last; ++i) {
             const int k = int(i - first);
             Vec3<Real> x{X[i], Y[i], Z[i]}, v{VX[i], VY[i], VZ[i]};
-            const Vec3<Real> a = acceleration(Vec3<Real>{fx[0][k], fy[0][k], fz[0][k]}, INV[i], p);
+            const Vec3<Real> a = acceleration(Vec3<Real>{fx[0][k], fy[0][k], fz[0][k]}, x, P[i], INV[i], p);
             const Vec3<Real> u = has(Effects, kXsph) ? Vec3<Real>{ux[0][k], uy[0][k], uz[0][k]} : Vec3<Real>{0, 0, 0};
             integrate<Effects>(x, v, a, u, dt_now_, p);
             maxima.a2 = std::max(maxima.a2, norm2(a.x, a.y, a.z));

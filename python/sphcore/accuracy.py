@@ -10,7 +10,7 @@ and prints the cheapest setting that meets --target (the case's error measure) f
 Cases and their error measure: "martin_moyce", the surge front's largest error after the fitted
 time shift over T <= 3, in column widths a; "hydrostatic", the bottom layer's pressure error,
 relative to rho g H. Knobs: resolution, precision, time step (adaptive CFL factor, fixed steps),
-stiffness (gas constant), walls (the seed's, or boundary particles on them). `--quick` is a
+stiffness (gas constant), walls (the seed's, analytic, or boundary particles on them). `--quick` is a
 small sweep for a 2-core machine (minutes); the full one is for the GPU machine.
 
     python -m sphcore.accuracy [--quick] [--backend auto|cpu|cuda] [--out accuracy] [--target 0.05]
@@ -29,6 +29,8 @@ from . import validation as V
 from .export import atomic_write
 
 MEASURE = {"martin_moyce": "front_error_shifted", "hydrostatic": "bottom_pressure_error"}
+# further measures shown beside it in the tables
+ALSO = {"martin_moyce": ("front_error", "height_error"), "hydrostatic": ("depth_error", "profile_pressure_error")}
 
 
 def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
@@ -51,12 +53,16 @@ def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
     for k in (56.0, 448.0):
         runs.append(("martin_moyce", "stiffness", f"gas constant {k:g}",
                      {"particles_per_width": mm_base, "gas_constant": k}))
+    for n in mm_res:
+        runs.append(("martin_moyce", "walls", f"{n} across, analytic walls",
+                     {"particles_per_width": n, "wall_boundary": "analytic"}))
     hs_res = (10, 20) if quick else (10, 20, 30, 40)
     for n in hs_res:
         runs.append(("hydrostatic", "resolution", f"{n} deep", {"particles_per_depth": n}))
         s = V.HYDROSTATIC_DEPTH / n
+        runs.append(("hydrostatic", "walls", f"{n} deep, analytic walls", {"particles_per_depth": n, "wall_boundary": "analytic"}))
         runs.append(("hydrostatic", "walls", f"{n} deep, wall particles",
-                     {"particles_per_depth": n, "wall_particles": True,
+                     {"particles_per_depth": n, "wall_boundary": "particles",
                       "block": [dict(min=[s] * 3, count=[n // 2 - 1, n, n // 2 - 1], spacing=s)]}))
     return runs
 
@@ -109,11 +115,13 @@ def svg_plot(case: str, rows: list[dict], front: set[int], measure: str) -> str:
 
 
 def markdown(case: str, rows: list[dict], front: set[int], measure: str, backend: str) -> str:
-    lines = [f"### {case} ({measure}; {backend})", "",
-             "| knob | setting | particles | steps | wall s | error | Pareto |", "|---|---|---|---|---|---|---|"]
+    also = ALSO[case]
+    lines = [f"### {case} (error: {measure}; {backend})", "",
+             "| knob | setting | particles | steps | wall s | error | " + " | ".join(also) + " | Pareto |",
+             "|---" * (7 + len(also)) + "|"]
     for i, r in enumerate(rows):
         lines.append(f"| {r['knob']} | {r['setting']} | {r['particles']:,} | {r['steps']:,} | {r['wall_s']:.3f} | "
-                     f"{r['error']:.4f} | {'yes' if i in front else ''} |")
+                     f"{r['error']:.4f} | " + " | ".join(f"{r[k]:+.4f}" for k in also) + f" | {'yes' if i in front else ''} |")
     return "\n".join(lines) + "\n"
 
 

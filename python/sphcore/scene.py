@@ -22,12 +22,14 @@ Schema (SI units). Top-level keys:
     gravity                    [gx, gy, gz] [m/s^2]
     walls                      true | false: the box walls act on particles
     wall_damping               factor on the wall-normal velocity at a wall, in [-1, 0]
-    wall_particles             true: the box walls also act through boundary particles on their faces,
-                               sampled and weighted as the obstacles' (Akinci et al. 2012): their
-                               density and pressure push count for the fluid beside them; false
-                               (default): the seed's walls, which only put a particle back on the
-                               face, so the fluid within h of a wall lacks neighbours. Needs walls =
-                               true; costs the obstacles' boundary terms (bench/NOTES.md: accuracy)
+    wall_boundary              how the fluid beside a wall feels it (needs walls = true):
+                               "seed" (default): the seed's walls, which only put a particle back on
+                               the face, so the fluid within h of a wall lacks neighbours, looks thin
+                               and packs closer; "analytic": each face within h also adds the poly6
+                               share of rest-density fluid filling the half-space beyond it to the
+                               density, and its mirrored pressure pushes (core stages.hpp); "particles":
+                               boundary particles on the faces, sampled and weighted as the obstacles'
+                               (Akinci et al. 2012; costs the obstacles' boundary terms)
     box_min, box_max           box corners [m]; box_max > box_min on every axis
     clamp_negative_pressure    true: no negative pressure (p = max(k (rho - rho0), 0)), against the
                                tensile instability; default false (the seed's model)
@@ -145,6 +147,7 @@ def _is_off(value, off) -> bool:
 
 
 BLOCK_SHAPES = ("box", "ball")
+WALL_BOUNDARIES = ("seed", "analytic", "particles")
 
 
 @dataclass(frozen=True)
@@ -238,7 +241,7 @@ class Scene:
     gravity: tuple[float, float, float] = (0.0, -9.81, 0.0)
     walls: bool = True
     wall_damping: float = -0.3
-    wall_particles: bool = False
+    wall_boundary: str = "seed"
     box_min: tuple[float, float, float] = (0.0, 0.0, 0.0)
     box_max: tuple[float, float, float] = (1.0, 1.0, 1.0)
     clamp_negative_pressure: bool = False
@@ -549,13 +552,15 @@ def _validate(s: Scene) -> None:
     _set(s, "effects", _effects(s))
     if "foam" in s.effects:
         _set(s, "foam", _validate_foam(Foam() if s.foam is None else s.foam))
-    for name in ("walls", "wall_particles", "clamp_negative_pressure", "separate_coincident", "environment_reflections"):
+    for name in ("walls", "clamp_negative_pressure", "separate_coincident", "environment_reflections"):
         if not isinstance(getattr(s, name), bool):
             raise SceneError(f"field '{name}' must be true or false, got {getattr(s, name)!r}")
     if isinstance(s.check_every, bool) or not isinstance(s.check_every, (int, np.integer)) or not 1 <= s.check_every <= 2**31:
         raise SceneError(f"field 'check_every' must be an integer in [1, 2^31], got {s.check_every!r}")
-    if s.wall_particles and not s.walls:
-        raise SceneError("field 'wall_particles' = true needs walls = true (the particles lie on the walls' faces)")
+    if s.wall_boundary not in WALL_BOUNDARIES:
+        raise SceneError(f"field 'wall_boundary' must be one of {', '.join(WALL_BOUNDARIES)}, got {s.wall_boundary!r}")
+    if s.wall_boundary != "seed" and not s.walls:
+        raise SceneError(f"field 'wall_boundary' = {s.wall_boundary!r} needs walls = true (it is how the walls act)")
     _set(s, "wall_damping", _number(s.wall_damping, "wall_damping"))
     if not -1.0 <= s.wall_damping <= 0.0:
         raise SceneError(f"field 'wall_damping' must be in [-1, 0] (a factor on the wall-normal velocity), got {s.wall_damping!r}")

@@ -47,7 +47,8 @@ def _config(scene: Scene) -> "_core.SceneConfig":
     c.obstacles = [o.to_core() for o in scene.obstacles]
     spacing = scene.obstacle_spacing or 0.5 * scene.smoothing_radius
     solids = scene.obstacles
-    if scene.wall_particles:  # the box's faces, sampled as an obstacle's are (the core's boundary terms)
+    c.analytic_walls = scene.wall_boundary == "analytic"
+    if scene.wall_boundary == "particles":  # the box's faces, sampled as an obstacle's are (the core's boundary terms)
         solids = solids + (Obstacle("box", min=scene.box_min, max=scene.box_max),)
         c.effects |= _core.EFFECT_BITS["obstacles"]
     c.boundary_particles = boundary_particles(solids, spacing)

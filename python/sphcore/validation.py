@@ -3,9 +3,9 @@
 Measurements (from particle positions and pressures; pure NumPy, tested on synthetic particle sets
 with known answers in tests/test_validation.py):
 
-- `surge_front`: the leading edge of a collapsing column along the floor: the far end of the run
-  of occupied bins (one spacing wide) that starts at the back wall, plus half a spacing (a
-  particle's extent). Droplets ahead of a gap are not the front.
+- `surge_front`: the leading edge of a collapsing column along the floor, from the back wall: the
+  far end of the run of occupied bins (one spacing wide) that starts at the rearmost particle,
+  plus half a spacing (a particle's extent). Droplets ahead of a gap are not the front.
 - `residual_height`: the water height at the back wall: the highest particle within two spacings
   of it that has neighbours (not a droplet), plus half a spacing.
 - `hydrostatic_errors`: pressures of a resting tank against p = rho g d, d the depth below the
@@ -40,17 +40,15 @@ def _run_end(occupied: np.ndarray) -> int:
 
 
 def surge_front(positions, spacing: float, back: float = 0.0, axis: int = 0) -> float:
-    """Distance from the back wall (coordinate `back` along `axis`) to the surge front [m]."""
+    """Distance from the back wall (coordinate `back` along `axis`) to the surge front [m]: the far
+    end of the run of occupied bins that starts at the rearmost particle."""
     x = np.asarray(positions, dtype=np.float64)[:, axis] - back
     if len(x) == 0:
         raise ValueError("surge_front: no particles")
-    bins = np.floor(np.maximum(x, 0.0) / spacing).astype(np.int64)
+    bins = np.floor((x - x.min()) / spacing + 0.5).astype(np.int64)  # a lattice row falls mid-bin
     occupied = np.zeros(bins.max() + 2, dtype=bool)
     occupied[bins] = True
-    last = _run_end(occupied)
-    if last < 0:
-        raise ValueError("surge_front: no particle within a spacing of the back wall")
-    return float(x[bins <= last].max() + 0.5 * spacing)
+    return float(x[bins <= _run_end(occupied)].max() + 0.5 * spacing)
 
 
 def residual_height(positions, spacing: float, back: float = 0.0, floor: float = 0.0,

@@ -49,6 +49,7 @@ struct SceneConfig {
     double gravity[3] = {0.0, -9.81, 0.0};
     double wall_damping = -0.3;     // velocity factor applied to the wall-normal component
     bool walls = true;
+    bool analytic_walls = false;    // the walls' share of density and pressure (stages.hpp)
     double box_min[3] = {0.0, 0.0, 0.0};
     double box_max[3] = {1.0, 1.0, 1.0};
     bool clamp_negative_pressure = false;  // p = max(p, 0): no tensile (attracting) pressure
@@ -122,6 +123,8 @@ struct SimParams {
     Real mass, rest_density, gas_constant, viscosity, dt, wall_damping;
     Vec3<Real> gravity, box_min, box_max;
     bool walls;
+    bool analytic_walls;
+    Real wall_inv_h;  // 1 / h, for the analytic walls
     bool clamp_negative_pressure;
     // artificial viscosity: alpha c h (0: off) and the 0.01 h^2 that keeps its 1 / r^2 finite
     Real av_alpha_c_h, av_eps_h2;
@@ -170,6 +173,8 @@ SimParams<Real> make_params(const SceneConfig& s) {
     p.box_min = {round_up<Real>(s.box_min[0]), round_up<Real>(s.box_min[1]), round_up<Real>(s.box_min[2])};
     p.box_max = {round_down<Real>(s.box_max[0]), round_down<Real>(s.box_max[1]), round_down<Real>(s.box_max[2])};
     p.walls = s.walls;
+    p.analytic_walls = s.walls && s.analytic_walls;
+    p.wall_inv_h = Real(1.0 / s.smoothing_radius);
     p.clamp_negative_pressure = s.clamp_negative_pressure;
     const double c = std::sqrt(s.gas_constant);  // linear EOS: c^2 = dp/drho = k
     p.av_alpha_c_h = Real(s.artificial_viscosity * c * s.smoothing_radius);

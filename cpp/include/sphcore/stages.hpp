@@ -10,7 +10,8 @@
 //           + rho_i (surface tension's cohesion and curvature terms)  (optional; effects.hpp)
 //           + rho_i g
 //   a_i = F_i / rho_i ;  v += a dt ;  x += (v + u_i) dt    (symplectic Euler; u_i: XSPH, optional)
-//   walls: a particle past a face is put on it, its normal velocity times wall_damping.
+//   walls: a particle past a face is put on it, its normal velocity times wall_damping; with
+//   analytic walls also their share of the density and their pressure's push (below).
 //
 // Both backends visit neighbours in the same order (grid.hpp) and accumulate with these
 // functions, so their sums round identically (config.hpp).
@@ -27,8 +28,52 @@ template <class Real>
 SPH_HD inline void accumulate_density(Real& w_sum, Real r2, const SimParams<Real>& p) {
     w_sum += w_poly6(r2, p.kernel);
 }
+
+// Walls as a continuum (scene wall_boundary = "analytic"; a semi-analytic wall after Kulasegaram et
+// al. 2004 and Ferrand et al. 2013, for the box's plane faces). A face at distance d < h stands for
+// fluid at rest density filling the half-space beyond it. Its share of the poly6 sum is rho0 phi(d),
+//   phi(d) = (pi K / 4) int_d^h (h^2 - z^2)^4 dz = (315/256) (128/315 - G(d/h)),  K = 315 / (64 pi h^9),
+//   G(u) = u - 4 u^3 / 3 + 6 u^5 / 5 - 4 u^7 / 7 + u^9 / 9             (phi(0) = 1/2, phi(h) = 0)
+// (the poly6 weight of a plane at distance z is (pi K / 4) (h^2 - z^2)^4), and its pressure, mirrored
+// (p_j = p_i) and not pulling (max(p_i, 0)), pushes with the force density
+//   -max(p_i, 0) grad phi = max(p_i, 0) (315 / (256 h)) (1 - (d/h)^2)^4 n      (n into the fluid).
 template <class Real>
-SPH_HD inline Real density_of(Real w_sum, const SimParams<Real>& p) { return p.mass * w_sum; }
+SPH_HD inline Real wall_fill(Real d, const SimParams<Real>& p) {
+    const Real u = d * p.wall_inv_h;
+    if (!(u < Real(1))) return Real(0);
+    const Real u2 = u * u;
+    const Real g = u * (Real(1) + u2 * (Real(-4.0 / 3.0) + u2 * (Real(6.0 / 5.0) + u2 * (Real(-4.0 / 7.0) + u2 * Real(1.0 / 9.0)))));
+    return Real(315.0 / 256.0) * (Real(128.0 / 315.0) - g);
+}
+template <class Real>
+SPH_HD inline Real wall_push(Real d, const SimParams<Real>& p) {  // -dphi/dd
+    const Real u = d * p.wall_inv_h;
+    if (!(u < Real(1))) return Real(0);
+    const Real a = Real(1) - u * u, a2 = a * a;
+    return Real(315.0 / 256.0) * p.wall_inv_h * a2 * a2;
+}
+
+// Calls face(d, axis, sign) for each face of the box within h of x (d >= 0: distance, sign: +1 for
+// a lower face, whose inward normal is +axis, -1 for an upper one).
+template <class Real, class FaceFn>
+SPH_HD inline void for_each_near_wall(Vec3<Real> x, const SimParams<Real>& p, FaceFn&& face) {
+    const Real xs[3] = {x.x, x.y, x.z};
+    const Real lo[3] = {p.box_min.x, p.box_min.y, p.box_min.z}, hi[3] = {p.box_max.x, p.box_max.y, p.box_max.z};
+    for (int a = 0; a < 3; ++a) {
+        const Real below = xs[a] - lo[a], above = hi[a] - xs[a];
+        if (below < p.kernel.h) face(below > Real(0) ? below : Real(0), a, Real(1));
+        if (above < p.kernel.h) face(above > Real(0) ? above : Real(0), a, Real(-1));
+    }
+}
+
+// The density from the neighbour sum, and with analytic walls the faces' share.
+template <class Real>
+SPH_HD inline Real density_of(Real w_sum, Vec3<Real> x, const SimParams<Real>& p) {
+    Real rho = p.mass * w_sum;
+    if (p.analytic_walls)
+        for_each_near_wall(x, p, [&](Real d, int, Real) { rho = sph_fma(p.rest_density, wall_fill(d, p), rho); });
+    return rho;
+}
 
 // Linear equation of state; with clamp_negative_pressure, no negative (tensile) pressure:
 // particles below rest density then feel no pull, which suppresses the tensile instability's
@@ -74,9 +119,18 @@ SPH_HD inline void accumulate_force(Real& fx, Real& fy, Real& fz, Real& ux, Real
     }
 }
 
-// Acceleration from the summed force density (gravity's force rho_i g gives a = g).
+// Acceleration from the summed force density (gravity's force rho_i g gives a = g), with analytic
+// walls their push on a particle at x with pressure pressure_i.
 template <class Real>
-SPH_HD inline Vec3<Real> acceleration(Vec3<Real> force, Real inv_rho_i, const SimParams<Real>& p) {
+SPH_HD inline Vec3<Real> acceleration(Vec3<Real> force, Vec3<Real> x, Real pressure_i, Real inv_rho_i,
+                                      const SimParams<Real>& p) {
+    if (p.analytic_walls && pressure_i > Real(0)) {
+        Real f[3] = {force.x, force.y, force.z};
+        for_each_near_wall(x, p, [&](Real d, int axis, Real sign) {
+            f[axis] = sph_fma(sign * pressure_i, wall_push(d, p), f[axis]);
+        });
+        force = {f[0], f[1], f[2]};
+    }
     return {sph_fma(force.x, inv_rho_i, p.gravity.x), sph_fma(force.y, inv_rho_i, p.gravity.y),
             sph_fma(force.z, inv_rho_i, p.gravity.z)};
 }
