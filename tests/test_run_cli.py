@@ -110,6 +110,21 @@ def test_export_files_load_back(tmp_path, fmt):
         assert (folder / "particles.vtk.series").is_file()
 
 
+def test_export_of_a_foam_scene_keeps_its_diffuse_particles(tmp_path):
+    from sphcore.scene import scene_from_toml
+    from tests.test_foam import BASE, rng_state
+    scene = scene_from_toml(BASE)
+    x, v = rng_state(scene)
+    sim = sphcore.Solver(scene, backend="cpu", positions=x, velocities=v)
+    sim.step(3)
+    exporter = export.FrameExporter("ply", tmp_path / "p")
+    exporter.write(sim)
+    with np.load(tmp_path / "p" / "frame_000000_diffuse.npz") as z:
+        assert int(z["step"]) == 3 and len(z["positions"]) == sim.n_diffuse > 0
+        for k, want in sim.diffuse().items():
+            np.testing.assert_array_equal(z[k], want)
+
+
 def test_export_formats_hold_identical_arrays(tmp_path):
     rng = np.random.default_rng(0)
     arrays = [rng.random((40, 3), dtype=np.float32), rng.random((40, 3), dtype=np.float32),

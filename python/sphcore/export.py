@@ -223,8 +223,15 @@ def read_particles(path) -> dict:
     return reader(path)
 
 
+def write_diffuse_npz(path, diffuse: dict, *, time=0.0, step=0) -> Path:
+    """A scene's diffuse particles (Solver.diffuse(): positions, velocities, lifetimes, kinds) as .npz."""
+    return atomic_write(path, lambda f: np.savez(f, **diffuse, time=np.float64(time), step=np.int64(step)))
+
+
 class FrameExporter:
-    """Writes one particle file per frame into `folder` as frame_000000.<fmt>, ... ."""
+    """Writes one particle file per frame into `folder` as frame_000000.<fmt>, ... ; in a scene with
+    foam also its diffuse particles, frame_000000_diffuse.npz (positions, velocities, lifetimes,
+    kinds: 0 spray, 1 foam, 2 bubble), whatever the format."""
 
     def __init__(self, fmt: str, folder, comment: str = ""):
         if fmt not in FORMATS:
@@ -239,6 +246,9 @@ class FrameExporter:
         path = write_particles(self.fmt, self.folder / name, solver.positions, solver.velocities,
                                solver.densities, solver.pressures, time=solver.time, step=solver.steps,
                                comment=self.comment)
+        if getattr(solver.scene, "foam", None) is not None:
+            write_diffuse_npz(self.folder / f"frame_{self.count:06d}_diffuse.npz", solver.diffuse(),
+                              time=solver.time, step=solver.steps)
         self.count += 1
         if self.fmt == "vtk":
             self._series.append((name, float(solver.time)))
