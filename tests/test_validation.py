@@ -120,9 +120,9 @@ def test_the_study_writes_its_csv_tables_and_plots(tmp_path, monkeypatch, capsys
         ("martin_moyce", "resolution", "8 across", {"particles_per_width": 8}),
         ("martin_moyce", "resolution", "12 across", {"particles_per_width": 12}),
         ("hydrostatic", "resolution", "8 deep", {"particles_per_depth": 8})])
-    assert accuracy.main(["--quick", "--backend", "cpu", "--out", str(tmp_path), "--target", "10"]) == 0
+    assert accuracy.main(["--quick", "--backend", "cpu", "--out", str(tmp_path), "--target", "10", "--repeats", "2"]) == 0
     rows = (tmp_path / "accuracy.csv").read_text().splitlines()
-    assert rows[0].startswith("case,knob,setting,error,wall_s,steps,particles") and len(rows) == 4
+    assert rows[0].startswith("case,knob,setting,error,error_spread,repeats,wall_s,steps,particles") and len(rows) == 4
     table = (tmp_path / "accuracy.md").read_text()
     assert "| resolution | 12 across | 576 |" in table and "### hydrostatic" in table and "depth_error" in table
     for case in ("martin_moyce", "hydrostatic"):

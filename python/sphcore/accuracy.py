@@ -13,7 +13,10 @@ relative to rho g H. Knobs: resolution, precision, time step (adaptive CFL facto
 stiffness (gas constant), walls (the seed's, analytic, or boundary particles on them). `--quick` is a
 small sweep for a 2-core machine (minutes); the full one is for the GPU machine.
 
-    python -m sphcore.accuracy [--quick] [--backend auto|cpu|cuda] [--out accuracy] [--target 0.05]
+    python -m sphcore.accuracy [--quick] [--backend auto|cpu|cuda] [--out accuracy] [--target 0.05] [--repeats 3]
+
+Each setting runs --repeats times (the lattice, then starts jittered by 5% of a spacing): the error
+is their mean, with its spread, and the wall time one run's.
 """
 
 from __future__ import annotations
@@ -67,10 +70,30 @@ def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
     return runs
 
 
-def run(case: str, kwargs: dict, backend: str) -> dict:
+# Repeats of a setting: the lattice jittered by this fraction of a spacing, one seed each (a single
+# run's front error follows the break-up of the tongue; the mean over starts is the setting's).
+JITTER = 0.05
+
+
+def run_once(case: str, kwargs: dict, backend: str, seed: int) -> dict:
+    kwargs = {**kwargs, "jitter": JITTER, "seed": seed} if seed else kwargs
     if case == "martin_moyce":
         return V.run_martin_moyce(V.martin_moyce_scene(**kwargs), backend=backend)
     return V.run_hydrostatic(V.hydrostatic_scene(**kwargs), backend=backend)
+
+
+def run(case: str, kwargs: dict, backend: str, repeats: int) -> dict:
+    """The setting's measures averaged over `repeats` starts (the lattice, then jittered ones), its
+    error (the case's measure, as a magnitude) with their spread (standard deviation), and the
+    wall time of one run."""
+    runs = [run_once(case, kwargs, backend, seed) for seed in range(repeats)]
+    numbers = [k for k, v in runs[0].items() if isinstance(v, (int, float))]
+    out = {k: sum(r[k] for r in runs) / repeats for k in numbers}
+    errors = [abs(r[MEASURE[case]]) for r in runs]
+    out["error"] = sum(errors) / repeats
+    out["error_spread"] = math.sqrt(sum((e - out["error"]) ** 2 for e in errors) / max(repeats - 1, 1))
+    out["repeats"] = repeats
+    return out
 
 
 def pareto(rows: list[dict]) -> set[int]:
@@ -117,11 +140,12 @@ def svg_plot(case: str, rows: list[dict], front: set[int], measure: str) -> str:
 def markdown(case: str, rows: list[dict], front: set[int], measure: str, backend: str) -> str:
     also = ALSO[case]
     lines = [f"### {case} (error: {measure}; {backend})", "",
-             "| knob | setting | particles | steps | wall s | error | " + " | ".join(also) + " | Pareto |",
+             "| knob | setting | particles | steps | wall s | error (mean +- sd) | " + " | ".join(also) + " | Pareto |",
              "|---" * (7 + len(also)) + "|"]
     for i, r in enumerate(rows):
-        lines.append(f"| {r['knob']} | {r['setting']} | {r['particles']:,} | {r['steps']:,} | {r['wall_s']:.3f} | "
-                     f"{r['error']:.4f} | " + " | ".join(f"{r[k]:+.4f}" for k in also) + f" | {'yes' if i in front else ''} |")
+        lines.append(f"| {r['knob']} | {r['setting']} | {int(r['particles']):,} | {int(r['steps']):,} | {r['wall_s']:.3f} | "
+                     f"{r['error']:.4f} +- {r['error_spread']:.4f} | " + " | ".join(f"{r[k]:+.4f}" for k in also)
+                     + f" | {'yes' if i in front else ''} |")
     return "\n".join(lines) + "\n"
 
 
@@ -132,9 +156,12 @@ def main(argv=None) -> int:
     ap.add_argument("--backend", default="auto", choices=("auto", "cpu", "cuda"))
     ap.add_argument("--out", default="accuracy", help="folder for accuracy.csv, accuracy.md and the plots")
     ap.add_argument("--target", type=float, default=0.05, help="error to meet (the case's measure)")
+    ap.add_argument("--repeats", type=int, default=3, help="starts per setting (the lattice, then jittered)")
     args = ap.parse_args(argv)
     if not (args.target > 0):
         ap.error(f"--target must be > 0, got {args.target}")
+    if args.repeats < 1:
+        ap.error(f"--repeats must be >= 1, got {args.repeats}")
     from .solver import backends
 
     backend = args.backend
@@ -144,15 +171,14 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     by_case: dict[str, list[dict]] = {}
     for case, knob, setting, kwargs in sweep(args.quick):
-        r = run(case, kwargs, backend)
-        error = abs(r[MEASURE[case]])
-        row = {"case": case, "knob": knob, "setting": setting, "error": error, **{k: v for k, v in r.items()
-               if isinstance(v, (int, float))}}
+        r = run(case, kwargs, backend, args.repeats)
+        error = r["error"]
+        row = {"case": case, "knob": knob, "setting": setting, **r}
         by_case.setdefault(case, []).append(row)
         print(f"{case:13s} {setting:34s} error {error:8.4f}  wall {r['wall_s']:7.3f} s  steps {r['steps']}", flush=True)
     text = io.StringIO()
     fields = sorted({k for rows in by_case.values() for r in rows for k in r})
-    first = ["case", "knob", "setting", "error", "wall_s", "steps", "particles"]
+    first = ["case", "knob", "setting", "error", "error_spread", "repeats", "wall_s", "steps", "particles"]
     writer = csv.DictWriter(text, fieldnames=first + [f for f in fields if f not in first])
     writer.writeheader()
     for rows in by_case.values():
