@@ -98,8 +98,9 @@ def test_four_million_particles_1000_steps_finite():
                                                                  "surface_tension")])
 def test_one_or_many_threads_per_particle_give_the_same_bits(monkeypatch, effects):
     # the kernels' two layouts of grid.hpp's partial sums (ParticleThreads): same order, same bits
-    scene = sphcore.load_scene("dam_break").replace(effects=effects, artificial_viscosity=0.05, xsph=0.2,
-                                                    surface_tension=0.5, viscosity=3.5)
+    params = {"artificial_viscosity": 0.05, "xsph": 0.2, "surface_tension": 0.5}
+    scene = sphcore.load_scene("dam_break").replace(effects=effects, viscosity=3.5,
+                                                    **{k: v for k, v in params.items() if k in effects})
     runs = []
     for threads in ("1", str(sphcore.build_info()["sum_lanes"])):
         monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", threads)
