@@ -1,7 +1,8 @@
 """Surface tension as physics: droplets in zero gravity, at several radii. For each: the interior
-pressure of the relaxed droplet (Laplace: dp = 2 sigma / R) and the mode-2 oscillation frequency
-(Rayleigh: omega^2 = 8 sigma / (rho R^3)), each turned into a sigma; they agree where the model is
-a capillary surface. bench/NOTES.md discusses the figures.
+pressure of the relaxed droplet (Laplace: dp = 2 sigma / R), both the equation of state's and the
+mechanical (virial) one of all the forces (sphcore.validation.virial_pressure), and the mode-2
+oscillation frequency (Rayleigh: omega^2 = 8 sigma / (rho R^3)), each turned into a sigma; they
+agree where the model is a capillary surface. bench/NOTES.md discusses the figures.
 
     python bench/droplet.py [--backend auto|cpu|cuda] [--radii 4.5,6,7.5] [--gamma 1.0] [--no-append]
 
@@ -26,6 +27,7 @@ import report  # noqa: E402
 
 import sphcore  # noqa: E402
 from sphcore import _core  # noqa: E402
+from sphcore.validation import virial_pressure  # noqa: E402
 
 SPACING = 0.01
 
@@ -55,13 +57,15 @@ def measure(backend: str, spacings: float, gamma: float) -> list:
     t0 = time.perf_counter()
     sim = sphcore.Solver(relax, backend=backend, positions=x, velocities=np.zeros_like(x))
     sim.advance(0.6)
-    pressures = []
+    pressures, virials = [], []
     for _ in range(20):
         sim.advance(0.01)
         xs = sim.positions
         inner = np.linalg.norm(xs - xs.mean(axis=0), axis=1) < 0.5 * r_vol
         pressures.append(float(sim.pressures[inner].mean()))
+        virials.append(virial_pressure(sim, xs.mean(axis=0), 0.5 * r_vol))
     p_in = float(np.mean(pressures))
+    p_virial = float(np.mean(virials))
     xs = sim.positions
     d = xs - xs.mean(axis=0)
     omega_guess = math.sqrt(8 * 8.0 * gamma / (1000 * r_vol**3))  # ~8 N/m per unit gamma (NOTES)
@@ -79,9 +83,11 @@ def measure(backend: str, spacings: float, gamma: float) -> list:
     crossings = t[1:][np.sign(q[1:]) != np.sign(q[:-1])]
     omega = math.pi / float(np.median(np.diff(crossings[:7]))) if len(crossings) >= 3 else float("nan")
     sigma_laplace = p_in * r_vol / 2
+    sigma_virial = p_virial * r_vol / 2
     sigma_rayleigh = omega**2 * 1000 * r_vol**3 / 8
-    return [backend, f"{spacings:g}", f"{n:,}", f"{gamma:g}", f"{p_in:.0f}", f"{sigma_laplace:.2f}", f"{omega:.2f}",
-            f"{sigma_rayleigh:.2f}", f"{sigma_rayleigh / sigma_laplace:.2f}", f"{time.perf_counter() - t0:.1f}"]
+    return [backend, f"{spacings:g}", f"{n:,}", f"{gamma:g}", f"{p_in:.0f}", f"{sigma_laplace:.2f}", f"{p_virial:.1f}",
+            f"{sigma_virial:.2f}", f"{omega:.2f}", f"{sigma_rayleigh:.2f}", f"{sigma_rayleigh / sigma_virial:.2f}",
+            f"{time.perf_counter() - t0:.1f}"]
 
 
 def main(argv=None) -> int:
@@ -92,9 +98,10 @@ def main(argv=None) -> int:
     ap.add_argument("--no-append", action="store_true", help="print only; do not append to RESULTS.md")
     args = ap.parse_args(argv)
     rows = [measure(args.backend, float(r), args.gamma) for r in args.radii.split(",")]
-    table = report.markdown_table(["backend", "R (spacings)", "particles", "gamma", "interior p (Pa)",
-                                   "sigma, Laplace (N/m)", "omega, mode 2 (rad/s)", "sigma, Rayleigh (N/m)",
-                                   "Rayleigh / Laplace", "wall s"], rows)
+    table = report.markdown_table(["backend", "R (spacings)", "particles", "gamma", "interior EOS p (Pa)",
+                                   "sigma, Laplace of EOS p (N/m)", "interior virial P (Pa)",
+                                   "sigma, Laplace of virial P (N/m)", "omega, mode 2 (rad/s)",
+                                   "sigma, Rayleigh (N/m)", "Rayleigh / virial Laplace", "wall s"], rows)
     print(table)
     backend = rows[0][0]
     device = (f"GPU: {_core.cuda_device_name()}" if sphcore.backends()["cuda"]["usable"] and args.backend != "cpu"

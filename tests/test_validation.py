@@ -185,3 +185,67 @@ def test_cuda_walls_match_the_cpu(walls):
         s.step(200)
     np.testing.assert_allclose(gpu.densities, cpu.densities, rtol=1e-5)
     np.testing.assert_allclose(gpu.positions, cpu.positions, rtol=0, atol=1e-5)
+
+
+def test_virial_pressure_of_a_resting_lattice_is_its_pair_forces_moment():
+    """A lattice at rest in zero gravity (no surface tension): the virial pressure inside a sphere
+    is (N / (6 V)) sum_j x_ij . F_ij of one interior particle (N lattice points in the sphere's
+    volume V), F_ij = -m^2 p / rho^2 grad W_spiky (the seed's force with p_i = p_j), summed here
+    over the lattice by brute force."""
+    import sphcore
+    from sphcore.scene import scene_from_toml
+    spacing, h = 0.01, 0.02
+    scene = scene_from_toml(f"""
+precision = "float64"
+effects = []
+viscosity = 0.0
+gravity = [0.0, 0.0, 0.0]
+smoothing_radius = {h}
+particle_mass = 0.00105
+box_min = [0.0, 0.0, 0.0]
+box_max = [0.3, 0.3, 0.3]
+[[block]]
+min = [0.05, 0.05, 0.05]
+count = [20, 20, 20]
+spacing = {spacing}
+""")
+    sim = sphcore.Solver(scene, backend="cpu")  # the state's densities and pressures, before any step
+    centre = np.full(3, 0.05 + 9.5 * spacing)
+    got = V.virial_pressure(sim, centre, 4 * spacing)
+    x = sim.positions
+    mid = np.argmin(np.linalg.norm(x - centre, axis=1))
+    rho, p = sim.densities[mid], sim.pressures[mid]
+    assert p > 100  # a real pressure to weigh (the mass is 5% over rest)
+    d = x[mid] - x
+    r = np.linalg.norm(d, axis=1)
+    near = (r > 0) & (r < h)
+    moment = (45 / (np.pi * h**6) * (h - r[near]) ** 2 * r[near]).sum()  # sum_j -grad_over_r r^2
+    inside = (np.linalg.norm(x - centre, axis=1) < 4 * spacing).sum()
+    volume = 4 / 3 * np.pi * (4 * spacing) ** 3
+    want = inside / volume * scene.particle_mass**2 * p / rho**2 * moment / 6
+    assert got == pytest.approx(want, rel=1e-6)
+    # per unit volume of fluid, half the EOS pressure (bench/NOTES.md: the seed's force is grad p / 2)
+    assert got * volume / (inside * spacing**3) == pytest.approx(0.5 * 0.956 * p, rel=0.03)
+
+
+def test_virial_pressure_counts_surface_tension_as_the_core_applies_it():
+    """Two particles 0.6 h apart with surface tension, at rest: x_12 . F_12 / (3 V) with F_12 written
+    out from Akinci et al. 2013 (cohesion and the normals' difference) and the seed's pressure."""
+    import sphcore
+    h, m, gamma = 0.02, 0.001, 0.7
+    scene = V.hydrostatic_scene(10).replace(
+        effects=["surface_tension"], viscosity=0.0, gravity=[0.0, 0.0, 0.0], surface_tension=gamma,
+        precision="float64", smoothing_radius=h, particle_mass=m, artificial_viscosity=0.0,
+        block=[dict(min=[0.05, 0.1, 0.05], count=[2, 1, 1], spacing=0.6 * h)])
+    sim = sphcore.Solver(scene, backend="cpu")
+    rho, p = sim.densities, sim.pressures
+    r = 0.6 * h
+    grad = -45 / (np.pi * h**6) * (h - r) ** 2  # |grad W| along x_12 / r, times r
+    n1 = h * m / rho[1] * grad  # the normals along x_12 (x: 1 minus 2 is -x here; the sign cancels)
+    n2 = -h * m / rho[0] * grad
+    c = 32 / (np.pi * h**9) * (h - r) ** 3 * r**3  # r > h / 2
+    k = -gamma * m * 2 * scene.rest_density / (rho[0] + rho[1])
+    x12_dot_f = -m * m * (p[0] + p[1]) / (2 * rho[0] * rho[1]) * grad * r + k * (m * c * r + r * (n1 - n2))
+    centre = sim.positions.mean(axis=0)
+    volume = 4 / 3 * np.pi * h**3
+    assert V.virial_pressure(sim, centre, h) == pytest.approx(x12_dot_f / (3 * volume), rel=1e-9)

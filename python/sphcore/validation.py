@@ -219,3 +219,54 @@ def run_hydrostatic(scene: Scene, backend: str = "auto", settle: float = 1.0) ->
     return {**errors, "depth_error": errors["depth"] / depth - 1,
             "density_error": float(np.abs(rho / scene.rest_density - 1).mean()), "wall_s": wall,
             "steps": sim.steps, "particles": sim.n_particles}
+
+
+# --- mechanical (virial) pressure --------------------------------------------------------------
+
+
+def virial_pressure(sim, centre, radius: float) -> float:
+    """The mechanical pressure inside the sphere (centre, radius) of a solver's state [Pa]: the
+    Irving-Kirkwood virial (1 / 3V) (sum_i m |v_i|^2 + sum_pairs x_ij . F_ij), each pair weighted by
+    the share of its two particles inside, with F_ij the pair forces the solver applies (core
+    stages.hpp, effects.hpp: the seed's pressure, viscosity, surface tension), in float64. Unlike the
+    equation of state's pressure it counts every force that holds the fluid together, so that a
+    droplet's is Laplace's 2 sigma / R."""
+    from . import _core
+    from .solver import _config
+
+    scene = sim.scene
+    unsupported = set(scene.effects) - {"gravity", "viscosity", "surface_tension"}
+    if unsupported:
+        raise ValueError(f"virial_pressure: the effects {sorted(unsupported)} are not counted")
+    h, m = scene.smoothing_radius, scene.particle_mass
+    x = sim.positions.astype(np.float64)
+    v = sim.velocities.astype(np.float64)
+    rho = sim.densities.astype(np.float64)
+    p = sim.pressures.astype(np.float64)
+    pairs = _core.probe_grid_pairs(_config(scene), x, "float64").astype(np.int64)
+    i, j = pairs[:, 0], pairs[:, 1]
+    d = x[i] - x[j]
+    r = np.linalg.norm(d, axis=1)
+    keep = r > 1e-6 * h
+    i, j, d, r = i[keep], j[keep], d[keep], r[keep]
+    grad_over_r = -45.0 / (math.pi * h**6) * (h - r) ** 2 / r  # grad W_spiky = grad_over_r x_ij
+    dot = np.zeros(len(r))
+    # pressure: F_ij = -m^2 (p_i + p_j) / (2 rho_i rho_j) grad W
+    dot += -m * m * (p[i] + p[j]) / (2 * rho[i] * rho[j]) * grad_over_r * r * r
+    if "viscosity" in scene.effects:  # F_ij = mu m^2 lap W (v_j - v_i) / (rho_i rho_j)
+        lap = 45.0 / (math.pi * h**6) * (h - r)
+        dot += scene.viscosity * m * m * lap / (rho[i] * rho[j]) * np.einsum("ij,ij->i", d, v[j] - v[i])
+    if "surface_tension" in scene.effects:
+        # normals n_i = h sum_j m / rho_j grad W(x_i - x_j); F_ij = -gamma m K_ij (m C(r) x_ij / r + n_i - n_j)
+        n = np.zeros_like(x)
+        g = grad_over_r[:, None] * d
+        np.add.at(n, i, h * m / rho[j][:, None] * g)
+        np.add.at(n, j, -h * m / rho[i][:, None] * g)
+        c = 32.0 / (math.pi * h**9) * np.where(r > 0.5 * h, (h - r) ** 3 * r**3, 2 * (h - r) ** 3 * r**3 - h**6 / 64)
+        k = -scene.surface_tension * m * 2 * scene.rest_density / (rho[i] + rho[j])
+        dot += k * (m * c * r + np.einsum("ij,ij->i", d, n[i] - n[j]))
+    inside = np.linalg.norm(x - np.asarray(centre), axis=1) < radius
+    share = 0.5 * (inside[i].astype(float) + inside[j].astype(float))
+    volume = 4.0 / 3.0 * math.pi * radius**3
+    kinetic = m * np.einsum("ij,ij->i", v[inside], v[inside]).sum()
+    return float((kinetic + (share * dot).sum()) / (3 * volume))
