@@ -1,6 +1,5 @@
 // CUDA backend. Per step (after the CUDA samples' `particles`, Green 2008):
-//   1. radix sort of (key, id) pairs (CUB); the key is the grid column of a particle (up to
-//      kSmallSortMax particles in one thread block, one launch; beyond, CUB's device-wide sort)
+//   1. radix sort of (key, id) pairs (CUB); the key is the grid column of a particle
 //   2. column starts (binary search, a dense array) and the reorder of positions and velocities
 //      into sorted order (4-vectors: one 16-byte load each), in one launch
 //   3. density and pressure of each sorted particle, over neighbour rows pruned to the columns
@@ -21,7 +20,6 @@
 // Physics: cpp/include/sphcore/stages.hpp, shared with the CPU backend.
 #include <cuda_runtime.h>
 
-#include <cub/block/block_radix_sort.cuh>
 #include <cub/device/device_radix_sort.cuh>
 #include <cub/device/device_scan.cuh>
 #include <cstdlib>
@@ -143,37 +141,6 @@ __global__ void compute_keys(const Real3<Real>* __restrict__ x, unsigned* __rest
     const Real3<Real> xi = x[i];
     keys[i] = sort_key(xi.x, xi.y, xi.z, p);
     ids[i] = i;
-}
-
-// Small scenes: the whole sort in one thread block (CUB's block radix sort, stable in the blocked
-// input order, i.e. by id within a key: the same order as the device-wide sort's), one launch
-// instead of the device sort's four or more. Keys past n are all ones in the sorted bits: they
-// sort after every column (a tie with the last column stays behind it, being later in the input).
-constexpr int kSmallSortThreads = 512, kSmallSortItems = 8;
-constexpr unsigned kSmallSortMax = unsigned(kSmallSortThreads * kSmallSortItems);
-
-__global__ void __launch_bounds__(kSmallSortThreads)
-sort_in_one_block(const unsigned* __restrict__ keys_in, unsigned* __restrict__ keys_out, unsigned* __restrict__ ids_out,
-                  unsigned n, int key_bits, bool early_start) {
-    wait_for_previous_kernel(early_start);
-    using Sort = cub::BlockRadixSort<unsigned, kSmallSortThreads, kSmallSortItems, unsigned>;
-    __shared__ typename Sort::TempStorage temp;
-    unsigned keys[kSmallSortItems], ids[kSmallSortItems];
-#pragma unroll
-    for (int k = 0; k < kSmallSortItems; ++k) {
-        const unsigned id = threadIdx.x * kSmallSortItems + unsigned(k);
-        keys[k] = id < n ? keys_in[id] : ~0u;
-        ids[k] = id;
-    }
-    Sort(temp).Sort(keys, ids, 0, key_bits);
-#pragma unroll
-    for (int k = 0; k < kSmallSortItems; ++k) {
-        const unsigned slot = threadIdx.x * kSmallSortItems + unsigned(k);
-        if (slot < n) {
-            keys_out[slot] = keys[k];
-            ids_out[slot] = ids[k];
-        }
-    }
 }
 
 // Two jobs in one launch (both read only the sort's output):
@@ -728,11 +695,9 @@ private:
             rho_.allocate(n);
             prs_.allocate(n);
             for (DeviceBuffer<unsigned>* b : {&keys_in_, &keys_out_, &ids_in_, &ids_out_}) b->allocate(n);
-            small_sort_ = n <= kSmallSortMax;
             std::size_t temp_bytes = 0;
-            if (!small_sort_)
-                CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp_bytes, keys_in_.get(), keys_out_.get(),
-                                                           ids_in_.get(), ids_out_.get(), int(n), 0, key_bits_, stream_));
+            CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp_bytes, keys_in_.get(), keys_out_.get(),
+                                                       ids_in_.get(), ids_out_.get(), int(n), 0, key_bits_, stream_));
             sort_temp_.allocate(temp_bytes);
         }
         CUDA_CHECK(cudaMemcpy(x_.get(), positions, n * sizeof(Real3<Real>), cudaMemcpyHostToDevice));
@@ -817,14 +782,9 @@ private:
     // Sort (key, id) pairs (stable: ids ascend within a key), cell starts, reorder, density.
     void enqueue_sort_and_density(bool count_step) {
         const unsigned n = unsigned(n_);
-        if (small_sort_) {
-            launch_sized_after_previous(sort_in_one_block, 1, kSmallSortThreads, keys_in_.get(), keys_out_.get(),
-                                        ids_out_.get(), n, key_bits_, true);
-        } else {
-            std::size_t temp_bytes = sort_temp_.size();
-            CUDA_CHECK(cub::DeviceRadixSort::SortPairs(sort_temp_.get(), temp_bytes, keys_in_.get(), keys_out_.get(),
-                                                       ids_in_.get(), ids_out_.get(), int(n), 0, key_bits_, stream_));
-        }
+        std::size_t temp_bytes = sort_temp_.size();
+        CUDA_CHECK(cub::DeviceRadixSort::SortPairs(sort_temp_.get(), temp_bytes, keys_in_.get(), keys_out_.get(),
+                                                   ids_in_.get(), ids_out_.get(), int(n), 0, key_bits_, stream_));
         const unsigned reorder_blocks = blocks_for(std::max<std::size_t>(n, std::size_t(columns_) + 1));
         launch_after_previous(cell_starts_and_reorder<Real>, reorder_blocks, keys_out_.get(), ids_out_.get(), x_.get(),
                               v_.get(), cell_start_.get(), sx_.get(), sv_.get(), n, columns_,
@@ -881,26 +841,19 @@ private:
         if (normals_)
             launch_after_previous(surface_normals<Real, Threads>, pair_blocks, sx_.get(), sv_.get(), cell_start_.get(),
                                   sn_.get(), n, fits_at_once(surface_normals<Real, Threads>, pair_blocks), p_);
-        // an early start of the next kernel (the small sort, foam's) where the grid fits at once; CUB's
-        // device sort is launched plainly and simply follows
-        constexpr auto forces = forces_integrate<Real, Effects, Threads>;
-        launch_after_previous(forces, pair_blocks, sx_.get(), sv_.get(), sn_.get(),
+        // the next kernel is CUB's sort, launched plainly: no early start
+        launch_after_previous(forces_integrate<Real, Effects, Threads>, pair_blocks, sx_.get(), sv_.get(), sn_.get(),
                               prs_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(), ids_out_.get(), x_.get(),
-                              v_.get(), keys_in_.get(), clock_.get(), first_bad_.get(), n, adaptive_,
-                              fits_at_once(forces, pair_blocks), p_);
+                              v_.get(), keys_in_.get(), clock_.get(), first_bad_.get(), n, adaptive_, false, p_);
     }
 
     // Launches kernel<<<blocks, kBlock>>> on the stream with programmatic dependent launch
     // (wait_for_previous_kernel: every kernel launched here calls it first).
     template <class... Params, class... Args>
     void launch_after_previous(void (*kernel)(Params...), unsigned blocks, Args... args) {
-        launch_sized_after_previous(kernel, blocks, unsigned(kBlock), args...);
-    }
-    template <class... Params, class... Args>
-    void launch_sized_after_previous(void (*kernel)(Params...), unsigned blocks, unsigned threads, Args... args) {
         cudaLaunchConfig_t config = {};
         config.gridDim = dim3(blocks);
-        config.blockDim = dim3(threads);
+        config.blockDim = dim3(kBlock);
         config.stream = stream_;
         cudaLaunchAttribute attribute = {};
         attribute.id = cudaLaunchAttributeProgrammaticStreamSerialization;
@@ -960,7 +913,6 @@ private:
     int sm_count_ = 1, sm_threads_ = 2048;
     unsigned threads_per_particle_ = 0;  // 0: by the scene's size
     bool wide_ = true;                   // kSumLanes threads a particle, else 1
-    bool small_sort_ = true;             // the sort in one thread block (n <= kSmallSortMax)
     std::size_t n_ = 0;
     std::int64_t steps_ = 0;
     cudaStream_t stream_ = nullptr;
