@@ -221,6 +221,7 @@ SPH_HD inline DiffuseParticle<Real> emit_diffuse(Vec3<Real> x, Vec3<Real> v, int
 // with v~ = sum_f v_f W~ / sum_f W~ the fluid's velocity there; then the obstacles and the walls as
 // for fluid particles. Every class ages by dt (Ihmsen age the foam alone: a spray particle on a dry
 // floor or a bubble under a lid would then live for ever); returns whether it lives on.
+// Fluid: the sorted fluid at the step's start, with position(j) and velocity(j).
 template <class Real, class Fluid>
 SPH_HD inline bool advect_diffuse(DiffuseParticle<Real>& d, Real dt, const Fluid& fluid, const unsigned* cell_start,
                                   const SimParams<Real>& p, const FoamParams<Real>& f) {
