@@ -228,6 +228,37 @@ struct ParticleThreads {
             }
         }
     }
+    // The partial that neighbour j falls in, of this thread's kPartials (for_each_neighbour's k).
+    __device__ static unsigned partial_of(unsigned j) { return (j & (kSumLanes - 1)) / Threads; }
+    // For pair sums whose terms are expensive (forces, foam): calls pair(j, k) for the neighbours j
+    // of the rows that `rows` visits for which near(j) holds, each partial's in increasing j, with k
+    // = partial_of(j) known only at run time (partial_at, set_partial). Why: a pair term is
+    // branch-free, so in a warp whose threads walk their own candidates every lane pays for it at
+    // every step, though only ~30 of a particle's ~109 candidates lie within h. Here the walk only
+    // tests near(j) and queues the neighbours' indices in shared memory (`queue`: Slots per thread,
+    // slot s of thread t at queue[s * kBlock + t]); the queue is then drained with every lane on a
+    // real neighbour. A full queue is drained early (rare: Slots exceeds the usual neighbour
+    // count). Candidates that near() drops must add exactly zero to every sum.
+    template <unsigned Slots, class RowsFn, class NearFn, class PairFn>
+    __device__ void for_each_near_neighbour(unsigned* queue, RowsFn&& rows, NearFn&& near, PairFn&& pair) const {
+        unsigned* const mine = queue + threadIdx.x;
+        unsigned count = 0;
+        const auto drain = [&] {
+            for (unsigned s = 0; s < count; ++s) {
+                const unsigned j = mine[s * kBlock];
+                pair(j, partial_of(j));
+            }
+            count = 0;
+        };
+        rows([&](unsigned begin, unsigned end) {
+            for_each_neighbour(begin, end, [&](unsigned j, unsigned) {
+                if (!near(j)) return;
+                mine[count * kBlock] = j;
+                if (++count == Slots) drain();
+            });
+        });
+        drain();
+    }
     // The particle's sum of its partials, in grid.hpp's order (for_each_fold: s[q] += s[q + o]),
     // in each of its threads: rounds of o >= Threads within the thread, the rest by warp shuffles.
     template <class Real>
@@ -242,6 +273,27 @@ struct ParticleThreads {
         return s[0];
     }
 };
+
+// Partial k of s, and partial k of s set to v, for a k known only at run time: selects keep s in
+// registers (an indexed register array would go to local memory); v reaches s[k] unchanged.
+template <class Real, unsigned P>
+__device__ inline Real partial_at(const Real (&s)[P], unsigned k) {
+    Real v = s[0];
+#pragma unroll
+    for (unsigned q = 1; q < P; ++q) v = k == q ? s[q] : v;
+    return v;
+}
+template <class Real, unsigned P>
+__device__ inline void set_partial(Real (&s)[P], unsigned k, Real v) {
+#pragma unroll
+    for (unsigned q = 0; q < P; ++q) s[q] = k == q ? v : s[q];
+}
+
+// Neighbour queue slots per thread of for_each_near_neighbour: a little over the most neighbours
+// a particle's partials usually hold (~30 in all, ~8 in one of four), within the shared memory
+// that the force kernel's register-bound occupancy leaves (8 blocks of 128 threads x 48 x 4 B).
+template <unsigned Threads>
+constexpr unsigned kQueueSlots = Threads == 1 ? 48 : 16;
 
 // Boundary: the obstacles' boundary particles bx (x, y, z, Psi_b / m; boundary.hpp) count too.
 template <class Real, unsigned Threads, bool Boundary>
@@ -322,15 +374,26 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
         const Real4<Real> ni = normals ? sn[i] : Real4<Real>{};
         // force density, XSPH's correction: partial sums
         Real fx[P] = {}, fy[P] = {}, fz[P] = {}, ux[P] = {}, uy[P] = {}, uz[P] = {};
-        for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
-            t.for_each_neighbour(b, e, [&](unsigned j, unsigned k) {
+        constexpr unsigned kSlots = kQueueSlots<Threads>;
+        __shared__ unsigned queue[kSlots * kBlock];
+        t.template for_each_near_neighbour<kSlots>(
+            queue,
+            [&](auto&& row) { for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, row); },
+            [&](unsigned j) {
+                const Real4<Real> xj = sx[j];
+                return in_support(norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), p.kernel);
+            },
+            [&](unsigned j, unsigned k) {
                 const Real4<Real> xj = sx[j], vj = sv[j];
                 const Real4<Real> nj = normals ? sn[j] : Real4<Real>{};
-                accumulate_force<Effects>(fx[k], fy[k], fz[k], ux[k], uy[k], uz[k], xi.x - xj.x, xi.y - xj.y,
-                                          xi.z - xj.z, vj.x - vi.x, vj.y - vi.y, vj.z - vi.z, ni.x - nj.x,
-                                          ni.y - nj.y, ni.z - nj.z, pi + prs[j], vi.w, vj.w, p);
+                Real f[6] = {partial_at(fx, k), partial_at(fy, k), partial_at(fz, k)};
+                if constexpr (has(Effects, kXsph)) f[3] = partial_at(ux, k), f[4] = partial_at(uy, k), f[5] = partial_at(uz, k);
+                accumulate_force<Effects>(f[0], f[1], f[2], f[3], f[4], f[5], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z,
+                                          vj.x - vi.x, vj.y - vi.y, vj.z - vi.z, ni.x - nj.x, ni.y - nj.y,
+                                          ni.z - nj.z, pi + prs[j], vi.w, vj.w, p);
+                set_partial(fx, k, f[0]), set_partial(fy, k, f[1]), set_partial(fz, k, f[2]);
+                if constexpr (has(Effects, kXsph)) set_partial(ux, k, f[3]), set_partial(uy, k, f[4]), set_partial(uz, k, f[5]);
             });
-        });
         if constexpr (has(Effects, kObstacles)) {
             const Real push = pi > Real(0) ? pi : Real(0);
             for_each_pruned_row(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned b, unsigned e) {
@@ -435,13 +498,21 @@ __global__ void foam_potentials_kernel(const Real4<Real>* __restrict__ sx, const
     const Real4<Real> xi = sx[i], vi = sv[i];
     const Vec3<Real> ni = xyz(un[i]);
     Real trapped[kSumLanes] = {}, crest[kSumLanes] = {}, count[kSumLanes] = {};
-    for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
-        t.for_each_neighbour(b, e, [&](unsigned j, unsigned k) {
+    constexpr unsigned kSlots = kQueueSlots<1>;
+    __shared__ unsigned queue[kSlots * kBlock];
+    t.template for_each_near_neighbour<kSlots>(
+        queue, [&](auto&& row) { for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, row); },
+        [&](unsigned j) {
+            const Real4<Real> xj = sx[j];
+            return in_support(norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), p.kernel);
+        },
+        [&](unsigned j, unsigned k) {
             const Real4<Real> xj = sx[j], vj = sv[j];
-            accumulate_foam_pair(trapped[k], crest[k], count[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vi.x - vj.x,
-                                 vi.y - vj.y, vi.z - vj.z, ni, xyz(un[j]), p, f);
+            Real u[3] = {partial_at(trapped, k), partial_at(crest, k), partial_at(count, k)};
+            accumulate_foam_pair(u[0], u[1], u[2], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vi.x - vj.x, vi.y - vj.y,
+                                 vi.z - vj.z, ni, xyz(un[j]), p, f);
+            set_partial(trapped, k, u[0]), set_partial(crest, k, u[1]), set_partial(count, k, u[2]);
         });
-    });
     const unsigned id = sorted_ids[i];
     const FoamPotentials<Real> u = foam_potentials(t.fold(trapped), t.fold(crest), t.fold(count), xyz(vi), ni, p);
     potentials[id] = u;

@@ -115,3 +115,32 @@ def test_a_bad_threads_per_particle_setting_is_refused(monkeypatch):
     monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", "3")
     with pytest.raises(ValueError, match="SPHCORE_THREADS_PER_PARTICLE must be 1 or"):
         sphcore.Solver(sphcore.load_scene("seed_cube"), backend="cuda")
+
+
+@pytest.mark.parametrize("threads", ["1", "many"])
+def test_more_neighbours_than_the_pair_kernels_queue_holds(monkeypatch, threads):
+    """Crowded particles (~200 neighbours each) overfill the force and foam kernels' neighbour
+    queues (48 slots with one thread a particle, 16 a thread with several), so that nearly every
+    particle's queue is drained early, mid-walk: the sums must still run in the CPU's order."""
+    if threads == "many":
+        threads = str(sphcore.build_info()["sum_lanes"])
+    monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", threads)
+    scene = sphcore.load_scene("seed_cube").replace(
+        precision="float64", effects=("gravity", "viscosity", "artificial_viscosity", "xsph", "surface_tension", "foam"),
+        artificial_viscosity=0.05, xsph=0.2, surface_tension=0.5)
+    h = scene.smoothing_radius
+    rng = np.random.default_rng(11)
+    centre = (np.array(scene.box_min) + np.array(scene.box_max)) / 2
+    x = centre + rng.uniform(-1.5 * h, 1.5 * h, (2000, 3))
+    v = rng.normal(0.0, 0.1, x.shape)
+    cpu, gpu = pair(scene, positions=x, velocities=v)
+    d = x[:, None, :] - x[None, :, :]
+    neighbours = (np.einsum("ijk,ijk->ij", d, d) < h * h).sum(axis=1)
+    assert np.median(neighbours) > 2 * 48
+    np.testing.assert_allclose(gpu.densities, cpu.densities, rtol=1e-13)
+    cpu.step(3)
+    gpu.step(3)
+    np.testing.assert_allclose(gpu.positions, cpu.positions, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(gpu.velocities, cpu.velocities, rtol=0, atol=1e-9)
+    for k, want in cpu.foam_potentials().items():
+        np.testing.assert_allclose(gpu.foam_potentials()[k], want, rtol=1e-12, atol=1e-15, err_msg=k)

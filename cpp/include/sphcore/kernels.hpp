@@ -43,6 +43,14 @@ SPH_HD inline Real w_poly6(Real r2, const KernelCoeffs<Real>& k) {
     return d > Real(0) ? k.poly6 * d * d * d : Real(0);
 }
 
+// Whether a pair at squared distance r2 lies in the kernels' support. Every kernel here, and so
+// every pair term built on them (stages.hpp, effects.hpp, foam.hpp), is exactly 0 where it does not:
+// a sum may skip those pairs without changing a bit.
+template <class Real>
+SPH_HD inline bool in_support(Real r2, const KernelCoeffs<Real>& k) {
+    return r2 < k.h2;
+}
+
 // |grad W_spiky| factor: grad W_spiky(r_vec, h) = -45/(pi h^6) (h - r)^2 r_vec/r.   [eq. 21]
 // Returns the scalar s with grad W = s * r_vec, i.e. -45/(pi h^6) (h-r)^2 / r, and 0 outside
 // the support or for coincident points (r^2 < min_r2), where the direction is undefined and the
