@@ -290,10 +290,17 @@ __device__ inline void set_partial(Real (&s)[P], unsigned k, Real v) {
 }
 
 // Neighbour queue slots per thread of for_each_near_neighbour: a little over the most neighbours
-// a particle's partials usually hold (~30 in all, ~8 in one of four), within the shared memory
-// that the force kernel's register-bound occupancy leaves (8 blocks of 128 threads x 48 x 4 B).
+// a particle's partials usually hold (~30 in all, ~8 in one of four).
 template <unsigned Threads>
 constexpr unsigned kQueueSlots = Threads == 1 ? 48 : 16;
+
+// Whether the force kernel queues its neighbours (for_each_near_neighbour) or runs the pair terms
+// over all candidates: queued where the pair terms are dear (surface tension: its cohesion and
+// curvature). Measured on an H100 at 1M particles (bench/NOTES.md, log 10): the queue cuts the
+// force kernel's instructions by a third, but its shared memory takes the L1 cache that the
+// neighbours' loads hit (87% -> 22%): the seed's terms lose 3% a step, surface tension gains 12%.
+template <unsigned Effects>
+constexpr bool kQueueForces = has(Effects, kSurfaceTension);
 
 // Boundary: the obstacles' boundary particles bx (x, y, z, Psi_b / m; boundary.hpp) count too.
 template <class Real, unsigned Threads, bool Boundary>
@@ -374,26 +381,31 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
         const Real4<Real> ni = normals ? sn[i] : Real4<Real>{};
         // force density, XSPH's correction: partial sums
         Real fx[P] = {}, fy[P] = {}, fz[P] = {}, ux[P] = {}, uy[P] = {}, uz[P] = {};
-        constexpr unsigned kSlots = kQueueSlots<Threads>;
-        __shared__ unsigned queue[kSlots * kBlock];
-        t.template for_each_near_neighbour<kSlots>(
-            queue,
-            [&](auto&& row) { for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, row); },
-            [&](unsigned j) {
-                const Real4<Real> xj = sx[j];
-                return in_support(norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), p.kernel);
-            },
-            [&](unsigned j, unsigned k) {
-                const Real4<Real> xj = sx[j], vj = sv[j];
-                const Real4<Real> nj = normals ? sn[j] : Real4<Real>{};
-                Real f[6] = {partial_at(fx, k), partial_at(fy, k), partial_at(fz, k)};
-                if constexpr (has(Effects, kXsph)) f[3] = partial_at(ux, k), f[4] = partial_at(uy, k), f[5] = partial_at(uz, k);
-                accumulate_force<Effects>(f[0], f[1], f[2], f[3], f[4], f[5], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z,
-                                          vj.x - vi.x, vj.y - vi.y, vj.z - vi.z, ni.x - nj.x, ni.y - nj.y,
-                                          ni.z - nj.z, pi + prs[j], vi.w, vj.w, p);
-                set_partial(fx, k, f[0]), set_partial(fy, k, f[1]), set_partial(fz, k, f[2]);
-                if constexpr (has(Effects, kXsph)) set_partial(ux, k, f[3]), set_partial(uy, k, f[4]), set_partial(uz, k, f[5]);
-            });
+        const auto add_pair = [&](unsigned j, unsigned k) {  // k: a run-time partial when queued
+            const Real4<Real> xj = sx[j], vj = sv[j];
+            const Real4<Real> nj = normals ? sn[j] : Real4<Real>{};
+            Real f[6] = {partial_at(fx, k), partial_at(fy, k), partial_at(fz, k)};
+            if constexpr (has(Effects, kXsph)) f[3] = partial_at(ux, k), f[4] = partial_at(uy, k), f[5] = partial_at(uz, k);
+            accumulate_force<Effects>(f[0], f[1], f[2], f[3], f[4], f[5], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z,
+                                      vj.x - vi.x, vj.y - vi.y, vj.z - vi.z, ni.x - nj.x, ni.y - nj.y, ni.z - nj.z,
+                                      pi, prs[j], vi.w, vj.w, p);
+            set_partial(fx, k, f[0]), set_partial(fy, k, f[1]), set_partial(fz, k, f[2]);
+            if constexpr (has(Effects, kXsph)) set_partial(ux, k, f[3]), set_partial(uy, k, f[4]), set_partial(uz, k, f[5]);
+        };
+        if constexpr (kQueueForces<Effects>) {
+            constexpr unsigned kSlots = kQueueSlots<Threads>;
+            __shared__ unsigned queue[kSlots * kBlock];
+            t.template for_each_near_neighbour<kSlots>(
+                queue, [&](auto&& row) { for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, row); },
+                [&](unsigned j) {
+                    const Real4<Real> xj = sx[j];
+                    return in_support(norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), p.kernel);
+                },
+                add_pair);
+        } else {
+            for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start,
+                                [&](unsigned b, unsigned e) { t.for_each_neighbour(b, e, add_pair); });
+        }
         if constexpr (has(Effects, kObstacles)) {
             const Real push = pi > Real(0) ? pi : Real(0);
             for_each_pruned_row(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned b, unsigned e) {
@@ -409,7 +421,7 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
         if constexpr (has(Effects, kXsph)) u = {t.fold(ux), t.fold(uy), t.fold(uz)};
         if (t.lane == 0) {
             Vec3<Real> xn{xi.x, xi.y, xi.z}, vn{vi.x, vi.y, vi.z};
-            const Vec3<Real> a = acceleration(f, xn, pi, vi.w, p);
+            const Vec3<Real> a = acceleration<Effects>(f, xn, pi, vi.w, p);
             integrate<Effects>(xn, vn, a, u, clock->step_dt, p);
             const unsigned id = sorted_ids[i];
             x[id] = {xn.x, xn.y, xn.z};
@@ -498,21 +510,13 @@ __global__ void foam_potentials_kernel(const Real4<Real>* __restrict__ sx, const
     const Real4<Real> xi = sx[i], vi = sv[i];
     const Vec3<Real> ni = xyz(un[i]);
     Real trapped[kSumLanes] = {}, crest[kSumLanes] = {}, count[kSumLanes] = {};
-    constexpr unsigned kSlots = kQueueSlots<1>;
-    __shared__ unsigned queue[kSlots * kBlock];
-    t.template for_each_near_neighbour<kSlots>(
-        queue, [&](auto&& row) { for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, row); },
-        [&](unsigned j) {
-            const Real4<Real> xj = sx[j];
-            return in_support(norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), p.kernel);
-        },
-        [&](unsigned j, unsigned k) {
+    for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
+        t.for_each_neighbour(b, e, [&](unsigned j, unsigned k) {
             const Real4<Real> xj = sx[j], vj = sv[j];
-            Real u[3] = {partial_at(trapped, k), partial_at(crest, k), partial_at(count, k)};
-            accumulate_foam_pair(u[0], u[1], u[2], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vi.x - vj.x, vi.y - vj.y,
-                                 vi.z - vj.z, ni, xyz(un[j]), p, f);
-            set_partial(trapped, k, u[0]), set_partial(crest, k, u[1]), set_partial(count, k, u[2]);
+            accumulate_foam_pair(trapped[k], crest[k], count[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vi.x - vj.x,
+                                 vi.y - vj.y, vi.z - vj.z, ni, xyz(un[j]), p, f);
         });
+    });
     const unsigned id = sorted_ids[i];
     const FoamPotentials<Real> u = foam_potentials(t.fold(trapped), t.fold(crest), t.fold(count), xyz(vi), ni, p);
     potentials[id] = u;

@@ -4,6 +4,7 @@ directly from the equations with dense O(N^2) NumPy arrays (no grid, no shared c
     rho_i = sum_j m W_poly6(r_ij, h)                  (j = i included)
     p_i   = k (rho_i - rho0)
     F_i   = - sum_{j!=i} m (p_i + p_j) / (2 rho_j) grad W_spiky(r_ij, h)
+            (pressure_force = "monaghan": - sum_{j!=i} rho_i m (p_i / rho_i^2 + p_j / rho_j^2) grad W_spiky)
             + mu sum_{j!=i} m (v_j - v_i) / rho_j lap W_visc(r_ij, h)
             - rho_i sum_{j!=i} m Pi_ij grad W_spiky(r_ij, h)
             + rho_i g
@@ -20,7 +21,7 @@ directly from the equations with dense O(N^2) NumPy arrays (no grid, no shared c
     obstacles (Akinci et al. 2012), static boundary particles b at `boundary` (none by default):
       Psi_b = rho0 / sum_k W_poly6(x_b - x_k, h)    (k: boundary particles, b included)
       rho_i += sum_b Psi_b W_poly6(r_ib, h)
-      F_i   += - sum_b Psi_b max(p_i, 0) / rho_i grad W_spiky(r_ib, h) + mu sum_b Psi_b / rho0 (0 - v_i) lap W_visc(r_ib, h)
+      F_i   += - sum_b Psi_b max(p_i, 0) / rho_i grad W_spiky(r_ib, h) (twice that with "monaghan") + mu sum_b Psi_b / rho0 (0 - v_i) lap W_visc(r_ib, h)
       and a particle inside an obstacle box (`boxes`: (min, max) pairs) after the move is put on its
       nearest face that is not on a wall, its velocity into that face times wall_damping (before the walls)
 """
@@ -51,6 +52,7 @@ class Params:
     xsph: float = 0.0
     surface_tension: float = 0.0
     clamp_negative_pressure: bool = False
+    pressure_force: str = "seed"
     boundary: np.ndarray | None = None
     boxes: tuple = ()
 
@@ -101,7 +103,10 @@ def step(x: np.ndarray, v: np.ndarray, P: Params):
 
     safe_r = np.where(apart, r, 1.0)
     grad_over_r = np.where(apart, -45.0 / (math.pi * h**6) * (h - r) ** 2 / safe_r, 0.0)
-    coef_p = -m * (p[:, None] + p[None, :]) / (2.0 * rho[None, :]) * grad_over_r
+    if P.pressure_force == "monaghan":
+        coef_p = -m * rho[:, None] * ((p / rho**2)[:, None] + (p / rho**2)[None, :]) * grad_over_r
+    else:
+        coef_p = -m * (p[:, None] + p[None, :]) / (2.0 * rho[None, :]) * grad_over_r
     f_pressure = np.einsum("ij,ijk->ik", coef_p, d)
 
     lap = np.where(inside, 45.0 / (math.pi * h**6) * (h - r), 0.0)
@@ -125,7 +130,8 @@ def step(x: np.ndarray, v: np.ndarray, P: Params):
         near = (rb2 < h * h) & (rb2 >= (1e-6 * h) ** 2)
         grad_b = np.where(near, -45.0 / (math.pi * h**6) * (h - rb) ** 2 / np.where(near, rb, 1.0), 0.0)
         psi = boundary_psi(P.boundary, P)[None, :]
-        push = -psi * (np.maximum(p, 0.0) / rho)[:, None] * grad_b
+        mirrored = 2.0 if P.pressure_force == "monaghan" else 1.0  # rho_i (p_i / rho_i^2 + p_i / rho_i^2)
+        push = -psi * (mirrored * np.maximum(p, 0.0) / rho)[:, None] * grad_b
         f_boundary = np.einsum("ij,ijk->ik", push, db)
         lap_b = np.where(rb2 < h * h, 45.0 / (math.pi * h**6) * (h - rb), 0.0)
         f_boundary -= (P.viscosity / P.rest_density * (psi * lap_b).sum(axis=1))[:, None] * v

@@ -32,6 +32,14 @@ def test_seed_cube_100_steps_positions_match_cpu(precision, tol):
     assert np.abs(gpu.velocities - cpu.velocities).max() < 1e3 * tol
 
 
+@pytest.mark.parametrize("precision, tol", [("float32", 1e-5), ("float64", 1e-9)])
+def test_monaghan_pressure_force_matches_cpu(precision, tol):
+    cpu, gpu = pair(sphcore.load_scene("seed_cube").replace(precision=precision, pressure_force="monaghan"))
+    cpu.step(100)
+    gpu.step(100)
+    assert np.abs(gpu.positions - cpu.positions).max() < tol
+
+
 def test_dam_break_1000_steps_matches_cpu_in_aggregate():
     cpu, gpu = pair(sphcore.load_scene("dam_break"))
     cpu.step(1000)

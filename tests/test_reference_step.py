@@ -173,6 +173,30 @@ def test_artificial_viscosity(precision):
         assert np.abs(x_alt - x_ref).max() / L > 5 * max(err, TOL_X["float64"]), alpha
 
 
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_monaghan_pressure_force(precision):
+    scene = base_scene(precision, pressure_force="monaghan")
+    x0, v0 = initial_state(scene, seed=5)
+    dt = DTYPE[precision]
+    x0, v0 = x0.astype(dt).astype(np.float64), v0.astype(dt).astype(np.float64)
+    sim = sphcore.Solver(scene, backend="cpu", positions=x0, velocities=v0)
+    sim.step(N_FEW)
+    x_ref, v_ref, *_ = run_reference(x0, v0, ref.Params.of(scene), N_FEW)
+    L = max(scene.box_max)
+    err = np.abs(sim.positions.astype(np.float64) - x_ref).max() / L
+    assert err < TOL_X[precision], f"max |dx| / L = {err:.3g}"
+    err_v = np.abs(sim.velocities.astype(np.float64) - v_ref).max() / np.abs(v_ref).max()
+    assert err_v < TOL_V[precision], f"max |dv| / max |v| = {err_v:.3g}"
+    # the form is in play: the seed's moves the reference far more than the error
+    x_seed, *_ = run_reference(x0, v0, ref.Params.of(scene.replace(pressure_force="seed")), N_FEW)
+    assert np.abs(x_seed - x_ref).max() / L > 5 * max(err, TOL_X["float64"])
+
+
+def test_a_bad_pressure_force_is_refused():
+    with pytest.raises(sphcore.SceneError, match="'pressure_force' must be one of seed, monaghan, got 'tait'"):
+        base_scene(pressure_force="tait")
+
+
 def test_artificial_viscosity_is_validated_and_shortens_the_cfl_step():
     s = base_scene()
     for bad in (-0.1, 1.5, "x", float("nan")):

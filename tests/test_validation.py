@@ -175,11 +175,30 @@ def test_analytic_walls_keep_the_tank_at_the_depth_its_mass_fills():
     assert abs(analytic["depth_error"]) < 0.08  # measured +6.2% here (after 1 s: +4.6%; 20 deep: +1.5%)
 
 
-@pytest.mark.cuda
-@pytest.mark.parametrize("walls", ["analytic", "particles"])
-def test_cuda_walls_match_the_cpu(walls):
+def test_monaghan_pressure_force_carries_the_tank_with_the_full_gradient():
+    """Settled, a tank's equation-of-state pressure grows with depth as rho g with Monaghan's pressure
+    force, and as 2 rho g with the seed's, which is half the gradient (bench/NOTES.md): the slope of
+    p(y) over the particles more than h from the floor and from the surface, after 1 s."""
     import sphcore
-    scene = V.hydrostatic_scene(10, wall_boundary=walls)
+    slopes = {}
+    for form in ("seed", "monaghan"):
+        scene = V.hydrostatic_scene(20, pressure_force=form)
+        sim = sphcore.Solver(scene, backend="cpu")
+        sim.advance(1.0)
+        y, p = sim.positions[:, 1].astype(np.float64), sim.pressures.astype(np.float64)
+        core = (y > scene.smoothing_radius) & (y < y.max() - scene.smoothing_radius)
+        slopes[form] = -np.polyfit(y[core], p[core], 1)[0] / (scene.rest_density * abs(scene.gravity[1]))
+    # measured: 2.27 and 1.01 (at 0.5-1 s the seed's moves between 2.1 and 2.3, Monaghan's 1.01-1.08)
+    assert 1.8 < slopes["seed"] < 2.5
+    assert 0.85 < slopes["monaghan"] < 1.2
+
+
+@pytest.mark.cuda
+@pytest.mark.parametrize("form", ["seed", "monaghan"])
+@pytest.mark.parametrize("walls", ["analytic", "particles"])
+def test_cuda_walls_match_the_cpu(walls, form):
+    import sphcore
+    scene = V.hydrostatic_scene(10, wall_boundary=walls, pressure_force=form)
     cpu, gpu = (sphcore.Solver(scene, backend=b) for b in ("cpu", "cuda"))
     for s in (cpu, gpu):
         s.step(200)

@@ -271,6 +271,7 @@ PYBIND11_MODULE(_core, m) {
     effect_bits["surface_tension"] = unsigned(kSurfaceTension);
     effect_bits["obstacles"] = unsigned(kObstacles);
     effect_bits["foam"] = unsigned(kFoam);
+    effect_bits["monaghan_pressure"] = unsigned(kMonaghanPressure);  // scene pressure_force, not an effect
     m.attr("EFFECT_BITS") = effect_bits;
     m.attr("CELL_OVERSIZE") = kCellOversize;
 

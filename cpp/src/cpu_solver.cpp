@@ -410,7 +410,7 @@ private:
                     for (int k = 0; k < kLanes; ++k) {
                         accumulate_force<Effects>(fxq[k], fyq[k], fzq[k], uxq[k], uyq[k], uzq[k], xi[k] - xj, yi[k] - yj,
                                                   zi[k] - zj, vxj - vxi[k], vyj - vyi[k], vzj - vzi[k], nxi[k] - nxj,
-                                                  nyi[k] - nyj, nzi[k] - nzj, pi[k] + pj, inv_rho_i[k], inv_rho_j, p);
+                                                  nyi[k] - nyj, nzi[k] - nzj, pi[k], pj, inv_rho_i[k], inv_rho_j, p);
                     }
                 }
             if constexpr (kBoundary)
@@ -432,7 +432,7 @@ private:
         for (unsigned i = first; i <= last; ++i) {
             const int k = int(i - first);
             Vec3<Real> x{X[i], Y[i], Z[i]}, v{VX[i], VY[i], VZ[i]};
-            const Vec3<Real> a = acceleration(Vec3<Real>{fx[0][k], fy[0][k], fz[0][k]}, x, P[i], INV[i], p);
+            const Vec3<Real> a = acceleration<Effects>(Vec3<Real>{fx[0][k], fy[0][k], fz[0][k]}, x, P[i], INV[i], p);
             const Vec3<Real> u = has(Effects, kXsph) ? Vec3<Real>{ux[0][k], uy[0][k], uz[0][k]} : Vec3<Real>{0, 0, 0};
             integrate<Effects>(x, v, a, u, dt_now_, p);
             maxima.a2 = std::max(maxima.a2, norm2(a.x, a.y, a.z));

@@ -10,7 +10,8 @@ and prints the cheapest setting that meets --target (the case's error measure) f
 Cases and their error measure: "martin_moyce", the surge front's largest error after the fitted
 time shift over T <= 3, in column widths a; "hydrostatic", the bottom layer's pressure error,
 relative to rho g H. Knobs: resolution, precision, time step (adaptive CFL factor, fixed steps),
-stiffness (gas constant), walls (the seed's, analytic, or boundary particles on them). `--quick` is a
+stiffness (gas constant), walls (the seed's, analytic, or boundary particles on them), pressure
+force (the seed's, or Monaghan's full gradient). `--quick` is a
 small sweep for a 2-core machine (minutes); the full one is for the GPU machine.
 
     python -m sphcore.accuracy [--quick] [--backend auto|cpu|cuda] [--out accuracy] [--target 0.05] [--repeats 3]
@@ -59,8 +60,13 @@ def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
     for n in mm_res:
         runs.append(("martin_moyce", "walls", f"{n} across, analytic walls",
                      {"particles_per_width": n, "wall_boundary": "analytic"}))
+    for walls in ("seed", "analytic"):
+        runs.append(("martin_moyce", "pressure force", f"{mm_base} across, monaghan, {walls} walls",
+                     {"particles_per_width": mm_base, "pressure_force": "monaghan", "wall_boundary": walls}))
     hs_res = (10, 20) if quick else (10, 20, 30, 40)
     for n in hs_res:
+        runs.append(("hydrostatic", "pressure force", f"{n} deep, monaghan, analytic walls",
+                     {"particles_per_depth": n, "pressure_force": "monaghan", "wall_boundary": "analytic"}))
         runs.append(("hydrostatic", "resolution", f"{n} deep", {"particles_per_depth": n}))
         s = V.HYDROSTATIC_DEPTH / n
         runs.append(("hydrostatic", "walls", f"{n} deep, analytic walls", {"particles_per_depth": n, "wall_boundary": "analytic"}))

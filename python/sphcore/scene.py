@@ -30,6 +30,11 @@ Schema (SI units). Top-level keys:
                                density, and its mirrored pressure pushes (core stages.hpp); "particles":
                                boundary particles on the faces, sampled and weighted as the obstacles'
                                (Akinci et al. 2012; costs the obstacles' boundary terms)
+    pressure_force             the pressure force's form: "seed" (default): Mueller 2003's
+                               m (p_i + p_j) / (2 rho_j) grad W, which inside the fluid is half the
+                               pressure gradient (the fluid moves as with gas constant k / 2, and a
+                               resting tank's pressure grows as 2 rho g d); "monaghan": Monaghan 1992's
+                               rho_i m (p_i / rho_i^2 + p_j / rho_j^2) grad W, the full gradient
     box_min, box_max           box corners [m]; box_max > box_min on every axis
     clamp_negative_pressure    true: no negative pressure (p = max(k (rho - rho0), 0)), against the
                                tensile instability; default false (the seed's model)
@@ -148,6 +153,7 @@ def _is_off(value, off) -> bool:
 
 BLOCK_SHAPES = ("box", "ball")
 WALL_BOUNDARIES = ("seed", "analytic", "particles")
+PRESSURE_FORCES = ("seed", "monaghan")
 
 
 @dataclass(frozen=True)
@@ -242,6 +248,7 @@ class Scene:
     walls: bool = True
     wall_damping: float = -0.3
     wall_boundary: str = "seed"
+    pressure_force: str = "seed"
     box_min: tuple[float, float, float] = (0.0, 0.0, 0.0)
     box_max: tuple[float, float, float] = (1.0, 1.0, 1.0)
     clamp_negative_pressure: bool = False
@@ -561,6 +568,8 @@ def _validate(s: Scene) -> None:
         raise SceneError(f"field 'wall_boundary' must be one of {', '.join(WALL_BOUNDARIES)}, got {s.wall_boundary!r}")
     if s.wall_boundary != "seed" and not s.walls:
         raise SceneError(f"field 'wall_boundary' = {s.wall_boundary!r} needs walls = true (it is how the walls act)")
+    if s.pressure_force not in PRESSURE_FORCES:
+        raise SceneError(f"field 'pressure_force' must be one of {', '.join(PRESSURE_FORCES)}, got {s.pressure_force!r}")
     _set(s, "wall_damping", _number(s.wall_damping, "wall_damping"))
     if not -1.0 <= s.wall_damping <= 0.0:
         raise SceneError(f"field 'wall_damping' must be in [-1, 0] (a factor on the wall-normal velocity), got {s.wall_damping!r}")

@@ -48,6 +48,8 @@ def _config(scene: Scene) -> "_core.SceneConfig":
     spacing = scene.obstacle_spacing or 0.5 * scene.smoothing_radius
     solids = scene.obstacles
     c.analytic_walls = scene.wall_boundary == "analytic"
+    if scene.pressure_force == "monaghan":  # a form, not an effect, but compiled in by the same mask
+        c.effects |= _core.EFFECT_BITS["monaghan_pressure"]
     if scene.wall_boundary == "particles":  # the box's faces, sampled as an obstacle's are (the core's boundary terms)
         solids = solids + (Obstacle("box", min=scene.box_min, max=scene.box_max),)
         c.effects |= _core.EFFECT_BITS["obstacles"]

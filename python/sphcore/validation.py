@@ -228,7 +228,7 @@ def virial_pressure(sim, centre, radius: float) -> float:
     """The mechanical pressure inside the sphere (centre, radius) of a solver's state [Pa]: the
     Irving-Kirkwood virial (1 / 3V) (sum_i m |v_i|^2 + sum_pairs x_ij . F_ij), each pair weighted by
     the share of its two particles inside, with F_ij the pair forces the solver applies (core
-    stages.hpp, effects.hpp: the seed's pressure, viscosity, surface tension), in float64. Unlike the
+    stages.hpp, effects.hpp: pressure in the scene's form, viscosity, surface tension), in float64. Unlike the
     equation of state's pressure it counts every force that holds the fluid together, so that a
     droplet's is Laplace's 2 sigma / R."""
     from . import _core
@@ -251,8 +251,11 @@ def virial_pressure(sim, centre, radius: float) -> float:
     i, j, d, r = i[keep], j[keep], d[keep], r[keep]
     grad_over_r = -45.0 / (math.pi * h**6) * (h - r) ** 2 / r  # grad W_spiky = grad_over_r x_ij
     dot = np.zeros(len(r))
-    # pressure: F_ij = -m^2 (p_i + p_j) / (2 rho_i rho_j) grad W
-    dot += -m * m * (p[i] + p[j]) / (2 * rho[i] * rho[j]) * grad_over_r * r * r
+    # pressure: F_ij = -m^2 (p_i + p_j) / (2 rho_i rho_j) grad W (seed), -m^2 (p_i / rho_i^2 + p_j / rho_j^2) grad W (monaghan)
+    if scene.pressure_force == "monaghan":
+        dot += -m * m * (p[i] / rho[i] ** 2 + p[j] / rho[j] ** 2) * grad_over_r * r * r
+    else:
+        dot += -m * m * (p[i] + p[j]) / (2 * rho[i] * rho[j]) * grad_over_r * r * r
     if "viscosity" in scene.effects:  # F_ij = mu m^2 lap W (v_j - v_i) / (rho_i rho_j)
         lap = 45.0 / (math.pi * h**6) * (h - r)
         dot += scene.viscosity * m * m * lap / (rho[i] * rho[j]) * np.einsum("ij,ij->i", d, v[j] - v[i])

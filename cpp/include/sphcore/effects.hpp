@@ -16,15 +16,33 @@ enum Effect : unsigned {
     kXsph = 1u << 2,                  // Monaghan 1989
     kSurfaceTension = 1u << 3,        // Akinci et al. 2013: cohesion and curvature (a normal pass)
     kObstacles = 1u << 4,             // Akinci et al. 2012 boundary particles, and no entry
-    kFoam = 1u << 5,                  // Ihmsen et al. 2012 diffuse particles (foam.hpp)
+    // Not an effect: the pressure force's form (scene pressure_force = "monaghan"; pressure_factor
+    // below). A bit of the same mask so that the seed's form pays nothing for the other (a run-time
+    // choice cost its kernels three registers, and the seed's force kernel an eighth of its occupancy).
+    kMonaghanPressure = 1u << 5,
+    kFoam = 1u << 6,                  // Ihmsen et al. 2012 diffuse particles (foam.hpp)
 };
 // The effects that are terms of the fluid's loops: the kernels are instantiated for each mask of
 // them. Foam is a pass of its own after the fluid's (foam.hpp), which the solvers create only for a
 // scene with foam: it doubles no kernel.
-constexpr unsigned kAllEffects = kViscosity | kArtificialViscosity | kXsph | kSurfaceTension | kObstacles;
+constexpr unsigned kAllEffects = kViscosity | kArtificialViscosity | kXsph | kSurfaceTension | kObstacles | kMonaghanPressure;
 constexpr unsigned kPassEffects = kFoam;
 
 SPH_HD constexpr bool has(unsigned effects, Effect e) { return (effects & e) != 0; }
+
+// The pressure force density on i from j is -m pressure_factor grad W_spiky, by the scene's pressure_force:
+//   seed (Mueller 2003, eq. 10): (p_i + p_j) / (2 rho_j). Inside the fluid this is half the pressure
+//     gradient (bench/NOTES.md): the fluid moves as with gas constant k / 2;
+//   monaghan (Monaghan 1992): rho_i (p_i / rho_i^2 + p_j / rho_j^2), the full gradient.
+// Both are symmetric in i and j (momentum is conserved). (Here, not in stages.hpp: the boundaries
+// below push in the same form.)
+template <unsigned Effects, class Real>
+SPH_HD inline Real pressure_factor(Real p_i, Real p_j, Real inv_rho_i, Real inv_rho_j) {
+    if constexpr (has(Effects, kMonaghanPressure))
+        return (p_i * inv_rho_i * inv_rho_i + p_j * inv_rho_j * inv_rho_j) * (Real(1) / inv_rho_i);
+    else
+        return Real(0.5) * (p_i + p_j) * inv_rho_j;
+}
 
 // Viscosity's force density on i from j: mu m (v_j - v_i) / rho_j lap W_viscosity, as the factor
 // of (v_j - v_i).
@@ -96,6 +114,7 @@ SPH_HD inline void surface_tension(Real& fx, Real& fy, Real& fz, Real dx, Real d
 //   rho_i += sum_b Psi_b W_poly6(x_i - x_b, h)
 // and push it with its own pressure (mirrored, not pulling: max(p_i, 0)), the force density
 //   f_i += - sum_b Psi_b max(p_i, 0) / rho_i grad W_spiky(x_i - x_b, h)
+// (with pressure_force = monaghan, twice that: the mirrored pair's p_i / rho_i^2 + p_b / rho_b^2)
 // and, with viscosity, hold it (no slip: the boundary is at rest)
 //   f_i += mu sum_b Psi_b / rho0 (0 - v_i) lap W_viscosity(x_i - x_b, h).
 // The backends keep Psi_b / m per boundary particle (boundary.hpp): the density's sum is in units of m.
@@ -112,7 +131,9 @@ SPH_HD inline void accumulate_boundary_force(Real& fx, Real& fy, Real& fz, Real 
     const Real r2 = norm2(dx, dy, dz);
     const Real r = sph_sqrt(r2);
     const Real psi = psi_over_m * p.mass;
-    const Real push = -psi * pressure_i * inv_rho_i * grad_spiky_over_r(r2, r, p.kernel);
+    // the boundary particle as a mirrored neighbour (p_b = p_i, rho_b = rho_i) in the pressure
+    // force's form: the seed's gives Akinci's p_i / rho_i
+    const Real push = -psi * pressure_factor<Effects>(pressure_i, pressure_i, inv_rho_i, inv_rho_i) * grad_spiky_over_r(r2, r, p.kernel);
     fx = sph_fma(push, dx, fx);
     fy = sph_fma(push, dy, fy);
     fz = sph_fma(push, dz, fz);

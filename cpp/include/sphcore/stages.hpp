@@ -87,16 +87,16 @@ SPH_HD inline Real pressure_of(Real rho, const SimParams<Real>& p) {
 // Adds to (fx, fy, fz) the force density on particle i from neighbour j: pressure, and the pair
 // terms of the effects in the mask (effects.hpp); with XSPH, its velocity correction to (ux, uy, uz).
 //   (dx, dy, dz) = x_i - x_j, (dvx, dvy, dvz) = v_j - v_i, (dnx, dny, dnz) = n_i - n_j (surface
-//   tension's normals; ignored without it), p_sum = p_i + p_j, inv_rho_i = 1 / rho_i, inv_rho_j = 1 / rho_j.
+//   tension's normals; ignored without it), p_i, p_j the pressures, inv_rho_i = 1 / rho_i, inv_rho_j = 1 / rho_j.
 // j = i (or a coincident j) adds nothing: dx = 0 gives no pressure term and dv = 0 no viscous
 // one, so the loops need no j != i test. (Scalars, not Vec3: GCC's SIMD loops vectorise these.)
 template <unsigned Effects, class Real>
 SPH_HD inline void accumulate_force(Real& fx, Real& fy, Real& fz, Real& ux, Real& uy, Real& uz, Real dx, Real dy,
-                                    Real dz, Real dvx, Real dvy, Real dvz, Real dnx, Real dny, Real dnz, Real p_sum,
-                                    Real inv_rho_i, Real inv_rho_j, const SimParams<Real>& p) {
+                                    Real dz, Real dvx, Real dvy, Real dvz, Real dnx, Real dny, Real dnz, Real p_i,
+                                    Real p_j, Real inv_rho_i, Real inv_rho_j, const SimParams<Real>& p) {
     const Real r2 = norm2(dx, dy, dz);
     const Real r = sph_sqrt(r2);
-    Real pressure_like = Real(0.5) * p_sum * inv_rho_j;
+    Real pressure_like = pressure_factor<Effects>(p_i, p_j, inv_rho_i, inv_rho_j);
     if constexpr (has(Effects, kArtificialViscosity))
         pressure_like += artificial_viscosity(dot3(dx, dy, dz, dvx, dvy, dvz), r2, inv_rho_i, inv_rho_j, p);
     const Real pressure = -p.mass * pressure_like * grad_spiky_over_r(r2, r, p.kernel);
@@ -120,14 +120,16 @@ SPH_HD inline void accumulate_force(Real& fx, Real& fy, Real& fz, Real& ux, Real
 }
 
 // Acceleration from the summed force density (gravity's force rho_i g gives a = g), with analytic
-// walls their push on a particle at x with pressure pressure_i.
-template <class Real>
+// walls their push on a particle at x with pressure pressure_i: the mirrored fluid beyond a face
+// (p_j = p_i, rho_j = rho0) in the pressure force's form, pressure_factor x rho0 (the seed's: p_i).
+template <unsigned Effects, class Real>
 SPH_HD inline Vec3<Real> acceleration(Vec3<Real> force, Vec3<Real> x, Real pressure_i, Real inv_rho_i,
                                       const SimParams<Real>& p) {
     if (p.analytic_walls && pressure_i > Real(0)) {
+        const Real mirrored = pressure_factor<Effects>(pressure_i, pressure_i, inv_rho_i, Real(1) / p.rest_density) * p.rest_density;
         Real f[3] = {force.x, force.y, force.z};
         for_each_near_wall(x, p, [&](Real d, int axis, Real sign) {
-            f[axis] = sph_fma(sign * pressure_i, wall_push(d, p), f[axis]);
+            f[axis] = sph_fma(sign * mirrored, wall_push(d, p), f[axis]);
         });
         force = {f[0], f[1], f[2]};
     }
