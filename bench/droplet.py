@@ -4,7 +4,8 @@ mechanical (virial) one of all the forces (sphcore.validation.virial_pressure), 
 oscillation frequency (Rayleigh: omega^2 = 8 sigma / (rho R^3)), each turned into a sigma; they
 agree where the model is a capillary surface. bench/NOTES.md discusses the figures.
 
-    python bench/droplet.py [--backend auto|cpu|cuda] [--radii 4.5,6,7.5] [--gamma 1.0] [--no-append]
+    python bench/droplet.py [--backend auto|cpu|cuda] [--radii 4.5,6,7.5] [--gamma 1.0]
+                            [--pressure-force seed|monaghan] [--no-append]
 
 A droplet: the seed's lattice (spacing 0.01 m, h = 0.02 m) cut to a ball of R spacings, jittered by
 a quarter spacing, relaxed 0.6 s at viscosity 1, then given the mode-2 velocity field
@@ -32,9 +33,9 @@ from sphcore.validation import virial_pressure  # noqa: E402
 SPACING = 0.01
 
 
-def droplet_scene(radius: float, gamma: float, viscosity: float) -> sphcore.Scene:
+def droplet_scene(radius: float, gamma: float, viscosity: float, pressure_force: str) -> sphcore.Scene:
     side = 4 * radius + 0.2
-    return sphcore.load_scene("seed_cube").replace(
+    return sphcore.load_scene("seed_cube").replace(pressure_force=pressure_force,
         gravity=[0.0, 0.0, 0.0], effects=["viscosity", "surface_tension"], viscosity=viscosity,
         surface_tension=gamma, clamp_negative_pressure=True, box_min=[0.0] * 3, box_max=[side] * 3,
         time_step=4e-4, precision="float32", block=[dict(min=[0.05] * 3, count=[2, 2, 2], spacing=SPACING)])
@@ -47,9 +48,9 @@ def droplet(radius: float, centre: float, seed: int = 1) -> np.ndarray:
     return x + centre + np.random.default_rng(seed).uniform(-0.25 * SPACING, 0.25 * SPACING, x.shape)
 
 
-def measure(backend: str, spacings: float, gamma: float) -> list:
+def measure(backend: str, spacings: float, gamma: float, pressure_force: str) -> list:
     radius = spacings * SPACING
-    relax = droplet_scene(radius, gamma, 1.0)
+    relax = droplet_scene(radius, gamma, 1.0, pressure_force)
     centre = 0.5 * relax.box_max[0]
     x = droplet(radius, centre)
     n = len(x)
@@ -71,7 +72,7 @@ def measure(backend: str, spacings: float, gamma: float) -> list:
     omega_guess = math.sqrt(8 * 8.0 * gamma / (1000 * r_vol**3))  # ~8 N/m per unit gamma (NOTES)
     amplitude = 0.1 * omega_guess
     v = amplitude * np.stack([-d[:, 0] / 2, -d[:, 1] / 2, d[:, 2]], axis=1)
-    run = sphcore.Solver(droplet_scene(radius, gamma, 0.3), backend=backend, positions=xs, velocities=v)
+    run = sphcore.Solver(droplet_scene(radius, gamma, 0.3, pressure_force), backend=backend, positions=xs, velocities=v)
     ts, qs = [], []
     while run.time < 2.5 - 1e-9:
         run.advance(0.002)
@@ -85,7 +86,7 @@ def measure(backend: str, spacings: float, gamma: float) -> list:
     sigma_laplace = p_in * r_vol / 2
     sigma_virial = p_virial * r_vol / 2
     sigma_rayleigh = omega**2 * 1000 * r_vol**3 / 8
-    return [backend, f"{spacings:g}", f"{n:,}", f"{gamma:g}", f"{p_in:.0f}", f"{sigma_laplace:.2f}", f"{p_virial:.1f}",
+    return [backend, pressure_force, f"{spacings:g}", f"{n:,}", f"{gamma:g}", f"{p_in:.0f}", f"{sigma_laplace:.2f}", f"{p_virial:.1f}",
             f"{sigma_virial:.2f}", f"{omega:.2f}", f"{sigma_rayleigh:.2f}", f"{sigma_rayleigh / sigma_virial:.2f}",
             f"{time.perf_counter() - t0:.1f}"]
 
@@ -95,10 +96,11 @@ def main(argv=None) -> int:
     ap.add_argument("--backend", default="auto")
     ap.add_argument("--radii", default="4.5,6,7.5", help="droplet radii in spacings")
     ap.add_argument("--gamma", type=float, default=1.0)
+    ap.add_argument("--pressure-force", default="seed", choices=("seed", "monaghan"))
     ap.add_argument("--no-append", action="store_true", help="print only; do not append to RESULTS.md")
     args = ap.parse_args(argv)
-    rows = [measure(args.backend, float(r), args.gamma) for r in args.radii.split(",")]
-    table = report.markdown_table(["backend", "R (spacings)", "particles", "gamma", "interior EOS p (Pa)",
+    rows = [measure(args.backend, float(r), args.gamma, args.pressure_force) for r in args.radii.split(",")]
+    table = report.markdown_table(["backend", "pressure force", "R (spacings)", "particles", "gamma", "interior EOS p (Pa)",
                                    "sigma, Laplace of EOS p (N/m)", "interior virial P (Pa)",
                                    "sigma, Laplace of virial P (N/m)", "omega, mode 2 (rad/s)",
                                    "sigma, Rayleigh (N/m)", "Rayleigh / virial Laplace", "wall s"], rows)

@@ -59,6 +59,8 @@ cp bench/RESULTS.md "$out/RESULTS.md"
 in_time spheric2 && python bench/spheric2.py --backend cuda 2>&1 | tee "$out/spheric2.log" | tail -8
 cp bench/RESULTS.md "$out/RESULTS.md"
 in_time droplet && python bench/droplet.py --backend cuda --radii 6,10,15,20 2>&1 | tee "$out/droplet.log" | tail -6
+in_time droplet_monaghan && python bench/droplet.py --backend cuda --radii 6,10,15,20 --pressure-force monaghan 2>&1 \
+  | tee "$out/droplet_monaghan.log" | tail -6
 cp bench/RESULTS.md "$out/RESULTS.md"
 in_time accuracy && python bench/accuracy.py --backend cuda --out "$out/accuracy" 2>&1 | tail -30
 cp bench/RESULTS.md "$out/RESULTS.md"
