@@ -1,8 +1,9 @@
-"""Renderer frames/s: 800x600 and 1920x1080, 1k, 100k and 1M particles, on whatever EGL gives
-(the NVIDIA driver on the GPU machine, Mesa's llvmpipe elsewhere); appended to bench/RESULTS.md.
+"""Renderer frames/s: 800x600 and 1920x1080, 1k, 100k and 1M particles, for each look (spheres,
+water), on whatever EGL gives (the NVIDIA driver on the GPU machine, Mesa's llvmpipe elsewhere);
+appended to bench/RESULTS.md.
 
     python bench/render.py [--sizes 800x600,1920x1080] [--counts 1000,100000,1000000]
-                           [--seconds 1.0] [--no-append] [--markdown FILE]
+                           [--looks spheres,water] [--seconds 1.0] [--no-append] [--markdown FILE]
 
 Each case is a cube of water particles at the seed's spacing (0.01 m, sphere radius 0.01 m =
 0.5 h) at uniformly random positions (so the back-to-front sort has real work), random velocities
@@ -10,7 +11,8 @@ and densities (so the foam factor is computed), framed by the seed camera's dire
 distance that fills about half of the image. Columns:
     render()   frames/s of Renderer.render: foam factor, depth sort, upload, draw, read back to NumPy
     draw       frames/s of Renderer.draw + glFinish (no read-back): what a window gets
-    sort ms    the NumPy depth sort alone (part of both)
+    sort ms    the NumPy depth sort alone (part of both; the spheres look only)
+    passes ms  GPU milliseconds of each pass (GL timer queries, a separate run of 3 frames)
 Timings: 2 warm-up frames, then frames until `--seconds` have passed (at least 3).
 """
 
@@ -27,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 import report  # noqa: E402
 
 from sphcore import render  # noqa: E402
-from sphcore.scene import load_scene  # noqa: E402
+from sphcore.scene import LOOKS, load_scene  # noqa: E402
 
 
 def case(n: int, seed: int = 0):
@@ -74,36 +76,48 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--sizes", default="800x600,1920x1080")
     p.add_argument("--counts", default="1000,100000,1000000")
+    p.add_argument("--looks", default="spheres,water", help="the scene looks to time, comma-separated")
     p.add_argument("--seconds", type=float, default=1.0)
     p.add_argument("--no-append", action="store_true", help="print only; do not append to RESULTS.md")
     p.add_argument("--markdown", help="also write the section's table and device line to this file")
     args = p.parse_args(argv)
     sizes = [tuple(int(a) for a in s.split("x")) for s in args.sizes.split(",")]
     counts = [int(c) for c in args.counts.split(",")]
+    looks = args.looks.split(",")
+    unknown = sorted(set(looks) - set(LOOKS))
+    if unknown:
+        p.error(f"--looks: unknown look {unknown[0]!r}; allowed: {', '.join(LOOKS)}")
 
-    scene = load_scene("seed_cube").replace(smoothing_radius=0.02)
     ctx = render.create_context()
     info = render.context_info(ctx)
     rows = []
-    for n in counts:
-        x, v, rho, cam = case(n)
-        for size in sizes:
-            with render.Renderer(scene, size=size, context=ctx, radius=0.01) as r:
-                r.set_camera(**cam)
-                full = timed(lambda: r.render(x, v, rho), args.seconds)
-                draw = timed(lambda: (r.draw(x, v, rho), ctx.finish()), args.seconds)
-                srt = sort_time(r, x, min(args.seconds, 0.3))
-            row = [f"{n:,}", f"{size[0]}x{size[1]}", f"{1 / full:.1f}", f"{1000 * full:.1f}",
-                   f"{1 / draw:.1f}", f"{1000 * srt:.1f}"]
-            rows.append(row)
-            print(" | ".join(row), flush=True)
-    table = report.markdown_table(["particles", "size", "render() frames/s", "ms/frame", "draw frames/s",
-                                   "sort ms"], rows)
+    for look in looks:
+        scene = load_scene("seed_cube").replace(smoothing_radius=0.02, look=look)
+        for n in counts:
+            x, v, rho, cam = case(n)
+            for size in sizes:
+                with render.Renderer(scene, size=size, context=ctx, radius=0.01) as r:
+                    r.set_camera(**cam)
+                    full = timed(lambda: r.render(x, v, rho), args.seconds)
+                    draw = timed(lambda: (r.draw(x, v, rho), ctx.finish()), args.seconds)
+                    srt = sort_time(r, x, min(args.seconds, 0.3)) if look == "spheres" else None
+                with render.Renderer(scene, size=size, context=ctx, radius=0.01, time_passes=True) as r:
+                    r.set_camera(**cam)
+                    for _ in range(3):
+                        r.draw(x, v, rho)
+                    passes = ", ".join(f"{name} {ms:.2f}" for name, ms in r.pass_ms.items())
+                row = [look, f"{n:,}", f"{size[0]}x{size[1]}", f"{1 / full:.1f}", f"{1000 * full:.1f}",
+                       f"{1 / draw:.1f}", "-" if srt is None else f"{1000 * srt:.1f}", passes]
+                rows.append(row)
+                print(" | ".join(row), flush=True)
+    table = report.markdown_table(["look", "particles", "size", "render() frames/s", "ms/frame", "draw frames/s",
+                                   "sort ms", "passes ms"], rows)
     devices = (f"Renderer: {info['renderer']} ({info['vendor']}, OpenGL {info['version']}) through EGL; "
                f"CPU: {report.cpu_name()}")
-    notes = ("render() = foam factor + NumPy depth sort (16-bit radix) + upload + draw + read-back; "
-             "draw = the same without the read-back (glFinish). Random particles in a cube at 0.01 m "
-             "spacing, sphere radius 0.01 m, framed to fill about half of the image.")
+    notes = ("render() = (spheres: foam factor + NumPy depth sort (16-bit radix)) + upload + draw + read-back; "
+             "draw = the same without the read-back (glFinish). Water: the scene's default [water_look] "
+             "(narrow-range filter, 3 iterations, radius 3 particle radii). Random particles in a cube at "
+             "0.01 m spacing, sphere radius 0.01 m, framed to fill about half of the image.")
     print(devices)
     if args.markdown:
         Path(args.markdown).write_text(f"{devices}\n\n{table}\n\n{notes}\n")

@@ -66,6 +66,23 @@ def test_gif_and_png_frames(tmp_path):
     assert not list(folder.glob(".*tmp"))  # no leftovers of the atomic writes
 
 
+def test_look_option_draws_the_water_look(tmp_path, monkeypatch):
+    gl_or_skip()
+    import imageio.v3 as iio
+
+    drawn = []
+    real = render.Renderer.__init__
+    monkeypatch.setattr(render.Renderer, "__init__",
+                        lambda self, scene, *a, **kw: (drawn.append(scene.look), real(self, scene, *a, **kw))[1])
+    images = {}
+    for look in ("spheres", "water"):
+        folder = tmp_path / look
+        assert run.main([*FAST, "--look", look, "--out", f"{folder}/"]) == 0
+        images[look] = iio.imread(folder / "frame_000002.png").astype(int)
+    assert drawn == ["spheres", "water"]
+    assert np.abs(images["water"] - images["spheres"]).max() > 20
+
+
 def test_interrupted_run_leaves_a_playable_video(tmp_path, monkeypatch):
     gl_or_skip()
     import imageio.v3 as iio
@@ -197,6 +214,7 @@ def test_help_lists_the_scenes():
     ["--out", "video.avi"],
     ["--size", "97x64", "--out", "odd.mp4"],
     ["--window", "--no-render"],
+    ["--look", "glass"],
 ])
 def test_bad_options_fail_with_one_line_and_code_2(args, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)

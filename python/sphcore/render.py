@@ -17,11 +17,22 @@ Diffuse particles (a scene with foam, and only then): streaks added to the image
 blending, no depth writes), stretched along their motion. Bubbles are drawn before the water, so
 that the water in front of them veils them; spray and foam after it, depth-tested against it.
 
+The look (the scene's `look`): "spheres" is the above; "water" draws one smoothed surface instead
+(screen-space fluid rendering), in passes, each run only for that look (`_WaterPasses`, a shader
+each): background (environment, obstacles and bubbles, into a texture with its depth); depth (the
+spheres' eye-space depth, R32F, nearest per pixel); thickness (additive sprites, half resolution,
+blurred); smoothing (the scene's depth filter, narrow-range or bilateral, x then y per iteration);
+normals (from the smoothed depth); composite (refraction, Beer-Lambert absorption, Fresnel
+reflection, specular; it writes the water's depth); then spray and foam as in the spheres look. The
+water look needs no depth sort and no per-particle foam factor. With `time_passes=True` each pass
+is timed with GL timer queries (`pass_ms`).
+
 Contexts: headless EGL by default (`create_context`); a window passes its own (sphcore.window).
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 from importlib import resources
@@ -39,6 +50,17 @@ OBSTACLE_COLOR = (0.72, 0.7, 0.66)  # a light stone grey
 DIFFUSE_BRIGHTNESS = (0.55, 0.45, 0.25)
 DIFFUSE_WIDTH_PX = 3.0
 DIFFUSE_STRETCH_S = 0.01
+# The water look's fixed choices: the narrow-range filter's threshold and clamp and the bilateral
+# filter's depth sigma, in particle radii (Truong & Yuksel's defaults: 10 and 1); the largest
+# filter radius in pixels (its cost per pixel grows with it); the thickness blur's radius in
+# half-resolution pixels.
+NARROW_RANGE_THRESHOLD_RADII = 10.0
+NARROW_RANGE_CLAMP_RADII = 1.0
+BILATERAL_DEPTH_SIGMA_RADII = 1.0
+MAX_FILTER_RADIUS_PX = 32
+THICKNESS_BLUR_PX = 3
+#: Names of the water look's passes, in the order they run (keys of Renderer.pass_ms).
+WATER_PASSES = ("background", "depth", "thickness", "smoothing", "normals", "composite", "diffuse")
 
 
 class RenderUnavailable(RuntimeError):
@@ -310,6 +332,235 @@ class _InstanceBatch:
                 b.release()
 
 
+class _PassTimer:
+    """GL timer queries around named passes (only when enabled: reading one waits for the GPU).
+    moderngl 5 has no Query.release: the queries live as long as the context."""
+
+    def __init__(self, ctx, enabled: bool):
+        self.ctx, self.enabled = ctx, enabled
+        self._queries: dict = {}
+        self._ran: list[str] = []
+
+    @contextlib.contextmanager
+    def time(self, name: str):
+        if not self.enabled:
+            yield
+            return
+        query = self._queries.get(name)
+        if query is None:
+            query = self._queries[name] = self.ctx.query(time=True)
+        self._ran.append(name)
+        with query:
+            yield
+
+    def results_ms(self) -> dict[str, float]:
+        """Milliseconds of each pass that ran since the last call, in the order they ran."""
+        out = {name: self._queries[name].elapsed / 1e6 for name in self._ran}
+        self._ran = []
+        return out
+
+
+class _WaterPasses:
+    """The water look's programs and textures (the module docstring lists the passes), for one
+    image size at a time; made only for a scene whose look is "water"."""
+
+    def __init__(self, ctx, scene, radius: float, environment_light: bool):
+        import moderngl
+
+        self._mgl, self.ctx = moderngl, ctx
+        self.settings = scene.water_look
+        self.radius = radius
+        # particle volume over sphere volume: the thickness sum then estimates the path length
+        self.volume_ratio = (scene.particle_mass / scene.rest_density) / (4.0 / 3.0 * np.pi * radius**3)
+        sprite, full_screen = shader_source("particles.vert"), shader_source("background.vert")
+        narrow = int(self.settings.depth_filter == "narrow_range")
+        self.depth = ctx.program(vertex_shader=sprite, fragment_shader=shader_source("water_depth.frag"))
+        self.thickness = ctx.program(vertex_shader=sprite, fragment_shader=shader_source("water_thickness.frag"))
+        self.blur = ctx.program(vertex_shader=full_screen, fragment_shader=shader_source("water_blur_thickness.frag"))
+        self.filter = ctx.program(vertex_shader=full_screen, fragment_shader=shader_source(
+            "water_filter_depth.frag", {"NARROW_RANGE": narrow, "MAX_RADIUS_PX": MAX_FILTER_RADIUS_PX}))
+        self.normals = ctx.program(vertex_shader=full_screen, fragment_shader=shader_source("water_normals.frag"))
+        self.composite = ctx.program(vertex_shader=full_screen, fragment_shader=shader_source(
+            "water_composite.frag", {"ENVIRONMENT_LIGHT": int(environment_light)}))
+        self.environment_light = environment_light
+        self._full_screen = {prog: ctx.vertex_array(prog, []) for prog in
+                             (self.blur, self.filter, self.normals, self.composite)}
+        self._sprites = {}
+        self._resources: list = []
+        self.size = None
+
+    def bind_positions(self, vbo) -> None:
+        """Sprite vertex arrays of the depth and thickness passes over the renderer's position buffer."""
+        for vao in self._sprites.values():
+            vao.release()
+        self._sprites = {prog: self.ctx.vertex_array(prog, [(vbo, "3f", "in_position")])
+                         for prog in (self.depth, self.thickness)}
+
+    def resize(self, size) -> None:
+        if self.size == size:
+            return
+        self._release_targets()
+        ctx, mgl = self.ctx, self._mgl
+        w, h = size
+        half = (max(1, (w + 1) // 2), max(1, (h + 1) // 2))
+
+        def texture(sz, components, dtype, filtered=False):
+            t = ctx.texture(sz, components, dtype=dtype)
+            t.filter = (mgl.LINEAR, mgl.LINEAR) if filtered else (mgl.NEAREST, mgl.NEAREST)
+            t.repeat_x = t.repeat_y = False
+            self._resources.append(t)
+            return t
+
+        def target(colour, depth=None):
+            f = ctx.framebuffer(color_attachments=[colour], depth_attachment=depth)
+            self._resources.append(f)
+            return f
+
+        self.scene_colour = texture(size, 4, "f1", filtered=True)
+        self.scene_depth = ctx.depth_texture(size)
+        self.scene_depth.compare_func = ""  # read as values, not compared
+        self.scene_depth.filter = (mgl.NEAREST, mgl.NEAREST)
+        fluid_depth = ctx.depth_renderbuffer(size)
+        self._resources += [self.scene_depth, fluid_depth]
+        self.scene_fbo = target(self.scene_colour, self.scene_depth)
+        self.raw_depth = texture(size, 1, "f4")
+        self.depth_fbo = target(self.raw_depth, fluid_depth)
+        self.smoothed = [texture(size, 1, "f4") for _ in range(2)]
+        self.smoothed_fbos = [target(t) for t in self.smoothed]
+        self.normal_map = texture(size, 4, "f2")
+        self.normals_fbo = target(self.normal_map)
+        self.half_size = half
+        self.thick = [texture(half, 1, "f4", filtered=True) for _ in range(2)]
+        self.thick_fbos = [target(t) for t in self.thick]
+        self.size = size
+
+    def draw(self, n: int, target, view, proj, inv_view, light, timer: _PassTimer) -> None:
+        """The passes after the background (already in scene_fbo): depth, thickness, smoothing,
+        normals, then the composite into `target`."""
+        mgl, ctx = self._mgl, self.ctx
+        w, h = self.size
+        self.scene_depth.use(location=1)
+
+        with timer.time("depth"):
+            self.depth_fbo.use()
+            ctx.viewport = (0, 0, w, h)
+            ctx.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+            self._sprite_uniforms(self.depth, view, proj, h)
+            ctx.enable(mgl.DEPTH_TEST | mgl.PROGRAM_POINT_SIZE)
+            ctx.depth_func = "<"
+            if n:
+                self._sprites[self.depth].render(mgl.POINTS, vertices=n)
+            ctx.disable(mgl.DEPTH_TEST)
+
+        with timer.time("thickness"):
+            hw, hh = self.half_size
+            self.thick_fbos[0].use()
+            ctx.viewport = (0, 0, hw, hh)
+            ctx.clear(0.0, 0.0, 0.0, 0.0)
+            t = self.thickness
+            self._sprite_uniforms(t, view, proj, hh)
+            t["volumeRatio"].value = float(self.volume_ratio)
+            ctx.enable(mgl.BLEND)
+            ctx.blend_func = mgl.ONE, mgl.ONE
+            if n:
+                self._sprites[t].render(mgl.POINTS, vertices=n)
+            ctx.disable(mgl.BLEND)
+            self.blur["blurRadius"].value = THICKNESS_BLUR_PX
+            self.blur["thickness"].value = 2
+            for src, dst, direction in ((0, 1, (1, 0)), (1, 0, (0, 1))):
+                self.thick_fbos[dst].use()
+                self.thick[src].use(location=2)
+                self.blur["direction"].value = direction
+                self._full_screen[self.blur].render(mgl.TRIANGLES, vertices=3)
+
+        with timer.time("smoothing"):
+            ctx.viewport = (0, 0, w, h)
+            f, r = self.filter, self.radius
+            f["depth"].value = 2
+            f["radiusPxPerDepth"].value = float(self.settings.depth_filter_radius * r * proj[1, 1] * h / 2)
+            if "threshold" in f:  # narrow range
+                f["threshold"].value = NARROW_RANGE_THRESHOLD_RADII * r
+                f["clampDepth"].value = NARROW_RANGE_CLAMP_RADII * r
+            else:
+                f["depthSigma"].value = BILATERAL_DEPTH_SIGMA_RADII * r
+            source = self.raw_depth
+            for _ in range(self.settings.depth_filter_iterations):
+                for dst, direction in ((0, (1, 0)), (1, (0, 1))):
+                    self.smoothed_fbos[dst].use()
+                    source.use(location=2)
+                    f["direction"].value = direction
+                    self._full_screen[f].render(mgl.TRIANGLES, vertices=3)
+                    source = self.smoothed[dst]
+            self.surface_depth = source
+
+        with timer.time("normals"):
+            self.normals_fbo.use()
+            nm = self.normals
+            source.use(location=2)
+            nm["depth"].value = 2
+            nm["viewport"].value = (float(w), float(h))
+            nm["focal"].value = (float(proj[0, 0]), float(proj[1, 1]))
+            self._full_screen[nm].render(mgl.TRIANGLES, vertices=3)
+
+        with timer.time("composite"):
+            target.use()
+            ctx.viewport = (0, 0, w, h)
+            c = self.composite
+            self.scene_colour.use(location=3)
+            self.normal_map.use(location=4)
+            self.thick[0].use(location=5)
+            source.use(location=2)
+            for name, unit in (("sceneColor", 3), ("sceneDepth", 1), ("eyeDepth", 2), ("normals", 4),
+                               ("thickness", 5)):
+                c[name].value = unit
+            c["projection"].write(_gl(proj))
+            c["invView"].write(_gl(inv_view))
+            c["viewport"].value = (float(w), float(h))
+            c["absorption"].value = tuple(self.settings.absorption)
+            c["lightPos"].value = tuple(light.position)
+            c["lightColor"].value = tuple(light.color)
+            if self.environment_light:
+                c["skybox"].value = 0
+            ctx.enable(mgl.DEPTH_TEST)
+            ctx.depth_func = "1"  # always: the composite writes every pixel's depth
+            self._full_screen[c].render(mgl.TRIANGLES, vertices=3)
+            ctx.depth_func = "<"
+            ctx.disable(mgl.DEPTH_TEST)
+
+    def _sprite_uniforms(self, prog, view, proj, viewport_height) -> None:
+        prog["view"].write(_gl(view))
+        prog["projection"].write(_gl(proj))
+        prog["radius"].value = self.radius
+        prog["viewport_height"].value = float(viewport_height)
+        prog["sceneDepth"].value = 1
+
+    def images(self) -> dict[str, np.ndarray]:
+        """The last frame's pass outputs (Renderer.water_pass_images says what each is)."""
+
+        def read(tex, components, dtype):
+            w, h = tex.size
+            a = np.frombuffer(tex.read(alignment=1), dtype=dtype).reshape(h, w, components)[::-1]
+            return a.astype(np.float32)
+
+        return {"background": read(self.scene_colour, 4, np.uint8)[..., :3] / np.float32(255.0),
+                "depth": read(self.raw_depth, 1, np.float32)[..., 0],
+                "smoothed_depth": read(self.surface_depth, 1, np.float32)[..., 0],
+                "normals": read(self.normal_map, 4, np.float16)[..., :3],
+                "thickness": read(self.thick[0], 1, np.float32)[..., 0]}
+
+    def _release_targets(self) -> None:
+        for r in self._resources:
+            r.release()
+        self._resources = []
+
+    def release(self) -> None:
+        self._release_targets()
+        for vao in (*self._full_screen.values(), *self._sprites.values()):
+            vao.release()
+        for prog in (self.depth, self.thickness, self.blur, self.filter, self.normals, self.composite):
+            prog.release()
+
+
 class Renderer:
     """Renders particle states of `scene` (its camera, light, water colour) into images.
 
@@ -317,11 +568,13 @@ class Renderer:
     radius: sphere radius [m] (default 0.5 * scene.smoothing_radius). base_alpha: opacity of
     foam-free water (0.2 in the starting point). env_weight: share of the environment term in the
     colour. environment: six cubemap images (see load_cubemap_images), default the scene's
-    `environment` field where it has one, else the generated sky and ground.
+    `environment` field where it has one, else the generated sky and ground. time_passes: time each
+    pass with GL timer queries; `pass_ms` then holds the last frame's milliseconds per pass.
+    The scene's `look` picks the passes (the module docstring says which).
     """
 
     def __init__(self, scene, size=(800, 600), context=None, *, radius=None, base_alpha=0.2,
-                 env_weight=0.5, environment=None, cubemap_size=256):
+                 env_weight=0.5, environment=None, cubemap_size=256, time_passes=False):
         import moderngl
 
         self._mgl = moderngl
@@ -339,10 +592,18 @@ class Renderer:
         self._own_context = context is None
         self.ctx = create_context() if context is None else context
         self.info = context_info(self.ctx)
+        self.look = getattr(scene, "look", "spheres")
+        self._timer = _PassTimer(self.ctx, time_passes)
+        self.pass_ms: dict[str, float] = {}
 
-        self._particles = self.ctx.program(
-            vertex_shader=shader_source("particles.vert"),
-            fragment_shader=shader_source("particles.frag", {"ENVIRONMENT_LIGHT": int(self.environment_light)}))
+        # each look builds only its own programs: spheres, or the water passes
+        self._particles = self._water = None
+        if self.look == "water":
+            self._water = _WaterPasses(self.ctx, scene, self.radius, self.environment_light)
+        else:
+            self._particles = self.ctx.program(
+                vertex_shader=shader_source("particles.vert"),
+                fragment_shader=shader_source("particles.frag", {"ENVIRONMENT_LIGHT": int(self.environment_light)}))
         self._background = self.ctx.program(vertex_shader=shader_source("background.vert"),
                                             fragment_shader=shader_source("background.frag"))
         self._background_vao = self.ctx.vertex_array(self._background, [])
@@ -401,11 +662,14 @@ class Renderer:
                 b.release()
         cap = max(1024, 1 << (n - 1).bit_length())
         self._vbo_pos = self.ctx.buffer(reserve=cap * 12, dynamic=True)
-        self._vbo_foam = self.ctx.buffer(reserve=cap * 4, dynamic=True)
-        self._ibo = self.ctx.buffer(reserve=cap * 4, dynamic=True)
-        self._vao = self.ctx.vertex_array(
-            self._particles, [(self._vbo_pos, "3f", "in_position"), (self._vbo_foam, "f", "in_foam")],
-            index_buffer=self._ibo, index_element_size=4)
+        if self._water is not None:  # positions only: no foam factor, no draw order
+            self._water.bind_positions(self._vbo_pos)
+        else:
+            self._vbo_foam = self.ctx.buffer(reserve=cap * 4, dynamic=True)
+            self._ibo = self.ctx.buffer(reserve=cap * 4, dynamic=True)
+            self._vao = self.ctx.vertex_array(
+                self._particles, [(self._vbo_pos, "3f", "in_position"), (self._vbo_foam, "f", "in_foam")],
+                index_buffer=self._ibo, index_element_size=4)
         self._capacity = cap
 
     def matrices(self) -> tuple[np.ndarray, np.ndarray]:
@@ -465,24 +729,53 @@ class Renderer:
 
     def draw(self, positions, velocities=None, densities=None, foam=None, framebuffer=None, diffuse=None) -> None:
         """Draw one state into `framebuffer` (default: the renderer's own offscreen one). diffuse: the
-        diffuse particles (Solver.diffuse(): positions, velocities, kinds), in a scene with foam."""
+        diffuse particles (Solver.diffuse(): positions, velocities, kinds), in a scene with foam.
+        The water look uses positions only (foam there is the diffuse particles)."""
         if diffuse is not None and self._diffuse is None:
             raise ValueError(f"diffuse particles given, but scene {self.scene.name!r} has no foam")
         x = np.ascontiguousarray(np.asarray(positions, dtype=np.float32).reshape(-1, 3))
         n = len(x)
-        f = self._foam(n, velocities, densities, foam)
         fbo = framebuffer if framebuffer is not None else self.fbo
         w, h = fbo.size if framebuffer is not None else self.size
         view, proj = camera_matrices(self.camera, (w, h))
         inv_view = np.linalg.inv(view)
+        mgl, ctx, timer = self._mgl, self.ctx, self._timer
+        bubbles = rest = None
+        if diffuse is not None:
+            bubbles, rest = self._diffuse_records(diffuse)
+
+        if self._water is not None:
+            self._water.resize((w, h))
+            background_fbo = self._water.scene_fbo
+        else:
+            f = self._foam(n, velocities, densities, foam)
+            background_fbo = fbo
+        with timer.time("background"):
+            background_fbo.use()
+            ctx.viewport = (0, 0, w, h)
+            ctx.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+            self._skybox.use(location=0)
+            self._draw_background(view, proj, inv_view)
+            if bubbles is not None:  # behind the water: veiled by it (and, as water, refracted)
+                self._draw_diffuse(self._diffuse_batches[0], bubbles, view, proj, w, h)
+
+        if self._water is not None:
+            self._reserve(max(n, 1))
+            if n:
+                self._vbo_pos.write(x)
+            self._water.draw(n, fbo, view, proj, inv_view, self.light, timer)
+        elif n:
+            with timer.time("spheres"):
+                self._draw_spheres(x, f, view, proj, inv_view, h)
+        if rest is not None:
+            with timer.time("diffuse"):
+                self._draw_diffuse(self._diffuse_batches[1], rest, view, proj, w, h)  # spray and foam, on top
+        if timer.enabled:
+            self.pass_ms = timer.results_ms()
+
+    def _draw_background(self, view, proj, inv_view) -> None:
+        """The environment behind everything, and the scene's obstacles (depth-tested)."""
         mgl, ctx = self._mgl, self.ctx
-
-        fbo.use()
-        ctx.viewport = (0, 0, w, h)
-        ctx.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
-        self._skybox.use(location=0)
-
-        # The environment behind everything.
         ctx.disable(mgl.DEPTH_TEST | mgl.BLEND)
         bg = self._background
         bg["invProjection"].write(_gl(np.linalg.inv(proj)))
@@ -501,15 +794,10 @@ class Renderer:
             ctx.depth_func = "<"
             self._obstacle_vao.render(mgl.TRIANGLES)
             ctx.disable(mgl.DEPTH_TEST)
-        rest = None
-        if diffuse is not None:
-            bubbles, rest = self._diffuse_records(diffuse)
-            self._draw_diffuse(self._diffuse_batches[0], bubbles, view, proj, w, h)  # behind the water's veil
-        if n == 0:
-            if rest is not None:
-                self._draw_diffuse(self._diffuse_batches[1], rest, view, proj, w, h)
-            return
 
+    def _draw_spheres(self, x, foam, view, proj, inv_view, h) -> None:
+        """The spheres look: translucent sphere impostors, back to front."""
+        mgl, ctx, n = self._mgl, self.ctx, len(x)
         # Back-to-front order: depth along the view axis, quantised to 16 bits, stable radix sort.
         forward = (-view[2, :3]).astype(np.float32)
         depth = x @ forward
@@ -520,7 +808,7 @@ class Renderer:
 
         self._reserve(n)
         self._vbo_pos.write(x)
-        self._vbo_foam.write(f)
+        self._vbo_foam.write(foam)
         self._ibo.write(order)
 
         p = self._particles
@@ -542,8 +830,16 @@ class Renderer:
         ctx.blend_func = mgl.SRC_ALPHA, mgl.ONE_MINUS_SRC_ALPHA
         self._vao.render(mgl.POINTS, vertices=n)
         ctx.disable(mgl.DEPTH_TEST | mgl.BLEND)
-        if rest is not None:
-            self._draw_diffuse(self._diffuse_batches[1], rest, view, proj, w, h)  # spray and foam, on top
+
+    def water_pass_images(self) -> dict[str, np.ndarray]:
+        """The water look's pass outputs of the last frame (float32 arrays, top row first): background
+        (h, w, 3) in [0, 1], depth and smoothed_depth (h, w) [m, eye space; 0 = no water], normals
+        (h, w, 3) (view space; 0 where no water), thickness (half resolution) [m]."""
+        if self._water is None:
+            raise ValueError(f"scene {self.scene.name!r} has look {self.look!r}: no water passes to read")
+        if self._water.size is None:
+            raise ValueError("nothing drawn yet: draw a state first")
+        return self._water.images()
 
     def render(self, positions, velocities=None, densities=None, foam=None) -> np.ndarray:
         """One state as an image: uint8 array (height, width, 3), top row first.
@@ -570,7 +866,7 @@ class Renderer:
             return
         for r in (self._vao, self._vbo_pos, self._vbo_foam, self._ibo, self._background_vao,
                   self._skybox, self._particles, self._background, self._obstacle_vao, self._obstacle_vbo,
-                  self._obstacles, *self._diffuse_batches, self._diffuse):
+                  self._obstacles, *self._diffuse_batches, self._diffuse, self._water):
             if r is not None:
                 r.release()
         if self.fbo is not None:

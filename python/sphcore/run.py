@@ -125,6 +125,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="continue from a checkpoint (its scene and state; --scene is then ignored)")
     p.add_argument("--radius", type=_positive_float, metavar="M",
                    help="particle sphere radius in metres (default 0.5 * smoothing_radius)")
+    p.add_argument("--look", choices=("spheres", "water"),
+                   help="how the fluid is drawn (overrides the scene's 'look'): translucent spheres, "
+                        "or a smoothed water surface")
     return p
 
 
@@ -357,6 +360,8 @@ def _run(args) -> int:
         scene = solver.scene
     else:
         scene = _load(args)
+    if args.look is not None:  # the renderers draw this scene; the solver's physics is the same
+        scene = scene.replace(look=args.look)
     plan = Plan(args, scene)
     if scene.panels:
         for flag, given in (("--window", args.window), ("--export", args.export), ("--no-render", args.no_render),

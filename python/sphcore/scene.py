@@ -109,6 +109,23 @@ Schema (SI units). Top-level keys:
                                of six face images (px/nx/py/ny/pz/nz, posx/negx/..., or
                                right/left/top/bottom/front/back, .png or .jpg), or a list of six image
                                paths in the order +X -X +Y -Y +Z -Z; relative to the scene file
+    look                       how the renderer draws the fluid: "spheres" (default: the seed's
+                               translucent sphere impostors) or "water" (screen-space fluid: one
+                               smoothed surface that refracts, absorbs and reflects; sphcore/render.py
+                               says pass by pass). With "water", environment_reflections = false
+                               leaves the environment's reflection out (the light's highlight stays)
+    [water_look]               the "water" look's settings (read only when look = "water"):
+        depth_filter           how the surface is smoothed from the spheres' depth: "narrow_range"
+                               (default; Truong & Yuksel 2018) or "bilateral"
+        depth_filter_iterations
+                               passes of that filter, an integer in [0, 20] (default 3; 0: the
+                               unsmoothed sphere surface)
+        depth_filter_radius    the filter's radius in particle radii (world size, projected to
+                               pixels at each pixel's depth), in (0, 20] (default 3)
+        absorption             Beer-Lambert absorption coefficients [1/m] of red, green, blue, each
+                               >= 0: light through d metres of water keeps exp(-absorption d)
+                               (default [8, 2.5, 0.5]: some 20 times pure water's, so that a tank a
+                               few decimetres deep reads as blue)
 """
 
 from __future__ import annotations
@@ -152,6 +169,10 @@ def _is_off(value, off) -> bool:
 
 
 BLOCK_SHAPES = ("box", "ball")
+LOOKS = ("spheres", "water")
+DEPTH_FILTERS = ("narrow_range", "bilateral")
+MAX_DEPTH_FILTER_ITERATIONS = 20
+MAX_DEPTH_FILTER_RADIUS = 20.0  # particle radii
 WALL_BOUNDARIES = ("seed", "analytic", "particles")
 PRESSURE_FORCES = ("seed", "monaghan")
 
@@ -225,6 +246,15 @@ class Foam:
         return c
 
 
+@dataclass(frozen=True)
+class WaterLook:
+    """The "water" look's settings (the [water_look] table; the module docstring says what each means)."""
+    depth_filter: str = "narrow_range"
+    depth_filter_iterations: int = 3
+    depth_filter_radius: float = 3.0
+    absorption: tuple[float, float, float] = (8.0, 2.5, 0.5)
+
+
 MAX_DIFFUSE = 2**28
 
 
@@ -270,6 +300,8 @@ class Scene:
     water_color: tuple[float, float, float] = (0.2, 0.6, 1.0)
     environment_reflections: bool = True
     environment: "str | tuple[str, ...]" = ""
+    look: str = "spheres"
+    water_look: WaterLook = field(default_factory=WaterLook)
 
     def __post_init__(self):
         _validate(self)
@@ -292,14 +324,14 @@ class Scene:
         lines = []
         for f in dataclasses.fields(Scene):
             value = getattr(self, f.name)
-            if f.name in ("blocks", "camera", "light", "obstacles", "panels", "foam"):
+            if f.name in ("blocks", "camera", "light", "obstacles", "panels", "foam", "water_look"):
                 continue
             if f.name == "environment" and value == "":
                 continue
             lines.append(f"{f.name} = {_toml_value(value)}")
-        for name in ("camera", "light", "foam"):
+        for name in ("camera", "light", "foam", "water_look"):
             sub = getattr(self, name)
-            if sub is None:
+            if sub is None or (name == "water_look" and self.look != "water" and sub == WaterLook()):
                 continue
             lines.append(f"\n[{name}]")
             lines += [f"{g.name} = {_toml_value(getattr(sub, g.name))}" for g in dataclasses.fields(sub)]
@@ -423,6 +455,8 @@ def _from_mapping(table: dict, where: str) -> Scene:
                 kwargs[key] = _sub(Light, value, "light")
             elif key == "foam" and value is not None:
                 kwargs[key] = _sub(Foam, value, "foam")
+            elif key == "water_look":
+                kwargs[key] = _sub(WaterLook, value, "water_look")
             else:
                 kwargs[key] = value
         kwargs["blocks"] = tuple(_block(b, i) for i, b in enumerate(blocks))
@@ -605,6 +639,9 @@ def _validate(s: Scene) -> None:
     _set(s.light, "color", _color(s.light.color, "light.color"))
     _set(s, "water_color", _color(s.water_color, "water_color"))
     _validate_environment(s)
+    if s.look not in LOOKS:
+        raise SceneError(f"field 'look' must be one of {', '.join(LOOKS)}, got {s.look!r}")
+    _set(s, "water_look", _validate_water_look(s.water_look))
 
 
 # what a panel may not change: the clock every panel of a frame shares, the frame's look, and
@@ -701,6 +738,27 @@ def _validate_foam(f: Foam) -> Foam:
     out["bubble_above"] = _integer(f.bubble_above, "foam.bubble_above", out["spray_below"], 10**6)
     out["capacity"] = _integer(f.capacity, "foam.capacity", 1, MAX_DIFFUSE)
     return Foam(**out)
+
+
+def _validate_water_look(w: WaterLook) -> WaterLook:
+    """The [water_look] table checked field by field (a new WaterLook: the scene's own may be shared)."""
+    if not isinstance(w, WaterLook):
+        raise SceneError(f"field 'water_look' must be a table, got {w!r}")
+    if w.depth_filter not in DEPTH_FILTERS:
+        raise SceneError(f"field 'water_look.depth_filter' must be one of {', '.join(DEPTH_FILTERS)}, "
+                         f"got {w.depth_filter!r}")
+    iterations = _integer(w.depth_filter_iterations, "water_look.depth_filter_iterations", 0,
+                          MAX_DEPTH_FILTER_ITERATIONS)
+    radius = _positive(w.depth_filter_radius, "water_look.depth_filter_radius")
+    if radius > MAX_DEPTH_FILTER_RADIUS:
+        raise SceneError(f"field 'water_look.depth_filter_radius' must be in (0, {MAX_DEPTH_FILTER_RADIUS:g}] "
+                         f"(particle radii), got {w.depth_filter_radius!r}")
+    absorption = _vec3(w.absorption, "water_look.absorption")
+    if min(absorption) < 0:
+        raise SceneError(f"field 'water_look.absorption' must be 3 coefficients >= 0 [1/m] (red, green, blue), "
+                         f"got {list(w.absorption)!r}")
+    return WaterLook(depth_filter=w.depth_filter, depth_filter_iterations=iterations,
+                     depth_filter_radius=radius, absorption=absorption)
 
 
 def _validate_environment(s: Scene) -> None:

@@ -90,7 +90,7 @@ def run_window(solver, plan, radius=None) -> int:
 
     if not glfw.init():
         raise WindowUnavailable(f"GLFW cannot open the display {os.environ.get('DISPLAY', '')!r}")
-    scene = solver.scene
+    scene = plan.scene  # the solver's, with the run's render options (--look)
     try:
         glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, GL_VERSION // 100)
         glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, GL_VERSION // 10 % 10)

@@ -1,0 +1,268 @@
+"""The "water" look (screen-space fluid), checked on small images against geometry done here
+independently: a flat pool of lattice particles seen from above at an angle, whose top is the plane
+y = top and whose water path along each view ray is the ray's length between that plane and the floor.
+
+Runs wherever an EGL context can be made (Mesa's llvmpipe on CI); skipped with the reason elsewhere.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import sphcore
+from sphcore import render
+
+W, H = 160, 120
+SPACING = 0.01          # the seed's: particle volume = particle_mass / rest_density = SPACING^3
+FLOOR = 0.4             # the seed box's floor (y)
+POOL = (0.4, 0.6)       # the pool's extent in x and in z: the seed box's
+CAMERA = dict(position=(0.75, 0.75, 0.5), target=(0.5, 0.43, 0.5))  # above the pool, 45 degrees down
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    try:
+        c = render.create_context()
+    except render.RenderUnavailable as e:
+        pytest.skip(f"no OpenGL context: {e}")
+    yield c
+    c.release()
+
+
+def water_scene(**water_look):
+    return sphcore.load_scene("seed_cube").replace(look="water", water_look=water_look)
+
+
+def pool(layers: int) -> np.ndarray:
+    """A lattice filling the box's floor, `layers` particles deep: water from FLOOR to FLOOR + layers * SPACING."""
+    cells = np.arange(round((POOL[1] - POOL[0]) / SPACING)) * SPACING + POOL[0] + SPACING / 2
+    heights = FLOOR + SPACING / 2 + SPACING * np.arange(layers)
+    x, y, z = np.meshgrid(cells, heights, cells, indexing="ij")
+    return np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)
+
+
+def render_passes(ctx, scene, positions, size=(W, H), **kw):
+    with render.Renderer(scene, size=size, context=ctx, **kw) as r:
+        r.set_camera(**CAMERA)
+        image = r.render(positions)
+        return image, r.water_pass_images(), r.camera, r.matrices()[0]
+
+
+def view_rays(camera, size):
+    """The eye and the (unnormalised) world directions through the pixel centres, top row first."""
+    w, h = size
+    eye, target, up = (np.asarray(a, float) for a in (camera.position, camera.target, camera.up))
+    forward = (target - eye) / np.linalg.norm(target - eye)
+    right = np.cross(forward, up)
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    tan = math.tan(math.radians(camera.fov_deg) / 2)
+    rows, cols = np.mgrid[0:h, 0:w]
+    x = ((cols + 0.5) / w * 2 - 1) * tan * w / h
+    y = (1 - (rows + 0.5) / h * 2) * tan
+    return eye, forward + x[..., None] * right + y[..., None] * up
+
+
+def plane_hits(eye, rays, height):
+    t = (height - eye[1]) / rays[..., 1]
+    return t, eye + t[..., None] * rays
+
+
+def inside_pool(points, margin):
+    lo, hi = POOL[0] + margin, POOL[1] - margin
+    return (points[..., 0] > lo) & (points[..., 0] < hi) & (points[..., 2] > lo) & (points[..., 2] < hi)
+
+
+def angle_from_up_deg(normals):
+    n = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    return np.degrees(np.arccos(np.clip(n[..., 1], -1.0, 1.0)))
+
+
+# --- the scene field ---------------------------------------------------------------------------
+
+
+def test_look_field_is_validated_and_round_trips():
+    s = sphcore.load_scene("seed_cube")
+    assert s.look == "spheres"
+    w = s.replace(look="water", water_look=dict(depth_filter="bilateral", depth_filter_iterations=2,
+                                                depth_filter_radius=4, absorption=[1, 2, 3]))
+    assert w.water_look.depth_filter == "bilateral" and w.water_look.absorption == (1.0, 2.0, 3.0)
+    assert sphcore.scene.scene_from_toml(w.to_toml()) == w
+    assert "[water_look]" not in s.to_toml()  # the spheres look with default settings: not written
+    for change, message in (
+            (dict(look="glass"), r"field 'look' must be one of spheres, water, got 'glass'"),
+            (dict(water_look=dict(depth_filter="gauss")), r"'water_look.depth_filter' must be one of narrow_range, bilateral"),
+            (dict(water_look=dict(depth_filter_iterations=21)), r"'water_look.depth_filter_iterations' must be an integer in \[0, 20\]"),
+            (dict(water_look=dict(depth_filter_iterations=1.5)), r"'water_look.depth_filter_iterations' must be an integer"),
+            (dict(water_look=dict(depth_filter_radius=0)), r"'water_look.depth_filter_radius' must be > 0"),
+            (dict(water_look=dict(depth_filter_radius=25)), r"'water_look.depth_filter_radius' must be in \(0, 20\]"),
+            (dict(water_look=dict(absorption=[1, -1, 0])), r"'water_look.absorption' must be 3 coefficients >= 0"),
+            (dict(water_look=dict(absorption=[1, 1])), r"'water_look.absorption' must be a list of 3 numbers"),
+            (dict(water_look=dict(colour=1)), r"unknown field 'water_look.colour'")):
+        with pytest.raises(sphcore.SceneError, match=message):
+            s.replace(**change)
+
+
+# --- only the look's passes --------------------------------------------------------------------
+
+
+def test_each_look_builds_and_runs_only_its_own_passes(ctx):
+    spheres = render.Renderer(sphcore.load_scene("seed_cube"), size=(W, H), context=ctx, time_passes=True)
+    water = render.Renderer(water_scene(), size=(W, H), context=ctx, time_passes=True)
+    x = pool(2)
+    spheres.render(x)
+    water.render(x)
+    assert spheres._water is None and water._particles is None
+    assert list(spheres.pass_ms) == ["background", "spheres"]
+    assert list(water.pass_ms) == [p for p in render.WATER_PASSES if p != "diffuse"]  # no foam: no diffuse pass
+    assert all(ms >= 0 for ms in water.pass_ms.values())
+    with pytest.raises(ValueError, match="no water passes"):
+        spheres.water_pass_images()
+    spheres.release()
+    water.release()
+
+
+# --- the surface -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("depth_filter", ["narrow_range", "bilateral"])
+def test_a_flat_pool_has_a_flat_smoothed_surface(ctx, depth_filter):
+    """Normals of the smoothed depth in the pool's interior point up within a degree or two; those of
+    the unsmoothed spheres (0 iterations) scatter over tens of degrees."""
+    layers = 6
+    top = FLOOR + layers * SPACING
+    stats = {}
+    for iterations in (0, 3):
+        _, passes, camera, view = render_passes(ctx, water_scene(depth_filter=depth_filter,
+                                                                 depth_filter_iterations=iterations), pool(layers))
+        world = passes["normals"] @ np.linalg.inv(view)[:3, :3].T
+        eye, rays = view_rays(camera, (W, H))
+        _, hits = plane_hits(eye, rays, top)
+        interior = inside_pool(hits, margin=4 * SPACING)  # beyond the filter's reach of the pool's edges
+        assert interior.sum() > 1000
+        assert np.all(passes["smoothed_depth"][interior] > 0)
+        angles = angle_from_up_deg(world[interior])
+        stats[iterations] = angles.mean(), np.percentile(angles, 95), np.var(world[interior], axis=0).sum()
+        # the smoothed surface lies where the pool's top is (its eye depth, within a particle radius)
+        depth_along_view = (hits[interior] - eye) @ (-view[2, :3])
+        assert np.median(np.abs(passes["smoothed_depth"][interior] - depth_along_view)) < SPACING
+    (raw_mean, _, raw_var), (mean, p95, var) = stats[0], stats[3]
+    assert mean < 1.5 and p95 < 3.0, stats
+    assert raw_mean > 8.0, stats  # the spheres' bumps are there to be smoothed
+    assert var < 0.02 * raw_var, stats
+
+
+def test_thickness_is_the_path_length_through_the_water(ctx):
+    """The thickness pass gives, at each pixel, the length of the view ray inside the pool (between
+    its top and its floor), for pools of 3, 6 and 9 layers: it grows with the water's depth."""
+    medians = []
+    for layers in (3, 6, 9):
+        _, passes, camera, _ = render_passes(ctx, water_scene(), pool(layers))
+        thickness = passes["thickness"]
+        assert thickness.shape == (H // 2, W // 2)
+        eye, rays = view_rays(camera, (W, H))
+        rays = 0.25 * (rays[0::2, 0::2] + rays[1::2, 0::2] + rays[0::2, 1::2] + rays[1::2, 1::2])  # half-res pixel centres
+        t_top, at_top = plane_hits(eye, rays, FLOOR + layers * SPACING)
+        t_floor, at_floor = plane_hits(eye, rays, FLOOR)
+        through = inside_pool(at_top, 3 * SPACING) & inside_pool(at_floor, 3 * SPACING)
+        assert through.sum() > 100
+        path = (t_floor - t_top) * np.linalg.norm(rays, axis=-1)
+        ratio = thickness[through] / path[through]
+        assert np.percentile(ratio, 5) > 0.93 and np.percentile(ratio, 95) < 1.07, (layers, np.percentile(ratio, [5, 50, 95]))
+        medians.append(np.median(thickness[through]))
+    assert medians[0] < medians[1] < medians[2]
+
+
+def uniform_environment(folder, colour=(255, 255, 255)):
+    from PIL import Image
+
+    for name in ("px", "nx", "py", "ny", "pz", "nz"):
+        Image.new("RGB", (4, 4), colour).save(folder / f"{name}.png")
+    return folder
+
+
+def test_the_composite_absorbs_per_channel_and_reflects_by_fresnel(ctx, tmp_path):
+    """In a uniformly white environment the refracted background is white wherever it comes from, so
+    the water's colour is (1 - F) exp(-absorption * thickness) + F * white, F = Schlick's with F0 = 0.02
+    at the pool's flat top (the light is below the floor: no highlight). Computed here per pixel from
+    the thickness pass and the view ray."""
+    absorption = np.array([20.0, 6.0, 1.0])
+    layers = 6
+    scene = water_scene(absorption=absorption.tolist()).replace(light=dict(position=[0.5, 0.0, 0.5]))
+    image, passes, camera, _ = render_passes(ctx, scene, pool(layers), environment=uniform_environment(tmp_path))
+    eye, rays = view_rays(camera, (W, H))
+    _, hits = plane_hits(eye, rays, FLOOR + layers * SPACING)
+    interior = inside_pool(hits, margin=5 * SPACING)
+    cos_theta = -rays[..., 1] / np.linalg.norm(rays, axis=-1)  # the top's normal is up
+    fresnel = 0.02 + 0.98 * (1 - cos_theta) ** 5
+    thickness = np.repeat(np.repeat(passes["thickness"], 2, axis=0), 2, axis=1)[:H, :W]
+    want = (1 - fresnel[..., None]) * np.exp(-absorption * thickness[..., None]) + fresnel[..., None]
+    error = np.abs(image[interior] / 255.0 - want[interior])
+    assert np.percentile(error, 95) < 4 / 255, np.percentile(error, [50, 95, 100])
+    red, green, blue = image[interior].mean(axis=0)
+    assert blue > green > red  # red is absorbed most
+
+
+def test_no_pass_has_nan_or_negative_pixels(ctx):
+    """A pool with a splash above it, drops near the camera and one lone particle: every pass's
+    output is finite, depths, thickness and colours are >= 0, normals are unit vectors facing the eye
+    exactly where there is water."""
+    rng = np.random.default_rng(1)
+    splash = rng.normal((0.5, 0.52, 0.5), 0.03, (400, 3))
+    near_camera = np.asarray(CAMERA["position"]) + rng.normal(0, 0.01, (20, 3)) - (0.1, 0.1, 0.0)
+    x = np.concatenate([pool(3), splash, near_camera, [[0.45, 0.6, 0.45]]])
+    for depth_filter in ("narrow_range", "bilateral"):
+        image, passes, _, _ = render_passes(ctx, water_scene(depth_filter=depth_filter), x)
+        for name, a in passes.items():
+            assert np.all(np.isfinite(a)), name
+            if name != "normals":
+                assert a.min() >= 0, name
+        water = passes["smoothed_depth"] > 0
+        assert water.sum() > 500 and (passes["depth"] > 0).sum() > 500
+        length = np.linalg.norm(passes["normals"], axis=-1)
+        np.testing.assert_allclose(length[water], 1.0, atol=2e-3)
+        assert np.all(length[~water] == 0)
+        # towards the eye: n . (view-space position of the pixel's surface point) <= 0
+        proj = render.perspective(45.0, W / H, 0.01, 100.0)
+        rows, cols = np.mgrid[0:H, 0:W]
+        d = passes["smoothed_depth"]
+        position = np.stack([((cols + 0.5) / W * 2 - 1) / proj[0, 0] * d,
+                             (1 - (rows + 0.5) / H * 2) / proj[1, 1] * d, -d], axis=-1)
+        assert np.all(np.einsum("ij,ij->i", passes["normals"][water], position[water]) <= 1e-6)
+
+
+def test_a_solver_renders_with_the_water_look(ctx):
+    scene = water_scene()
+    solver = sphcore.Solver(scene, backend="cpu")
+    solver.step(20)
+    with render.Renderer(scene, size=(W, H), context=ctx) as r:
+        image = r.render_solver(solver)
+        background = r.water_pass_images()["background"]
+        depth = r.water_pass_images()["smoothed_depth"]
+    assert image.shape == (H, W, 3) and image.dtype == np.uint8
+    water = depth > 0
+    assert 100 < water.sum() < 0.5 * W * H
+    changed = np.abs(image / 255.0 - background).sum(axis=2) > 0.05
+    assert changed[water].mean() > 0.8 and changed[~water].mean() == 0.0  # the water, and only it
+
+
+def test_spray_is_depth_tested_against_the_water(ctx):
+    foamy = water_scene().replace(effects=["gravity", "viscosity", "foam"])
+    x = pool(6)
+    eye = np.asarray(CAMERA["position"])
+    below = np.array([0.5, FLOOR + 0.02, 0.5])  # inside the pool, under its surface
+    with render.Renderer(foamy, size=(W, H), context=ctx) as r:
+        r.set_camera(**CAMERA)
+        plain = r.render(x).astype(float)
+        view, proj = r.matrices()
+
+        def added(where):
+            r.draw(x, diffuse={"positions": where[None], "velocities": np.zeros((1, 3)), "kinds": np.array([0])})
+            c = proj @ view @ np.append(where, 1.0)
+            col = round((c[0] / c[3] + 1) / 2 * W - 0.5)
+            row = round((1 - c[1] / c[3]) / 2 * H - 0.5)
+            return (r.read()[row, col].astype(float) - plain[row, col]).mean()
+
+        assert added(below) <= 1  # hidden by the water in front of it
+        assert added(eye + 0.6 * (below - eye)) >= 0.5 * 255 * render.DIFFUSE_BRIGHTNESS[0]  # in front: added
