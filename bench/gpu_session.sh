@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Everything a GPU lease should do, in one call (device time is scarce; a start costs minutes):
 # build (via .gpu/setup.sh), the CUDA tests, the backend benchmark, the stability benchmark, the
-# same-lease comparisons (baseline, thread layouts), the effects, SPHERIC, droplet and accuracy benchmarks
+# same-lease comparisons (baseline, thread layouts), the effects, rendering, SPHERIC, droplet and accuracy benchmarks
 # (appended to bench/RESULTS.md, which comes back under $OUT after each), and ncu profiles of 1M-
 # and 1k-particle steps. Most valuable first: a call cut short still brings back what it did.
 #   run(command="bash bench/gpu_session.sh <commit> [<baseline tree>]", carry=[".gpu", ...])
@@ -55,6 +55,9 @@ for tpp in ${THREADS_PER_PARTICLE:-}; do  # THREADS_PER_PARTICLE="1 4": each lay
     --no-append 2>&1 | tee "$out/threads$tpp.log" | tail -7
 done
 in_time effects && python bench/effects.py --backends cuda --seconds 2 2>&1 | tee "$out/effects.log" | tail -16
+cp bench/RESULTS.md "$out/RESULTS.md"
+in_time render && python bench/render.py --sizes 1920x1080 --counts 100000,1000000 --seconds 0.5 2>&1 \
+  | tee "$out/render.log" | tail -8
 cp bench/RESULTS.md "$out/RESULTS.md"
 in_time spheric2 && python bench/spheric2.py --backend cuda 2>&1 | tee "$out/spheric2.log" | tail -8
 cp bench/RESULTS.md "$out/RESULTS.md"
