@@ -12,3 +12,16 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "cuda" in item.keywords:
             item.add_marker(skip)
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    """A headless OpenGL context for the renderer's tests (skipped where none can be made)."""
+    from sphcore import render
+
+    try:
+        c = render.create_context()
+    except render.RenderUnavailable as e:
+        pytest.skip(f"no OpenGL context: {e}")
+    yield c
+    c.release()

@@ -152,21 +152,28 @@ def test_each_constant_matters(precision):
         assert np.abs(x_alt - x_ref).max() / L > 5 * max(err, TOL_X["float64"]), field
 
 
-@pytest.mark.parametrize("precision", ["float64", "float32"])
-def test_artificial_viscosity(precision):
-    # Monaghan's term alone (no physical viscosity), strong enough to matter over a few steps
-    scene = base_scene(precision, viscosity=0.0, artificial_viscosity=0.1)
-    x0, v0 = initial_state(scene, seed=11)
+def steps_match_the_reference(scene, precision, seed):
+    """N_FEW core steps of a jittered start against the float64 reference, within the precision's
+    tolerances; returns the start (x0, v0), the reference's positions and the position error / L."""
+    x0, v0 = initial_state(scene, seed=seed)
     dt = DTYPE[precision]
     x0, v0 = x0.astype(dt).astype(np.float64), v0.astype(dt).astype(np.float64)
     sim = sphcore.Solver(scene, backend="cpu", positions=x0, velocities=v0)
     sim.step(N_FEW)
     x_ref, v_ref, *_ = run_reference(x0, v0, ref.Params.of(scene), N_FEW)
-    L = max(scene.box_max)
-    err = np.abs(sim.positions.astype(np.float64) - x_ref).max() / L
+    err = np.abs(sim.positions.astype(np.float64) - x_ref).max() / max(scene.box_max)
     assert err < TOL_X[precision], f"max |dx| / L = {err:.3g}"
     err_v = np.abs(sim.velocities.astype(np.float64) - v_ref).max() / np.abs(v_ref).max()
     assert err_v < TOL_V[precision], f"max |dv| / max |v| = {err_v:.3g}"
+    return x0, v0, x_ref, err
+
+
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_artificial_viscosity(precision):
+    # Monaghan's term alone (no physical viscosity), strong enough to matter over a few steps
+    scene = base_scene(precision, viscosity=0.0, artificial_viscosity=0.1)
+    x0, v0, x_ref, err = steps_match_the_reference(scene, precision, seed=11)
+    L = max(scene.box_max)
     # the term is in play: without it, or 1% weaker, the reference moves far more than the error
     for alpha in (0.0, 0.099):
         x_alt, *_ = run_reference(x0, v0, ref.Params.of(scene.replace(artificial_viscosity=alpha)), N_FEW)
@@ -176,17 +183,8 @@ def test_artificial_viscosity(precision):
 @pytest.mark.parametrize("precision", ["float64", "float32"])
 def test_monaghan_pressure_force(precision):
     scene = base_scene(precision, pressure_force="monaghan")
-    x0, v0 = initial_state(scene, seed=5)
-    dt = DTYPE[precision]
-    x0, v0 = x0.astype(dt).astype(np.float64), v0.astype(dt).astype(np.float64)
-    sim = sphcore.Solver(scene, backend="cpu", positions=x0, velocities=v0)
-    sim.step(N_FEW)
-    x_ref, v_ref, *_ = run_reference(x0, v0, ref.Params.of(scene), N_FEW)
+    x0, v0, x_ref, err = steps_match_the_reference(scene, precision, seed=5)
     L = max(scene.box_max)
-    err = np.abs(sim.positions.astype(np.float64) - x_ref).max() / L
-    assert err < TOL_X[precision], f"max |dx| / L = {err:.3g}"
-    err_v = np.abs(sim.velocities.astype(np.float64) - v_ref).max() / np.abs(v_ref).max()
-    assert err_v < TOL_V[precision], f"max |dv| / max |v| = {err_v:.3g}"
     # the form is in play: the seed's moves the reference far more than the error
     x_seed, *_ = run_reference(x0, v0, ref.Params.of(scene.replace(pressure_force="seed")), N_FEW)
     assert np.abs(x_seed - x_ref).max() / L > 5 * max(err, TOL_X["float64"])

@@ -16,16 +16,6 @@ W, H = 160, 120
 
 
 @pytest.fixture(scope="module")
-def ctx():
-    try:
-        c = render.create_context()
-    except render.RenderUnavailable as e:
-        pytest.skip(f"no OpenGL context: {e}")
-    yield c
-    c.release()
-
-
-@pytest.fixture(scope="module")
 def scene():
     return sphcore.load_scene("seed_cube")
 

@@ -20,16 +20,6 @@ POOL = (0.4, 0.6)       # the pool's extent in x and in z: the seed box's
 CAMERA = dict(position=(0.75, 0.75, 0.5), target=(0.5, 0.43, 0.5))  # above the pool, 45 degrees down
 
 
-@pytest.fixture(scope="module")
-def ctx():
-    try:
-        c = render.create_context()
-    except render.RenderUnavailable as e:
-        pytest.skip(f"no OpenGL context: {e}")
-    yield c
-    c.release()
-
-
 def water_scene(**water_look):
     return sphcore.load_scene("seed_cube").replace(look="water", water_look=water_look)
 
