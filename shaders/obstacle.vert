@@ -1,5 +1,6 @@
 #version 330 core
-// The scene's solid obstacles (drawn only when it has some), as triangles in world space.
+// Triangles in world space: the scene's solid obstacles (drawn only when it has some), and the
+// water look's glass tank (tank.frag).
 in vec3 in_position;
 in vec3 in_normal;
 uniform mat4 view;

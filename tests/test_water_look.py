@@ -105,7 +105,7 @@ def test_each_look_builds_and_runs_only_its_own_passes(ctx):
     water.render(x)
     assert spheres._water is None and water._particles is None
     assert list(spheres.pass_ms) == ["background", "spheres"]
-    assert list(water.pass_ms) == [p for p in render.WATER_PASSES if p != "diffuse"]  # no foam: no diffuse pass
+    assert list(water.pass_ms) == [p for p in render.WATER_PASSES if p not in ("diffuse", "tank")]  # no foam, no tank
     assert all(ms >= 0 for ms in water.pass_ms.values())
     with pytest.raises(ValueError, match="no water passes"):
         spheres.water_pass_images()
@@ -256,3 +256,160 @@ def test_spray_is_depth_tested_against_the_water(ctx):
 
         assert added(below) <= 1  # hidden by the water in front of it
         assert added(eye + 0.6 * (below - eye)) >= 0.5 * 255 * render.DIFFUSE_BRIGHTNESS[0]  # in front: added
+
+
+# --- the glass tank ----------------------------------------------------------------------------
+# The seed box as glass, out by the sphere radius (0.5 * smoothing_radius): its near wall, the one the
+# camera looks over, is the plane x = FRONT_X.
+
+RADIUS = 0.01
+FRONT_X = POOL[1] + RADIUS
+BOX_Y = (FLOOR, 0.7)
+
+
+def tank_scene(**water_look):
+    return water_scene(tank=True, **water_look)
+
+
+def glass_opacity(cos_theta):
+    """The pane's alpha (tank.frag): 1 - (1 - R) T^(1 / cos), R = 2F / (1 + F), F Schlick's."""
+    f = render.TANK_GLASS_F0 + (1 - render.TANK_GLASS_F0) * (1 - cos_theta) ** 5
+    reflectance = 2 * f / (1 + f)
+    return 1 - (1 - reflectance) * render.TANK_GLASS_TRANSMITTANCE ** (1 / cos_theta)
+
+
+def front_wall_hits(camera, size=(W, H), margin=0.005):
+    """Per pixel: whether its ray crosses the near wall (margin inside its edges), the height [m]
+    where it does, and the cosine of its angle with the wall's normal."""
+    eye, rays = view_rays(camera, size)
+    t = (FRONT_X - eye[0]) / rays[..., 0]
+    hit = eye + t[..., None] * rays
+    on = ((t > 0) & (hit[..., 1] > BOX_Y[0] - RADIUS + margin) & (hit[..., 1] < BOX_Y[1] + RADIUS - margin)
+          & (hit[..., 2] > POOL[0] - RADIUS + margin) & (hit[..., 2] < POOL[1] + RADIUS - margin))
+    return on, hit[..., 1], -rays[..., 0] / np.linalg.norm(rays, axis=-1)
+
+
+def test_tank_settings_are_validated_and_round_trip():
+    s = tank_scene(tank_rim_fraction=0.25)
+    assert s.water_look.tank and s.water_look.tank_rim_fraction == 0.25
+    assert sphcore.scene.scene_from_toml(s.to_toml()) == s
+    assert not water_scene().water_look.tank  # off unless asked for
+    for change, message in (
+            (dict(tank="yes"), r"'water_look.tank' must be true or false, got 'yes'"),
+            (dict(tank_rim_fraction=1.5), r"'water_look.tank_rim_fraction' must be in \[0, 1\]"),
+            (dict(tank_rim_fraction=-0.1), r"'water_look.tank_rim_fraction' must be in \[0, 1\]"),
+            (dict(tank_rim_fraction="low"), r"'water_look.tank_rim_fraction' must be a number")):
+        with pytest.raises(sphcore.SceneError, match=message):
+            water_scene(**change)
+
+
+def test_tank_mesh_is_the_open_box_wound_outwards():
+    lo, hi = np.array([0.0, 0.0, 0.0]), np.array([1.0, 2.0, 3.0])
+    x, n = render.tank_mesh(lo, hi)
+    assert x.shape == n.shape == (30, 3)  # 5 faces (no top), 2 triangles each
+    tri, normals = x.reshape(10, 3, 3), n[::3]
+    winding = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    assert np.all(np.einsum("ij,ij->i", winding, normals) > 0)  # counter-clockwise seen from outside
+    centre = tri.mean(axis=1)
+    assert np.all(np.einsum("ij,ij->i", centre - (lo + hi) / 2, normals) > 0)  # normals point out
+    assert not np.any(np.all(normals == (0, 1, 0), axis=1))  # open at the top
+
+
+def test_the_tank_builds_and_runs_its_pass_only_when_on(ctx):
+    x = pool(2)
+    with render.Renderer(tank_scene(), size=(W, H), context=ctx, time_passes=True) as on, \
+            render.Renderer(water_scene(tank=False, tank_rim_fraction=0.5), size=(W, H), context=ctx,
+                            time_passes=True) as off, \
+            render.Renderer(water_scene(), size=(W, H), context=ctx) as default:
+        for r in (on, off, default):
+            r.set_camera(**CAMERA)
+        on.render(x)
+        assert off._tank is None and on._tank is not None
+        assert list(on.pass_ms) == [p for p in render.WATER_PASSES if p != "diffuse"]
+        np.testing.assert_array_equal(off.render(x), default.render(x))  # off: the rim setting is not read
+        assert "tank" not in off.pass_ms
+
+
+def test_the_tank_is_seen_and_the_water_through_it(ctx):
+    """Near-wall pixels above the rim that show water: the glass changes them, by no more than the
+    near pane's opacity plus the floor pane's (what the water refracts, seen at the view ray's angle:
+    the pool's top is flat and parallel to the floor); the water stays as distinct from the empty
+    tank as without the tank, less what the near pane takes away. Near-wall pixels below the rim are the rim's colour over the
+    glass: RIM_OPACITY * RIM_COLOR plus at most (1 - RIM_OPACITY)."""
+    layers, rim = 6, 0.15
+    x = pool(layers)
+    plain, passes, camera, _ = render_passes(ctx, water_scene(), x)
+    glass, _, _, _ = render_passes(ctx, tank_scene(tank_rim_fraction=rim), x)
+    empty, _, _, _ = render_passes(ctx, tank_scene(tank_rim_fraction=rim), x[:0])
+    empty_plain, _, _, _ = render_passes(ctx, water_scene(), x[:0])
+    plain, glass, empty, empty_plain = (a.astype(float) for a in (plain, glass, empty, empty_plain))
+    on_wall, height, cos_front = front_wall_hits(camera)
+    rim_top = BOX_Y[0] + rim * (BOX_Y[1] - BOX_Y[0])
+    eye, rays = view_rays(camera, (W, H))
+    _, top = plane_hits(eye, rays, FLOOR + layers * SPACING)
+    # through the near pane above the rim onto the pool's top, away from its edges: behind the water
+    # lies the tank's floor, not the far walls
+    pane = on_wall & (height > rim_top + 0.005) & inside_pool(top, 4 * SPACING)
+    band = on_wall & (height < rim_top - 0.005)
+    assert pane.sum() > 1000 and band.sum() > 300, (pane.sum(), band.sum())
+    assert np.all(passes["smoothed_depth"][pane] > 0)
+
+    front_opacity = glass_opacity(cos_front)
+    cos_floor = -rays[..., 1] / np.linalg.norm(rays, axis=-1)
+    bound = 255 * (front_opacity + glass_opacity(cos_floor)) + 2
+    change = np.abs(glass - plain).max(axis=2)
+    assert np.all(change[pane] <= bound[pane]), np.max(change[pane] - bound[pane])
+    assert change[pane].mean() > 3, change[pane].mean()  # the glass is there
+    # the water against the empty tank, with and without the glass: the glass lets 1 - opacity of it
+    # through (an opaque wall: nothing)
+    contrast_plain = np.abs(plain - empty_plain).sum(axis=2)[pane]
+    contrast_glass = np.abs(glass - empty).sum(axis=2)[pane]
+    expected = ((1 - front_opacity[pane]) * contrast_plain).mean()
+    assert contrast_glass.mean() > 0.9 * expected and contrast_glass.mean() > 30, (contrast_glass.mean(), expected)
+
+    lo = 255 * render.TANK_RIM_OPACITY * np.asarray(render.TANK_RIM_COLOR)
+    hi = lo + 255 * (1 - render.TANK_RIM_OPACITY)
+    assert np.all(glass[band] >= lo - 2) and np.all(glass[band] <= hi + 2)
+    assert glass[band].mean() < glass[pane].mean() - 15  # the rim is darker than the glass above it
+    assert np.abs(glass - plain).max(axis=2)[band].mean() > 30
+
+
+def test_the_glass_is_depth_tested_against_the_water(ctx):
+    """A drop of water between the camera and the near wall is not drawn over by the glass; the same
+    drop inside the tank, behind that wall, is. The drop absorbs all light through it (its colour is
+    its reflection alone), so nothing behind it, the far panes included, shows in it."""
+    eye = np.asarray(CAMERA["position"])
+    toward = np.asarray(CAMERA["target"]) - eye
+    grid = (np.arange(4) - 1.5) * SPACING
+    drop = np.stack(np.meshgrid(grid, grid, grid, indexing="ij"), axis=-1).reshape(-1, 3)
+    opaque = dict(absorption=[1000.0, 1000.0, 1000.0])
+    changes = {}
+    for x_centre in (FRONT_X + 0.05, FRONT_X - 0.05):
+        centre = eye + (x_centre - eye[0]) / toward[0] * toward
+        x = np.concatenate([pool(3), drop + centre])
+        plain, passes, _, _ = render_passes(ctx, water_scene(**opaque), x)
+        glass, _, _, _ = render_passes(ctx, tank_scene(**opaque), x)
+        seen = np.linalg.norm(centre - eye) - 2 * SPACING
+        thickness = np.repeat(np.repeat(passes["thickness"], 2, axis=0), 2, axis=1)[:H, :W]
+        drop_pixels = ((passes["depth"] > 0) & (passes["depth"] < seen + 3 * SPACING)
+                       & (thickness > 0.01))  # exp(-1000 * 0.01): nothing shows through
+        assert drop_pixels.sum() > 200
+        changes[x_centre > FRONT_X] = np.abs(glass.astype(float) - plain).max(axis=2)[drop_pixels]
+    assert changes[True].max() <= 1, changes[True].max()  # in front of the glass: untouched
+    assert changes[False].mean() > 3, changes[False].mean()  # behind it: seen through it
+
+
+def test_the_tank_seen_edge_on_has_no_nan_pixels(ctx):
+    """Cameras in and near the planes of the near wall and the floor (cos theta -> 0, where the
+    pane's path 1 / cos theta grows without bound): no pass output is non-finite and no pixel is
+    black (nothing in these scenes is: a NaN blended into the image would be)."""
+    x = pool(3)
+    for position, target in (((FRONT_X, 0.55, 0.9), (FRONT_X, 0.55, 0.5)),
+                             ((FRONT_X + 1e-4, 0.65, 0.9), (FRONT_X, 0.5, 0.5)),
+                             ((0.5, FLOOR - RADIUS, 0.95), (0.5, FLOOR - RADIUS, 0.5))):
+        with render.Renderer(tank_scene(), size=(W, H), context=ctx) as r:
+            r.set_camera(position=position, target=target)
+            image = r.render(x)
+            passes = r.water_pass_images()
+        assert all(np.all(np.isfinite(a)) for a in passes.values())
+        assert np.all(image.max(axis=2) > 0), position

@@ -23,9 +23,11 @@ each): background (environment, obstacles and bubbles, into a texture with its d
 spheres' eye-space depth, R32F, nearest per pixel); thickness (additive sprites, half resolution,
 blurred); smoothing (the scene's depth filter, narrow-range or bilateral, x then y per iteration);
 normals (from the smoothed depth); composite (refraction, Beer-Lambert absorption, Fresnel
-reflection, specular; it writes the water's depth); then spray and foam as in the spheres look. The
-water look needs no depth sort and no per-particle foam factor. With `time_passes=True` each pass
-is timed with GL timer queries (`pass_ms`).
+reflection, specular; it writes the water's depth); then spray and foam as in the spheres look;
+then, only with water_look.tank, the tank (`_GlassTank`): the box as thin glass, its far walls drawn
+into the background pass (so the water refracts them), its near walls last, over the image,
+depth-tested against the water. The water look needs no depth sort and no per-particle foam factor.
+With `time_passes=True` each pass is timed with GL timer queries (`pass_ms`).
 
 Contexts: headless EGL by default (`create_context`); a window passes its own (sphcore.window).
 """
@@ -59,8 +61,15 @@ NARROW_RANGE_CLAMP_RADII = 1.0
 BILATERAL_DEPTH_SIGMA_RADII = 1.0
 MAX_FILTER_RADIUS_PX = 32
 THICKNESS_BLUR_PX = 3
+# The water look's glass tank: Schlick's F0 of glass; the share of light a pane lets through at
+# normal incidence (the rest it absorbs; less at slant, along the longer path); the bottom rim's
+# colour and opacity.
+TANK_GLASS_F0 = 0.04
+TANK_GLASS_TRANSMITTANCE = 0.95
+TANK_RIM_COLOR = (0.16, 0.18, 0.2)
+TANK_RIM_OPACITY = 0.85
 #: Names of the water look's passes, in the order they run (keys of Renderer.pass_ms).
-WATER_PASSES = ("background", "depth", "thickness", "smoothing", "normals", "composite", "diffuse")
+WATER_PASSES = ("background", "depth", "thickness", "smoothing", "normals", "composite", "diffuse", "tank")
 
 
 class RenderUnavailable(RuntimeError):
@@ -561,6 +570,76 @@ class _WaterPasses:
             prog.release()
 
 
+def tank_mesh(lo, hi) -> tuple[np.ndarray, np.ndarray]:
+    """The open-topped box lo..hi (its walls and floor, no top) as triangles: positions and outward
+    normals, float32 (30, 3) each, counter-clockwise seen from outside."""
+    lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+    positions, normals = [], []
+    for axis in range(3):
+        u, w = (axis + 1) % 3, (axis + 2) % 3  # e_u x e_w = e_axis
+        for sign, level in ((-1.0, lo[axis]), (1.0, hi[axis])):
+            if axis == 1 and sign > 0:
+                continue  # open at the top
+            corners = []
+            for cu, cw in ((0, 0), (1, 0), (1, 1), (0, 1)):
+                c = np.empty(3)
+                c[axis], c[u], c[w] = level, (lo[u], hi[u])[cu], (lo[w], hi[w])[cw]
+                corners.append(c)
+            if sign < 0:
+                corners.reverse()
+            positions += [corners[i] for i in (0, 1, 2, 0, 2, 3)]
+            normal = np.zeros(3)
+            normal[axis] = sign
+            normals += [normal] * 6
+    return np.asarray(positions, dtype=np.float32), np.asarray(normals, dtype=np.float32)
+
+
+class _GlassTank:
+    """The water look's tank (water_look.tank): the scene's box, open at the top, as thin glass
+    (shaders/tank.frag). Its faces seen from inside (the far walls, the floor from above) are drawn
+    before the water, into the background pass, so that the water refracts them; those seen from
+    outside, last, over the image, depth-tested against the depth the composite writes. Both blend
+    over what is behind them and write no depth (glass hides nothing from later passes)."""
+
+    def __init__(self, ctx, scene, margin: float):
+        import moderngl
+
+        self._mgl, self.ctx = moderngl, ctx
+        # out by `margin` (the sphere radius), so that the spheres of particles at a wall stay
+        # inside the glass rather than cut through it
+        lo, hi = np.asarray(scene.box_min) - margin, np.asarray(scene.box_max) + margin
+        positions, normals = tank_mesh(lo, hi)
+        box_height = scene.box_max[1] - scene.box_min[1]
+        self.rim_top = float(scene.box_min[1] + scene.water_look.tank_rim_fraction * box_height)
+        self.program = ctx.program(vertex_shader=shader_source("obstacle.vert"), fragment_shader=shader_source(
+            "tank.frag", {"F0": TANK_GLASS_F0, "TRANSMITTANCE": TANK_GLASS_TRANSMITTANCE,
+                          "RIM_COLOR": "vec3({}, {}, {})".format(*TANK_RIM_COLOR), "RIM_OPACITY": TANK_RIM_OPACITY}))
+        self.vbo = ctx.buffer(np.ascontiguousarray(np.concatenate([positions, normals], axis=1)).tobytes())
+        self.vao = ctx.vertex_array(self.program, [(self.vbo, "3f 3f", "in_position", "in_normal")])
+
+    def draw(self, faces: str, view, proj, eye) -> None:
+        """Into the bound framebuffer: the faces seen from "inside" (the far ones) or from "outside"."""
+        mgl, ctx, p = self._mgl, self.ctx, self.program
+        p["view"].write(_gl(view))
+        p["projection"].write(_gl(proj))
+        p["viewPos"].value = tuple(float(c) for c in eye)
+        p["rimTop"].value = self.rim_top
+        p["skybox"].value = 0
+        ctx.enable(mgl.DEPTH_TEST | mgl.BLEND | mgl.CULL_FACE)
+        ctx.front_face = "ccw"
+        ctx.cull_face = "front" if faces == "inside" else "back"
+        ctx.depth_func = "<"
+        ctx.depth_mask = False
+        ctx.blend_func = mgl.ONE, mgl.ONE_MINUS_SRC_ALPHA  # premultiplied "over"
+        self.vao.render(mgl.TRIANGLES)
+        ctx.depth_mask = True
+        ctx.disable(mgl.DEPTH_TEST | mgl.BLEND | mgl.CULL_FACE)
+
+    def release(self) -> None:
+        for r in (self.vao, self.vbo, self.program):
+            r.release()
+
+
 class Renderer:
     """Renders particle states of `scene` (its camera, light, water colour) into images.
 
@@ -597,9 +676,11 @@ class Renderer:
         self.pass_ms: dict[str, float] = {}
 
         # each look builds only its own programs: spheres, or the water passes
-        self._particles = self._water = None
+        self._particles = self._water = self._tank = None
         if self.look == "water":
             self._water = _WaterPasses(self.ctx, scene, self.radius, self.environment_light)
+            if scene.water_look.tank:
+                self._tank = _GlassTank(self.ctx, scene, margin=self.radius)
         else:
             self._particles = self.ctx.program(
                 vertex_shader=shader_source("particles.vert"),
@@ -756,6 +837,8 @@ class Renderer:
             ctx.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
             self._skybox.use(location=0)
             self._draw_background(view, proj, inv_view)
+            if self._tank is not None:  # behind the water (and the bubbles in it): refracted by it
+                self._tank.draw("inside", view, proj, self.camera.position)
             if bubbles is not None:  # behind the water: veiled by it (and, as water, refracted)
                 self._draw_diffuse(self._diffuse_batches[0], bubbles, view, proj, w, h)
 
@@ -770,6 +853,10 @@ class Renderer:
         if rest is not None:
             with timer.time("diffuse"):
                 self._draw_diffuse(self._diffuse_batches[1], rest, view, proj, w, h)  # spray and foam, on top
+        if self._tank is not None:
+            with timer.time("tank"):
+                self._skybox.use(location=0)
+                self._tank.draw("outside", view, proj, self.camera.position)
         if timer.enabled:
             self.pass_ms = timer.results_ms()
 
@@ -866,7 +953,7 @@ class Renderer:
             return
         for r in (self._vao, self._vbo_pos, self._vbo_foam, self._ibo, self._background_vao,
                   self._skybox, self._particles, self._background, self._obstacle_vao, self._obstacle_vbo,
-                  self._obstacles, *self._diffuse_batches, self._diffuse, self._water):
+                  self._obstacles, *self._diffuse_batches, self._diffuse, self._water, self._tank):
             if r is not None:
                 r.release()
         if self.fbo is not None:

@@ -126,6 +126,13 @@ Schema (SI units). Top-level keys:
                                >= 0: light through d metres of water keeps exp(-absorption d)
                                (default [8, 2.5, 0.5]: some 20 times pure water's, so that a tank a
                                few decimetres deep reads as blue)
+        tank                   true: the box (box_min..box_max) drawn as an open-topped tank of
+                               thin glass: its far walls behind the water (which refracts them), its
+                               near walls over it, each reflecting the environment by Fresnel;
+                               false (default): no tank, and no tank pass at all
+        tank_rim_fraction      height of the tank's darker bottom rim (a tinted band round its
+                               walls, from the floor up), as a fraction of the box's height, in
+                               [0, 1] (default 0.1; 0: no rim)
 """
 
 from __future__ import annotations
@@ -253,6 +260,8 @@ class WaterLook:
     depth_filter_iterations: int = 3
     depth_filter_radius: float = 3.0
     absorption: tuple[float, float, float] = (8.0, 2.5, 0.5)
+    tank: bool = False
+    tank_rim_fraction: float = 0.1
 
 
 MAX_DIFFUSE = 2**28
@@ -757,8 +766,14 @@ def _validate_water_look(w: WaterLook) -> WaterLook:
     if min(absorption) < 0:
         raise SceneError(f"field 'water_look.absorption' must be 3 coefficients >= 0 [1/m] (red, green, blue), "
                          f"got {list(w.absorption)!r}")
+    if not isinstance(w.tank, bool):
+        raise SceneError(f"field 'water_look.tank' must be true or false, got {w.tank!r}")
+    rim = _number(w.tank_rim_fraction, "water_look.tank_rim_fraction")
+    if not 0.0 <= rim <= 1.0:
+        raise SceneError(f"field 'water_look.tank_rim_fraction' must be in [0, 1] (a fraction of the box's "
+                         f"height), got {w.tank_rim_fraction!r}")
     return WaterLook(depth_filter=w.depth_filter, depth_filter_iterations=iterations,
-                     depth_filter_radius=radius, absorption=absorption)
+                     depth_filter_radius=radius, absorption=absorption, tank=w.tank, tank_rim_fraction=rim)
 
 
 def _validate_environment(s: Scene) -> None:
