@@ -2,14 +2,14 @@
 directly from the equations with dense O(N^2) NumPy arrays (no grid, no shared code with the core).
 
     rho_i = sum_j m W_poly6(r_ij, h)                  (j = i included)
-    p_i   = k (rho_i - rho0)
+    p_i   = k (rho_i - rho0)   (equation_of_state = "tait": rho0 c0^2 / 7 ((rho_i / rho0)^7 - 1), c0 = sound_speed)
     F_i   = - sum_{j!=i} m (p_i + p_j) / (2 rho_j) grad W_spiky(r_ij, h)
             (pressure_force = "monaghan": - sum_{j!=i} rho_i m (p_i / rho_i^2 + p_j / rho_j^2) grad W_spiky)
             + mu sum_{j!=i} m (v_j - v_i) / rho_j lap W_visc(r_ij, h)
             - rho_i sum_{j!=i} m Pi_ij grad W_spiky(r_ij, h)
             + rho_i g
     Pi_ij = alpha c h max(-v_ij.x_ij, 0) / ((r^2 + 0.01 h^2) (rho_i + rho_j) / 2), c = sqrt(k)
-          (Monaghan 1992 artificial viscosity; alpha = artificial_viscosity, 0 by default)
+          (Monaghan 1992 artificial viscosity; alpha = artificial_viscosity, 0 by default; c0 with Tait)
     a_i = F_i / rho_i ; v += a dt ; x += (v + u_i) dt ; walls per axis (clamp, v_axis *= damping)
     u_i = eps sum_{j!=i} m (v_j - v_i) W_poly6(r_ij, h) / ((rho_i + rho_j) / 2), with the velocities of
           the start of the step (XSPH, Monaghan 1989; eps = xsph, 0 by default)
@@ -53,6 +53,8 @@ class Params:
     surface_tension: float = 0.0
     clamp_negative_pressure: bool = False
     pressure_force: str = "seed"
+    equation_of_state: str = "linear"
+    sound_speed: float = 0.0
     boundary: np.ndarray | None = None
     boxes: tuple = ()
 
@@ -90,7 +92,10 @@ def step(x: np.ndarray, v: np.ndarray, P: Params):
     n = len(x)
     h, m = P.smoothing_radius, P.particle_mass
     rho = densities(x, P)
-    p = P.gas_constant * (rho - P.rest_density)
+    if P.equation_of_state == "tait":
+        p = P.rest_density * P.sound_speed**2 / 7.0 * ((rho / P.rest_density) ** 7 - 1.0)
+    else:
+        p = P.gas_constant * (rho - P.rest_density)
     if P.clamp_negative_pressure:
         p = np.maximum(p, 0.0)
 
@@ -116,7 +121,7 @@ def step(x: np.ndarray, v: np.ndarray, P: Params):
 
     # artificial viscosity, for approaching pairs: v_ij . x_ij < 0
     vdotx = np.einsum("ijk,ijk->ij", v[:, None, :] - v[None, :, :], d)
-    c = math.sqrt(P.gas_constant)
+    c = P.sound_speed if P.equation_of_state == "tait" else math.sqrt(P.gas_constant)
     pi_ij = np.where(apart & (vdotx < 0), P.artificial_viscosity * c * h * -vdotx
                      / ((r2 + 0.01 * h * h) * 0.5 * (rho[:, None] + rho[None, :])), 0.0)
     f_av = rho[:, None] * np.einsum("ij,ijk->ik", -m * pi_ij * grad_over_r, d)

@@ -190,6 +190,31 @@ def test_monaghan_pressure_force(precision):
     assert np.abs(x_seed - x_ref).max() / L > 5 * max(err, TOL_X["float64"])
 
 
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_tait_equation_of_state(precision):
+    # c0 = 14 m/s, as stiff at rest as the seed's k = 200; with artificial viscosity, whose c is c0
+    scene = base_scene(precision, equation_of_state="tait", sound_speed=14.0, artificial_viscosity=0.05)
+    x0, v0, x_ref, err = steps_match_the_reference(scene, precision, seed=7)
+    L = max(scene.box_max)
+    # the equation is in play: the linear one, as stiff at rest (k = c0^2), moves the reference far more
+    linear = scene.replace(equation_of_state="linear", sound_speed=0.0, gas_constant=14.0**2)
+    x_lin, *_ = run_reference(x0, v0, ref.Params.of(linear), N_FEW)
+    assert np.abs(x_lin - x_ref).max() / L > 5 * max(err, TOL_X["float64"])
+
+
+def test_tait_needs_its_sound_speed_and_only_it():
+    with pytest.raises(sphcore.SceneError, match="'sound_speed' must be > 0 with equation_of_state"):
+        base_scene(equation_of_state="tait")
+    with pytest.raises(sphcore.SceneError, match="'sound_speed' is Tait's c0"):
+        base_scene(sound_speed=10.0)
+    with pytest.raises(sphcore.SceneError, match="'equation_of_state' must be one of linear, tait"):
+        base_scene(equation_of_state="ideal_gas")
+    # the CFL limit takes c0
+    s = base_scene(equation_of_state="tait", sound_speed=40.0)
+    limit, which = sphcore._core.step_limit(sphcore.solver._config(s), 0.0, 0.0)
+    assert which == "cfl" and limit == pytest.approx(s.cfl_factor * s.smoothing_radius / 40.0, rel=1e-12)
+
+
 def test_a_bad_pressure_force_is_refused():
     with pytest.raises(sphcore.SceneError, match="'pressure_force' must be one of seed, monaghan, got 'tait'"):
         base_scene(pressure_force="tait")

@@ -117,6 +117,7 @@ PYBIND11_MODULE(_core, m) {
         .def(py::init<>())
         .def_readwrite("rest_density", &SceneConfig::rest_density)
         .def_readwrite("gas_constant", &SceneConfig::gas_constant)
+        .def_readwrite("tait_sound_speed", &SceneConfig::tait_sound_speed)
         .def_readwrite("viscosity", &SceneConfig::viscosity)
         .def_readwrite("particle_mass", &SceneConfig::particle_mass)
         .def_readwrite("smoothing_radius", &SceneConfig::smoothing_radius)

@@ -10,7 +10,7 @@ and prints the cheapest setting that meets --target (the case's error measure) f
 Cases and their error measure: "martin_moyce", the surge front's largest error after the fitted
 time shift over T <= 3, in column widths a; "hydrostatic", the bottom layer's pressure error,
 relative to rho g H. Knobs: resolution, precision, time step (adaptive CFL factor, fixed steps),
-stiffness (gas constant), walls (the seed's, analytic, or boundary particles on them), pressure
+stiffness (gas constant, or Tait's equation of state with c0 from a target density error), walls (the seed's, analytic, or boundary particles on them), pressure
 force (the seed's, or Monaghan's full gradient). `--quick` is a
 small sweep for a 2-core machine (minutes); the full one is for the GPU machine.
 
@@ -60,6 +60,11 @@ def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
     for n in mm_res:
         runs.append(("martin_moyce", "walls", f"{n} across, analytic walls",
                      {"particles_per_width": n, "wall_boundary": "analytic"}))
+    # Tait: c0 = v_max / sqrt(eta) for a density error eta, v_max = sqrt(2 g a) (the column's fall)
+    for eta in (0.01, 0.003):
+        c0 = math.sqrt(2 * 9.81 * V.MARTIN_MOYCE_A) / math.sqrt(eta)
+        runs.append(("martin_moyce", "stiffness", f"Tait, c0 {c0:.1f} m/s ({eta:.1%} density error)",
+                     {"particles_per_width": mm_base, "equation_of_state": "tait", "sound_speed": c0}))
     for walls in ("seed", "analytic"):
         runs.append(("martin_moyce", "pressure force", f"{mm_base} across, monaghan, {walls} walls",
                      {"particles_per_width": mm_base, "pressure_force": "monaghan", "wall_boundary": walls}))
@@ -67,6 +72,10 @@ def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
     for n in hs_res:
         runs.append(("hydrostatic", "pressure force", f"{n} deep, monaghan, analytic walls",
                      {"particles_per_depth": n, "pressure_force": "monaghan", "wall_boundary": "analytic"}))
+        c0 = math.sqrt(2 * 9.81 * V.HYDROSTATIC_DEPTH) / math.sqrt(0.01)  # 1% density error
+        runs.append(("hydrostatic", "stiffness", f"{n} deep, monaghan, analytic walls, Tait c0 {c0:.1f} m/s",
+                     {"particles_per_depth": n, "pressure_force": "monaghan", "wall_boundary": "analytic",
+                      "equation_of_state": "tait", "sound_speed": c0}))
         runs.append(("hydrostatic", "resolution", f"{n} deep", {"particles_per_depth": n}))
         s = V.HYDROSTATIC_DEPTH / n
         runs.append(("hydrostatic", "walls", f"{n} deep, analytic walls", {"particles_per_depth": n, "wall_boundary": "analytic"}))

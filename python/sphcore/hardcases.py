@@ -172,9 +172,14 @@ CASES = [
 
 
 def eos_energy(scene: Scene, rho: np.ndarray) -> float:
-    """Internal energy the linear EOS stores at these densities, relative to rest."""
+    """Internal energy the equation of state stores at these densities, relative to rest:
+    m int_rho0^rho p / rho^2 drho per particle."""
     k, rho0 = scene.gas_constant, scene.rest_density
-    u = k * (np.log(rho / rho0) + rho0 / rho - 1.0)
+    if scene.equation_of_state == "tait":  # B ((rho / rho0)^7 - 1)
+        b = rho0 * scene.sound_speed**2 / 7.0
+        u = b * (rho**6 / (6.0 * rho0**7) - 1.0 / (6.0 * rho0) + 1.0 / rho - 1.0 / rho0)
+    else:
+        u = k * (np.log(rho / rho0) + rho0 / rho - 1.0)
     if scene.clamp_negative_pressure:
         u = np.where(rho < rho0, 0.0, u)
     return float(scene.particle_mass * u.sum())

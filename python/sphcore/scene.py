@@ -5,14 +5,20 @@ Schema (SI units). Top-level keys:
     name, description          strings
     precision                  "float32" | "float64"
     rest_density               rho0 [kg/m^3], > 0
-    gas_constant               k of p = k (rho - rho0) [m^2/s^2], > 0
+    gas_constant               k of p = k (rho - rho0) [m^2/s^2], > 0 (the linear equation of state)
+    equation_of_state          "linear" (default, the seed's p = k (rho - rho0)) or "tait":
+                               p = B ((rho / rho0)^7 - 1), B = rho0 c0^2 / 7, stiffer the more it is
+                               compressed; c0 = sound_speed
+    sound_speed                Tait's c0 [m/s], > 0 (needed with equation_of_state = "tait", refused
+                               without): c0 = v_max / sqrt(eta) holds the density error near eta
+                               (10 v_max for 1%, v_max the flow's largest speed, e.g. sqrt(2 g H))
     viscosity                  mu [Pa s], >= 0
     particle_mass              m [kg], > 0
     smoothing_radius           h [m], > 0
     time_step                  dt [s], > 0: the step ("fixed"), or the largest step ("adaptive")
     time_stepping              "fixed" (the seed's) or "adaptive": each step the smallest of the
                                CFL limit cfl_factor h / (c (1 + 1.2 artificial_viscosity) + v_max)
-                               (c = sqrt(gas_constant)), the
+                               (c = sqrt(gas_constant), or Tait's sound_speed), the
                                viscous limit viscous_factor h^2 rest_density / viscosity and the force
                                limit force_factor sqrt(h / a_max), and time_step
     cfl_factor, viscous_factor, force_factor
@@ -182,6 +188,7 @@ MAX_DEPTH_FILTER_ITERATIONS = 20
 MAX_DEPTH_FILTER_RADIUS = 20.0  # particle radii
 WALL_BOUNDARIES = ("seed", "analytic", "particles")
 PRESSURE_FORCES = ("seed", "monaghan")
+EQUATIONS_OF_STATE = ("linear", "tait")
 
 
 @dataclass(frozen=True)
@@ -274,6 +281,8 @@ class Scene:
     precision: str = "float32"
     rest_density: float = 1000.0
     gas_constant: float = 200.0
+    equation_of_state: str = "linear"
+    sound_speed: float = 0.0  # Tait's c0; 0: not given
     viscosity: float = 3.5
     particle_mass: float = 0.001
     smoothing_radius: float = 0.02
@@ -611,6 +620,16 @@ def _validate(s: Scene) -> None:
         raise SceneError(f"field 'wall_boundary' must be one of {', '.join(WALL_BOUNDARIES)}, got {s.wall_boundary!r}")
     if s.wall_boundary != "seed" and not s.walls:
         raise SceneError(f"field 'wall_boundary' = {s.wall_boundary!r} needs walls = true (it is how the walls act)")
+    if s.equation_of_state not in EQUATIONS_OF_STATE:
+        raise SceneError(f"field 'equation_of_state' must be one of {', '.join(EQUATIONS_OF_STATE)}, "
+                         f"got {s.equation_of_state!r}")
+    _set(s, "sound_speed", _number(s.sound_speed, "sound_speed"))
+    if s.equation_of_state == "tait" and not s.sound_speed > 0:
+        raise SceneError(f"field 'sound_speed' must be > 0 with equation_of_state = \"tait\" (Tait's c0 [m/s]), "
+                         f"got {s.sound_speed!r}")
+    if s.equation_of_state == "linear" and s.sound_speed != 0:
+        raise SceneError(f"field 'sound_speed' is Tait's c0: give it only with equation_of_state = \"tait\" "
+                         f"(the linear equation of state's is sqrt(gas_constant)), got {s.sound_speed!r}")
     if s.pressure_force not in PRESSURE_FORCES:
         raise SceneError(f"field 'pressure_force' must be one of {', '.join(PRESSURE_FORCES)}, got {s.pressure_force!r}")
     _set(s, "wall_damping", _number(s.wall_damping, "wall_damping"))

@@ -43,6 +43,7 @@ def _config(scene: Scene) -> "_core.SceneConfig":
                  "surface_tension", "check_every", "cfl_factor", "viscous_factor", "force_factor"):
         setattr(c, name, getattr(scene, name))
     c.adaptive = scene.time_stepping == "adaptive"
+    c.tait_sound_speed = scene.sound_speed if scene.equation_of_state == "tait" else 0.0
     c.effects = sum(_core.EFFECT_BITS[e] for e in scene.effects if e in _core.EFFECT_BITS)
     c.obstacles = [o.to_core() for o in scene.obstacles]
     spacing = scene.obstacle_spacing or 0.5 * scene.smoothing_radius
@@ -59,6 +60,11 @@ def _config(scene: Scene) -> "_core.SceneConfig":
     return c
 
 
+def sound_speed(scene: Scene) -> float:
+    """The speed of sound at rest density [m/s]: Tait's c0, or sqrt(gas_constant) (linear)."""
+    return scene.sound_speed if scene.equation_of_state == "tait" else float(np.sqrt(scene.gas_constant))
+
+
 def _check_fixed_step(scene: Scene) -> None:
     """A fixed time_step beyond the CFL limit at the speed of sound (cfl_factor h / c, c = sqrt(k))
     or the viscous limit stops here, before it can blow up (or warns, with dt_check = "warn").
@@ -70,8 +76,8 @@ def _check_fixed_step(scene: Scene) -> None:
     if scene.time_step <= limit:
         return
     why = {"cfl": f"the CFL limit cfl_factor h / c = {scene.cfl_factor} * {scene.smoothing_radius} m / "
-                  f"{np.sqrt(scene.gas_constant) * (1 + 1.2 * scene.artificial_viscosity):.4g} m/s "
-                  f"(c = sqrt(gas_constant) (1 + 1.2 artificial_viscosity))",
+                  f"{sound_speed(scene) * (1 + 1.2 * scene.artificial_viscosity):.4g} m/s "
+                  f"(c (1 + 1.2 artificial_viscosity), c = {'sound_speed' if scene.equation_of_state == 'tait' else 'sqrt(gas_constant)'})",
            "viscous": "the viscous limit viscous_factor h^2 rest_density / viscosity"}[which]
     msg = (f"field 'time_step' = {scene.time_step:g} s exceeds {why} = {limit:.4g} s: the run would go unstable. "
            f"Use time_step <= {limit:.4g}, or time_stepping = \"adaptive\"")

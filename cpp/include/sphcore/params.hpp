@@ -42,6 +42,7 @@ struct FoamConfig {
 struct SceneConfig {
     double rest_density = 1000.0;   // rho0 [kg/m^3]
     double gas_constant = 200.0;    // k in p = k (rho - rho0) [m^2/s^2]
+    double tait_sound_speed = 0.0;  // > 0: Tait's equation of state with this c0 [m/s] instead (stages.hpp)
     double viscosity = 3.5;         // mu [Pa s]
     double particle_mass = 0.001;   // m [kg]
     double smoothing_radius = 0.02; // h [m]
@@ -126,6 +127,7 @@ struct SimParams {
     bool analytic_walls;
     Real wall_inv_h;  // 1 / h, for the analytic walls
     bool clamp_negative_pressure;
+    Real tait_b;  // Tait's B = rho0 c0^2 / 7 [Pa]; 0: the linear equation of state
     // artificial viscosity: alpha c h (0: off) and the 0.01 h^2 that keeps its 1 / r^2 finite
     Real av_alpha_c_h, av_eps_h2;
     Real xsph_epsilon_m;  // XSPH: epsilon m
@@ -176,7 +178,9 @@ SimParams<Real> make_params(const SceneConfig& s) {
     p.analytic_walls = s.walls && s.analytic_walls;
     p.wall_inv_h = Real(1.0 / s.smoothing_radius);
     p.clamp_negative_pressure = s.clamp_negative_pressure;
-    const double c = std::sqrt(s.gas_constant);  // linear EOS: c^2 = dp/drho = k
+    p.tait_b = Real(s.tait_sound_speed > 0.0 ? s.rest_density * s.tait_sound_speed * s.tait_sound_speed / 7.0 : 0.0);
+    // the speed of sound at rest density: linear, c^2 = dp/drho = k; Tait, c0
+    const double c = s.tait_sound_speed > 0.0 ? s.tait_sound_speed : std::sqrt(s.gas_constant);
     p.av_alpha_c_h = Real(s.artificial_viscosity * c * s.smoothing_radius);
     p.av_eps_h2 = Real(0.01 * s.smoothing_radius * s.smoothing_radius);
     p.xsph_epsilon_m = Real(s.xsph * s.particle_mass);

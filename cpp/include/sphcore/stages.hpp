@@ -75,12 +75,21 @@ SPH_HD inline Real density_of(Real w_sum, Vec3<Real> x, const SimParams<Real>& p
     return rho;
 }
 
-// Linear equation of state; with clamp_negative_pressure, no negative (tensile) pressure:
-// particles below rest density then feel no pull, which suppresses the tensile instability's
-// clumping at free surfaces at the price of surface cohesion.
+// Equation of state: the seed's linear p = k (rho - rho0), or (scene equation_of_state = "tait")
+// Tait's p = B ((rho / rho0)^7 - 1), B = rho0 c0^2 / 7 (Monaghan 1994; Becker & Teschner 2007),
+// whose stiffness grows with compression: c0 = v_max / sqrt(eta) keeps the density error near eta.
+// With clamp_negative_pressure, no negative (tensile) pressure: particles below rest density then
+// feel no pull, which suppresses the tensile instability's clumping at free surfaces at the price
+// of surface cohesion. (A per-particle choice, not a pair term: it costs the inner loops nothing.)
 template <class Real>
 SPH_HD inline Real pressure_of(Real rho, const SimParams<Real>& p) {
-    const Real pressure = p.gas_constant * (rho - p.rest_density);
+    Real pressure;
+    if (p.tait_b > Real(0)) {
+        const Real q = rho / p.rest_density, q2 = q * q, q4 = q2 * q2;
+        pressure = p.tait_b * (q4 * q2 * q - Real(1));
+    } else {
+        pressure = p.gas_constant * (rho - p.rest_density);
+    }
     return (p.clamp_negative_pressure && pressure < Real(0)) ? Real(0) : pressure;
 }
 
