@@ -12,7 +12,9 @@
 // In 3 and 4 each particle has kSumLanes threads, one per partial sum of grid.hpp's order, when the
 // scene's threads fit on the device at once: they walk its neighbour rows together (adjacent
 // threads load adjacent particles) and combine their partials with warp shuffles in that order.
-// Larger scenes have one thread per particle, holding all its partials (ParticleThreads).
+// Larger scenes have one thread per particle, holding all its partials (ParticleThreads). With
+// surface tension, whose pair terms are dear, the force kernel first queues each particle's
+// neighbours within h and then runs the terms over the queue (for_each_near_neighbour).
 // The radix sort is stable and its input is in id order, so particles of equal key are in id
 // order, exactly as on the CPU backend: both sum each particle's neighbours in the same order.
 // Steps are captured in CUDA graphs (one of a single step, one of kStepsPerGraph steps) and
