@@ -127,9 +127,10 @@ def test_a_bad_threads_per_particle_setting_is_refused(monkeypatch):
 
 @pytest.mark.parametrize("threads", ["1", "many"])
 def test_more_neighbours_than_the_pair_kernels_queue_holds(monkeypatch, threads):
-    """Crowded particles (~200 neighbours each) overfill the force and foam kernels' neighbour
-    queues (48 slots with one thread a particle, 16 a thread with several), so that nearly every
-    particle's queue is drained early, mid-walk: the sums must still run in the CPU's order."""
+    """Crowded particles (~200 neighbours each) overfill the force kernel's neighbour queue (it
+    queues with surface tension: 48 slots with one thread a particle, 16 a thread with several),
+    so that nearly every particle's queue is drained early, mid-walk: the sums must still run in
+    the CPU's order (and the foam potentials, which walk all candidates, too)."""
     if threads == "many":
         threads = str(sphcore.build_info()["sum_lanes"])
     monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", threads)
