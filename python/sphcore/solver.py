@@ -60,13 +60,8 @@ def _config(scene: Scene) -> "_core.SceneConfig":
     return c
 
 
-def sound_speed(scene: Scene) -> float:
-    """The speed of sound at rest density [m/s]: Tait's c0, or sqrt(gas_constant) (linear)."""
-    return scene.sound_speed if scene.equation_of_state == "tait" else float(np.sqrt(scene.gas_constant))
-
-
 def _check_fixed_step(scene: Scene) -> None:
-    """A fixed time_step beyond the CFL limit at the speed of sound (cfl_factor h / c, c = sqrt(k))
+    """A fixed time_step beyond the CFL limit at the speed of sound (cfl_factor h / c: sqrt(k), or Tait's c0)
     or the viscous limit stops here, before it can blow up (or warns, with dt_check = "warn").
     Flow speeds are left out: weakly compressible SPH assumes them well below c, and the seed's
     own step sits just inside cfl_factor h / c."""
@@ -76,7 +71,7 @@ def _check_fixed_step(scene: Scene) -> None:
     if scene.time_step <= limit:
         return
     why = {"cfl": f"the CFL limit cfl_factor h / c = {scene.cfl_factor} * {scene.smoothing_radius} m / "
-                  f"{sound_speed(scene) * (1 + 1.2 * scene.artificial_viscosity):.4g} m/s "
+                  f"{scene.cfl_factor * scene.smoothing_radius / limit:.4g} m/s "  # the core's c, from its limit
                   f"(c (1 + 1.2 artificial_viscosity), c = {'sound_speed' if scene.equation_of_state == 'tait' else 'sqrt(gas_constant)'})",
            "viscous": "the viscous limit viscous_factor h^2 rest_density / viscosity"}[which]
     msg = (f"field 'time_step' = {scene.time_step:g} s exceeds {why} = {limit:.4g} s: the run would go unstable. "
