@@ -37,6 +37,8 @@ status=0
 python -m pytest -q -rs -m cuda tests/ -W ignore::RuntimeWarning -p no:cacheprovider 2>&1 | tee "$out/pytest_cuda.log" | tail -8 || status=1
 python bench/backends.py --seconds 0.5 --cpu-max 100000 2>&1 | tee "$out/backends.log" | tail -14
 cp bench/RESULTS.md "$out/RESULTS.md"
+in_time pressure_solver && python bench/pressure_solver.py --backends cuda 2>&1 | tee "$out/pressure_solver.log" | tail -6
+cp bench/RESULTS.md "$out/RESULTS.md"
 in_time stability && python bench/stability.py --backends cuda 2>&1 | tee "$out/stability.log" | tail -3
 cp bench/RESULTS.md "$out/RESULTS.md"
 timed_build() {  # timed_build <name> <source> [cmake defines...]: build into /tmp/<name>, time CUDA

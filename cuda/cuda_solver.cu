@@ -31,6 +31,7 @@
 #include <vector>
 
 #include "sphcore/boundary.hpp"
+#include "sphcore/dfsph.hpp"
 #include "sphcore/foam.hpp"
 #include "sphcore/grid.hpp"
 #include "sphcore/solver.hpp"
@@ -148,13 +149,15 @@ __global__ void compute_keys(const Real3<Real>* __restrict__ x, unsigned* __rest
 // Two jobs in one launch (both read only the sort's output):
 //  - thread c <= columns: cell_start[c] = number of particles in columns < c, so that empty
 //    columns get the start of the next occupied one and a row of cells is one contiguous range;
-//  - thread i < n: gather particle sorted_ids[i] into cell order (4-vectors, one 16-byte store each).
+//  - thread i < n: gather particle sorted_ids[i] into cell order (4-vectors, one 16-byte store each),
+//    and with DFSPH its pressures kappa and kappa_v.
 template <class Real>
 __global__ void cell_starts_and_reorder(const unsigned* __restrict__ sorted_keys, const unsigned* __restrict__ sorted_ids,
                                         const Real3<Real>* __restrict__ x, const Real3<Real>* __restrict__ v,
                                         unsigned* __restrict__ cell_start, Real4<Real>* __restrict__ sx,
-                                        Real4<Real>* __restrict__ sv, unsigned n, unsigned columns,
-                                        bool early_start) {
+                                        Real4<Real>* __restrict__ sv, const Real* __restrict__ kappa_id,
+                                        const Real* __restrict__ kappa_v_id, Real* __restrict__ kappa,
+                                        Real* __restrict__ kappa_v, unsigned n, unsigned columns, bool early_start) {
     wait_for_previous_kernel(early_start);
     const unsigned t = blockIdx.x * blockDim.x + threadIdx.x;
     if (t <= columns) {
@@ -170,6 +173,10 @@ __global__ void cell_starts_and_reorder(const unsigned* __restrict__ sorted_keys
         const Real3<Real> xi = x[id], vi = v[id];
         sx[t] = {xi.x, xi.y, xi.z, Real(0)};
         sv[t] = {vi.x, vi.y, vi.z, Real(0)};
+        if (kappa) {  // DFSPH: the pressures its solves start warm from
+            kappa[t] = kappa_id[id];
+            kappa_v[t] = kappa_v_id[id];
+        }
     }
 }
 
@@ -360,6 +367,37 @@ __global__ void surface_normals(const Real4<Real>* __restrict__ sx, const Real4<
     if (t.lane == 0) sn[i] = ni;
 }
 
+// Block maximum of v2 and a2 (warp shuffles, then shared memory) into the clock, one atomic per block.
+template <class Real>
+__device__ void reduce_step_maxima(Real v2, Real a2, DeviceClock<Real>* clock) {
+    for (int o = 16; o > 0; o >>= 1) {
+        v2 = max(v2, __shfl_down_sync(0xffffffffu, v2, o));
+        a2 = max(a2, __shfl_down_sync(0xffffffffu, a2, o));
+    }
+    __shared__ Real warp_v2[kBlock / 32], warp_a2[kBlock / 32];
+    if ((threadIdx.x & 31) == 0) { warp_v2[threadIdx.x / 32] = v2; warp_a2[threadIdx.x / 32] = a2; }
+    __syncthreads();
+    if (threadIdx.x == 0) {
+        for (int w = 1; w < kBlock / 32; ++w) { v2 = max(v2, warp_v2[w]); a2 = max(a2, warp_a2[w]); }
+        atomic_max_nonnegative(&clock->v2max, v2);
+        atomic_max_nonnegative(&clock->a2max, a2);
+    }
+}
+
+// The end of particle s's step: the new state into id order with the next step's key, and the
+// non-finite check (pressure: prs_s).
+template <class Real>
+__device__ void finish_particle(unsigned s, Vec3<Real> xn, Vec3<Real> vn, Real prs_s, const unsigned* sorted_ids,
+                                Real3<Real>* x, Real3<Real>* v, unsigned* next_keys, const DeviceClock<Real>* clock,
+                                unsigned long long* first_bad, const SimParams<Real>& p) {
+    const unsigned id = sorted_ids[s];
+    x[id] = {xn.x, xn.y, xn.z};
+    v[id] = {vn.x, vn.y, vn.z};
+    next_keys[id] = sort_key(xn.x, xn.y, xn.z, p);
+    const int bad = nonfinite_quantity(prs_s, vn, xn);
+    if (bad >= 0) atomicMin(&first_bad[bad], (clock->steps << 32) | id);  // earliest step, then lowest id
+}
+
 // sn: the surface normals, read only with surface tension; bx, boundary_start: the obstacles'
 // boundary particles, read only with obstacles.
 template <class Real, unsigned Effects, unsigned Threads>
@@ -369,6 +407,7 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
                                  const unsigned* __restrict__ boundary_start,
                                  const unsigned* __restrict__ sorted_ids, Real3<Real>* __restrict__ x,
                                  Real3<Real>* __restrict__ v, unsigned* __restrict__ next_keys,
+                                 Real4<Real>* __restrict__ sw, Real4<Real>* __restrict__ su,
                                  DeviceClock<Real>* __restrict__ clock, unsigned long long* __restrict__ first_bad,
                                  unsigned n, bool adaptive, bool early_start, SimParams<Real> p) {
     wait_for_previous_kernel(early_start);
@@ -424,32 +463,199 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
         if (t.lane == 0) {
             Vec3<Real> xn{xi.x, xi.y, xi.z}, vn{vi.x, vi.y, vi.z};
             const Vec3<Real> a = acceleration<Effects>(f, xn, pi, vi.w, p);
-            integrate<Effects>(xn, vn, a, u, clock->step_dt, p);
-            const unsigned id = sorted_ids[i];
-            x[id] = {xn.x, xn.y, xn.z};
-            v[id] = {vn.x, vn.y, vn.z};
-            next_keys[id] = sort_key(xn.x, xn.y, xn.z, p);
-            const int bad = nonfinite_quantity(pi, vn, xn);
-            if (bad >= 0) atomicMin(&first_bad[bad], (clock->steps << 32) | id);  // earliest step, then lowest id
-            v2 = norm2(vn.x, vn.y, vn.z);
-            a2 = norm2(a.x, a.y, a.z);
+            const Real dt = clock->step_dt;
+            if (p.dfsph) {  // v* = v + dt a_nonpressure, for the density solve; the drift kernel moves
+                sw[i] = {sph_fma(dt, a.x, vn.x), sph_fma(dt, a.y, vn.y), sph_fma(dt, a.z, vn.z), Real(0)};
+                su[i] = {u.x, u.y, u.z, Real(0)};
+            } else {
+                integrate<Effects>(xn, vn, a, u, dt, p);
+                finish_particle(i, xn, vn, pi, sorted_ids, x, v, next_keys, clock, first_bad, p);
+                v2 = norm2(vn.x, vn.y, vn.z);
+                a2 = norm2(a.x, a.y, a.z);
+            }
         }
     }
     // the maxima only set adaptive steps; a step past t_end keeps those of the last one taken
-    if (!adaptive || clock->step_dt == Real(0)) return;
-    // block maximum (warp shuffles, then shared memory), one atomic per block
-    for (int o = 16; o > 0; o >>= 1) {
-        v2 = max(v2, __shfl_down_sync(0xffffffffu, v2, o));
-        a2 = max(a2, __shfl_down_sync(0xffffffffu, a2, o));
+    if (!adaptive || p.dfsph || clock->step_dt == Real(0)) return;
+    reduce_step_maxima(v2, a2, clock);
+}
+
+// --- DFSPH (dfsph.hpp) ------------------------------------------------------------------------
+// Per step: the factor kernel; the divergence solve on sv; the force kernel without pressure, which
+// writes v* (sw) and XSPH's u (su) instead of integrating; the density solve on sw; the drift. A
+// solve is a source kernel, then a conditional while node of the step's graph whose body is an
+// apply kernel and a source kernel: each source kernel's last block decides (dfsph_done) whether
+// the body runs again, so the iterations take no host round trip and no launches beyond their own.
+
+// One solve's state on the device: the source pass's error sum and finished blocks (reset by its
+// last block), and the iterations applied this step and since the solver was made.
+struct DfsphSolveState {
+    unsigned long long error_sum;
+    unsigned blocks_done;
+    int iterations;
+    unsigned long long last_error;  // the error sum the last decision saw
+    long long iterations_total;
+};
+
+// alpha_i and gs_i into sg[i] = (gs, alpha); its first thread starts both solves' counts.
+template <class Real, unsigned Threads, bool Boundary>
+__global__ void dfsph_factor_kernel(const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start,
+                                    const Real4<Real>* __restrict__ bx, const unsigned* __restrict__ boundary_start,
+                                    Real4<Real>* __restrict__ sg, DfsphSolveState* __restrict__ solves, unsigned n,
+                                    SimParams<Real> p) {
+    const ParticleThreads<Threads> t;
+    if (t.particle == 0 && t.lane == 0) solves[0].iterations = solves[1].iterations = 0;
+    if (t.particle >= n) return;
+    constexpr unsigned P = ParticleThreads<Threads>::kPartials;
+    const unsigned i = t.particle;
+    const Real4<Real> xi = sx[i];
+    Real gx[P] = {}, gy[P] = {}, gz[P] = {}, g2[P] = {}, ox[P] = {}, oy[P] = {}, oz[P] = {};
+    for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
+        t.for_each_neighbour(b, e, [&](unsigned j, unsigned k) {
+            const Real4<Real> xj = sx[j];
+            accumulate_dfsph_factor(gx[k], gy[k], gz[k], g2[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, p);
+        });
+    });
+    if constexpr (Boundary)
+        for_each_pruned_row(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned b, unsigned e) {
+            t.for_each_neighbour(b, e, [&](unsigned j, unsigned k) {
+                const Real4<Real> xj = bx[j];
+                accumulate_boundary_gradient(ox[k], oy[k], oz[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, xj.w, p);
+            });
+        });
+    const Vec3<Real> g{t.fold(gx), t.fold(gy), t.fold(gz)};
+    const Real g2_sum = t.fold(g2);
+    const Vec3<Real> o{t.fold(ox), t.fold(oy), t.fold(oz)};
+    if (t.lane != 0) return;
+    const Vec3<Real> gs = static_gradient(o, Vec3<Real>{xi.x, xi.y, xi.z}, p);
+    sg[i] = {gs.x, gs.y, gs.z, dfsph_alpha(g, g2_sum, gs, p)};
+}
+
+// Source pass of `solve` on the velocities vel (xyz): k[i], and the error summed into the solve's
+// state; the grid's last block to finish decides whether the solve goes on (its while node's
+// condition) and resets the sum for the next pass. A warm start's pass (warm) sets the solve's
+// kappa[i] from the last step's instead, and decides nothing.
+template <class Real, unsigned Threads>
+__global__ void dfsph_source_kernel(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ vel,
+                                    const unsigned* __restrict__ cell_start, const Real4<Real>* __restrict__ sg,
+                                    const Real* __restrict__ rho, Real* __restrict__ k_out, Real* __restrict__ kappa,
+                                    DfsphSolveState* __restrict__ state, DfsphSolve solve, bool warm,
+                                    cudaGraphConditionalHandle go_on, const DeviceClock<Real>* __restrict__ clock,
+                                    unsigned n, SimParams<Real> p) {
+    const ParticleThreads<Threads> t;
+    constexpr unsigned P = ParticleThreads<Threads>::kPartials;
+    unsigned long long error = 0;
+    if (t.particle < n) {
+        const unsigned i = t.particle;
+        const Real4<Real> xi = sx[i], vi = vel[i];
+        Real div[P] = {};
+        for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
+            t.for_each_neighbour(b, e, [&](unsigned j, unsigned k) {
+                const Real4<Real> xj = sx[j], vj = vel[j];
+                accumulate_dfsph_divergence(div[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vi.x - vj.x, vi.y - vj.y,
+                                            vi.z - vj.z, p);
+            });
+        });
+        const Real d = t.fold(div);
+        if (t.lane == 0) {
+            const Real4<Real> g = sg[i];
+            const Real dt = clock->step_dt;
+            const Real excess = dfsph_excess(solve, d, Vec3<Real>{vi.x, vi.y, vi.z}, Vec3<Real>{g.x, g.y, g.z}, rho[i], dt, p);
+            if (warm) {
+                kappa[i] = dfsph_warm_kappa(excess, kappa[i]);
+            } else {
+                const DfsphSource<Real> s = dfsph_source(excess, g.w, dt, p);
+                k_out[i] = s.k;
+                error = s.error;
+            }
+        }
     }
-    __shared__ Real warp_v2[kBlock / 32], warp_a2[kBlock / 32];
-    if ((threadIdx.x & 31) == 0) { warp_v2[threadIdx.x / 32] = v2; warp_a2[threadIdx.x / 32] = a2; }
+    if (warm) return;
+    // the block's sum (integers: any order gives the same), one atomic per block
+    for (int o = 16; o > 0; o >>= 1) error += __shfl_down_sync(0xffffffffu, error, o);
+    __shared__ unsigned long long warp_error[kBlock / 32];
+    __shared__ bool last_block;
+    if ((threadIdx.x & 31) == 0) warp_error[threadIdx.x / 32] = error;
     __syncthreads();
     if (threadIdx.x == 0) {
-        for (int w = 1; w < kBlock / 32; ++w) { v2 = max(v2, warp_v2[w]); a2 = max(a2, warp_a2[w]); }
-        atomic_max_nonnegative(&clock->v2max, v2);
-        atomic_max_nonnegative(&clock->a2max, a2);
+        for (int w = 1; w < kBlock / 32; ++w) error += warp_error[w];
+        atomicAdd(&state->error_sum, error);
+        __threadfence();
+        last_block = atomicAdd(&state->blocks_done, 1u) == gridDim.x - 1;
     }
+    __syncthreads();
+    if (!last_block || threadIdx.x != 0) return;
+    __threadfence();
+    const unsigned long long sum = atomicAdd(&state->error_sum, 0ull);  // every block's share is in
+    const bool done = dfsph_done(solve, state->iterations, sum, n, p);
+    state->last_error = sum;
+    state->error_sum = 0;
+    state->blocks_done = 0;
+    if (!done) {
+        ++state->iterations;
+        ++state->iterations_total;
+    }
+    cudaGraphSetConditional(go_on, done ? 0u : 1u);
+}
+
+// Apply pass: vel[i] -= dt (sum_j m (k_i + k_j) grad W_ij + k_i gs_i); with kappa, k_i also into it.
+template <class Real, unsigned Threads>
+__global__ void dfsph_apply_kernel(const Real4<Real>* __restrict__ sx, Real4<Real>* __restrict__ vel,
+                                   const unsigned* __restrict__ cell_start, const Real4<Real>* __restrict__ sg,
+                                   const Real* __restrict__ k, Real* __restrict__ kappa,
+                                   const DeviceClock<Real>* __restrict__ clock, unsigned n, SimParams<Real> p) {
+    const ParticleThreads<Threads> t;
+    if (t.particle >= n) return;
+    constexpr unsigned P = ParticleThreads<Threads>::kPartials;
+    const unsigned i = t.particle;
+    const Real4<Real> xi = sx[i];
+    const Real ki = k[i];
+    Real ax[P] = {}, ay[P] = {}, az[P] = {};
+    for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
+        t.for_each_neighbour(b, e, [&](unsigned j, unsigned q) {
+            const Real4<Real> xj = sx[j];
+            accumulate_dfsph_pressure(ax[q], ay[q], az[q], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, ki + k[j], p);
+        });
+    });
+    const Vec3<Real> a{t.fold(ax), t.fold(ay), t.fold(az)};
+    if (t.lane != 0) return;
+    const Real4<Real> g = sg[i], vi = vel[i];
+    const Vec3<Real> v = dfsph_apply(Vec3<Real>{vi.x, vi.y, vi.z}, a, ki, Vec3<Real>{g.x, g.y, g.z}, clock->step_dt);
+    vel[i] = {v.x, v.y, v.z, vi.w};
+    if (kappa) kappa[i] += ki;
+}
+
+// DFSPH's step end: the pressure rho^2 (kappa + kappa_v), the drift with the solved velocity sw and
+// u (su); both kappas into id order for the next step.
+template <class Real, unsigned Effects>
+__global__ void dfsph_drift_kernel(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv,
+                                   const Real4<Real>* __restrict__ sw, const Real4<Real>* __restrict__ su,
+                                   const Real* __restrict__ rho, const Real* __restrict__ kappa,
+                                   const Real* __restrict__ kappa_v, Real* __restrict__ kappa_id,
+                                   Real* __restrict__ kappa_v_id, Real* __restrict__ prs,
+                                   const unsigned* __restrict__ sorted_ids,
+                                   Real3<Real>* __restrict__ x, Real3<Real>* __restrict__ v,
+                                   unsigned* __restrict__ next_keys, DeviceClock<Real>* __restrict__ clock,
+                                   unsigned long long* __restrict__ first_bad, unsigned n, bool adaptive,
+                                   SimParams<Real> p) {
+    const unsigned s = blockIdx.x * blockDim.x + threadIdx.x;
+    Real v2 = 0, a2 = 0;
+    const Real dt = clock->step_dt;
+    if (s < n) {
+        const Real pressure = rho[s] * rho[s] * (kappa[s] + kappa_v[s]);
+        prs[s] = pressure;
+        const Real4<Real> xs = sx[s], v0 = sv[s], w = sw[s], u = su[s];
+        Vec3<Real> xn{xs.x, xs.y, xs.z}, vn{w.x, w.y, w.z};
+        const Vec3<Real> a{(w.x - v0.x) / dt, (w.y - v0.y) / dt, (w.z - v0.z) / dt};
+        drift<Effects>(xn, vn, Vec3<Real>{u.x, u.y, u.z}, dt, p);
+        finish_particle(s, xn, vn, pressure, sorted_ids, x, v, next_keys, clock, first_bad, p);
+        kappa_id[sorted_ids[s]] = kappa[s];  // the next step's warm starts
+        kappa_v_id[sorted_ids[s]] = kappa_v[s];
+        v2 = norm2(vn.x, vn.y, vn.z);
+        a2 = norm2(a.x, a.y, a.z);
+    }
+    if (!adaptive || dt == Real(0)) return;
+    reduce_step_maxima(v2, a2, clock);
 }
 
 // --- foam (foam.hpp) --------------------------------------------------------------------------
@@ -602,6 +808,11 @@ public:
         std::string why;
         if (!cuda_usable(why)) throw std::runtime_error("the CUDA backend cannot run here: " + why);
         CUDA_CHECK(cudaStreamCreateWithFlags(&stream_, cudaStreamNonBlocking));
+        if (p_.dfsph) {
+            CUDA_CHECK(cudaStreamCreateWithFlags(&body_stream_, cudaStreamNonBlocking));
+            solves_.allocate(2);
+            CUDA_CHECK(cudaMemsetAsync(solves_.get(), 0, 2 * sizeof(DfsphSolveState), stream_));
+        }
         int device = 0;
         CUDA_CHECK(cudaGetDevice(&device));
         CUDA_CHECK(cudaDeviceGetAttribute(&sm_count_, cudaDevAttrMultiProcessorCount, device));
@@ -626,6 +837,7 @@ public:
     ~CudaSolver() override {
         drop_graphs();
         if (stream_) cudaStreamDestroy(stream_);
+        if (body_stream_) cudaStreamDestroy(body_stream_);
     }
 
     // Runs in chunks of check_every steps; after each, one read of the clock and the non-finite flags.
@@ -698,8 +910,9 @@ public:
     }
     std::vector<std::pair<std::string, std::size_t>> memory() const override {
         const std::size_t state = (x_.size() + v_.size()) * sizeof(Real3<Real>) +
-                                  (sx_.size() + sv_.size() + sn_.size()) * sizeof(Real4<Real>) +
-                                  (rho_.size() + prs_.size()) * sizeof(Real);
+                                  (sx_.size() + sv_.size() + sn_.size() + sg_.size() + sw_.size() + su_.size()) * sizeof(Real4<Real>) +
+                                  (rho_.size() + prs_.size() + k_.size() + kappa_.size() + kappa_v_.size() + kappa_id_.size() +
+                                   kappa_v_id_.size()) * sizeof(Real);
         const std::size_t sort = (keys_in_.size() + keys_out_.size() + ids_in_.size() + ids_out_.size()) * sizeof(unsigned) +
                                  sort_temp_.size();
         const std::size_t foam = (diffuse_.size() + diffuse_moved_.size()) * sizeof(DiffuseSlot<Real>) +
@@ -736,6 +949,7 @@ public:
             *out++ = e.trapped_air; *out++ = e.wave_crest; *out++ = e.kinetic_energy; *out++ = Real(e.neighbours);
         }
     }
+    PressureSolveStats pressure_solve_stats() const override { return stats_; }
     std::pair<std::uint64_t, std::uint64_t> foam_counts() const override {
         if (!foam_) return {0, 0};
         const FoamCounters c = read_foam_counters();
@@ -757,6 +971,8 @@ private:
             sx_.allocate(n);
             sv_.allocate(n);
             sn_.allocate(normals_ ? n : 0);
+            for (DeviceBuffer<Real4<Real>>* b : {&sg_, &sw_, &su_}) b->allocate(p_.dfsph ? n : 0);
+            for (DeviceBuffer<Real>* b : {&k_, &kappa_, &kappa_v_, &kappa_id_, &kappa_v_id_}) b->allocate(p_.dfsph ? n : 0);
             if (foam_) {
                 potentials_.allocate(n);
                 un_.allocate(n);
@@ -779,6 +995,8 @@ private:
         }
         CUDA_CHECK(cudaMemcpy(x_.get(), positions, n * sizeof(Real3<Real>), cudaMemcpyHostToDevice));
         CUDA_CHECK(cudaMemcpy(v_.get(), velocities, n * sizeof(Real3<Real>), cudaMemcpyHostToDevice));
+        if (p_.dfsph)  // no pressure to warm-start from
+            for (DeviceBuffer<Real>* b : {&kappa_id_, &kappa_v_id_}) CUDA_CHECK(cudaMemsetAsync(b->get(), 0, n * sizeof(Real), stream_));
         compute_keys<Real><<<blocks_for(n), kBlock, 0, stream_>>>(x_.get(), keys_in_.get(), ids_in_.get(), unsigned(n), p_);
         CUDA_CHECK(cudaGetLastError());
         clear_nonfinite_flags();
@@ -830,7 +1048,21 @@ private:
         CUDA_CHECK(cudaStreamSynchronize(stream_));
         CUDA_CHECK(cudaMemcpy(&host_clock_, clock_.get(), sizeof(host_clock_), cudaMemcpyDeviceToHost));
         steps_ = std::int64_t(host_clock_.steps);
+        if (p_.dfsph) read_solve_stats();
         throw_if_nonfinite();
+    }
+
+    // The last step's solves (DfsphSolveState), as PressureSolveStats.
+    void read_solve_stats() {
+        DfsphSolveState s[2];
+        CUDA_CHECK(cudaMemcpy(s, solves_.get(), sizeof(s), cudaMemcpyDeviceToHost));
+        const std::uint64_t n = n_;
+        stats_.divergence_iterations = s[0].iterations;
+        stats_.divergence_error = p_.dfsph_divergence_free ? mean_error(s[0].last_error, n) : 0.0;
+        stats_.divergence_iterations_total = s[0].iterations_total;
+        stats_.density_iterations = s[1].iterations;
+        stats_.density_error = mean_error(s[1].last_error, n);
+        stats_.density_iterations_total = s[1].iterations_total;
     }
 
     void clear_nonfinite_flags() {
@@ -864,7 +1096,8 @@ private:
                                                    ids_in_.get(), ids_out_.get(), int(n), 0, key_bits_, stream_));
         const unsigned reorder_blocks = blocks_for(std::max<std::size_t>(n, std::size_t(columns_) + 1));
         launch_after_previous(cell_starts_and_reorder<Real>, reorder_blocks, keys_out_.get(), ids_out_.get(), x_.get(),
-                              v_.get(), cell_start_.get(), sx_.get(), sv_.get(), n, columns_,
+                              v_.get(), cell_start_.get(), sx_.get(), sv_.get(), kappa_id_.get(), kappa_v_id_.get(),
+                              kappa_.get(), kappa_v_.get(), n, columns_,
                               fits_at_once(cell_starts_and_reorder<Real>, reorder_blocks));
         if (wide_) enqueue_density<kSumLanes>(count_step);
         else enqueue_density<1>(count_step);
@@ -884,9 +1117,75 @@ private:
     // write the next keys).
     void enqueue_step() {
         enqueue_sort_and_density(true);
-        if (wide_) enqueue_forces<kSumLanes>();
-        else enqueue_forces<1>();
+        if (wide_) enqueue_pressure_and_forces<kSumLanes>();
+        else enqueue_pressure_and_forces<1>();
         if (foam_) enqueue_foam();
+    }
+
+    // The forces and integration; with DFSPH around them its factors, solves and drift.
+    template <unsigned Threads>
+    void enqueue_pressure_and_forces() {
+        if (!p_.dfsph) {
+            enqueue_forces<Threads>();
+            return;
+        }
+        const unsigned n = unsigned(n_);
+        launch_after_previous(dfsph_factor_kernel<Real, Threads, kBoundary>, blocks_for(std::size_t(n) * Threads),
+                              sx_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(), sg_.get(), solves_.get(), n, p_);
+        if (p_.dfsph_divergence_free) enqueue_dfsph_solve<Threads>(DfsphSolve::Divergence, sv_.get(), kappa_v_.get());
+        enqueue_forces<Threads>();  // v* into sw_, u into su_
+        enqueue_dfsph_solve<Threads>(DfsphSolve::Density, sw_.get(), kappa_.get());
+        launch_after_previous(dfsph_drift_kernel<Real, Effects>, blocks_for(n), sx_.get(), sv_.get(), sw_.get(), su_.get(),
+                              rho_.get(), kappa_.get(), kappa_v_.get(), kappa_id_.get(), kappa_v_id_.get(), prs_.get(),
+                              ids_out_.get(), x_.get(), v_.get(), keys_in_.get(), clock_.get(), first_bad_.get(), n,
+                              adaptive_, p_);
+    }
+
+    // One solve (dfsph.hpp) on the velocities vel, captured into the step's graph: the warm start
+    // (kappa from the last step's, and an apply pass of it), a source pass, then a while node whose
+    // body is an apply pass (adding k to kappa) and a source pass; each source pass sets the node's
+    // condition (dfsph_source_kernel).
+    template <unsigned Threads>
+    void enqueue_dfsph_solve(DfsphSolve solve, Real4<Real>* vel, Real* kappa) {
+        const unsigned n = unsigned(n_), blocks = blocks_for(std::size_t(n) * Threads);
+        DfsphSolveState* state = solves_.get() + (solve == DfsphSolve::Density ? 1 : 0);
+        cudaStreamCaptureStatus status = cudaStreamCaptureStatusNone;
+        cudaGraph_t graph = nullptr;
+        const cudaGraphNode_t* deps = nullptr;
+        const cudaGraphEdgeData* edges = nullptr;
+        std::size_t n_deps = 0;
+        CUDA_CHECK(cudaStreamGetCaptureInfo(stream_, &status, nullptr, &graph, &deps, &edges, &n_deps));
+        if (status != cudaStreamCaptureStatusActive) throw std::logic_error("a DFSPH solve is enqueued only into a graph");
+        cudaGraphConditionalHandle go_on = 0;
+        CUDA_CHECK(cudaGraphConditionalHandleCreate(&go_on, graph, 0, cudaGraphCondAssignDefault));
+        const auto source = [&](cudaStream_t stream, bool warm) {
+            launch(stream, false, dfsph_source_kernel<Real, Threads>, blocks, sx_.get(), vel, cell_start_.get(), sg_.get(),
+                   rho_.get(), k_.get(), kappa, state, solve, warm, go_on, clock_.get(), n, p_);
+        };
+        source(stream_, true);
+        launch(stream_, false, dfsph_apply_kernel<Real, Threads>, blocks, sx_.get(), vel, cell_start_.get(), sg_.get(),
+               static_cast<const Real*>(kappa), static_cast<Real*>(nullptr), clock_.get(), n, p_);
+        source(stream_, false);
+        CUDA_CHECK(cudaStreamGetCaptureInfo(stream_, &status, nullptr, &graph, &deps, &edges, &n_deps));
+        cudaGraphNodeParams params = {};
+        params.type = cudaGraphNodeTypeConditional;
+        params.conditional.handle = go_on;
+        params.conditional.type = cudaGraphCondTypeWhile;
+        params.conditional.size = 1;
+        cudaGraphNode_t node = nullptr;
+        CUDA_CHECK(cudaGraphAddNode(&node, graph, deps, edges, n_deps, &params));
+        CUDA_CHECK(cudaStreamUpdateCaptureDependencies(stream_, &node, nullptr, 1, cudaStreamSetCaptureDependencies));
+        cudaGraph_t body = params.conditional.phGraph_out[0];
+        CUDA_CHECK(cudaStreamBeginCaptureToGraph(body_stream_, body, nullptr, nullptr, 0, cudaStreamCaptureModeThreadLocal));
+        try {
+            launch(body_stream_, false, dfsph_apply_kernel<Real, Threads>, blocks, sx_.get(), vel, cell_start_.get(),
+                   sg_.get(), k_.get(), kappa, clock_.get(), n, p_);
+            source(body_stream_, false);
+        } catch (...) {
+            cudaStreamEndCapture(body_stream_, &body);
+            throw;
+        }
+        CUDA_CHECK(cudaStreamEndCapture(body_stream_, &body));
     }
 
     // Foam's pass (foam.hpp) on the step's start state: potentials and counts, the diffuse
@@ -921,29 +1220,38 @@ private:
         // the next kernel is CUB's sort, launched plainly: no early start
         launch_after_previous(forces_integrate<Real, Effects, Threads>, pair_blocks, sx_.get(), sv_.get(), sn_.get(),
                               prs_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(), ids_out_.get(), x_.get(),
-                              v_.get(), keys_in_.get(), clock_.get(), first_bad_.get(), n, adaptive_, false, p_);
+                              v_.get(), keys_in_.get(), sw_.get(), su_.get(), clock_.get(), first_bad_.get(), n, adaptive_,
+                              false, p_);
     }
 
     // Launches kernel<<<blocks, kBlock>>> on the stream with programmatic dependent launch
-    // (wait_for_previous_kernel: every kernel launched here calls it first).
+    // (wait_for_previous_kernel: every kernel launched here calls it first), except with DFSPH:
+    // its solves' conditional nodes take plain dependencies.
     template <class... Params, class... Args>
     void launch_after_previous(void (*kernel)(Params...), unsigned blocks, Args... args) {
+        launch(stream_, !p_.dfsph, kernel, blocks, args...);
+    }
+
+    template <class... Params, class... Args>
+    static void launch(cudaStream_t stream, bool programmatic, void (*kernel)(Params...), unsigned blocks, Args... args) {
         cudaLaunchConfig_t config = {};
         config.gridDim = dim3(blocks);
         config.blockDim = dim3(kBlock);
-        config.stream = stream_;
+        config.stream = stream;
         cudaLaunchAttribute attribute = {};
         attribute.id = cudaLaunchAttributeProgrammaticStreamSerialization;
         attribute.val.programmaticStreamSerializationAllowed = 1;
-        config.attrs = &attribute;
-        config.numAttrs = 1;
+        config.attrs = programmatic ? &attribute : nullptr;
+        config.numAttrs = programmatic ? 1 : 0;
         check_cuda(cudaLaunchKernelEx(&config, kernel, static_cast<Params>(args)...), "cudaLaunchKernelEx");
     }
 
     // Whether `blocks` blocks of kBlock threads of `kernel` are all resident at once (its occupancy
-    // on this device), so that an early start of the next kernel takes no slot from them.
+    // on this device), so that an early start of the next kernel takes no slot from them (never
+    // with DFSPH, which launches without programmatic dependencies).
     template <class... Params>
     bool fits_at_once(void (*kernel)(Params...), unsigned blocks) const {
+        if (p_.dfsph) return false;
         int per_sm = 0;
         CUDA_CHECK(cudaOccupancyMaxActiveBlocksPerMultiprocessor(&per_sm, kernel, kBlock, 0));
         return blocks <= unsigned(per_sm) * unsigned(sm_count_);
@@ -1028,6 +1336,14 @@ private:
     DeviceBuffer<Real4<Real>> un_;  // outward unit normals (cell order)
     DeviceBuffer<FoamCounters> foam_counters_;
     DeviceBuffer<unsigned char> scan_temp_;
+    // DFSPH (empty without it; cell order): (gs, alpha), the solved velocity v* and XSPH's u, the
+    // source pass's k and the density and divergence solves' pressures kappa, kappa_v; both solves'
+    // states; the stream that captures their loop bodies
+    DeviceBuffer<Real4<Real>> sg_, sw_, su_;
+    DeviceBuffer<Real> k_, kappa_, kappa_v_, kappa_id_, kappa_v_id_;  // *_id_: in id order, between steps
+    DeviceBuffer<DfsphSolveState> solves_;
+    cudaStream_t body_stream_ = nullptr;
+    PressureSolveStats stats_;
 };
 
 }  // namespace

@@ -153,3 +153,39 @@ def test_more_neighbours_than_the_pair_kernels_queue_holds(monkeypatch, threads)
     np.testing.assert_allclose(gpu.velocities, cpu.velocities, rtol=0, atol=1e-9)
     for k, want in cpu.foam_potentials().items():
         np.testing.assert_allclose(gpu.foam_potentials()[k], want, rtol=1e-12, atol=1e-15, err_msg=k)
+
+
+@pytest.mark.parametrize("precision, tol", [("float32", 1e-5), ("float64", 1e-9)])
+@pytest.mark.parametrize("walls", ["seed", "analytic", "particles"])
+def test_dfsph_matches_cpu(precision, tol, walls):
+    # the solves' loops run on the device (conditional graph nodes); their fixed-point error sums
+    # make them stop after the same iteration as the CPU's, step by step
+    scene = sphcore.load_scene("seed_cube").replace(precision=precision, pressure_solver="dfsph", wall_boundary=walls)
+    cpu, gpu = pair(scene)
+    for _ in range(5):
+        cpu.step(20)
+        gpu.step(20)
+        assert gpu.pressure_solve_stats == cpu.pressure_solve_stats
+    assert cpu.pressure_solve_stats["density_iterations_total"] >= 200
+    assert np.abs(gpu.positions - cpu.positions).max() < tol
+    assert np.abs(gpu.velocities - cpu.velocities).max() < 1e3 * tol
+    np.testing.assert_allclose(gpu.pressures, cpu.pressures, rtol=1e-3, atol=1e-3 * np.abs(cpu.pressures).max())
+
+
+def test_dfsph_adaptive_steps_match_cpu_and_both_layouts_agree(monkeypatch):
+    scene = sphcore.load_scene("dam_break").replace(precision="float64", pressure_solver="dfsph",
+                                                    time_stepping="adaptive", time_step=0.004,
+                                                    dfsph=dict(density_tolerance=5e-4))
+    cpu = sphcore.Solver(scene, backend="cpu")
+    cpu.advance(0.05)
+    runs = []
+    for threads in ("1", str(sphcore.build_info()["sum_lanes"])):
+        monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", threads)
+        gpu = sphcore.Solver(scene, backend="cuda")
+        gpu.advance(0.05)
+        assert gpu.steps == cpu.steps and gpu.time == pytest.approx(cpu.time, abs=1e-12)
+        assert gpu.pressure_solve_stats == cpu.pressure_solve_stats
+        runs.append((gpu.positions, gpu.velocities, gpu.pressures))
+    for a, b in zip(*runs):
+        np.testing.assert_array_equal(a, b)
+    assert np.abs(runs[0][0] - cpu.positions).max() < 1e-9

@@ -148,6 +148,11 @@ PYBIND11_MODULE(_core, m) {
         .def_readwrite("cfl_factor", &SceneConfig::cfl_factor)
         .def_readwrite("viscous_factor", &SceneConfig::viscous_factor)
         .def_readwrite("force_factor", &SceneConfig::force_factor)
+        .def_readwrite("dfsph", &SceneConfig::dfsph)
+        .def_readwrite("dfsph_density_tolerance", &SceneConfig::dfsph_density_tolerance)
+        .def_readwrite("dfsph_divergence_tolerance", &SceneConfig::dfsph_divergence_tolerance)
+        .def_readwrite("dfsph_max_iterations", &SceneConfig::dfsph_max_iterations)
+        .def_readwrite("dfsph_divergence_free", &SceneConfig::dfsph_divergence_free)
         .def_property("gravity", [](const SceneConfig& c) { return get3(c.gravity); },
                       [](SceneConfig& c, const std::array<double, 3>& v) { set3(c.gravity, v); })
         .def_property("box_min", [](const SceneConfig& c) { return get3(c.box_min); },
@@ -208,6 +213,17 @@ PYBIND11_MODULE(_core, m) {
             s.set_diffuse(d.data(), n);
         })
         .def_property_readonly("foam_counts", &Solver::foam_counts, "diffuse particles emitted, and dropped (capacity full)")
+        .def_property_readonly("pressure_solve_stats", [](const Solver& s) {
+            const PressureSolveStats t = s.pressure_solve_stats();
+            py::dict d;
+            d["density_iterations"] = t.density_iterations;
+            d["density_error"] = t.density_error;
+            d["divergence_iterations"] = t.divergence_iterations;
+            d["divergence_error"] = t.divergence_error;
+            d["density_iterations_total"] = t.density_iterations_total;
+            d["divergence_iterations_total"] = t.divergence_iterations_total;
+            return d;
+        }, "DFSPH's last step: iterations and mean errors of its solves, and the iterations summed over all steps")
         .def("memory", [](const Solver& s) {
             py::dict d;
             for (const auto& [k, v] : s.memory()) d[py::str(k)] = v;

@@ -3,7 +3,7 @@
 // cells (three with surface tension or foam: the normals between them), then foam's pass if any. Each pass takes a cell's particles kLanes at a time and vectorises across them (OpenMP
 // SIMD), visiting neighbours j one by one and summing them in grid.hpp's kSumLanes partial sums:
 // every particle's sum runs in the same order as the CUDA backend's, so the two agree bit for bit.
-// Physics: stages.hpp.
+// Physics: stages.hpp (DFSPH's solves: dfsph.hpp, three more passes a step and two an iteration).
 #include <Eigen/Core>
 #include <omp.h>
 
@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "sphcore/boundary.hpp"
+#include "sphcore/dfsph.hpp"
 #include "sphcore/foam.hpp"
 #include "sphcore/grid.hpp"
 #include "sphcore/solver.hpp"
@@ -31,6 +32,10 @@ class CpuSolver final : public Solver {
     // largest squared speed and acceleration seen by one thread, padded to its own cache line
     struct alignas(64) Maxima {
         Real v2 = 0, a2 = 0;
+    };
+    // one thread's share of a DFSPH solve's error sum (dfsph.hpp: fixed point), likewise padded
+    struct alignas(64) ErrorSum {
+        std::uint64_t units = 0;
     };
 
 public:
@@ -98,7 +103,7 @@ public:
     }
     std::vector<std::pair<std::string, std::size_t>> memory() const override {
         const std::size_t n = order_.size();
-        return {{"state", n * (normals_ ? 18 : 15) * sizeof(Real)},
+        return {{"state", n * (15 + (normals_ ? 3 : 0) + (p_.dfsph ? 15 : 0)) * sizeof(Real)},
                 {"sort", n * 2 * sizeof(unsigned) + fill_.size() * sizeof(unsigned)},
                 {"grid", cell_start_.size() * sizeof(unsigned)},
                 {"obstacles", boundary_.size() * 4 * sizeof(Real) + boundary_.cell_start.size() * sizeof(unsigned)},
@@ -134,14 +139,25 @@ public:
         }
     }
     std::pair<std::uint64_t, std::uint64_t> foam_counts() const override { return {emitted_, dropped_}; }
+    PressureSolveStats pressure_solve_stats() const override { return stats_; }
 
 private:
     void one_step(Real dt) {
         dt_now_ = dt;
         sort_by_cell();
         density_and_pressure();
+        if (p_.dfsph) {
+            dfsph_factors();
+            stats_.divergence_iterations = 0;
+            stats_.divergence_error = 0.0;
+            if (p_.dfsph_divergence_free) dfsph_solve(DfsphSolve::Divergence, svx_, svy_, svz_, kappa_v_);
+        }
         if (normals_) surface_normals();
-        forces_and_integrate();
+        forces_and_integrate();  // with DFSPH: v* = v + dt a_nonpressure, into wvx_, ...
+        if (p_.dfsph) {
+            dfsph_solve(DfsphSolve::Density, wvx_, wvy_, wvz_, kappa_);
+            dfsph_drift();
+        }
         if (foam_) foam_step(dt, std::uint64_t(steps_) + 1);
         ++steps_;
         if (adaptive_) clock_time_ += double(dt);
@@ -153,6 +169,12 @@ private:
         for (Column* c : {&x_, &y_, &z_, &vx_, &vy_, &vz_, &sx_, &sy_, &sz_, &svx_, &svy_, &svz_, &rho_, &inv_rho_, &prs_})
             c->resize(m);
         for (Column* c : {&snx_, &sny_, &snz_}) c->resize(normals_ ? m : 0);
+        for (Column* c : {&alpha_, &gsx_, &gsy_, &gsz_, &k_, &kappa_, &kappa_v_, &kappa_id_, &kappa_v_id_, &wvx_, &wvy_,
+                          &wvz_, &wux_, &wuy_, &wuz_})
+            c->resize(p_.dfsph ? m : 0);
+        // a new state starts without pressure to warm-start from
+        kappa_id_.setZero();
+        kappa_v_id_.setZero();
         for (Column* c : {&unx_, &uny_, &unz_}) c->resize(foam_ ? m : 0);
         if (foam_) {
             potentials_.assign(n, FoamPotentials<Real>{});
@@ -188,6 +210,7 @@ private:
             const std::uint32_t id = order_[std::size_t(s)];
             sx_[s] = x_[id]; sy_[s] = y_[id]; sz_[s] = z_[id];
             svx_[s] = vx_[id]; svy_[s] = vy_[id]; svz_[s] = vz_[id];
+            if (p_.dfsph) { kappa_[s] = kappa_id_[id]; kappa_v_[s] = kappa_v_id_[id]; }
         }
     }
 
@@ -227,11 +250,7 @@ private:
         for_each_lane_block([this](int cx, int cy, int cz, unsigned first, unsigned last) {
             force_block(cx, cy, cz, first, last, thread_max_[std::size_t(omp_get_thread_num())]);
         });
-        v2max_ = a2max_ = 0;
-        for (const Maxima& m : thread_max_) {
-            v2max_ = std::max(v2max_, m.v2);
-            a2max_ = std::max(a2max_, m.a2);
-        }
+        if (!p_.dfsph) reduce_maxima();
     }
 
     // The boundary particles' rows around cell (cx, cy, cz): none without obstacles.
@@ -434,18 +453,231 @@ private:
             Vec3<Real> x{X[i], Y[i], Z[i]}, v{VX[i], VY[i], VZ[i]};
             const Vec3<Real> a = acceleration<Effects>(Vec3<Real>{fx[0][k], fy[0][k], fz[0][k]}, x, P[i], INV[i], p);
             const Vec3<Real> u = has(Effects, kXsph) ? Vec3<Real>{ux[0][k], uy[0][k], uz[0][k]} : Vec3<Real>{0, 0, 0};
-            integrate<Effects>(x, v, a, u, dt_now_, p);
-            maxima.a2 = std::max(maxima.a2, norm2(a.x, a.y, a.z));
-            maxima.v2 = std::max(maxima.v2, norm2(v.x, v.y, v.z));
-            const std::uint32_t id = order_[i];
-            const int bad = nonfinite_quantity(P[i], v, x);
-            if (bad >= 0) {
-#pragma omp critical(sphcore_nonfinite)
-                first_bad_[bad] = std::min(first_bad_[bad], id);
+            if (p.dfsph) {  // the velocity without pressure, for the density solve; dfsph_drift moves
+                wvx_[i] = sph_fma(dt_now_, a.x, v.x); wvy_[i] = sph_fma(dt_now_, a.y, v.y); wvz_[i] = sph_fma(dt_now_, a.z, v.z);
+                wux_[i] = u.x; wuy_[i] = u.y; wuz_[i] = u.z;
+                continue;
             }
-            x_[id] = x.x; y_[id] = x.y; z_[id] = x.z;
-            vx_[id] = v.x; vy_[id] = v.y; vz_[id] = v.z;
+            integrate<Effects>(x, v, a, u, dt_now_, p);
+            finish_particle(i, x, v, a, maxima);
         }
+    }
+
+    // The end of sorted particle s's step: its new state into id order, its speed and acceleration
+    // into the thread's maxima, and the non-finite check.
+    void finish_particle(std::size_t s, Vec3<Real> x, Vec3<Real> v, Vec3<Real> a, Maxima& maxima) {
+        maxima.a2 = std::max(maxima.a2, norm2(a.x, a.y, a.z));
+        maxima.v2 = std::max(maxima.v2, norm2(v.x, v.y, v.z));
+        const std::uint32_t id = order_[s];
+        const int bad = nonfinite_quantity(prs_[Eigen::Index(s)], v, x);
+        if (bad >= 0) {
+#pragma omp critical(sphcore_nonfinite)
+            first_bad_[bad] = std::min(first_bad_[bad], id);
+        }
+        x_[id] = x.x; y_[id] = x.y; z_[id] = x.z;
+        vx_[id] = v.x; vy_[id] = v.y; vz_[id] = v.z;
+    }
+
+    void reduce_maxima() {
+        v2max_ = a2max_ = 0;
+        for (const Maxima& m : thread_max_) {
+            v2max_ = std::max(v2max_, m.v2);
+            a2max_ = std::max(a2max_, m.a2);
+        }
+    }
+
+    // Positions of the particles first..last, one lane each (lanes past `last` repeat it).
+    void load_positions(unsigned first, unsigned last, Real (&xi)[kLanes], Real (&yi)[kLanes], Real (&zi)[kLanes]) const {
+        for (int k = 0; k < kLanes; ++k) {
+            const unsigned i = std::min(first + unsigned(k), last);
+            xi[k] = sx_[i]; yi[k] = sy_[i]; zi[k] = sz_[i];
+        }
+    }
+
+    // --- DFSPH (dfsph.hpp) ---
+
+    // alpha_i and gs_i of every particle.
+    void dfsph_factors() {
+        for_each_lane_block([this](int cx, int cy, int cz, unsigned first, unsigned last) {
+            dfsph_factor_block(cx, cy, cz, first, last);
+        });
+    }
+
+    void dfsph_factor_block(int cx, int cy, int cz, unsigned first, unsigned last) {
+        const Real *X = sx_.data(), *Y = sy_.data(), *Z = sz_.data();
+        const SimParams<Real> p = p_;
+        Real xi[kLanes], yi[kLanes], zi[kLanes];
+        Partials gx, gy, gz, g2, bx, by, bz;
+        load_positions(first, last, xi, yi, zi);
+        const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, cell_start_.data());
+        const NeighbourRows boundary_rows = boundary_rows_of(cx, cy, cz);
+        const Real *BX = boundary_.x.data(), *BY = boundary_.y.data(), *BZ = boundary_.z.data();
+        const Real* BPSI = boundary_.psi_over_m.data();
+        for (unsigned q = 0; q < kSumLanes; ++q) {
+            Real gxq[kLanes] = {}, gyq[kLanes] = {}, gzq[kLanes] = {}, g2q[kLanes] = {};
+            Real bxq[kLanes] = {}, byq[kLanes] = {}, bzq[kLanes] = {};
+            for (int r = 0; r < rows.count; ++r)
+                for (unsigned j = first_in_lane(rows.begin[r], q); j < rows.end[r]; j += kSumLanes) {
+                    const Real xj = X[j], yj = Y[j], zj = Z[j];
+#pragma omp simd
+                    for (int k = 0; k < kLanes; ++k)
+                        accumulate_dfsph_factor(gxq[k], gyq[k], gzq[k], g2q[k], xi[k] - xj, yi[k] - yj, zi[k] - zj, p);
+                }
+            if constexpr (kBoundary)
+            for (int r = 0; r < boundary_rows.count; ++r)
+                for (unsigned j = first_in_lane(boundary_rows.begin[r], q); j < boundary_rows.end[r]; j += kSumLanes) {
+                    const Real xj = BX[j], yj = BY[j], zj = BZ[j], psi_j = BPSI[j];
+#pragma omp simd
+                    for (int k = 0; k < kLanes; ++k)
+                        accumulate_boundary_gradient(bxq[k], byq[k], bzq[k], xi[k] - xj, yi[k] - yj, zi[k] - zj, psi_j, p);
+                }
+            store_partial3(q, gxq, gyq, gzq, gx, gy, gz);
+            store_partial3(q, bxq, byq, bzq, bx, by, bz);
+            std::copy(g2q, g2q + kLanes, g2[q]);
+        }
+        for (Partials* s : {&gx, &gy, &gz, &g2, &bx, &by, &bz}) fold_partials(*s);
+        for (unsigned i = first; i <= last; ++i) {
+            const int k = int(i - first);
+            const Vec3<Real> gs = static_gradient(Vec3<Real>{bx[0][k], by[0][k], bz[0][k]}, Vec3<Real>{X[i], Y[i], Z[i]}, p);
+            alpha_[i] = dfsph_alpha(Vec3<Real>{gx[0][k], gy[0][k], gz[0][k]}, g2[0][k], gs, p);
+            gsx_[i] = gs.x; gsy_[i] = gs.y; gsz_[i] = gs.z;
+        }
+    }
+
+    // One solve on the velocities (vx, vy, vz) (cell order), its pressure kappa (p / rho^2) holding
+    // the last step's: the warm start (kappa from it, applied), then source passes and apply
+    // passes until dfsph_done, each applied k added to kappa.
+    void dfsph_solve(DfsphSolve solve, Column& vx, Column& vy, Column& vz, Column& kappa) {
+        const std::uint64_t n = order_.size();
+        dfsph_source_pass(solve, vx, vy, vz, &kappa);
+        dfsph_apply_pass(kappa, vx, vy, vz, nullptr);
+        int iterations = 0;
+        std::uint64_t error = dfsph_source_pass(solve, vx, vy, vz, nullptr);
+        while (!dfsph_done(solve, iterations, error, n, p_)) {
+            dfsph_apply_pass(k_, vx, vy, vz, &kappa);
+            error = dfsph_source_pass(solve, vx, vy, vz, nullptr);
+            ++iterations;
+        }
+        if (solve == DfsphSolve::Density) {
+            stats_.density_iterations = iterations;
+            stats_.density_error = mean_error(error, n);
+            stats_.density_iterations_total += iterations;
+            prs_ = rho_ * rho_ * (kappa_ + kappa_v_);
+        } else {
+            stats_.divergence_iterations = iterations;
+            stats_.divergence_error = mean_error(error, n);
+            stats_.divergence_iterations_total += iterations;
+        }
+    }
+
+    // Source pass: every particle's k_i into k_; returns the error sum. The warm start's (warm: the
+    // solve's kappa) sets kappa_i from the last step's instead.
+    std::uint64_t dfsph_source_pass(DfsphSolve solve, const Column& vx, const Column& vy, const Column& vz, Column* warm) {
+        std::fill(thread_error_.begin(), thread_error_.end(), ErrorSum{});
+        for_each_lane_block([&](int cx, int cy, int cz, unsigned first, unsigned last) {
+            dfsph_source_block(cx, cy, cz, first, last, solve, vx, vy, vz, warm,
+                               thread_error_[std::size_t(omp_get_thread_num())].units);
+        });
+        std::uint64_t sum = 0;
+        for (const ErrorSum& e : thread_error_) sum += e.units;
+        return sum;
+    }
+
+    void dfsph_source_block(int cx, int cy, int cz, unsigned first, unsigned last, DfsphSolve solve, const Column& vx,
+                            const Column& vy, const Column& vz, Column* warm, std::uint64_t& error) {
+        const Real *X = sx_.data(), *Y = sy_.data(), *Z = sz_.data();
+        const Real *VX = vx.data(), *VY = vy.data(), *VZ = vz.data();
+        const SimParams<Real> p = p_;
+        Real xi[kLanes], yi[kLanes], zi[kLanes], vxi[kLanes], vyi[kLanes], vzi[kLanes];
+        Partials div;
+        load_positions(first, last, xi, yi, zi);
+        for (int k = 0; k < kLanes; ++k) {
+            const unsigned i = std::min(first + unsigned(k), last);
+            vxi[k] = VX[i]; vyi[k] = VY[i]; vzi[k] = VZ[i];
+        }
+        const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, cell_start_.data());
+        for (unsigned q = 0; q < kSumLanes; ++q) {
+            Real dq[kLanes] = {};
+            for (int r = 0; r < rows.count; ++r)
+                for (unsigned j = first_in_lane(rows.begin[r], q); j < rows.end[r]; j += kSumLanes) {
+                    const Real xj = X[j], yj = Y[j], zj = Z[j], vxj = VX[j], vyj = VY[j], vzj = VZ[j];
+#pragma omp simd
+                    for (int k = 0; k < kLanes; ++k)
+                        accumulate_dfsph_divergence(dq[k], xi[k] - xj, yi[k] - yj, zi[k] - zj, vxi[k] - vxj,
+                                                    vyi[k] - vyj, vzi[k] - vzj, p);
+                }
+            std::copy(dq, dq + kLanes, div[q]);
+        }
+        fold_partials(div);
+        for (unsigned i = first; i <= last; ++i) {
+            const int k = int(i - first);
+            const Real excess = dfsph_excess(solve, div[0][k], Vec3<Real>{VX[i], VY[i], VZ[i]},
+                                             Vec3<Real>{gsx_[i], gsy_[i], gsz_[i]}, rho_[i], dt_now_, p);
+            if (warm) {
+                (*warm)[i] = dfsph_warm_kappa(excess, (*warm)[i]);
+                continue;
+            }
+            const DfsphSource<Real> s = dfsph_source(excess, alpha_[i], dt_now_, p);
+            k_[i] = s.k;
+            error += s.error;
+        }
+    }
+
+    // Apply pass of the k in kk: v_i -= dt (sum_j m (k_i + k_j) grad W_ij + k_i gs_i); with kappa,
+    // k_i also into it.
+    void dfsph_apply_pass(const Column& kk, Column& vx, Column& vy, Column& vz, Column* kappa) {
+        for_each_lane_block([&](int cx, int cy, int cz, unsigned first, unsigned last) {
+            dfsph_apply_block(cx, cy, cz, first, last, kk, vx, vy, vz, kappa);
+        });
+    }
+
+    void dfsph_apply_block(int cx, int cy, int cz, unsigned first, unsigned last, const Column& kk, Column& vx,
+                           Column& vy, Column& vz, Column* kappa) {
+        const Real *X = sx_.data(), *Y = sy_.data(), *Z = sz_.data(), *KK = kk.data();
+        const SimParams<Real> p = p_;
+        Real xi[kLanes], yi[kLanes], zi[kLanes], ki[kLanes];
+        Partials ax, ay, az;
+        load_positions(first, last, xi, yi, zi);
+        for (int k = 0; k < kLanes; ++k) ki[k] = KK[std::min(first + unsigned(k), last)];
+        const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, cell_start_.data());
+        for (unsigned q = 0; q < kSumLanes; ++q) {
+            Real axq[kLanes] = {}, ayq[kLanes] = {}, azq[kLanes] = {};
+            for (int r = 0; r < rows.count; ++r)
+                for (unsigned j = first_in_lane(rows.begin[r], q); j < rows.end[r]; j += kSumLanes) {
+                    const Real xj = X[j], yj = Y[j], zj = Z[j], kj = KK[j];
+#pragma omp simd
+                    for (int k = 0; k < kLanes; ++k)
+                        accumulate_dfsph_pressure(axq[k], ayq[k], azq[k], xi[k] - xj, yi[k] - yj, zi[k] - zj, ki[k] + kj, p);
+                }
+            store_partial3(q, axq, ayq, azq, ax, ay, az);
+        }
+        for (Partials* s : {&ax, &ay, &az}) fold_partials(*s);
+        for (unsigned i = first; i <= last; ++i) {
+            const int k = int(i - first);
+            const Vec3<Real> v = dfsph_apply(Vec3<Real>{vx[i], vy[i], vz[i]}, Vec3<Real>{ax[0][k], ay[0][k], az[0][k]}, KK[i],
+                                             Vec3<Real>{gsx_[i], gsy_[i], gsz_[i]}, dt_now_);
+            vx[i] = v.x; vy[i] = v.y; vz[i] = v.z;
+            if (kappa) (*kappa)[i] += KK[i];
+        }
+    }
+
+    // The step's end with DFSPH: each particle drifts with its solved velocity (stages.hpp: drift).
+    void dfsph_drift() {
+        const std::int64_t n = std::int64_t(order_.size());
+        const SimParams<Real> p = p_;
+        const Real dt = dt_now_;
+        std::fill(thread_max_.begin(), thread_max_.end(), Maxima{});
+#pragma omp parallel for schedule(static)
+        for (std::int64_t s = 0; s < n; ++s) {
+            Vec3<Real> x{sx_[s], sy_[s], sz_[s]}, v{wvx_[s], wvy_[s], wvz_[s]};
+            // the step's acceleration, for the adaptive step's force limit: from the start velocity
+            const Vec3<Real> a{(v.x - svx_[s]) / dt, (v.y - svy_[s]) / dt, (v.z - svz_[s]) / dt};
+            drift<Effects>(x, v, Vec3<Real>{wux_[s], wuy_[s], wuz_[s]}, dt, p);
+            finish_particle(std::size_t(s), x, v, a, thread_max_[std::size_t(omp_get_thread_num())]);
+            kappa_id_[order_[std::size_t(s)]] = kappa_[s];  // the next step's warm starts
+            kappa_v_id_[order_[std::size_t(s)]] = kappa_v_[s];
+        }
+        reduce_maxima();
     }
 
     // The sorted fluid of this step, as foam.hpp's advection reads it.
@@ -515,6 +747,8 @@ private:
     }
 
     std::vector<Maxima> thread_max_ = std::vector<Maxima>(std::size_t(omp_get_max_threads()));
+    std::vector<ErrorSum> thread_error_ = std::vector<ErrorSum>(std::size_t(omp_get_max_threads()));
+    PressureSolveStats stats_;
     bool adaptive_;
     bool foam_;     // the scene has foam: its pass after each step
     bool normals_;  // a normal pass: surface tension or foam
@@ -532,6 +766,11 @@ private:
     Column sx_, sy_, sz_, svx_, svy_, svz_, rho_, inv_rho_, prs_;  // cell order, this step
     Column snx_, sny_, snz_;                                    // surface normals (cell order), if any
     Column unx_, uny_, unz_;                                    // foam: outward unit normals (cell order)
+    // DFSPH (empty without it; cell order): alpha, gs, the source pass's k, the density and
+    // divergence solves' pressures kappa, kappa_v (p / rho^2; *_id_: the same in id order, carried to
+    // the next step's warm starts), the velocity v* the density solve works on, and XSPH's
+    // correction for the drift
+    Column alpha_, gsx_, gsy_, gsz_, k_, kappa_, kappa_v_, kappa_id_, kappa_v_id_, wvx_, wvy_, wvz_, wux_, wuy_, wuz_;
     std::vector<std::uint32_t> order_;                          // cell-order slot -> particle id
     std::vector<unsigned> keys_, fill_;
     std::vector<unsigned> cell_start_;

@@ -11,7 +11,7 @@ Cases and their error measure: "martin_moyce", the surge front's largest error a
 time shift over T <= 3, in column widths a; "hydrostatic", the bottom layer's pressure error,
 relative to rho g H. Knobs: resolution, precision, time step (adaptive CFL factor, fixed steps),
 stiffness (gas constant, or Tait's equation of state with c0 from a target density error), walls (the seed's, analytic, or boundary particles on them), pressure
-force (the seed's, or Monaghan's full gradient). `--quick` is a
+force (the seed's, or Monaghan's full gradient), pressure solver (DFSPH, by its tolerance). `--quick` is a
 small sweep for a 2-core machine (minutes); the full one is for the GPU machine.
 
     python -m sphcore.accuracy [--quick] [--backend auto|cpu|cuda] [--out accuracy] [--target 0.05] [--repeats 3]
@@ -68,6 +68,12 @@ def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
     for walls in ("seed", "analytic"):
         runs.append(("martin_moyce", "pressure force", f"{mm_base} across, monaghan, {walls} walls",
                      {"particles_per_width": mm_base, "pressure_force": "monaghan", "wall_boundary": walls}))
+    # DFSPH: no speed of sound in its CFL limit, so its steps may be much longer (time_step is the largest)
+    dfsph_tolerances = (1e-2, 1e-3) if quick else (1e-2, 1e-3, 1e-4)
+    for tol in dfsph_tolerances:
+        runs.append(("martin_moyce", "pressure solver", f"{mm_base} across, DFSPH, tolerance {tol:g}, analytic walls",
+                     {"particles_per_width": mm_base, "pressure_solver": "dfsph", "wall_boundary": "analytic",
+                      "time_step": 0.004, "dfsph": {"density_tolerance": tol, "divergence_tolerance": tol}}))
     hs_res = (10, 20) if quick else (10, 20, 30, 40)
     for n in hs_res:
         runs.append(("hydrostatic", "pressure force", f"{n} deep, monaghan, analytic walls",
@@ -77,6 +83,10 @@ def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
                      {"particles_per_depth": n, "pressure_force": "monaghan", "wall_boundary": "analytic",
                       "equation_of_state": "tait", "sound_speed": c0}))
         runs.append(("hydrostatic", "resolution", f"{n} deep", {"particles_per_depth": n}))
+        for tol in dfsph_tolerances:
+            runs.append(("hydrostatic", "pressure solver", f"{n} deep, DFSPH, tolerance {tol:g}, analytic walls",
+                         {"particles_per_depth": n, "pressure_solver": "dfsph", "wall_boundary": "analytic",
+                          "time_step": 0.004, "dfsph": {"density_tolerance": tol, "divergence_tolerance": tol}}))
         s = V.HYDROSTATIC_DEPTH / n
         runs.append(("hydrostatic", "walls", f"{n} deep, analytic walls", {"particles_per_depth": n, "wall_boundary": "analytic"}))
         runs.append(("hydrostatic", "walls", f"{n} deep, wall particles",

@@ -41,6 +41,24 @@ Schema (SI units). Top-level keys:
                                pressure gradient (the fluid moves as with gas constant k / 2, and a
                                resting tank's pressure grows as 2 rho g d); "monaghan": Monaghan 1992's
                                rho_i m (p_i / rho_i^2 + p_j / rho_j^2) grad W, the full gradient
+    pressure_solver            "wcsph" (default: the pressure from the equation of state above, weakly
+                               compressible) or "dfsph": Bender & Koschier's divergence-free SPH, which
+                               each step solves for the pressures that hold the density at
+                               rest_density (core dfsph.hpp). With it, gas_constant is unused, and
+                               equation_of_state = "tait" and pressure_force = "monaghan" are refused
+                               (its pressure force is its own symmetric form); it never pulls, as with
+                               clamp_negative_pressure; and the CFL limit has no speed of sound
+                               (cfl_factor h / v_max), so its steps can be far longer
+    [dfsph]                    DFSPH's settings (read only with pressure_solver = "dfsph"):
+        density_tolerance      the mean predicted density error, relative to rest_density, at which
+                               the density solve stops, in [0, 1) (default 0.001; 0: always
+                               max_iterations)
+        divergence_tolerance   the same for the divergence solve: the mean density gain over a step
+                               from the velocity's divergence, relative (default 0.001)
+        max_iterations         iterations each solve may take a step, an integer in [1, 10000]
+                               (default 100; the density solve takes at least 2, the divergence 1)
+        divergence_free        true (default): the divergence solve at each step's start; false: the
+                               density solve alone
     box_min, box_max           box corners [m]; box_max > box_min on every axis
     clamp_negative_pressure    true: no negative pressure (p = max(k (rho - rho0), 0)), against the
                                tensile instability; default false (the seed's model)
@@ -188,6 +206,7 @@ MAX_DEPTH_FILTER_ITERATIONS = 20
 MAX_DEPTH_FILTER_RADIUS = 20.0  # particle radii
 WALL_BOUNDARIES = ("seed", "analytic", "particles")
 PRESSURE_FORCES = ("seed", "monaghan")
+PRESSURE_SOLVERS = ("wcsph", "dfsph")
 EQUATIONS_OF_STATE = ("linear", "tait")
 
 
@@ -271,7 +290,17 @@ class WaterLook:
     tank_rim_fraction: float = 0.1
 
 
+@dataclass(frozen=True)
+class Dfsph:
+    """DFSPH's settings (the [dfsph] table; the module docstring says what each means)."""
+    density_tolerance: float = 1e-3
+    divergence_tolerance: float = 1e-3
+    max_iterations: int = 100
+    divergence_free: bool = True
+
+
 MAX_DIFFUSE = 2**28
+MAX_DFSPH_ITERATIONS = 10000
 
 
 @dataclass(frozen=True)
@@ -297,6 +326,8 @@ class Scene:
     wall_damping: float = -0.3
     wall_boundary: str = "seed"
     pressure_force: str = "seed"
+    pressure_solver: str = "wcsph"
+    dfsph: Dfsph = field(default_factory=Dfsph)
     box_min: tuple[float, float, float] = (0.0, 0.0, 0.0)
     box_max: tuple[float, float, float] = (1.0, 1.0, 1.0)
     clamp_negative_pressure: bool = False
@@ -342,14 +373,16 @@ class Scene:
         lines = []
         for f in dataclasses.fields(Scene):
             value = getattr(self, f.name)
-            if f.name in ("blocks", "camera", "light", "obstacles", "panels", "foam", "water_look"):
+            if f.name in ("blocks", "camera", "light", "obstacles", "panels", "foam", "water_look", "dfsph"):
                 continue
             if f.name == "environment" and value == "":
                 continue
             lines.append(f"{f.name} = {_toml_value(value)}")
-        for name in ("camera", "light", "foam", "water_look"):
+        for name in ("camera", "light", "foam", "water_look", "dfsph"):
             sub = getattr(self, name)
             if sub is None or (name == "water_look" and self.look != "water" and sub == WaterLook()):
+                continue
+            if name == "dfsph" and self.pressure_solver != "dfsph" and sub == Dfsph():
                 continue
             lines.append(f"\n[{name}]")
             lines += [f"{g.name} = {_toml_value(getattr(sub, g.name))}" for g in dataclasses.fields(sub)]
@@ -475,6 +508,8 @@ def _from_mapping(table: dict, where: str) -> Scene:
                 kwargs[key] = _sub(Foam, value, "foam")
             elif key == "water_look":
                 kwargs[key] = _sub(WaterLook, value, "water_look")
+            elif key == "dfsph":
+                kwargs[key] = _sub(Dfsph, value, "dfsph")
             else:
                 kwargs[key] = value
         kwargs["blocks"] = tuple(_block(b, i) for i, b in enumerate(blocks))
@@ -632,6 +667,16 @@ def _validate(s: Scene) -> None:
                          f"(the linear equation of state's is sqrt(gas_constant)), got {s.sound_speed!r}")
     if s.pressure_force not in PRESSURE_FORCES:
         raise SceneError(f"field 'pressure_force' must be one of {', '.join(PRESSURE_FORCES)}, got {s.pressure_force!r}")
+    if s.pressure_solver not in PRESSURE_SOLVERS:
+        raise SceneError(f"field 'pressure_solver' must be one of {', '.join(PRESSURE_SOLVERS)}, got {s.pressure_solver!r}")
+    if s.pressure_solver == "dfsph":
+        if s.equation_of_state != "linear":
+            raise SceneError(f"field 'equation_of_state' = {s.equation_of_state!r} is WCSPH's: with pressure_solver = "
+                             f"\"dfsph\" the pressure is solved for, from no equation of state")
+        if s.pressure_force != "seed":
+            raise SceneError(f"field 'pressure_force' = {s.pressure_force!r} is WCSPH's: with pressure_solver = "
+                             f"\"dfsph\" the pressure force is DFSPH's own symmetric form")
+    _set(s, "dfsph", _validate_dfsph(s.dfsph))
     _set(s, "wall_damping", _number(s.wall_damping, "wall_damping"))
     if not -1.0 <= s.wall_damping <= 0.0:
         raise SceneError(f"field 'wall_damping' must be in [-1, 0] (a factor on the wall-normal velocity), got {s.wall_damping!r}")
@@ -766,6 +811,22 @@ def _validate_foam(f: Foam) -> Foam:
     out["bubble_above"] = _integer(f.bubble_above, "foam.bubble_above", out["spray_below"], 10**6)
     out["capacity"] = _integer(f.capacity, "foam.capacity", 1, MAX_DIFFUSE)
     return Foam(**out)
+
+
+def _validate_dfsph(d: Dfsph) -> Dfsph:
+    """The [dfsph] table checked field by field (a new Dfsph: the scene's own may be shared)."""
+    if not isinstance(d, Dfsph):
+        raise SceneError(f"field 'dfsph' must be a table, got {d!r}")
+    out = {}
+    for name in ("density_tolerance", "divergence_tolerance"):
+        out[name] = _number(getattr(d, name), f"dfsph.{name}")
+        if not 0.0 <= out[name] < 1.0:
+            raise SceneError(f"field 'dfsph.{name}' must be in [0, 1) (a mean relative density error), "
+                             f"got {getattr(d, name)!r}")
+    out["max_iterations"] = _integer(d.max_iterations, "dfsph.max_iterations", 1, MAX_DFSPH_ITERATIONS)
+    if not isinstance(d.divergence_free, bool):
+        raise SceneError(f"field 'dfsph.divergence_free' must be true or false, got {d.divergence_free!r}")
+    return Dfsph(divergence_free=d.divergence_free, **out)
 
 
 def _validate_water_look(w: WaterLook) -> WaterLook:

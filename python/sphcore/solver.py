@@ -49,6 +49,9 @@ def _config(scene: Scene) -> "_core.SceneConfig":
     spacing = scene.obstacle_spacing or 0.5 * scene.smoothing_radius
     solids = scene.obstacles
     c.analytic_walls = scene.wall_boundary == "analytic"
+    c.dfsph = scene.pressure_solver == "dfsph"
+    for name in ("density_tolerance", "divergence_tolerance", "max_iterations", "divergence_free"):
+        setattr(c, "dfsph_" + name, getattr(scene.dfsph, name))
     if scene.pressure_force == "monaghan":  # a form, not an effect, but compiled in by the same mask
         c.effects |= _core.EFFECT_BITS["monaghan_pressure"]
     if scene.wall_boundary == "particles":  # the box's faces, sampled as an obstacle's are (the core's boundary terms)
@@ -298,6 +301,13 @@ class Solver:
                 "neighbours": u[:, 3].astype(np.int64)}
 
     @property
+    def pressure_solve_stats(self) -> dict:
+        """DFSPH's work (pressure_solver = "dfsph"): the last step's density and divergence solves'
+        iterations and mean relative errors, and their iterations summed over all steps; all 0
+        with WCSPH."""
+        return dict(self._core.pressure_solve_stats)
+
+    @property
     def time(self) -> float:
         return self._core.time
 
@@ -390,6 +400,7 @@ class Solver:
             "momentum": (m * v.sum(axis=0)).tolist(),
             "finite": bool(np.isfinite(x).all() and np.isfinite(v).all() and np.isfinite(rho).all()),
             **self._foam_stats(),
+            **({"pressure_solve": self.pressure_solve_stats} if self.scene.pressure_solver == "dfsph" else {}),
         }
 
     def _foam_stats(self) -> dict:

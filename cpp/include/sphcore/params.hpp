@@ -66,6 +66,12 @@ struct SceneConfig {
     double viscous_factor = 0.125;         // dt <= viscous_factor h^2 rho0 / mu
     double force_factor = 0.25;            // dt <= force_factor sqrt(h / a_max)
     std::int64_t check_every = 100;         // CUDA: steps between checks for non-finite state
+    // The pressure solver (dfsph.hpp): the seed's equation of state (WCSPH), or DFSPH's solves
+    bool dfsph = false;
+    double dfsph_density_tolerance = 1e-3;     // mean predicted density error / rho0
+    double dfsph_divergence_tolerance = 1e-3;  // mean density change over one step / rho0
+    int dfsph_max_iterations = 100;            // per solve and step
+    bool dfsph_divergence_free = true;         // the divergence solve at each step's start
 };
 
 // The cell edge is h enlarged by 1/1024: the cell of x is computed as (x - origin) / cell with
@@ -142,6 +148,13 @@ struct SimParams {
     // c (1 + 1.2 alpha): the linear EOS's speed of sound c = sqrt(k), raised by artificial
     // viscosity alpha to the signal speed of Monaghan 1992, eq. 4.12
     Real cfl_sound_speed;
+    // DFSPH (dfsph.hpp): on; the smallest factor denominator taken as a neighbourhood (below it
+    // alpha = 0); tolerances; iterations per solve
+    bool dfsph;
+    Real dfsph_min_denominator;
+    Real dfsph_density_tolerance, dfsph_divergence_tolerance;
+    int dfsph_max_iterations;
+    bool dfsph_divergence_free;
     // grid
     Vec3<Real> grid_origin;
     Real inv_cell, inv_column;  // 1 / cell edge, kSubCells / cell edge
@@ -197,7 +210,17 @@ SimParams<Real> make_params(const SceneConfig& s) {
         p.obstacles[k].b = {Real(o.b[0]), Real(o.b[1]), Real(o.b[2])};
     }
     p.boundary_viscosity = Real(s.viscosity / s.rest_density);
-    p.cfl_sound_speed = Real(c * (1.0 + 1.2 * s.artificial_viscosity));
+    // DFSPH has no equation of state, so no sound speed: the CFL limit keeps only the flow speed and
+    // artificial viscosity's share of the signal speed
+    p.cfl_sound_speed = Real(c * ((s.dfsph ? 0.0 : 1.0) + 1.2 * s.artificial_viscosity));
+    p.dfsph = s.dfsph;
+    // 1e-6 (m G)^2, G = 6 K (0.8 h^2)^2 h / sqrt(5) the largest |grad W_poly6| (at r = h / sqrt(5))
+    const double h = s.smoothing_radius, grad_max = -double(p.kernel.poly6_grad) * 0.64 * h * h * h * h * h / std::sqrt(5.0);
+    p.dfsph_min_denominator = Real(1e-6 * (s.particle_mass * grad_max) * (s.particle_mass * grad_max));
+    p.dfsph_density_tolerance = Real(s.dfsph_density_tolerance);
+    p.dfsph_divergence_tolerance = Real(s.dfsph_divergence_tolerance);
+    p.dfsph_max_iterations = s.dfsph_max_iterations;
+    p.dfsph_divergence_free = s.dfsph_divergence_free;
     p.cfl_factor = Real(s.cfl_factor);
     p.viscous_factor = Real(s.viscous_factor);
     p.force_factor = Real(s.force_factor);

@@ -34,6 +34,14 @@ public:
     const char* quantity;
 };
 
+// The pressure solve's work (DFSPH, dfsph.hpp): the last step's iterations and mean errors, and
+// the iterations summed over the steps since the solver was made. All zero with WCSPH.
+struct PressureSolveStats {
+    int density_iterations = 0, divergence_iterations = 0;
+    double density_error = 0.0, divergence_error = 0.0;
+    std::int64_t density_iterations_total = 0, divergence_iterations_total = 0;
+};
+
 inline int field_components(Field f) { return (f == Field::Positions || f == Field::Velocities) ? 3 : 1; }
 
 class Solver {
@@ -62,6 +70,8 @@ public:
     virtual int last_limiter() const = 0;
     // Memory the backend holds, by purpose ("state", "sort", "grid"), in bytes.
     virtual std::vector<std::pair<std::string, std::size_t>> memory() const = 0;
+
+    virtual PressureSolveStats pressure_solve_stats() const = 0;
 
     // Foam (foam.hpp), in a scene with it; without, there are no diffuse particles and the setters throw.
     // The diffuse particles, kDiffuseValues values each of the solver's precision: x, y, z, lifetime,

@@ -81,8 +81,11 @@ SPH_HD inline Real density_of(Real w_sum, Vec3<Real> x, const SimParams<Real>& p
 // With clamp_negative_pressure, no negative (tensile) pressure: particles below rest density then
 // feel no pull, which suppresses the tensile instability's clumping at free surfaces at the price
 // of surface cohesion. (A per-particle choice, not a pair term: it costs the inner loops nothing.)
+// With DFSPH (dfsph.hpp) there is no equation of state: the force pass runs without pressure, and
+// the pressure is what the density solve finds.
 template <class Real>
 SPH_HD inline Real pressure_of(Real rho, const SimParams<Real>& p) {
+    if (p.dfsph) return Real(0);
     Real pressure;
     if (p.tait_b > Real(0)) {
         const Real q = rho / p.rest_density, q2 = q * q, q4 = q2 * q2;
@@ -153,12 +156,10 @@ SPH_HD inline void wall_axis(Real& x, Real& v, Real lo, Real hi, Real damping) {
     if (x > hi) { x = hi; v *= damping; }
 }
 
-// Symplectic Euler step of dt followed by the walls and the obstacles (effects.hpp); the position
-// moves with v + u (u: XSPH's correction, 0 without it).
+// The position's half of a step: x moves with v + u (u: XSPH's correction, 0 without it) for dt,
+// then the obstacles (effects.hpp) and the walls act. (DFSPH's steps end with this alone.)
 template <unsigned Effects, class Real>
-SPH_HD inline void integrate(Vec3<Real>& x, Vec3<Real>& v, Vec3<Real> a, Vec3<Real> u, Real dt,
-                             const SimParams<Real>& p) {
-    v = {sph_fma(dt, a.x, v.x), sph_fma(dt, a.y, v.y), sph_fma(dt, a.z, v.z)};
+SPH_HD inline void drift(Vec3<Real>& x, Vec3<Real>& v, Vec3<Real> u, Real dt, const SimParams<Real>& p) {
     x = {sph_fma(dt, v.x + u.x, x.x), sph_fma(dt, v.y + u.y, x.y), sph_fma(dt, v.z + u.z, x.z)};
     // obstacles first: the walls have the last word (obstacles keep h from walls they do not stand on)
     if constexpr (has(Effects, kObstacles))
@@ -168,6 +169,14 @@ SPH_HD inline void integrate(Vec3<Real>& x, Vec3<Real>& v, Vec3<Real> a, Vec3<Re
         wall_axis(x.y, v.y, p.box_min.y, p.box_max.y, p.wall_damping);
         wall_axis(x.z, v.z, p.box_min.z, p.box_max.z, p.wall_damping);
     }
+}
+
+// Symplectic Euler step of dt: the velocity first, then the drift with it.
+template <unsigned Effects, class Real>
+SPH_HD inline void integrate(Vec3<Real>& x, Vec3<Real>& v, Vec3<Real> a, Vec3<Real> u, Real dt,
+                             const SimParams<Real>& p) {
+    v = {sph_fma(dt, a.x, v.x), sph_fma(dt, a.y, v.y), sph_fma(dt, a.z, v.z)};
+    drift<Effects>(x, v, u, dt, p);
 }
 
 // Time-step limits (Monaghan 1992, J. Comput. Phys. 110; Monaghan 2005, Rep. Prog. Phys. 68,

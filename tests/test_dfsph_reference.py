@@ -1,0 +1,204 @@
+"""Self-checks of the float64 DFSPH reference (sph_reference.dfsph_step and its pieces), which the
+core's DFSPH is tested against: they need no compiled core. Small lattices (<= 216 particles) of
+the seed's h = 2 cm, with m = rho0 (h / 2)^3 (rest spacing h / 2)."""
+
+import dataclasses
+import math
+import types
+
+import numpy as np
+import pytest
+
+import sphcore
+import sph_reference as ref
+
+H = 0.02
+RHO0 = 1000.0
+MASS = RHO0 * (0.5 * H) ** 3
+
+
+def lattice(n, spacing, origin):
+    return np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3) * spacing + origin
+
+
+def params(**changes):
+    """No effects, no walls, a 1 ms step; DFSPH's defaults."""
+    P = ref.Params(rest_density=RHO0, gas_constant=0.0, viscosity=0.0, particle_mass=MASS, smoothing_radius=H,
+                   time_step=0.001, gravity=(0.0, 0.0, 0.0), walls=False, wall_damping=-0.3,
+                   box_min=(0.0, 0.0, 0.0), box_max=(1.0, 1.0, 1.0))
+    return dataclasses.replace(P, **changes)
+
+
+def mean_positive_divergence(f, vel, P):
+    """The divergence solve's error measure, mean_i(max(div_i, 0)) dt / rho0, computed here."""
+    return float(np.maximum(ref.dfsph_source(f, vel), 0.0).mean()) * P.time_step / P.rest_density
+
+
+def test_params_of_a_scene_take_dfsph_from_its_sub_table():
+    scene = sphcore.load_scene("seed_cube").replace(wall_boundary="analytic")
+    P = ref.Params.of(scene)  # a scene without a dfsph table: the defaults
+    assert P.wall_boundary == "analytic" and P.rest_density == scene.rest_density
+    assert (P.dfsph_density_tolerance, P.dfsph_divergence_tolerance, P.dfsph_max_iterations,
+            P.dfsph_divergence_free) == (1e-3, 1e-3, 100, True)
+
+    class WithDfsph:  # the scene, with a dfsph sub-table
+        def __init__(self, scene, dfsph):
+            self._scene, self.dfsph = scene, dfsph
+
+        def __getattr__(self, name):
+            return getattr(self._scene, name)
+
+    table = dict(density_tolerance=1e-4, divergence_tolerance=2e-3, max_iterations=7, divergence_free=False)
+    for dfsph in (types.SimpleNamespace(**table), table):
+        P = ref.Params.of(WithDfsph(scene, dfsph))
+        assert (P.dfsph_density_tolerance, P.dfsph_divergence_tolerance, P.dfsph_max_iterations,
+                P.dfsph_divergence_free) == (1e-4, 2e-3, 7, False)
+        assert P.time_step == scene.time_step and P.wall_boundary == "analytic"
+
+
+def test_analytic_wall_is_rest_density_fluid_filling_the_half_space():
+    # rho0 phi(d) against the poly6 sum of rest-density fluid filling x < 0, beyond the lower x face, on
+    # a fine grid: h / 10 along the face (the kernel is smooth there), h / 100 across it (the midpoint
+    # rule's error, from the cut at x = 0, goes as the square of that spacing)
+    sx, s = H / 100, H / 10
+    gx = -sx / 2 - sx * np.arange(100)
+    gy = s * np.arange(-10, 11)
+    fill = np.stack(np.meshgrid(gx, gy, gy, indexing="ij"), -1).reshape(-1, 3)
+    P = params(walls=True, wall_boundary="analytic", box_min=(0.0, -1.0, -1.0), box_max=(1.0, 1.0, 1.0))
+    for d in (0.0, 0.3 * H, 0.7 * H, 0.999 * H):
+        rho_w, grad_w = ref.analytic_walls(np.array([[d, 0.0, 0.0]]), P)
+        r = fill - np.array([d, 0.0, 0.0])
+        want = RHO0 * sx * s * s * ref._poly6(np.einsum("ij,ij->i", r, r), H).sum()
+        assert abs(rho_w[0] - want) < 1e-4 * RHO0, d
+        assert grad_w[0, 0] <= 0.0 and grad_w[0, 1] == grad_w[0, 2] == 0.0  # the fill thins away from it
+    rho_w, _ = ref.analytic_walls(np.array([[0.0, 0.0, 0.0], [H, 0.0, 0.0], [-0.5 * H, 0.0, 0.0]]), P)
+    np.testing.assert_allclose(rho_w, [0.5 * RHO0, 0.0, 0.5 * RHO0], rtol=1e-14, atol=1e-12)  # phi(0) = 1/2
+
+
+def test_gradient_and_diagonal_against_finite_differences():
+    # a jittered block in a corner of a box with analytic walls (particles between 0.3 h and 2.3 h from
+    # three faces), under a sheet of boundary particles, and one particle alone (alpha = 0)
+    rng = np.random.default_rng(3)
+    x = lattice(5, 0.5 * H, 0.3 * H) + rng.uniform(-0.1 * H, 0.1 * H, (125, 3))
+    x = np.vstack([x, [[0.2, 0.2, 0.2]]])
+    sheet = lattice(6, 0.4 * H, 0.0)
+    sheet = sheet[sheet[:, 1] == 0.0] + np.array([0.0, 2.7 * H, 0.0])
+    P = params(walls=True, wall_boundary="analytic", box_max=(0.3, 0.3, 0.3)).with_boundary(sheet)
+    f = ref.dfsph_factors(x, P)
+
+    def rho(y):
+        return ref.densities(y, P) + ref.analytic_walls(y, P)[0]
+
+    np.testing.assert_array_equal(f.rho, rho(x))
+    # jac[i, j] = d rho_i / d x_j by central differences (rho is a polynomial of degree 6 in x)
+    eps = 1e-5 * H
+    jac = np.zeros((len(x), len(x), 3))
+    for j in range(len(x)):
+        for k in range(3):
+            up, down = x.copy(), x.copy()
+            up[j, k] += eps
+            down[j, k] -= eps
+            jac[:, j, k] = (rho(up) - rho(down)) / (2 * eps)
+    g_fd = jac[np.arange(len(x)), np.arange(len(x))]
+    scale = np.abs(g_fd).max()
+    np.testing.assert_allclose(f.g, g_fd, rtol=1e-6, atol=1e-6 * scale)
+    # the walls and the sheet are a real part of it
+    no_static = f.g - f.gs
+    assert np.abs(f.gs).max() > 0.3 * scale and np.abs(f.g - g_fd).max() < 1e-6 * np.abs(no_static - g_fd).max()
+    # D_i = sum_j |d rho_i / d x_j|^2 over the fluid; alpha_i = 1 / D_i
+    D_fd = np.einsum("ijk,ijk->i", jac, jac)
+    np.testing.assert_allclose(f.D, D_fd, rtol=1e-6, atol=1e-6 * D_fd.max())
+    np.testing.assert_allclose(f.alpha[:-1], 1.0 / f.D[:-1], rtol=1e-14)
+    assert f.D[-1] == 0.0 and f.alpha[-1] == 0.0
+
+
+def test_pressure_solves_conserve_momentum():
+    # no walls, no gravity, no viscosity: apply() exchanges m (k_i + k_j) grad W_ij between pairs only
+    rng = np.random.default_rng(5)
+    x = lattice(6, 0.45 * H, 0.0) + rng.uniform(-0.05 * H, 0.05 * H, (216, 3))
+    v = rng.normal(0.0, 0.3, x.shape) + np.array([0.2, -0.1, 0.05])
+    P = params(dfsph_density_tolerance=1e-6, dfsph_divergence_tolerance=1e-6)
+    _, v_new, rho, p, stats = ref.dfsph_step(x, v, P)
+    assert stats["divergence_iterations"] > 1 and stats["density_iterations"] >= 2
+    assert rho.max() > 1.2 * RHO0 and p.max() > 0.0 and p.min() >= 0.0
+    exchanged = MASS * np.abs(v_new - v).sum()
+    assert exchanged > 0.1 * MASS * np.abs(v).sum()  # the solves did change the velocities
+    drift = np.abs(MASS * (v_new.sum(axis=0) - v.sum(axis=0))).max()
+    assert drift < 1e-12 * exchanged
+
+
+@pytest.fixture(params=["free block, 0.4 h", "walled box, 0.45 h"])
+def compressed(request):
+    """A compressed block at rest: alone in space (6^3 at 0.4 h), or filling a box with analytic walls
+    (6^3 at 0.45 h, 0.225 h from the faces, so that every particle is above rest density)."""
+    if request.param.startswith("free"):
+        return lattice(6, 0.4 * H, 0.0), params()
+    L = 6 * 0.45 * H
+    return (lattice(6, 0.45 * H, 0.225 * H),
+            params(walls=True, wall_boundary="analytic", box_max=(L, L, L)))
+
+
+def test_density_solve_converges_on_a_compressed_block(compressed):
+    x, P = compressed
+    v = np.zeros_like(x)
+    f = ref.dfsph_factors(x, P)
+    assert np.mean(f.rho) > 1.3 * RHO0
+    _, v_new, rho, p, stats = ref.dfsph_step(x, v, P)
+    assert stats["density_error"] <= P.dfsph_density_tolerance
+    assert 2 <= stats["density_iterations"] < P.dfsph_max_iterations
+    assert stats["divergence_iterations"] == 1 and stats["divergence_error"] == 0.0  # at rest: nothing to do
+    # at rest without effects v* = v: the error is the predicted density error of the solve's
+    # velocities (before the walls, which the solve's outward push makes particles hit here)
+    v_solved, kappa, iterations, error = ref.dfsph_density_solve(f, v, P, np.zeros(len(x)))
+    assert (iterations, error) == (stats["density_iterations"], stats["density_error"])
+    predicted = np.maximum(f.rho + P.time_step * ref.dfsph_source(f, v_solved) - RHO0, 0.0).mean() / RHO0
+    assert predicted == error
+    np.testing.assert_array_equal(p, rho**2 * kappa)
+    assert p.max() > 0.0 and p.min() >= 0.0
+    # with the tolerance 0, more iterations never leave a larger error (they stop early only at 0)
+    errors = []
+    for n in (2, 4, 8):
+        *_, st = ref.dfsph_step(x, v, dataclasses.replace(P, dfsph_density_tolerance=0.0, dfsph_max_iterations=n))
+        assert st["density_iterations"] == n or st["density_error"] == 0.0
+        errors.append(st["density_error"])
+    assert errors[1] <= errors[0] + 1e-12 and errors[2] <= errors[1] + 1e-12, errors
+
+
+def test_divergence_solve_reduces_the_positive_divergence():
+    # a block flowing together (v = -c (x - centre), plus noise): compressing everywhere
+    rng = np.random.default_rng(7)
+    x = lattice(6, 0.5 * H, 0.0) + rng.uniform(-0.05 * H, 0.05 * H, (216, 3))
+    v = -2.0 * (x - x.mean(axis=0)) + rng.normal(0.0, 0.02, x.shape)
+    P = params(dfsph_divergence_tolerance=0.0, dfsph_max_iterations=1)
+    f = ref.dfsph_factors(x, P)
+    before = mean_positive_divergence(f, v, P)
+    assert before > 1e-3
+    v1, iterations, error, _ = ref.dfsph_divergence_solve(f, v, P)
+    assert iterations == 1 and error == mean_positive_divergence(f, v1, P)
+    assert error < 0.5 * before, (before, error)
+    *_, stats = ref.dfsph_step(x, v, P)
+    assert stats["divergence_iterations"] == 1 and stats["divergence_error"] == error
+    # and off, it does nothing
+    *_, stats = ref.dfsph_step(x, v, dataclasses.replace(P, dfsph_divergence_free=False))
+    assert stats["divergence_iterations"] == 0 and stats["divergence_error"] == 0.0
+
+
+def test_without_solves_the_step_is_steps_without_pressure():
+    # no iterations and no divergence solve: dfsph_step() is step() with p = 0 (gas_constant 0), to
+    # the last bit: viscosity (with the boundary's), surface tension, gravity, XSPH, obstacles, walls
+    rng = np.random.default_rng(11)
+    x = lattice(5, 0.5 * H, 0.002) + rng.uniform(-0.1 * H, 0.1 * H, (125, 3))
+    v = rng.normal(0.0, 0.5, x.shape)
+    sheet = lattice(6, 0.4 * H, 0.0)
+    sheet = sheet[sheet[:, 1] == 0.0] + np.array([0.0, 0.055, 0.0])
+    box = (np.array([0.0, 0.055, 0.0]), np.array([0.05, 0.07, 0.05]))
+    P = params(viscosity=3.5, surface_tension=0.3, xsph=0.2, gravity=(0.0, -9.81, 0.0), walls=True,
+               box_max=(0.05, 0.06, 0.05), time_step=0.005, dfsph_divergence_free=False,
+               dfsph_max_iterations=0).with_boundary(sheet, [box])
+    x_ref, v_ref, rho_ref, _, hits = ref.step(x, v, P)
+    x_new, v_new, rho, p, stats = ref.dfsph_step(x, v, P)
+    assert hits > 0 and stats["wall_hits"] == hits and stats["density_iterations"] == 0
+    np.testing.assert_array_equal(rho, rho_ref)
+    np.testing.assert_array_equal(x_new, x_ref)
+    np.testing.assert_array_equal(v_new, v_ref)
+    assert not p.any()
