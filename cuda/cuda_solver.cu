@@ -486,6 +486,8 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
 // solve is a source kernel, then a conditional while node of the step's graph whose body is an
 // apply kernel and a source kernel: each source kernel's last block decides (dfsph_done) whether
 // the body runs again, so the iterations take no host round trip and no launches beyond their own.
+// A step past advance()'s end (step_dt = 0) must change nothing: there every DFSPH kernel but the
+// drift (which then moves nothing) leaves all as it was, and each solve stops at once.
 
 // One solve's state on the device: the source pass's error sum and finished blocks (reset by its
 // last block), and the iterations applied this step and since the solver was made.
@@ -501,9 +503,10 @@ struct DfsphSolveState {
 template <class Real, unsigned Threads, bool Boundary>
 __global__ void dfsph_factor_kernel(const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start,
                                     const Real4<Real>* __restrict__ bx, const unsigned* __restrict__ boundary_start,
-                                    Real4<Real>* __restrict__ sg, DfsphSolveState* __restrict__ solves, unsigned n,
-                                    SimParams<Real> p) {
+                                    Real4<Real>* __restrict__ sg, DfsphSolveState* __restrict__ solves,
+                                    const DeviceClock<Real>* __restrict__ clock, unsigned n, SimParams<Real> p) {
     const ParticleThreads<Threads> t;
+    if (clock->step_dt == Real(0)) return;
     if (t.particle == 0 && t.lane == 0) solves[0].iterations = solves[1].iterations = 0;
     if (t.particle >= n) return;
     constexpr unsigned P = ParticleThreads<Threads>::kPartials;
@@ -544,8 +547,9 @@ __global__ void dfsph_source_kernel(const Real4<Real>* __restrict__ sx, const Re
                                     unsigned n, SimParams<Real> p) {
     const ParticleThreads<Threads> t;
     constexpr unsigned P = ParticleThreads<Threads>::kPartials;
+    const Real dt = clock->step_dt;
     unsigned long long error = 0;
-    if (t.particle < n) {
+    if (t.particle < n && dt > Real(0)) {
         const unsigned i = t.particle;
         const Real4<Real> xi = sx[i], vi = vel[i];
         Real div[P] = {};
@@ -559,7 +563,6 @@ __global__ void dfsph_source_kernel(const Real4<Real>* __restrict__ sx, const Re
         const Real d = t.fold(div);
         if (t.lane == 0) {
             const Real4<Real> g = sg[i];
-            const Real dt = clock->step_dt;
             const Real excess = dfsph_excess(solve, d, Vec3<Real>{vi.x, vi.y, vi.z}, Vec3<Real>{g.x, g.y, g.z}, rho[i], dt, p);
             if (warm) {
                 kappa[i] = dfsph_warm_kappa(excess, kappa[i]);
@@ -587,8 +590,8 @@ __global__ void dfsph_source_kernel(const Real4<Real>* __restrict__ sx, const Re
     if (!last_block || threadIdx.x != 0) return;
     __threadfence();
     const unsigned long long sum = atomicAdd(&state->error_sum, 0ull);  // every block's share is in
-    const bool done = dfsph_done(solve, state->iterations, sum, n, p);
-    state->last_error = sum;
+    const bool done = dt == Real(0) || dfsph_done(solve, state->iterations, sum, n, p);
+    if (dt > Real(0)) state->last_error = sum;
     state->error_sum = 0;
     state->blocks_done = 0;
     if (!done) {
@@ -605,7 +608,7 @@ __global__ void dfsph_apply_kernel(const Real4<Real>* __restrict__ sx, Real4<Rea
                                    const Real* __restrict__ k, Real* __restrict__ kappa,
                                    const DeviceClock<Real>* __restrict__ clock, unsigned n, SimParams<Real> p) {
     const ParticleThreads<Threads> t;
-    if (t.particle >= n) return;
+    if (t.particle >= n || clock->step_dt == Real(0)) return;
     constexpr unsigned P = ParticleThreads<Threads>::kPartials;
     const unsigned i = t.particle;
     const Real4<Real> xi = sx[i];
@@ -646,7 +649,9 @@ __global__ void dfsph_drift_kernel(const Real4<Real>* __restrict__ sx, const Rea
         prs[s] = pressure;
         const Real4<Real> xs = sx[s], v0 = sv[s], w = sw[s], u = su[s];
         Vec3<Real> xn{xs.x, xs.y, xs.z}, vn{w.x, w.y, w.z};
-        const Vec3<Real> a{(w.x - v0.x) / dt, (w.y - v0.y) / dt, (w.z - v0.z) / dt};
+        // the step's acceleration as the CPU's (same rounding); dt = 0: nothing moved, none is used
+        const Vec3<Real> a = dt > Real(0) ? Vec3<Real>{(w.x - v0.x) / dt, (w.y - v0.y) / dt, (w.z - v0.z) / dt}
+                                          : Vec3<Real>{0, 0, 0};
         drift<Effects>(xn, vn, Vec3<Real>{u.x, u.y, u.z}, dt, p);
         finish_particle(s, xn, vn, pressure, sorted_ids, x, v, next_keys, clock, first_bad, p);
         kappa_id[sorted_ids[s]] = kappa[s];  // the next step's warm starts
@@ -1131,7 +1136,8 @@ private:
         }
         const unsigned n = unsigned(n_);
         launch_after_previous(dfsph_factor_kernel<Real, Threads, kBoundary>, blocks_for(std::size_t(n) * Threads),
-                              sx_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(), sg_.get(), solves_.get(), n, p_);
+                              sx_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(), sg_.get(), solves_.get(),
+                              clock_.get(), n, p_);
         if (p_.dfsph_divergence_free) enqueue_dfsph_solve<Threads>(DfsphSolve::Divergence, sv_.get(), kappa_v_.get());
         enqueue_forces<Threads>();  // v* into sw_, u into su_
         enqueue_dfsph_solve<Threads>(DfsphSolve::Density, sw_.get(), kappa_.get());
