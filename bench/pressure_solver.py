@@ -28,7 +28,7 @@ import sphcore  # noqa: E402
 VARIANTS = [("WCSPH, k = 200", {"pressure_solver": "wcsph"})] + [
     (f"DFSPH, tolerance {tol:g}", {"pressure_solver": "dfsph", "dfsph": {"density_tolerance": tol,
                                                                           "divergence_tolerance": tol}})
-    for tol in (1e-2, 1e-3, 1e-4)]
+    for tol in (1e-3, 1e-4)]  # 0.01 threw particles at up to 37 m/s in the square column (bench/NOTES.md)
 
 
 def measure(backend: str, n: int, duration: float) -> list[list]:

@@ -27,9 +27,10 @@ directly from the equations with dense O(N^2) NumPy arrays (no grid, no shared c
 
 DFSPH (Bender & Koschier 2015, 2017, "Divergence-free SPH"), dfsph_step(): no equation of state; the
 pressures are what two implicit (Jacobi) solves find, one making the velocity field divergence-free,
-one making the predicted density rho0. It uses the gradient of the poly6 kernel, consistent with the
-poly6 density (K = 315 / (64 pi h^9)):
-    grad W_ij = grad_i W_poly6(x_i - x_j, h) = -6 K (h^2 - r_ij^2)^2 (x_i - x_j)   (r_ij < h; 0 for j = i)
+one making the predicted density rho0. Its pair terms use the spiky kernel's gradient (as the seed's
+pressure force; K = 315 / (64 pi h^9) below is poly6's, for the walls):
+    grad W_ij = grad_i W_spiky(x_i - x_j, h) = -45 / (pi h^6) (h - r_ij)^2 (x_i - x_j) / r_ij
+                (r_ij < h; 0 for j = i and coincident points, r_ij < 1e-6 h)
     analytic walls (walls and wall_boundary = "analytic"): each box face with dist < h (dist = x_i,a -
     box_min_a with inward normal n = +e_a, or box_max_a - x_i,a with n = -e_a; d = max(dist, 0),
     u = d / h) stands for fluid at rest density filling the half-space beyond it:
@@ -38,9 +39,9 @@ poly6 density (K = 315 / (64 pi h^9)):
       grad_i (rho0 phi(d)) = -rho0 push(d) n,  push(d) = -dphi/dd = (315 / (256 h)) (1 - u^2)^4
     rho_i   = sum_j m W_poly6(r_ij) + sum_b Psi_b W_poly6(r_ib) + the faces' rho0 phi(d)
     gs_i    = sum_b Psi_b grad W_ib - sum_faces rho0 push(d) n     (the static part of grad_i rho_i)
-    g_i     = sum_j m grad W_ij + gs_i                             (= grad_i rho_i)
-    D_i     = |g_i|^2 + sum_j |m grad W_ij|^2                      (fluid j: = sum_j |d rho_i / d x_j|^2)
-    alpha_i = 1 / D_i, or 0 where D_i <= 1e-6 (m Gmax)^2, Gmax = 6 K (0.8 h^2)^2 h / sqrt(5) = max |grad W|
+    g_i     = sum_j m grad W_ij + gs_i          (grad_i rho_i, but for the fluid's kernel being spiky's)
+    D_i     = |g_i|^2 + sum_j |m grad W_ij|^2
+    alpha_i = 1 / D_i, or 0 where D_i <= 1e-6 (m Gmax)^2, Gmax = 45 / (pi h^4) = max |grad W|
     source(v):   div_i = sum_j m (v_i - v_j) . grad W_ij + v_i . gs_i           (= D rho_i / Dt)
     apply(v, k): v_i -= dt (sum_j m (k_i + k_j) grad W_ij + k_i gs_i)           (all i at once)
       (Monaghan's symmetric pressure acceleration with p_i = rho_i^2 k_i; k_i alone changes div_i by
@@ -267,10 +268,13 @@ def analytic_walls(x: np.ndarray, P: Params):
     return rho_w, grad_w
 
 
-def _grad_poly6(d: np.ndarray, h: float) -> np.ndarray:
-    """grad W_poly6 at the separations d (..., 3): -6 K (h^2 - r^2)^2 d for r < h, else 0."""
+def _grad_spiky(d: np.ndarray, h: float) -> np.ndarray:
+    """grad W_spiky at the separations d (..., 3): -45 / (pi h^6) (h - r)^2 d / r for (1e-6 h)^2 <= r^2 < h^2,
+    else 0 (coincident points: no direction)."""
     r2 = np.einsum("...k,...k->...", d, d)
-    coef = np.where(r2 < h * h, -6.0 * 315.0 / (64.0 * math.pi * h**9) * (h * h - r2) ** 2, 0.0)
+    apart = (r2 < h * h) & (r2 >= (1e-6 * h) ** 2)
+    r = np.sqrt(np.where(apart, r2, 1.0))
+    coef = np.where(apart, -45.0 / (math.pi * h**6) * (h - r) ** 2 / r, 0.0)
     return coef[..., None] * d
 
 
@@ -289,15 +293,15 @@ def dfsph_factors(x: np.ndarray, P: Params) -> DFSPHFactors:
     h, m = P.smoothing_radius, P.particle_mass
     rho_w, gs = analytic_walls(x, P)
     rho = densities(x, P) + rho_w
-    mgrad = m * _grad_poly6(x[:, None, :] - x[None, :, :], h)
+    mgrad = m * _grad_spiky(x[:, None, :] - x[None, :, :], h)
     if P.boundary is not None and len(P.boundary):
-        grad_b = _grad_poly6(x[:, None, :] - P.boundary[None, :, :], h)
+        grad_b = _grad_spiky(x[:, None, :] - P.boundary[None, :, :], h)
         gs = gs + np.einsum("b,ibk->ik", boundary_psi(P.boundary, P), grad_b)
     g = mgrad.sum(axis=1) + gs
     D = np.einsum("ik,ik->i", g, g) + np.einsum("ijk,ijk->i", mgrad, mgrad)
     # 1 / D_i blows up for a particle alone; below a millionth of one neighbour at the kernel's
     # steepest point it gets no pressure at all
-    g_max = 6.0 * 315.0 / (64.0 * math.pi * h**9) * (0.8 * h * h) ** 2 * h / math.sqrt(5.0)
+    g_max = 45.0 / (math.pi * h**4)
     alpha = np.where(D > 1e-6 * (m * g_max) ** 2, 1.0 / np.where(D > 0, D, 1.0), 0.0)
     return DFSPHFactors(rho, mgrad, gs, g, D, alpha)
 

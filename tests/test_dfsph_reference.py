@@ -86,11 +86,19 @@ def test_gradient_and_diagonal_against_finite_differences():
     P = params(walls=True, wall_boundary="analytic", box_max=(0.3, 0.3, 0.3)).with_boundary(sheet)
     f = ref.dfsph_factors(x, P)
 
-    def rho(y):
-        return ref.densities(y, P) + ref.analytic_walls(y, P)[0]
+    np.testing.assert_array_equal(f.rho, ref.densities(x, P) + ref.analytic_walls(x, P)[0])
 
-    np.testing.assert_array_equal(f.rho, rho(x))
-    # jac[i, j] = d rho_i / d x_j by central differences (rho is a polynomial of degree 6 in x)
+    def rho(y):
+        """The density whose gradient DFSPH's g_i is: the fluid's and the boundary particles' sums
+        with the spiky kernel (its pair terms' gradient), the walls' poly6 share."""
+        h = P.smoothing_radius
+        spiky = lambda r2: np.where(r2 < h * h, 15.0 / (math.pi * h**6) * (h - np.sqrt(r2)) ** 3, 0.0)
+        d = y[:, None, :] - y[None, :, :]
+        db = y[:, None, :] - sheet[None, :, :]
+        return (MASS * spiky(np.einsum("ijk,ijk->ij", d, d)).sum(axis=1)
+                + spiky(np.einsum("ijk,ijk->ij", db, db)) @ ref.boundary_psi(sheet, P) + ref.analytic_walls(y, P)[0])
+
+    # jac[i, j] = d rho_i / d x_j by central differences
     eps = 1e-5 * H
     jac = np.zeros((len(x), len(x), 3))
     for j in range(len(x)):

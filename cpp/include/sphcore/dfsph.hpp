@@ -3,7 +3,7 @@
 // an equation of state, each step solves for the pressures that keep the density at rho0 (and, at
 // the step's start, its rate of change at 0). Per-particle stage bodies, shared by both backends.
 //
-// With grad W_ij = grad_i W_poly6(x_i - x_j) (the density's own kernel, kernels.hpp) and the static
+// With grad W_ij = grad_i W_spiky(x_i - x_j) (the seed's pressure kernel, kernels.hpp) and the static
 // boundary's gradient gs_i (obstacles' boundary particles: sum_b Psi_b grad W_ib; analytic walls:
 // -rho0 push(d) n per face within h, n into the fluid: the gradients of their density shares):
 //   g_i = sum_j m grad W_ij + gs_i,  D_i = |g_i|^2 + sum_j |m grad W_ij|^2,  alpha_i = 1 / D_i
@@ -24,6 +24,13 @@
 // Clamping at 0 keeps the solves from pulling (free surfaces: no tensile pressure). The position
 // then moves with the solved velocity: x += dt (v* + u).
 //
+// Why the spiky gradient, not the poly6 density's own: poly6's gradient vanishes as r -> 0, so a
+// pair that comes close has a tiny D_i and a huge alpha_i, and its k then kicks the neighbours at
+// ordinary distances apart (measured: isolated particles thrown off at 25-125 m/s in the square
+// column, and non-finite states). The spiky gradient is largest close up (as in position-based
+// fluids, which pair it with the poly6 density too); the walls' gs stays the gradient of their
+// poly6 density share.
+//
 // The mean errors are summed in fixed point (kErrorScale units, 64-bit integers): a sum of integers
 // does not depend on its order, so both backends stop after the same iteration.
 #pragma once
@@ -40,7 +47,8 @@ namespace sphcore {
 template <class Real>
 SPH_HD inline void accumulate_dfsph_factor(Real& gx, Real& gy, Real& gz, Real& g2, Real dx, Real dy, Real dz,
                                            const SimParams<Real>& p) {
-    const Real s = p.mass * grad_poly6_over_r(norm2(dx, dy, dz), p.kernel);
+    const Real r2 = norm2(dx, dy, dz);
+    const Real s = p.mass * grad_spiky_over_r(r2, sph_sqrt(r2), p.kernel);
     const Real ax = s * dx, ay = s * dy, az = s * dz;
     gx += ax;
     gy += ay;
@@ -52,7 +60,8 @@ SPH_HD inline void accumulate_dfsph_factor(Real& gx, Real& gy, Real& gz, Real& g
 template <class Real>
 SPH_HD inline void accumulate_boundary_gradient(Real& gx, Real& gy, Real& gz, Real dx, Real dy, Real dz, Real psi_over_m,
                                                 const SimParams<Real>& p) {
-    const Real s = psi_over_m * p.mass * grad_poly6_over_r(norm2(dx, dy, dz), p.kernel);
+    const Real r2 = norm2(dx, dy, dz);
+    const Real s = psi_over_m * p.mass * grad_spiky_over_r(r2, sph_sqrt(r2), p.kernel);
     gx = sph_fma(s, dx, gx);
     gy = sph_fma(s, dy, gy);
     gz = sph_fma(s, dz, gz);
@@ -82,7 +91,8 @@ SPH_HD inline Real dfsph_alpha(Vec3<Real> g_fluid, Real g2, Vec3<Real> gs, const
 template <class Real>
 SPH_HD inline void accumulate_dfsph_divergence(Real& div, Real dx, Real dy, Real dz, Real dvx, Real dvy, Real dvz,
                                                const SimParams<Real>& p) {
-    const Real s = p.mass * grad_poly6_over_r(norm2(dx, dy, dz), p.kernel);
+    const Real r2 = norm2(dx, dy, dz);
+    const Real s = p.mass * grad_spiky_over_r(r2, sph_sqrt(r2), p.kernel);
     div = sph_fma(s, dot3(dx, dy, dz, dvx, dvy, dvz), div);
 }
 
@@ -90,7 +100,8 @@ SPH_HD inline void accumulate_dfsph_divergence(Real& div, Real dx, Real dy, Real
 template <class Real>
 SPH_HD inline void accumulate_dfsph_pressure(Real& ax, Real& ay, Real& az, Real dx, Real dy, Real dz, Real k_sum,
                                              const SimParams<Real>& p) {
-    const Real s = p.mass * k_sum * grad_poly6_over_r(norm2(dx, dy, dz), p.kernel);
+    const Real r2 = norm2(dx, dy, dz);
+    const Real s = p.mass * k_sum * grad_spiky_over_r(r2, sph_sqrt(r2), p.kernel);
     ax = sph_fma(s, dx, ax);
     ay = sph_fma(s, dy, ay);
     az = sph_fma(s, dz, az);

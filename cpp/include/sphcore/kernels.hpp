@@ -12,7 +12,6 @@ struct KernelCoeffs {
     Real h;           // smoothing radius
     Real h2;          // h^2
     Real poly6;       // 315 / (64 pi h^9)
-    Real poly6_grad;  // -6 x 315 / (64 pi h^9)  (so grad W_poly6 = poly6_grad (h^2 - r^2)^2 r_vec)
     Real spiky_grad;  // -45 / (pi h^6)  (so grad W = spiky_grad (h - r)^2 r_vec / r)
     Real visc_lap;    // 45 / (pi h^6)
     Real cohesion;    // 32 / (pi h^9)
@@ -27,7 +26,6 @@ KernelCoeffs<Real> make_kernel_coeffs(double h) {
     k.h = Real(h);
     k.h2 = Real(h * h);
     k.poly6 = Real(315.0 / (64.0 * pi * std::pow(h, 9)));
-    k.poly6_grad = Real(-6.0 * 315.0 / (64.0 * pi * std::pow(h, 9)));
     k.spiky_grad = Real(-45.0 / (pi * std::pow(h, 6)));
     k.visc_lap = Real(45.0 / (pi * std::pow(h, 6)));
     k.cohesion = Real(32.0 / (pi * std::pow(h, 9)));
@@ -43,15 +41,6 @@ template <class Real>
 SPH_HD inline Real w_poly6(Real r2, const KernelCoeffs<Real>& k) {
     const Real d = k.h2 - r2;
     return d > Real(0) ? k.poly6 * d * d * d : Real(0);
-}
-
-// grad W_poly6(r_vec, h) = -6 x 315/(64 pi h^9) (h^2 - r^2)^2 r_vec for r <= h, else 0: the
-// scalar s with grad W = s r_vec. The gradient of the density sum itself (DFSPH: dfsph.hpp); it
-// vanishes as r -> 0, so it needs no guard for coincident points, and no square root.
-template <class Real>
-SPH_HD inline Real grad_poly6_over_r(Real r2, const KernelCoeffs<Real>& k) {
-    const Real d = k.h2 - r2;
-    return d > Real(0) ? k.poly6_grad * d * d : Real(0);
 }
 
 // Whether a pair at squared distance r2 lies in the kernels' support. Every kernel here, and so

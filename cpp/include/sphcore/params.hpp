@@ -214,8 +214,8 @@ SimParams<Real> make_params(const SceneConfig& s) {
     // artificial viscosity's share of the signal speed
     p.cfl_sound_speed = Real(c * ((s.dfsph ? 0.0 : 1.0) + 1.2 * s.artificial_viscosity));
     p.dfsph = s.dfsph;
-    // 1e-6 (m G)^2, G = 6 K (0.8 h^2)^2 h / sqrt(5) the largest |grad W_poly6| (at r = h / sqrt(5))
-    const double h = s.smoothing_radius, grad_max = -double(p.kernel.poly6_grad) * 0.64 * h * h * h * h * h / std::sqrt(5.0);
+    // 1e-6 (m G)^2, G = 45 / (pi h^4) the largest |grad W_spiky| (at r -> 0)
+    const double h = s.smoothing_radius, grad_max = 45.0 / (3.14159265358979323846 * h * h * h * h);
     p.dfsph_min_denominator = Real(1e-6 * (s.particle_mass * grad_max) * (s.particle_mass * grad_max));
     p.dfsph_density_tolerance = Real(s.dfsph_density_tolerance);
     p.dfsph_divergence_tolerance = Real(s.dfsph_divergence_tolerance);
