@@ -13,7 +13,11 @@
 # the CUDA kernels with each thread layout forced (SPHCORE_THREADS_PER_PARTICLE). NCU=0 skips the profiles.
 # DEADLINE=<seconds>: steps after the tests start only while the run is younger than that.
 set -uo pipefail
-in_time() { [ "$SECONDS" -lt "${DEADLINE:-540}" ] || { echo "skipped (deadline): $*"; return 1; }; }
+# SKIP="effects render ...": steps (in_time's names) left out of this call.
+in_time() {
+  case " ${SKIP:-} " in *" $1 "*) echo "skipped (SKIP): $1"; return 1;; esac
+  [ "$SECONDS" -lt "${DEADLINE:-540}" ] || { echo "skipped (deadline): $*"; return 1; }
+}
 export SPHCORE_GIT_COMMIT="${1:-unknown}"
 out="${OUT:-/tmp/sphcore_out}"
 mkdir -p "$out"

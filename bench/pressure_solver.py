@@ -75,7 +75,9 @@ def main(argv=None) -> int:
     table = report.markdown_table(header, rows)
     print(table)
     if not args.no_append and rows:
-        devices = ", ".join(report.device_name(b) for b in backends if usable[b]["usable"])
+        info = sphcore.build_info()
+        devices = "; ".join(f"CPU: {report.cpu_name()}, {info['openmp_threads']} OpenMP threads" if b == "cpu"
+                            else f"CUDA: {sphcore.solver._core.cuda_device_name()}" for b in backends if usable[b]["usable"])
         report.append_results("Pressure solvers: WCSPH against DFSPH (bench/pressure_solver.py)", devices, table,
                               f"block scene, analytic walls, adaptive steps (at most 4 ms), {args.duration} s simulated")
     return 0

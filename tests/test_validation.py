@@ -268,3 +268,29 @@ def test_virial_pressure_counts_surface_tension_as_the_core_applies_it():
     centre = sim.positions.mean(axis=0)
     volume = 4 / 3 * np.pi * h**3
     assert V.virial_pressure(sim, centre, h) == pytest.approx(x12_dot_f / (3 * volume), rel=1e-9)
+
+
+def test_a_setting_that_goes_non_finite_is_a_result_of_the_sweep(monkeypatch):
+    # a run that goes non-finite from one start of two: the sweep records the setting as such,
+    # keeps it off the Pareto front and the plot, and lists it in the table
+    from sphcore import accuracy
+    from sphcore.errors import SimulationError
+
+    real = accuracy.run_once
+
+    def second_start_blows_up(case, kwargs, backend, seed):
+        if seed == 1:
+            raise SimulationError("martin_moyce on cpu: the simulation went non-finite at step 7")
+        return real(case, kwargs, backend, seed)
+
+    monkeypatch.setattr(accuracy, "run_once", second_start_blows_up)
+    bad = accuracy.run("martin_moyce", {"particles_per_width": 6}, "cpu", 2)
+    assert bad["error"] == math.inf and bad["non_finite"].startswith("1 of 2 starts: ") and "step 7" in bad["non_finite"]
+    assert bad["particles"] == V.martin_moyce_scene(6).n_particles
+    good = {"error": 0.1, "error_spread": 0.0, "wall_s": 0.5, "steps": 10, "particles": 36, "front_error": 0.2,
+            "height_error": 0.3}
+    rows = [dict(good, knob="k", setting="fine"), dict(bad, knob="k", setting="blows up")]
+    assert accuracy.pareto(rows) == {0}
+    table = accuracy.markdown("martin_moyce", rows, {0}, "front_error_shifted", "cpu")
+    assert "| blows up |" in table and "non-finite (1 of 2 starts" in table
+    assert "blows up" not in accuracy.svg_plot("martin_moyce", rows, {0}, "front_error_shifted")

@@ -30,6 +30,7 @@ import sys
 from pathlib import Path
 
 from . import validation as V
+from .errors import SimulationError
 from .export import atomic_write
 
 MEASURE = {"martin_moyce": "front_error_shifted", "hydrostatic": "bottom_pressure_error"}
@@ -111,8 +112,19 @@ def run_once(case: str, kwargs: dict, backend: str, seed: int) -> dict:
 def run(case: str, kwargs: dict, backend: str, repeats: int) -> dict:
     """The setting's measures averaged over `repeats` starts (the lattice, then jittered ones), its
     error (the case's measure, as a magnitude) with their spread (standard deviation), and the
-    wall time of one run."""
-    runs = [run_once(case, kwargs, backend, seed) for seed in range(repeats)]
+    wall time of one run. A setting whose run goes non-finite from any start is a result too: its
+    error is infinite and `non_finite` says how many starts failed, and how the first did."""
+    runs, failures = [], []
+    for seed in range(repeats):
+        try:
+            runs.append(run_once(case, kwargs, backend, seed))
+        except SimulationError as e:
+            failures.append(str(e))
+    if failures:
+        scene = (V.martin_moyce_scene if case == "martin_moyce" else V.hydrostatic_scene)(**kwargs)
+        return {"error": math.inf, "error_spread": 0.0, "repeats": repeats, "wall_s": math.nan, "steps": math.nan,
+                "particles": scene.n_particles, **{k: math.nan for k in ALSO[case]},
+                "non_finite": f"{len(failures)} of {repeats} starts: {failures[0]}"}
     numbers = [k for k, v in runs[0].items() if isinstance(v, (int, float))]
     out = {k: sum(r[k] for r in runs) / repeats for k in numbers}
     errors = [abs(r[MEASURE[case]]) for r in runs]
@@ -125,7 +137,8 @@ def run(case: str, kwargs: dict, backend: str, repeats: int) -> dict:
 def pareto(rows: list[dict]) -> set[int]:
     """Indices of the rows no other row beats in both wall time and error."""
     front, best = set(), math.inf
-    for i in sorted(range(len(rows)), key=lambda i: (rows[i]["wall_s"], rows[i]["error"])):
+    finite = [i for i in range(len(rows)) if math.isfinite(rows[i]["error"])]
+    for i in sorted(finite, key=lambda i: (rows[i]["wall_s"], rows[i]["error"])):
         if rows[i]["error"] < best:
             front.add(i)
             best = rows[i]["error"]
@@ -133,7 +146,10 @@ def pareto(rows: list[dict]) -> set[int]:
 
 
 def svg_plot(case: str, rows: list[dict], front: set[int], measure: str) -> str:
-    """Error against wall time, log-log, each run a labelled point, the Pareto front a line."""
+    """Error against wall time, log-log, each run a labelled point, the Pareto front a line (runs
+    that went non-finite have no point: the tables list them)."""
+    keep = [i for i, r in enumerate(rows) if math.isfinite(r["error"])]
+    rows, front = [rows[i] for i in keep], {keep.index(i) for i in front}
     width, height, m = 720, 440, 70
     xs = [math.log10(max(r["wall_s"], 1e-6)) for r in rows]
     ys = [math.log10(max(r["error"], 1e-6)) for r in rows]
@@ -169,6 +185,10 @@ def markdown(case: str, rows: list[dict], front: set[int], measure: str, backend
              "| knob | setting | particles | steps | wall s | error (mean +- sd) | " + " | ".join(also) + " | Pareto |",
              "|---" * (7 + len(also)) + "|"]
     for i, r in enumerate(rows):
+        if "non_finite" in r:
+            lines.append(f"| {r['knob']} | {r['setting']} | {int(r['particles']):,} | - | - | non-finite ({r['non_finite']}) | "
+                         + " | ".join("-" for _ in also) + " |  |")
+            continue
         lines.append(f"| {r['knob']} | {r['setting']} | {int(r['particles']):,} | {int(r['steps']):,} | {r['wall_s']:.3f} | "
                      f"{r['error']:.4f} +- {r['error_spread']:.4f} | " + " | ".join(f"{r[k]:+.4f}" for k in also)
                      + f" | {'yes' if i in front else ''} |")
@@ -201,7 +221,8 @@ def main(argv=None) -> int:
         error = r["error"]
         row = {"case": case, "knob": knob, "setting": setting, **r}
         by_case.setdefault(case, []).append(row)
-        print(f"{case:13s} {setting:34s} error {error:8.4f}  wall {r['wall_s']:7.3f} s  steps {r['steps']}", flush=True)
+        print(f"{case:13s} {setting:34s} error {error:8.4f}  wall {r['wall_s']:7.3f} s  steps {r['steps']}"
+              + (f"  NON-FINITE: {r['non_finite']}" if "non_finite" in r else ""), flush=True)
     text = io.StringIO()
     fields = sorted({k for rows in by_case.values() for r in rows for k in r})
     first = ["case", "knob", "setting", "error", "error_spread", "repeats", "wall_s", "steps", "particles"]
