@@ -63,7 +63,7 @@ def test_steps_against_the_float64_reference(precision, walls):
     x0, v0 = start(scene, precision, seed=7)
     sim, stats = run_core(scene, x0, v0, 6)
     P = ref.Params.of(scene)
-    x_ref, v_ref, rho_ref, p_ref, ref_stats = run_reference(x0, v0, P, 6)
+    x_ref, v_ref, _, p_ref, ref_stats = run_reference(x0, v0, P, 6)
     ex, ev = errors(sim, x_ref, v_ref, scene)
     assert ex < TOL_X[precision], f"max |dx| / L = {ex:.3g}"
     assert ev < TOL_V[precision], f"max |dv| / max |v| = {ev:.3g}"
