@@ -14,6 +14,9 @@ distance that fills about half of the image. --tank: the water rows with the gla
     draw       frames/s of Renderer.draw + glFinish (no read-back): what a window gets
     sort ms    the NumPy depth sort alone (part of both; the spheres look only)
     passes ms  GPU milliseconds of each pass (GL timer queries, a separate run of 3 frames)
+               (spheres: the drawing only, the CPU's sort and the uploads before it; on llvmpipe,
+               which rasterises when the frame is flushed, a pass that no later pass reads from,
+               as "spheres", shows next to nothing: compare its draw frames/s)
 Timings: 2 warm-up frames, then frames until `--seconds` have passed (at least 3).
 """
 

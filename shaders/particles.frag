@@ -1,4 +1,5 @@
 #version 330 core
+#extension GL_ARB_conservative_depth : enable
 // Sphere impostors with the starting point's look: Blinn-Phong-style lighting (ambient 0.5,
 // diffuse 0.6, specular 0.2, shininess 32), cubemap reflection and refraction (eta = 1/1.33)
 // mixed by Schlick's Fresnel (F0 = 0.04) raised to 0.3, refraction tinted by the water colour,
@@ -7,6 +8,10 @@
 // cubemap terms out of the program, lighting only.
 #ifndef ENVIRONMENT_LIGHT
 #define ENVIRONMENT_LIGHT 1
+#endif
+#ifdef GL_ARB_conservative_depth
+// never nearer than the sprite's rasterised depth (particles.vert): early depth tests stay on
+layout(depth_greater) out float gl_FragDepth;
 #endif
 in vec3 WorldPos;
 in vec3 ViewCenter;
@@ -41,7 +46,9 @@ void main() {
     // Per-fragment depth of the sphere's surface (not of the flat sprite).
     vec4 clip = projection * vec4(ViewCenter + radius * normalView, 1.0);
     float ndcDepth = clip.z / clip.w;
-    gl_FragDepth = 0.5 * (gl_DepthRange.diff * ndcDepth + gl_DepthRange.near + gl_DepthRange.far);
+    // max: the depth_greater promise also where rounding (or the near plane's clamp) would break it
+    gl_FragDepth = max(0.5 * (gl_DepthRange.diff * ndcDepth + gl_DepthRange.near + gl_DepthRange.far),
+                       gl_FragCoord.z);
 
     vec3 fragPosWorld = WorldPos + normalWorld * radius;
     vec3 viewDir = normalize(viewPos - fragPosWorld);

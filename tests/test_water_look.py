@@ -413,3 +413,165 @@ def test_the_tank_seen_edge_on_has_no_nan_pixels(ctx):
             passes = r.water_pass_images()
         assert all(np.all(np.isfinite(a)) for a in passes.values())
         assert np.all(image.max(axis=2) > 0), position
+
+
+# --- the depth and thickness passes, sprite by sprite ---------------------------------------------
+# A few large spheres, some behind an obstacle, one whose front reaches in front of the near plane:
+# the passes' outputs computed here per pixel, sprite by sprite, as the shaders define them (a
+# point sprite of the sphere's projected diameter; its disc's point (u, v) is the sphere's point
+# centre + radius (u, v, sqrt(1 - u^2 - v^2)) in view space; nearest per pixel; fragments at or
+# behind the scene's depth dropped), independently of how the GPU is made to reject fragments early.
+
+BOX = dict(shape="box", min=[0.56, 0.42, 0.42], max=[0.59, 0.5, 0.5])  # beside the seed cube's block
+SPRITE_CAMERA = dict(position=(0.75, 0.48, 0.6), target=(0.5, 0.46, 0.46), near=0.05)
+
+
+def sprite_spheres():
+    rng = np.random.default_rng(7)
+    behind = rng.uniform((0.5, 0.43, 0.41), (0.55, 0.5, 0.51), (8, 3))  # behind the box, partly hidden
+    front = rng.uniform((0.6, 0.44, 0.47), (0.64, 0.48, 0.53), (4, 3))  # between the box and the camera
+    eye = np.asarray(SPRITE_CAMERA["position"])
+    straddling = eye + 0.05 * (np.asarray(SPRITE_CAMERA["target"]) - eye) / np.linalg.norm(
+        np.subtract(SPRITE_CAMERA["target"], eye)) + (0.0, 0.012, -0.012)  # its front is nearer than `near`
+    return np.concatenate([behind, front, straddling[None]]).astype(np.float32)
+
+
+def window_depth(proj, z):
+    """Window depth (depth range [0, 1]) of view-space z."""
+    return 0.5 * ((proj[2, 2] * z + proj[2, 3]) / -z + 1.0)
+
+
+def box_depth(view, proj, size, lo, hi):
+    """Window depth of the box's nearest hit through each pixel centre (rows from the bottom, as GL
+    stores them; 1 where the ray misses it) and whether the hit is the same for the pixel's
+    neighbours (away from its silhouette)."""
+    w, h = size
+    ys, xs = np.mgrid[0:h, 0:w]
+    ndc = np.stack([(xs + 0.5) / w * 2 - 1, (ys + 0.5) / h * 2 - 1], axis=-1)
+    rays = np.concatenate([ndc / [proj[0, 0], proj[1, 1]], -np.ones((h, w, 1))], axis=-1)  # view space, z = -1
+    inv = np.linalg.inv(view)
+    eye, dirs = inv[:3, 3], rays @ inv[:3, :3].T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t0, t1 = (np.asarray(lo) - eye) / dirs, (np.asarray(hi) - eye) / dirs
+    t_in = np.minimum(t0, t1).max(axis=-1)
+    t_out = np.maximum(t0, t1).min(axis=-1)
+    hit = (t_in <= t_out) & (t_in > 0)
+    depth = np.where(hit, window_depth(proj, -np.where(hit, t_in, 1.0)), 1.0)  # view z = -t (rays have z = -1)
+    padded = np.pad(hit, 1, mode="edge")
+    same = np.ones_like(hit)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            same &= padded[1 + dy:1 + dy + h, 1 + dx:1 + dx + w] == hit
+    return depth, same
+
+
+def sprite_fragments(x, view, proj, radius, size):
+    """Per sphere and pixel (rows from the bottom): r^2 = u^2 + v^2 of the pixel centre on the
+    sphere's sprite, and the view z of the sphere's point there (nan off the disc)."""
+    w, h = size
+    ys, xs = np.mgrid[0:h, 0:w]
+    c = (view @ np.c_[x, np.ones(len(x))].T).T[:, :3]
+    clip = (proj @ np.c_[c, np.ones(len(c))].T).T
+    xw = (clip[:, 0] / clip[:, 3] + 1) / 2 * w
+    yw = (clip[:, 1] / clip[:, 3] + 1) / 2 * h
+    sprite = np.maximum(1.0, radius * proj[1, 1] * h / -c[:, 2])  # particles.vert's point size [px]
+    u = 2 * (xs[None] + 0.5 - xw[:, None, None]) / sprite[:, None, None]
+    v = 2 * (ys[None] + 0.5 - yw[:, None, None]) / sprite[:, None, None]
+    r2 = u * u + v * v
+    z = c[:, 2, None, None] + radius * np.sqrt(np.where(r2 <= 1, 1 - r2, np.nan))
+    return r2, z
+
+
+def gl_rows(a):
+    return a[::-1]  # water_pass_images: top row first; GL: bottom row first
+
+
+@pytest.mark.parametrize("with_box", [False, True])
+def test_the_depth_pass_is_the_nearest_sphere_point_per_pixel(ctx, with_box):
+    radius = 0.012
+    scene = water_scene()
+    if with_box:
+        scene = scene.replace(effects=list(scene.effects) + ["obstacles"], obstacles=[BOX])
+    x = sprite_spheres()
+    with render.Renderer(scene, size=(W, H), context=ctx, radius=radius) as r:
+        r.set_camera(**SPRITE_CAMERA)
+        r.render(x)
+        got = gl_rows(r.water_pass_images()["depth"])
+        view, proj = r.matrices()
+    r2, z = sprite_fragments(x, view, proj, radius, (W, H))
+    depth = window_depth(proj, z)  # nan off the discs
+    scene_depth, clear_of_edges = (box_depth(view, proj, (W, H), BOX["min"], BOX["max"]) if with_box
+                                   else (np.ones((H, W)), np.ones((H, W), bool)))
+    # a fragment in front of the near plane is clamped to depth 0: only its sphere's pixels that
+    # are not can be told apart here
+    seen = (depth < scene_depth) & (depth > 0)
+    want = np.where(seen, -z, np.inf).min(axis=0)
+    want = np.where(np.isfinite(want), want, 0.0)
+    # pixels to compare: away from every disc's rim (sprite edges round differently), from the box's
+    # silhouette, from spheres cutting the box's surface, and from the near plane
+    rim = np.any(np.abs(r2 - 1) < 0.08, axis=0)
+    near_box = np.any(np.abs(depth - scene_depth) < 1e-4, axis=0) if with_box else np.zeros((H, W), bool)
+    clipped = np.any(depth <= 1e-3, axis=0)
+    ok = ~rim & clear_of_edges & ~near_box & ~clipped
+    water = ok & (want > 0)
+    assert water.sum() > 800 and (ok & (want == 0)).sum() > 1500, (water.sum(), (ok & (want == 0)).sum())
+    np.testing.assert_array_equal(got[ok & (want == 0)], 0.0)
+    np.testing.assert_allclose(got[water], want[water], rtol=0, atol=2e-5)
+    if with_box:
+        hidden = ok & np.any((r2 <= 1) & ~seen, axis=0) & (want == 0)
+        assert hidden.sum() > 50  # spheres behind the box are there, and dropped
+    # the sphere whose front is nearer than the near plane is drawn (its far part)
+    straddling = ok & (r2[-1] <= 1) & ~np.isnan(z[-1]) & (want > 0)
+    assert straddling.sum() > 50
+    np.testing.assert_allclose(got[straddling], want[straddling], rtol=0, atol=2e-5)
+
+
+def blur_thickness(t, radius=render.THICKNESS_BLUR_PX):
+    """water_blur_thickness.frag, x then y, edges clamped."""
+    i = np.arange(-radius, radius + 1)
+    g = np.exp(-i * i * 2.0 / radius**2)
+    g /= g.sum()
+    for axis in (1, 0):
+        n = t.shape[axis]
+        t = sum(w * np.take(t, np.clip(np.arange(n) + k, 0, n - 1), axis=axis) for w, k in zip(g, i))
+    return t
+
+
+@pytest.mark.parametrize("with_box", [False, True])
+def test_the_thickness_pass_sums_the_chords_in_front_of_the_scene(ctx, with_box):
+    """The blurred sum of chords, bracketed where the box decides (at its silhouette, where a sphere
+    cuts its surface): fragments there count in the upper bound, not in the lower; the pass lies
+    between the two (to the rounding of the sprites' rims), and where they agree, on them."""
+    radius = 0.012
+    scene = water_scene()
+    if with_box:
+        scene = scene.replace(effects=list(scene.effects) + ["obstacles"], obstacles=[BOX])
+    x = sprite_spheres()[:-1]  # not the one in front of the near plane (its clamped depth)
+    with render.Renderer(scene, size=(W, H), context=ctx, radius=radius) as r:
+        r.set_camera(**SPRITE_CAMERA)
+        r.render(x)
+        got = gl_rows(r.water_pass_images()["thickness"])
+        view, proj = r.matrices()
+        ratio = r._water.volume_ratio
+    half = (W // 2, H // 2)
+    r2, z = sprite_fragments(x, view, proj, radius, half)  # the same sprites at half resolution
+    depth = window_depth(proj, z)
+    if with_box:
+        full, clear_of_edges = box_depth(view, proj, (W, H), BOX["min"], BOX["max"])
+        scene_depth, clear = full[1::2, 1::2], clear_of_edges[1::2, 1::2]  # texel (2x + 1, 2y + 1)
+    else:
+        scene_depth, clear = np.ones(half[::-1]), np.ones(half[::-1], bool)
+    chord = 2 * radius * np.sqrt(np.clip(1 - r2, 0, None)) * ratio
+    disc = r2 <= 1
+    certain = disc & (depth < scene_depth - 1e-6) & clear
+    possible = disc & ((depth <= scene_depth + 1e-6) | ~clear)
+    lo = blur_thickness(np.where(certain, chord, 0.0).sum(axis=0))
+    hi = blur_thickness(np.where(possible, chord, 0.0).sum(axis=0))
+    tol = 2e-3 * hi.max()  # the rims' rounding
+    assert np.all(got >= lo - tol) and np.all(got <= hi + tol), (np.min(got - lo), np.max(got - hi), tol)
+    tight = (hi - lo <= tol) & (lo > 0.1 * lo.max())
+    assert tight.sum() > 300, tight.sum()
+    np.testing.assert_allclose(got[tight], lo[tight], rtol=0, atol=tol)
+    if with_box:  # the box hides some spheres' chords
+        hidden = np.where((r2 <= 1) & (depth >= scene_depth), chord, 0.0).sum(axis=0)
+        assert (hidden > 0.1 * chord.max()).sum() > 20

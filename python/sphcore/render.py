@@ -27,6 +27,13 @@ reflection, specular; it writes the water's depth); then spray and foam as in th
 then, only with water_look.tank, the tank (`_GlassTank`): the box as thin glass, its far walls drawn
 into the background pass (so the water refracts them), its near walls last, over the image,
 depth-tested against the water. The water look needs no depth sort and no per-particle foam factor.
+Early depth tests: the sprite passes write each fragment's exact sphere depth (gl_FragDepth) and
+discard outside the disc, which would leave the GPU's early depth test off (every one of the many
+sprite layers of a deep body of water shaded); particles.vert rasterises each sprite at its sphere's
+nearest point and the fragment shaders declare `depth_greater` (GL_ARB_conservative_depth), so
+occluded fragments can be rejected before shading. The depth and thickness passes test against the
+background pass's depth with the ordinary depth test (a copy of it in their depth buffers, made
+only for frames whose background pass left depth), not a texture read per fragment.
 With `time_passes=True` each pass is timed with GL timer queries (`pass_ms`).
 
 Contexts: headless EGL by default (`create_context`); a window passes its own (sphcore.window).
@@ -384,7 +391,16 @@ class _WaterPasses:
         sprite, full_screen = shader_source("particles.vert"), shader_source("background.vert")
         narrow = int(self.settings.depth_filter == "narrow_range")
         self.depth = ctx.program(vertex_shader=sprite, fragment_shader=shader_source("water_depth.frag"))
-        self.thickness = ctx.program(vertex_shader=sprite, fragment_shader=shader_source("water_thickness.frag"))
+        # thickness: with the scene's depth (a depth test against a half-resolution copy of it) for
+        # frames whose background pass left depth, without (no test, no texture) for the others
+        self.thickness_programs = {
+            scene_depth: ctx.program(vertex_shader=sprite, fragment_shader=shader_source(
+                "water_thickness.frag", {"SCENE_DEPTH": int(scene_depth)}))
+            for scene_depth in (False, True)}
+        # the background pass's depth copied into the depth pass's depth buffer (full resolution)
+        # and into the thickness pass's (half), for frames whose background pass left depth
+        self.copy_depth = {scale: ctx.program(vertex_shader=full_screen, fragment_shader=shader_source(
+            "water_scene_depth.frag", {"SCALE": f"{scale:.1f}"})) for scale in (1, 2)}
         self.blur = ctx.program(vertex_shader=full_screen, fragment_shader=shader_source("water_blur_thickness.frag"))
         self.filter = ctx.program(vertex_shader=full_screen, fragment_shader=shader_source(
             "water_filter_depth.frag", {"NARROW_RANGE": narrow, "MAX_RADIUS_PX": MAX_FILTER_RADIUS_PX}))
@@ -393,7 +409,7 @@ class _WaterPasses:
             "water_composite.frag", {"ENVIRONMENT_LIGHT": int(environment_light)}))
         self.environment_light = environment_light
         self._full_screen = {prog: ctx.vertex_array(prog, []) for prog in
-                             (self.blur, self.filter, self.normals, self.composite)}
+                             (self.blur, self.filter, self.normals, self.composite, *self.copy_depth.values())}
         self._sprites = {}
         self._resources: list = []
         self.size = None
@@ -403,7 +419,7 @@ class _WaterPasses:
         for vao in self._sprites.values():
             vao.release()
         self._sprites = {prog: self.ctx.vertex_array(prog, [(vbo, "3f", "in_position")])
-                         for prog in (self.depth, self.thickness)}
+                         for prog in (self.depth, *self.thickness_programs.values())}
 
     def resize(self, size) -> None:
         if self.size == size:
@@ -434,6 +450,8 @@ class _WaterPasses:
         self.scene_fbo = target(self.scene_colour, self.scene_depth)
         self.raw_depth = texture(size, 1, "f4")
         self.depth_fbo = target(self.raw_depth, fluid_depth)
+        self.depth_copy_fbo = ctx.framebuffer(depth_attachment=fluid_depth)  # depth only: the copy's
+        self._resources.append(self.depth_copy_fbo)
         self.smoothed = [texture(size, 1, "f4") for _ in range(2)]
         self.smoothed_fbos = [target(t) for t in self.smoothed]
         self.normal_map = texture(size, 4, "f2")
@@ -441,19 +459,44 @@ class _WaterPasses:
         self.half_size = half
         self.thick = [texture(half, 1, "f4", filtered=True) for _ in range(2)]
         self.thick_fbos = [target(t) for t in self.thick]
+        thick_depth = ctx.depth_renderbuffer(half)  # the scene's depth at half resolution
+        self._resources.append(thick_depth)
+        self.thick_sprite_fbo = target(self.thick[0], thick_depth)
+        self.thick_copy_fbo = ctx.framebuffer(depth_attachment=thick_depth)
+        self._resources.append(self.thick_copy_fbo)
         self.size = size
 
-    def draw(self, n: int, target, view, proj, inv_view, light, timer: _PassTimer) -> None:
+    def _copy_scene_depth(self, fbo, scale: int, viewport) -> None:
+        """The background pass's depth into the depth buffer of `fbo` (depth only), scale 1 or 2."""
+        mgl, ctx = self._mgl, self.ctx
+        fbo.use()
+        ctx.viewport = viewport
+        prog = self.copy_depth[scale]
+        prog["sceneDepth"].value = 1
+        ctx.enable(mgl.DEPTH_TEST)
+        ctx.depth_func = "1"  # always: every pixel's depth is written
+        self._full_screen[prog].render(mgl.TRIANGLES, vertices=3)
+        ctx.depth_func = "<"
+        ctx.disable(mgl.DEPTH_TEST)
+
+    def draw(self, n: int, target, view, proj, inv_view, light, timer: _PassTimer, scene_depth: bool = True) -> None:
         """The passes after the background (already in scene_fbo): depth, thickness, smoothing,
-        normals, then the composite into `target`."""
+        normals, then the composite into `target`. scene_depth: whether the background pass may have
+        left depth (obstacles, the tank's far walls, bubbles); without, its depth is the cleared 1
+        everywhere, and the depth and thickness passes skip their tests against it."""
         mgl, ctx = self._mgl, self.ctx
         w, h = self.size
         self.scene_depth.use(location=1)
 
         with timer.time("depth"):
+            # the depth test against the spheres in front and the scene's geometry at once: the
+            # depth buffer starts as the background pass's depth (or its cleared 1)
             self.depth_fbo.use()
             ctx.viewport = (0, 0, w, h)
             ctx.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+            if scene_depth:
+                self._copy_scene_depth(self.depth_copy_fbo, 1, (0, 0, w, h))
+                self.depth_fbo.use()
             self._sprite_uniforms(self.depth, view, proj, h)
             ctx.enable(mgl.DEPTH_TEST | mgl.PROGRAM_POINT_SIZE)
             ctx.depth_func = "<"
@@ -463,17 +506,25 @@ class _WaterPasses:
 
         with timer.time("thickness"):
             hw, hh = self.half_size
-            self.thick_fbos[0].use()
+            t = self.thickness_programs[bool(scene_depth)]
+            sprite_fbo = self.thick_sprite_fbo if scene_depth else self.thick_fbos[0]
+            sprite_fbo.use()
             ctx.viewport = (0, 0, hw, hh)
-            ctx.clear(0.0, 0.0, 0.0, 0.0)
-            t = self.thickness
+            ctx.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+            if scene_depth:
+                self._copy_scene_depth(self.thick_copy_fbo, 2, (0, 0, hw, hh))
+                sprite_fbo.depth_mask = False  # tested against, not written: every sphere adds
+                sprite_fbo.use()
+                ctx.enable(mgl.DEPTH_TEST)
+                ctx.depth_func = "<"
             self._sprite_uniforms(t, view, proj, hh)
             t["volumeRatio"].value = float(self.volume_ratio)
             ctx.enable(mgl.BLEND)
             ctx.blend_func = mgl.ONE, mgl.ONE
             if n:
                 self._sprites[t].render(mgl.POINTS, vertices=n)
-            ctx.disable(mgl.BLEND)
+            ctx.disable(mgl.BLEND | mgl.DEPTH_TEST)
+            sprite_fbo.depth_mask = True
             self.blur["blurRadius"].value = THICKNESS_BLUR_PX
             self.blur["thickness"].value = 2
             for src, dst, direction in ((0, 1, (1, 0)), (1, 0, (0, 1))):
@@ -541,7 +592,6 @@ class _WaterPasses:
         prog["projection"].write(_gl(proj))
         prog["radius"].value = self.radius
         prog["viewport_height"].value = float(viewport_height)
-        prog["sceneDepth"].value = 1
 
     def images(self) -> dict[str, np.ndarray]:
         """The last frame's pass outputs (Renderer.water_pass_images says what each is)."""
@@ -566,7 +616,8 @@ class _WaterPasses:
         self._release_targets()
         for vao in (*self._full_screen.values(), *self._sprites.values()):
             vao.release()
-        for prog in (self.depth, self.thickness, self.blur, self.filter, self.normals, self.composite):
+        for prog in (self.depth, *self.thickness_programs.values(), *self.copy_depth.values(), self.blur,
+                     self.filter, self.normals, self.composite):
             prog.release()
 
 
@@ -617,7 +668,7 @@ class _GlassTank:
         self.vbo = ctx.buffer(np.ascontiguousarray(np.concatenate([positions, normals], axis=1)).tobytes())
         self.vao = ctx.vertex_array(self.program, [(self.vbo, "3f 3f", "in_position", "in_normal")])
 
-    def draw(self, faces: str, view, proj, eye) -> None:
+    def draw(self, target, faces: str, view, proj, eye) -> None:
         """Into the bound framebuffer: the faces seen from "inside" (the far ones) or from "outside"."""
         mgl, ctx, p = self._mgl, self.ctx, self.program
         p["view"].write(_gl(view))
@@ -629,10 +680,12 @@ class _GlassTank:
         ctx.front_face = "ccw"
         ctx.cull_face = "front" if faces == "inside" else "back"
         ctx.depth_func = "<"
-        ctx.depth_mask = False
+        target.depth_mask = False  # glass hides nothing: the water behind it is drawn after it
+        target.use()
         ctx.blend_func = mgl.ONE, mgl.ONE_MINUS_SRC_ALPHA  # premultiplied "over"
         self.vao.render(mgl.TRIANGLES)
-        ctx.depth_mask = True
+        target.depth_mask = True
+        target.use()
         ctx.disable(mgl.DEPTH_TEST | mgl.BLEND | mgl.CULL_FACE)
 
     def release(self) -> None:
@@ -780,7 +833,7 @@ class Renderer:
         bubble = kinds == 2
         return records[bubble], records[~bubble]
 
-    def _draw_diffuse(self, batch: "_InstanceBatch", records, view, proj, w, h) -> None:
+    def _draw_diffuse(self, target, batch: "_InstanceBatch", records, view, proj, w, h) -> None:
         if len(records) == 0:
             return
         mgl, ctx, d = self._mgl, self.ctx, self._diffuse
@@ -792,10 +845,12 @@ class Renderer:
         d["kindBrightness"].value = DIFFUSE_BRIGHTNESS
         ctx.enable(mgl.DEPTH_TEST | mgl.BLEND)
         ctx.depth_func = "<"
-        ctx.depth_mask = False  # streaks add light; they hide nothing
+        target.depth_mask = False  # streaks add light; they hide nothing
+        target.use()
         ctx.blend_func = mgl.ONE, mgl.ONE
         batch.render(records)
-        ctx.depth_mask = True
+        target.depth_mask = True
+        target.use()
         ctx.disable(mgl.DEPTH_TEST | mgl.BLEND)
 
     def draw_solver(self, solver, framebuffer=None) -> None:
@@ -838,25 +893,27 @@ class Renderer:
             self._skybox.use(location=0)
             self._draw_background(view, proj, inv_view)
             if self._tank is not None:  # behind the water (and the bubbles in it): refracted by it
-                self._tank.draw("inside", view, proj, self.camera.position)
+                self._tank.draw(background_fbo, "inside", view, proj, self.camera.position)
             if bubbles is not None:  # behind the water: veiled by it (and, as water, refracted)
-                self._draw_diffuse(self._diffuse_batches[0], bubbles, view, proj, w, h)
+                self._draw_diffuse(background_fbo, self._diffuse_batches[0], bubbles, view, proj, w, h)
 
         if self._water is not None:
             self._reserve(max(n, 1))
             if n:
                 self._vbo_pos.write(x)
-            self._water.draw(n, fbo, view, proj, inv_view, self.light, timer)
+            # depth in the background pass: only the obstacles' (the tank's glass and the bubbles
+            # write none)
+            scene_depth = self._obstacles is not None
+            self._water.draw(n, fbo, view, proj, inv_view, self.light, timer, scene_depth=scene_depth)
         elif n:
-            with timer.time("spheres"):
-                self._draw_spheres(x, f, view, proj, inv_view, h)
+            self._draw_spheres(x, f, view, proj, inv_view, h, timer)
         if rest is not None:
             with timer.time("diffuse"):
-                self._draw_diffuse(self._diffuse_batches[1], rest, view, proj, w, h)  # spray and foam, on top
+                self._draw_diffuse(fbo, self._diffuse_batches[1], rest, view, proj, w, h)  # spray and foam, on top
         if self._tank is not None:
             with timer.time("tank"):
                 self._skybox.use(location=0)
-                self._tank.draw("outside", view, proj, self.camera.position)
+                self._tank.draw(fbo, "outside", view, proj, self.camera.position)
         if timer.enabled:
             self.pass_ms = timer.results_ms()
 
@@ -882,8 +939,10 @@ class Renderer:
             self._obstacle_vao.render(mgl.TRIANGLES)
             ctx.disable(mgl.DEPTH_TEST)
 
-    def _draw_spheres(self, x, foam, view, proj, inv_view, h) -> None:
-        """The spheres look: translucent sphere impostors, back to front."""
+    def _draw_spheres(self, x, foam, view, proj, inv_view, h, timer: _PassTimer) -> None:
+        """The spheres look: translucent sphere impostors, back to front. The pass's timer ("spheres")
+        holds the GPU's drawing only: the CPU's depth sort and the uploads come before it (inside it,
+        the GPU would count its idle wait for them)."""
         mgl, ctx, n = self._mgl, self.ctx, len(x)
         # Back-to-front order: depth along the view axis, quantised to 16 bits, stable radix sort.
         forward = (-view[2, :3]).astype(np.float32)
@@ -912,11 +971,12 @@ class Renderer:
         if self.environment_light:
             p["envWeight"].value = self.env_weight
             p["skybox"].value = 0
-        ctx.enable(mgl.DEPTH_TEST | mgl.BLEND | mgl.PROGRAM_POINT_SIZE)
-        ctx.depth_func = "<"
-        ctx.blend_func = mgl.SRC_ALPHA, mgl.ONE_MINUS_SRC_ALPHA
-        self._vao.render(mgl.POINTS, vertices=n)
-        ctx.disable(mgl.DEPTH_TEST | mgl.BLEND)
+        with timer.time("spheres"):
+            ctx.enable(mgl.DEPTH_TEST | mgl.BLEND | mgl.PROGRAM_POINT_SIZE)
+            ctx.depth_func = "<"
+            ctx.blend_func = mgl.SRC_ALPHA, mgl.ONE_MINUS_SRC_ALPHA
+            self._vao.render(mgl.POINTS, vertices=n)
+            ctx.disable(mgl.DEPTH_TEST | mgl.BLEND)
 
     def water_pass_images(self) -> dict[str, np.ndarray]:
         """The water look's pass outputs of the last frame (float32 arrays, top row first): background
