@@ -1,0 +1,106 @@
+"""A model of the GPU's neighbour loops (NumPy, no GPU): what a particle's pair loop costs in
+candidates, rows and pair slots, for the grid of grid.hpp and for finer rows along y and z.
+
+The GPU walks, for each particle, the grid rows that come within h of it (grid.hpp,
+for_each_pruned_row), each cut to the columns of its x window. With one thread a particle, each
+row's candidates run as groups of kSumLanes slots aligned to the sorted index (partial j % 4), and a
+warp of 32 consecutive particles runs each row until its longest lane is done (nested loops). The
+model counts, on a jittered lattice (the block scene's spacing h / 2):
+  candidates   the particles in a lane's pruned rows
+  rows         its non-empty pruned rows
+  lane slots   its aligned groups x 4
+  warp nested  slots a warp issues per lane with the rows in lockstep (today's loops)
+  warp flat    the same if each lane ran its groups back to back (max over the warp's lanes)
+
+    python bench/neighbour_loops.py [--side 30] [--splits 1,2]
+
+Results go in bench/NOTES.md (it is a model: nothing is timed, nothing is appended to RESULTS.md).
+"""
+
+import argparse
+
+import numpy as np
+
+CELL_OVERSIZE = 1.0 + 1.0 / 1024.0  # params.hpp: cell edge = h (1 + 1/1024)
+SUB_CELLS = 4                        # params.hpp: columns a cell along x
+SUM_LANES = 4                        # grid.hpp: partial sums
+MARGIN = 1e-3                        # grid.hpp: kPruneMargin
+
+
+def lattice(side: int, spacing: float, jitter: float, seed: int = 1) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    g = np.arange(side) * spacing
+    x = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+    return x + rng.uniform(-jitter, jitter, x.shape) * spacing
+
+
+def analyse(x: np.ndarray, h: float, split: int) -> dict:
+    """Per-lane and per-warp counts for grid rows 1/split of a cell high and deep."""
+    cell = h * CELL_OVERSIZE
+    origin = x.min(axis=0) - 2 * h
+    u = (x - origin) / cell
+    nx = int(np.ceil(u.max() + 2))
+    rows, cols = nx * split, nx * SUB_CELLS
+    key = (np.floor(u[:, 2] * split).astype(np.int64) * rows + np.floor(u[:, 1] * split).astype(np.int64)) * cols \
+        + np.floor(u[:, 0] * SUB_CELLS).astype(np.int64)
+    order = np.argsort(key, kind="stable")
+    us = u[order]
+    start = np.searchsorted(key[order], np.arange(rows * rows * cols + 1))
+    n, span = len(x), 2 * split + 1
+    groups = np.zeros((n, span * span), dtype=np.int64)  # aligned groups per row position
+    cand = np.zeros(n)
+    reach2 = (1 + MARGIN) ** 2
+    for t in range(n):
+        ux, uy, uz = us[t]
+        cx, ry, rz = int(ux), int(uy * split), int(uz * split)
+        fy, fz = uy * split - ry, uz * split - rz
+        pos = -1
+        for zz in range(rz - split, rz + split + 1):
+            gz = max(fz + (rz - zz - 1) if zz < rz else (zz - rz) - fz if zz > rz else 0.0, 0.0) / split
+            for yy in range(ry - split, ry + split + 1):
+                pos += 1
+                gy = max(fy + (ry - yy - 1) if yy < ry else (yy - ry) - fy if yy > ry else 0.0, 0.0) / split
+                d2 = gy * gy + gz * gz
+                if d2 >= reach2:
+                    continue
+                w = np.sqrt(reach2 - d2) + MARGIN
+                lo = int(max((ux - w) * SUB_CELLS, (cx - 1) * SUB_CELLS))
+                hi = int(min((ux + w) * SUB_CELLS, (cx + 2) * SUB_CELLS - 1))
+                base = (zz * rows + yy) * cols
+                b, e = start[base + lo], start[base + hi + 1]
+                if e > b:
+                    cand[t] += e - b
+                    groups[t, pos] = (e - 1) // SUM_LANES - b // SUM_LANES + 1
+    # lanes away from the block's faces, and whole warps of them
+    inner = np.all((us > us.min(axis=0) + 2.5) & (us < us.max(axis=0) - 2.5), axis=1)
+    w = np.flatnonzero(inner)
+    w = w[: len(w) // 32 * 32]
+    g = groups[w].reshape(-1, 32, groups.shape[1])
+    return {
+        "candidates": cand[inner].mean(),
+        "rows": (groups[inner] > 0).sum(axis=1).mean(),
+        "lane slots": SUM_LANES * groups[inner].sum(axis=1).mean(),
+        "warp nested": SUM_LANES * g.max(axis=1).sum(axis=1).mean(),
+        "warp flat": SUM_LANES * g.sum(axis=2).max(axis=1).mean(),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--side", type=int, default=30, help="particles along each edge of the block")
+    ap.add_argument("--splits", default="1,2", help="rows a cell along y and z, comma-separated")
+    ap.add_argument("--jitter", type=float, default=0.05, help="position jitter, in spacings")
+    args = ap.parse_args()
+    h, spacing = 0.02, 0.01
+    x = lattice(args.side, spacing, args.jitter)
+    print(f"block of {len(x):,} particles, spacing {spacing} m, h = {h} m, jitter {args.jitter} spacing")
+    print("| rows a cell | candidates | rows | lane slots | warp nested | warp flat |")
+    print("|---|---|---|---|---|---|")
+    for split in (int(s) for s in args.splits.split(",")):
+        r = analyse(x, h, split)
+        print(f"| {split} | " + " | ".join(f"{r[k]:.1f}" for k in
+                                           ("candidates", "rows", "lane slots", "warp nested", "warp flat")) + " |")
+
+
+if __name__ == "__main__":
+    main()
