@@ -497,12 +497,12 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
                 integrate<Effects>(xn, vn, a, u, dt, p);
                 finish_particle(i, xn, vn, pi, sorted_ids, x, v, next_keys, clock, first_bad, p);
                 v2 = norm2(vn.x, vn.y, vn.z);
-                a2 = norm2(a.x, a.y, a.z);
             }
+            a2 = norm2(a.x, a.y, a.z);  // with DFSPH without pressure (dfsph.hpp); its v2: the drift's
         }
     }
     // the maxima only set adaptive steps; a step past t_end keeps those of the last one taken
-    if (!adaptive || p.dfsph || clock->step_dt == Real(0)) return;
+    if (!adaptive || clock->step_dt == Real(0)) return;
     reduce_step_maxima(v2, a2, clock);
 }
 
@@ -655,9 +655,9 @@ __global__ void dfsph_apply_kernel(const Real4<Real>* __restrict__ sx, Real4<Rea
 // DFSPH's step end: the pressure rho^2 (kappa + kappa_v), the drift with the solved velocity sw and
 // u (su); both kappas into id order for the next step.
 template <class Real, unsigned Effects>
-__global__ void dfsph_drift_kernel(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv,
-                                   const Real4<Real>* __restrict__ sw, const Real4<Real>* __restrict__ su,
-                                   const Real* __restrict__ rho, const Real* __restrict__ kappa,
+__global__ void dfsph_drift_kernel(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sw,
+                                   const Real4<Real>* __restrict__ su, const Real* __restrict__ rho,
+                                   const Real* __restrict__ kappa,
                                    const Real* __restrict__ kappa_v, Real* __restrict__ kappa_id,
                                    Real* __restrict__ kappa_v_id, Real* __restrict__ prs,
                                    const unsigned* __restrict__ sorted_ids,
@@ -666,25 +666,21 @@ __global__ void dfsph_drift_kernel(const Real4<Real>* __restrict__ sx, const Rea
                                    unsigned long long* __restrict__ first_bad, unsigned n, bool adaptive,
                                    SimParams<Real> p) {
     const unsigned s = blockIdx.x * blockDim.x + threadIdx.x;
-    Real v2 = 0, a2 = 0;
+    Real v2 = 0;
     const Real dt = clock->step_dt;
     if (s < n) {
         const Real pressure = rho[s] * rho[s] * (kappa[s] + kappa_v[s]);
         prs[s] = pressure;
-        const Real4<Real> xs = sx[s], v0 = sv[s], w = sw[s], u = su[s];
+        const Real4<Real> xs = sx[s], w = sw[s], u = su[s];
         Vec3<Real> xn{xs.x, xs.y, xs.z}, vn{w.x, w.y, w.z};
-        // the step's acceleration as the CPU's (same rounding); dt = 0: nothing moved, none is used
-        const Vec3<Real> a = dt > Real(0) ? Vec3<Real>{(w.x - v0.x) / dt, (w.y - v0.y) / dt, (w.z - v0.z) / dt}
-                                          : Vec3<Real>{0, 0, 0};
         drift<Effects>(xn, vn, Vec3<Real>{u.x, u.y, u.z}, dt, p);
         finish_particle(s, xn, vn, pressure, sorted_ids, x, v, next_keys, clock, first_bad, p);
         kappa_id[sorted_ids[s]] = kappa[s];  // the next step's warm starts
         kappa_v_id[sorted_ids[s]] = kappa_v[s];
         v2 = norm2(vn.x, vn.y, vn.z);
-        a2 = norm2(a.x, a.y, a.z);
     }
     if (!adaptive || dt == Real(0)) return;
-    reduce_step_maxima(v2, a2, clock);
+    reduce_step_maxima(v2, Real(0), clock);  // the acceleration's maximum: the force kernel's
 }
 
 // --- foam (foam.hpp) --------------------------------------------------------------------------
@@ -1163,7 +1159,7 @@ private:
         if (p_.dfsph_divergence_free) enqueue_dfsph_solve<Threads>(DfsphSolve::Divergence, sv_.get(), kappa_v_.get());
         enqueue_forces<Threads>();  // v* into sw_, u into su_
         enqueue_dfsph_solve<Threads>(DfsphSolve::Density, sw_.get(), kappa_.get());
-        launch_after_previous(dfsph_drift_kernel<Real, Effects>, blocks_for(n), sx_.get(), sv_.get(), sw_.get(), su_.get(),
+        launch_after_previous(dfsph_drift_kernel<Real, Effects>, blocks_for(n), sx_.get(), sw_.get(), su_.get(),
                               rho_.get(), kappa_.get(), kappa_v_.get(), kappa_id_.get(), kappa_v_id_.get(), prs_.get(),
                               ids_out_.get(), x_.get(), v_.get(), keys_in_.get(), clock_.get(), first_bad_.get(), n,
                               adaptive_, p_);

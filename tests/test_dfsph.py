@@ -168,6 +168,46 @@ def test_dfsph_tank_pressure_is_hydrostatic_on_average():
     assert 0.8 < np.mean(slopes) < 1.6, slopes
 
 
+def test_advance_to_any_time_leaves_no_sliver_of_a_step():
+    """advance() lands on its end time without a sliver of a step: DFSPH's density solve removes the
+    compression a step starts with within that step, so the velocities of a sliver grow as 1 / dt.
+    Measured on the resting tank before clamp_to_end split the last two steps (and before the force
+    limit left the solves' impulse out): 1.6 m/s after a 1e-4 s sliver, 327 m/s after a 1e-6 s one;
+    its own sloshing keeps 0.2-0.4 m/s."""
+    scene = tank("dfsph", time_stepping="adaptive", time_step=0.004)
+    sim = sphcore.Solver(scene, backend="cpu")
+    sim.advance(0.5)
+    sim.step(1)
+    assert sim.stats()["dt"] == pytest.approx(0.004)  # at rest the step is the largest allowed
+    for left_over in (1e-6, 1e-4, 3e-3, 1e-6):
+        steps = sim.steps
+        sim.advance(0.008 + left_over)
+        s = sim.stats()
+        # 4 ms, then the 4-8 ms that remain as two halves
+        assert s["dt"] >= 0.002 - 1e-9 and sim.steps - steps == 3, (left_over, s["dt"], sim.steps - steps)
+        assert s["max_speed"] < 1.0, (left_over, s["max_speed"])
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_square_column_from_jittered_starts_stays_calm(seed):
+    """The accuracy sweep's DFSPH column (24 across, analytic walls, tolerance 0.001, adaptive steps
+    of at most 4 ms, 5%-jittered start, advance() to its 65 sample times). Before the two fixes these
+    starts went non-finite (steps 1872 and 3347): the sample times left slivers of steps, and the
+    solves' impulse, fed to the force limit, shortened the steps further. Measured since (this 2-core
+    Xeon): largest speed 1.37-1.41 m/s over starts 0-5 (the column's fall alone gives about 1.5),
+    about 250 steps."""
+    from sphcore import validation as V
+
+    scene = V.martin_moyce_scene(24, pressure_solver="dfsph", wall_boundary="analytic", time_step=0.004,
+                                 dfsph=dict(density_tolerance=1e-3, divergence_tolerance=1e-3), jitter=0.05, seed=seed)
+    sim = sphcore.Solver(scene, backend="cpu")
+    top = 0.0
+    for t in np.linspace(0.0, 3.2 / np.sqrt(9.81 / V.MARTIN_MOYCE_A), 65)[1:]:
+        sim.advance(t - sim.time)
+        top = max(top, sim.stats()["max_speed"])
+    assert top < 2.0 and sim.steps < 400, (top, sim.steps)
+
+
 def test_dfsph_scene_fields_are_validated():
     with pytest.raises(sphcore.SceneError, match="pressure_solver"):
         base_scene(pressure_solver="iisph")

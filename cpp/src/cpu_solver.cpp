@@ -456,6 +456,7 @@ private:
             if (p.dfsph) {  // the velocity without pressure, for the density solve; dfsph_drift moves
                 wvx_[i] = sph_fma(dt_now_, a.x, v.x); wvy_[i] = sph_fma(dt_now_, a.y, v.y); wvz_[i] = sph_fma(dt_now_, a.z, v.z);
                 wux_[i] = u.x; wuy_[i] = u.y; wuz_[i] = u.z;
+                maxima.a2 = std::max(maxima.a2, norm2(a.x, a.y, a.z));  // without pressure (dfsph.hpp)
                 continue;
             }
             integrate<Effects>(x, v, a, u, dt_now_, p);
@@ -666,14 +667,12 @@ private:
         const std::int64_t n = std::int64_t(order_.size());
         const SimParams<Real> p = p_;
         const Real dt = dt_now_;
-        std::fill(thread_max_.begin(), thread_max_.end(), Maxima{});
+        // thread_max_ holds the force pass's accelerations (without pressure): the speeds join them
 #pragma omp parallel for schedule(static)
         for (std::int64_t s = 0; s < n; ++s) {
             Vec3<Real> x{sx_[s], sy_[s], sz_[s]}, v{wvx_[s], wvy_[s], wvz_[s]};
-            // the step's acceleration, for the adaptive step's force limit: from the start velocity
-            const Vec3<Real> a{(v.x - svx_[s]) / dt, (v.y - svy_[s]) / dt, (v.z - svz_[s]) / dt};
             drift<Effects>(x, v, Vec3<Real>{wux_[s], wuy_[s], wuz_[s]}, dt, p);
-            finish_particle(std::size_t(s), x, v, a, thread_max_[std::size_t(omp_get_thread_num())]);
+            finish_particle(std::size_t(s), x, v, Vec3<Real>{0, 0, 0}, thread_max_[std::size_t(omp_get_thread_num())]);
             kappa_id_[order_[std::size_t(s)]] = kappa_[s];  // the next step's warm starts
             kappa_v_id_[order_[std::size_t(s)]] = kappa_v_[s];
         }

@@ -23,6 +23,11 @@
 // act over the step, so the pressure is p_i = rho_i^2 (kappa_i + kappa_v_i) (density, divergence).
 // Clamping at 0 keeps the solves from pulling (free surfaces: no tensile pressure). The position
 // then moves with the solved velocity: x += dt (v* + u).
+// Adaptive steps: the CFL limit takes the solved velocity, the force limit the acceleration without
+// pressure. The solves' impulse removes the compression a step starts with within that step, so
+// as an acceleration it grows as 1 / dt^2: fed to the force limit it shortened the next step, whose
+// impulse then grew again (the square column's 5%-jittered start went from 3 ms to 30 us steps and
+// threw particles at 5-240 m/s).
 //
 // Why the spiky gradient, not the poly6 density's own: poly6's gradient vanishes as r -> 0, so a
 // pair that comes close has a tiny D_i and a huge alpha_i, and its k then kicks the neighbours at

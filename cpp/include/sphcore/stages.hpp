@@ -220,12 +220,25 @@ inline void initial_step_maxima(const Real* velocities, std::size_t n, const Sim
     a2max = dot(p.gravity, p.gravity);
 }
 
-// Shortens an adaptive step to land on t_end (advance()): returns true when it did, and the
-// caller then sets the clock to t_end exactly instead of adding the rounded dt.
+// Shortens an adaptive step to land on t_end (advance()): returns true when it takes all that is
+// left, and the caller then sets the clock to t_end exactly instead of adding the rounded dt. Where
+// more than one step but less than two are left, it takes half, so that the landing step is not a
+// sliver: DFSPH's density solve removes the compression a step starts with within that step, at a
+// speed of compression / dt, and slivers of 1e-6 s left before advance()'s sample times threw
+// particles off at 3-80 m/s (bench/NOTES.md). No step is then shorter than half its limit, unless
+// advance() itself is asked for less.
 template <class Real>
 SPH_HD inline bool clamp_to_end(Real& dt, int& limiter, double time, double t_end) {
-    if (!(t_end > time) || double(dt) < t_end - time) return false;
-    dt = Real(t_end - time);
+    if (!(t_end > time)) return false;
+    const double left = t_end - time;
+    if (double(dt) < left) {
+        if (double(dt) * 2.0 > left) {
+            dt = Real(0.5 * left);
+            limiter = kLimitOutput;
+        }
+        return false;
+    }
+    dt = Real(left);
     limiter = kLimitOutput;
     return true;
 }
