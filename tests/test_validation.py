@@ -94,15 +94,21 @@ def test_martin_moyce_scene_at_a_resolution():
 
 
 def test_a_coarse_dam_break_follows_martin_and_moyce():
-    """24 particles across the column (2,304 in all, CPU, float32): the front after the fitted shift
-    within 0.1 a of the measurements over T <= 3 (measured: 0.067 a on this code, against 0.28 a at
-    16 across; the bound leaves room for rounding differences between machines, not for a model
-    change), and the residual height within 0.3 a (measured 0.25 a: without boundary particles
-    at the walls the corner at the back wall drains and the column slumps there early)."""
-    r = V.run_martin_moyce(V.martin_moyce_scene(24), backend="cpu")
-    assert r["front_error_shifted"] < 0.1
-    assert abs(r["shift"]) < 0.3
-    assert r["height_error"] < 0.3
+    """24 particles across the column (2,304 in all, CPU, float32), averaged over four starts (the
+    lattice and three 5%-jittered ones, as the accuracy study averages): one run is chaotic (the
+    lattice moved by 1e-7 m took its front error after the fitted shift from 0.067 a to 0.111 a and
+    its residual height error from 0.25 a to 0.36 a), so a bound on one run holds by the luck of its
+    rounding. Over eight starts (this 2-core Xeon, 2026-12-13): front error after the fitted shift
+    0.062 a (sd 0.027 a), residual height 0.34 a (sd 0.056 a: without boundary particles at the walls
+    the corner at the back wall drains and the column slumps there early); the bounds on the mean of
+    four lie about 2.5 standard errors above those."""
+    from sphcore import accuracy
+
+    runs = [accuracy.run_once("martin_moyce", {"particles_per_width": 24}, "cpu", seed) for seed in range(4)]
+    mean = {k: float(np.mean([r[k] for r in runs])) for k in ("front_error_shifted", "shift", "height_error")}
+    assert mean["front_error_shifted"] < 0.1, mean
+    assert abs(mean["shift"]) < 0.3, mean
+    assert mean["height_error"] < 0.41, mean
 
 
 # --- the study (sphcore.accuracy) ----------------------------------------------------------------
