@@ -70,8 +70,7 @@ def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
         runs.append(("martin_moyce", "pressure force", f"{mm_base} across, monaghan, {walls} walls",
                      {"particles_per_width": mm_base, "pressure_force": "monaghan", "wall_boundary": walls}))
     # DFSPH: no speed of sound in its CFL limit, so its steps may be much longer (time_step is the largest)
-    # (0.01 is not among them: in the square column it threw particles at up to 37 m/s)
-    dfsph_tolerances = (1e-3, 1e-4)
+    dfsph_tolerances = (1e-2, 1e-3, 1e-4)
     for tol in dfsph_tolerances:
         runs.append(("martin_moyce", "pressure solver", f"{mm_base} across, DFSPH, tolerance {tol:g}, analytic walls",
                      {"particles_per_width": mm_base, "pressure_solver": "dfsph", "wall_boundary": "analytic",
