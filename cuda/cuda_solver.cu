@@ -237,37 +237,6 @@ struct ParticleThreads {
             }
         }
     }
-    // Calls fn(j, k) as for_each_neighbour on each of the pruned rows around (x, y, z) in turn
-    // (grid.hpp): the same calls in the same order, but as one loop, so that a thread goes on to its
-    // next row as soon as it is done with one, where nested loops hold every row until the warp's
-    // longest is done (bench/neighbour_loops.py, at 1M: 218 pair slots a particle nested, 169 as
-    // one loop). The price: a warp runs a row's set-up whenever any of its threads changes row, so
-    // only the kernels with dear pair terms use it (bench/NOTES.md, log 11). The next row's range
-    // is fetched a row ahead, so that its loads' latency hides behind the current row.
-    template <class Real, class Fn>
-    __device__ void for_each_candidate(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* start,
-                                       Fn&& fn) const {
-        PrunedRows<Real> rows(x, y, z, p, start);
-        unsigned next_begin, next_end;
-        bool more = rows.next(next_begin, next_end);
-        unsigned begin = 0, end = 0, base = 0;
-        for (;;) {
-            if (base >= end) {
-                do {
-                    if (!more) return;
-                    begin = next_begin, end = next_end;
-                    more = rows.next(next_begin, next_end);
-                } while (begin == end);
-                base = begin & ~(kSumLanes - 1);
-            }
-#pragma unroll
-            for (unsigned k = 0; k < kPartials; ++k) {
-                const unsigned j = base + lane + Threads * k;
-                if (j >= begin && j < end) fn(j, k);
-            }
-            base += kSumLanes;
-        }
-    }
     // The partial that neighbour j falls in, of this thread's kPartials (for_each_neighbour's k).
     __device__ static unsigned partial_of(unsigned j) { return (j & (kSumLanes - 1)) / Threads; }
     // For pair sums whose terms are expensive (forces, foam): calls pair(j, k) for the neighbours j
@@ -388,9 +357,11 @@ __global__ void surface_normals(const Real4<Real>* __restrict__ sx, const Real4<
     const unsigned i = t.particle;
     const Real4<Real> xi = sx[i];
     Real nx[t.kPartials] = {}, ny[t.kPartials] = {}, nz[t.kPartials] = {};
-    t.for_each_candidate(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned j, unsigned k) {
-        const Real4<Real> xj = sx[j];
-        accumulate_normal(nx[k], ny[k], nz[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, sv[j].w, p);
+    for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
+        t.for_each_neighbour(b, e, [&](unsigned j, unsigned k) {
+            const Real4<Real> xj = sx[j];
+            accumulate_normal(nx[k], ny[k], nz[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, sv[j].w, p);
+        });
     });
     const Real4<Real> ni{t.fold(nx), t.fold(ny), t.fold(nz), Real(0)};
     if (t.lane == 0) sn[i] = ni;
@@ -473,14 +444,17 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
                 },
                 add_pair);
         } else {
-            t.for_each_candidate(xi.x, xi.y, xi.z, p, cell_start, add_pair);
+            for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start,
+                                [&](unsigned b, unsigned e) { t.for_each_neighbour(b, e, add_pair); });
         }
         if constexpr (has(Effects, kObstacles)) {
             const Real push = pi > Real(0) ? pi : Real(0);
-            t.for_each_candidate(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
-                const Real4<Real> xj = bx[j];
-                accumulate_boundary_force<Effects>(fx[k], fy[k], fz[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z,
-                                                   vi.x, vi.y, vi.z, xj.w, push, vi.w, p);
+            for_each_pruned_row(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned b, unsigned e) {
+                t.for_each_neighbour(b, e, [&](unsigned j, unsigned k) {
+                    const Real4<Real> xj = bx[j];
+                    accumulate_boundary_force<Effects>(fx[k], fy[k], fz[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z,
+                                                       vi.x, vi.y, vi.z, xj.w, push, vi.w, p);
+                });
             });
         }
         const Vec3<Real> f{t.fold(fx), t.fold(fy), t.fold(fz)};
@@ -640,9 +614,11 @@ __global__ void dfsph_apply_kernel(const Real4<Real>* __restrict__ sx, Real4<Rea
     const Real4<Real> xi = sx[i];
     const Real ki = k[i];
     Real ax[P] = {}, ay[P] = {}, az[P] = {};
-    t.for_each_candidate(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned j, unsigned q) {
-        const Real4<Real> xj = sx[j];
-        accumulate_dfsph_pressure(ax[q], ay[q], az[q], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, ki + k[j], p);
+    for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
+        t.for_each_neighbour(b, e, [&](unsigned j, unsigned q) {
+            const Real4<Real> xj = sx[j];
+            accumulate_dfsph_pressure(ax[q], ay[q], az[q], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, ki + k[j], p);
+        });
     });
     const Vec3<Real> a{t.fold(ax), t.fold(ay), t.fold(az)};
     if (t.lane != 0) return;
@@ -743,10 +719,12 @@ __global__ void foam_potentials_kernel(const Real4<Real>* __restrict__ sx, const
     const Real4<Real> xi = sx[i], vi = sv[i];
     const Vec3<Real> ni = xyz(un[i]);
     Real trapped[kSumLanes] = {}, crest[kSumLanes] = {}, count[kSumLanes] = {};
-    t.for_each_candidate(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned j, unsigned k) {
-        const Real4<Real> xj = sx[j], vj = sv[j];
-        accumulate_foam_pair(trapped[k], crest[k], count[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vi.x - vj.x,
-                             vi.y - vj.y, vi.z - vj.z, ni, xyz(un[j]), p, f);
+    for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
+        t.for_each_neighbour(b, e, [&](unsigned j, unsigned k) {
+            const Real4<Real> xj = sx[j], vj = sv[j];
+            accumulate_foam_pair(trapped[k], crest[k], count[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vi.x - vj.x,
+                                 vi.y - vj.y, vi.z - vj.z, ni, xyz(un[j]), p, f);
+        });
     });
     const unsigned id = sorted_ids[i];
     const FoamPotentials<Real> u = foam_potentials(t.fold(trapped), t.fold(crest), t.fold(count), xyz(vi), ni, p);

@@ -72,82 +72,45 @@ SPH_HD inline void for_each_neighbour_row(int cx, int cy, int cz, const SimParam
 // changes no sum by a single bit. (The CPU backend visits the full rows: same results.)
 constexpr double kPruneMargin = 1e-3;
 
-// The pruned rows of a position, one at a time (for_each_pruned_row; a GPU thread walks its
-// candidates as one loop over them, ParticleThreads::for_each_candidate).
-template <class Real>
-class PrunedRows {
-public:
-    SPH_HD PrunedRows(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start)
-        : start_(cell_start), ny_(p.ny), columns_(p.columns) {
-        int cx;
-        cell_of(x, y, z, p, cx, cy_, cz_);
-        // Position in cell units. Along y and z unclamped: for a particle beyond a border face the
-        // gaps below only shrink (more is kept). Along x clamped to the grid, as the columns are: a
-        // particle beyond an x face then searches from that face, where its neighbours' columns sit.
-        const Real ux_raw = (x - p.grid_origin.x) * p.inv_cell;
-        ux_ = !(ux_raw >= Real(0)) ? Real(0) : (ux_raw > Real(p.nx) ? Real(p.nx) : ux_raw);
-        fy_ = (y - p.grid_origin.y) * p.inv_cell - Real(cy_);
-        fz_ = (z - p.grid_origin.z) * p.inv_cell - Real(cz_);
-        const int x0 = cx > 0 ? cx - 1 : 0;
-        const int x1 = cx < p.nx - 1 ? cx + 1 : p.nx - 1;
-        y0_ = cy_ > 0 ? cy_ - 1 : 0;
-        y1_ = cy_ < p.ny - 1 ? cy_ + 1 : p.ny - 1;
-        z1_ = cz_ < p.nz - 1 ? cz_ + 1 : p.nz - 1;
-        zz_ = cz_ > 0 ? cz_ - 1 : 0;
-        yy_ = y0_ - 1;
-        gz2_ = gap2(zz_, cz_, fz_);
-        // the row's first and last column, as reals: the window is clipped to them before the
-        // (flooring) conversion; a window starting at lo_col reaches into column floor(lo_col)
-        row_lo_ = Real(x0 * kSubCells);
-        row_hi_ = Real((x1 + 1) * kSubCells - 1);
-    }
-
-    // The next row's particles [begin, end) (possibly none); false once every row is done.
-    SPH_HD bool next(unsigned& begin, unsigned& end) {
-        const Real reach = Real(1 + kPruneMargin), reach2 = reach * reach;
-        for (;;) {
-            if (++yy_ > y1_) {
-                if (++zz_ > z1_) return false;
-                yy_ = y0_;
-                gz2_ = gap2(zz_, cz_, fz_);
-            }
-            const Real d2 = gz2_ + gap2(yy_, cy_, fy_);
-            if (d2 >= reach2) continue;
-            const Real w = sph_sqrt(reach2 - d2) + Real(kPruneMargin);
-            const Real lo_col = (ux_ - w) * Real(kSubCells), hi_col = (ux_ + w) * Real(kSubCells);
-            if (lo_col >= row_hi_ + Real(1) || hi_col < row_lo_) continue;
-            const unsigned lo = unsigned(lo_col > row_lo_ ? lo_col : row_lo_);  // floor: both >= 0
-            const unsigned hi = unsigned(hi_col < row_hi_ ? hi_col : row_hi_);
-            const unsigned base = unsigned((zz_ * ny_ + yy_) * columns_);  // row_base
-            begin = start_[base + lo];
-            end = start_[base + hi + 1];
-            return true;
-        }
-    }
-
-private:
-    // Squared gap, in cells, across one axis from a position at offset f in cell c to cell cc
-    // (c - 1, c or c + 1); 0 where negative (only off the grid's border).
-    SPH_HD static Real gap2(int cc, int c, Real f) {
-        const Real g = cc < c ? f : (cc > c ? Real(1) - f : Real(0));
-        return g > Real(0) ? g * g : Real(0);
-    }
-
-    const unsigned* start_;
-    int ny_, columns_;
-    int cy_, cz_, y0_, y1_, z1_, yy_, zz_;
-    Real ux_, fy_, fz_, gz2_, row_lo_, row_hi_;
-};
-
 #if defined(__CUDACC__)
 #pragma nv_exec_check_disable
 #endif
 template <class Real, class RowFn>
 SPH_HD inline void for_each_pruned_row(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start,
                                        RowFn&& row) {
-    PrunedRows<Real> rows(x, y, z, p, cell_start);
-    unsigned begin, end;
-    while (rows.next(begin, end)) row(begin, end);
+    int cx, cy, cz;
+    cell_of(x, y, z, p, cx, cy, cz);
+    // Position in cell units. Along y and z unclamped: for a particle beyond a border face the
+    // gaps below only shrink (more is kept). Along x clamped to the grid, as the columns are: a
+    // particle beyond an x face then searches from that face, where its neighbours' columns sit.
+    const Real ux_raw = (x - p.grid_origin.x) * p.inv_cell;
+    const Real ux = !(ux_raw >= Real(0)) ? Real(0) : (ux_raw > Real(p.nx) ? Real(p.nx) : ux_raw);
+    const Real uy = (y - p.grid_origin.y) * p.inv_cell, uz = (z - p.grid_origin.z) * p.inv_cell;
+    const Real fy = uy - Real(cy), fz = uz - Real(cz);
+    const Real reach = Real(1 + kPruneMargin), reach2 = reach * reach;
+    const int x0 = cx > 0 ? cx - 1 : 0;
+    const int x1 = cx < p.nx - 1 ? cx + 1 : p.nx - 1;
+    const int z0 = cz > 0 ? cz - 1 : 0, z1 = cz < p.nz - 1 ? cz + 1 : p.nz - 1;
+    const int y0 = cy > 0 ? cy - 1 : 0, y1 = cy < p.ny - 1 ? cy + 1 : p.ny - 1;
+    // the row's first and last column, as reals: the window is clipped to them before the
+    // (flooring) conversion; a window starting at lo_col reaches into column floor(lo_col)
+    const Real row_lo = Real(x0 * kSubCells), row_hi = Real((x1 + 1) * kSubCells - 1);
+    for (int zz = z0; zz <= z1; ++zz) {
+        const Real gz = zz < cz ? fz : (zz > cz ? Real(1) - fz : Real(0));
+        const Real gz2 = gz > Real(0) ? gz * gz : Real(0);
+        for (int yy = y0; yy <= y1; ++yy) {
+            const Real gy = yy < cy ? fy : (yy > cy ? Real(1) - fy : Real(0));
+            const Real d2 = gz2 + (gy > Real(0) ? gy * gy : Real(0));
+            if (d2 >= reach2) continue;
+            const Real w = sph_sqrt(reach2 - d2) + Real(kPruneMargin);
+            const Real lo_col = (ux - w) * Real(kSubCells), hi_col = (ux + w) * Real(kSubCells);
+            if (lo_col >= row_hi + Real(1) || hi_col < row_lo) continue;
+            const unsigned lo = unsigned(lo_col > row_lo ? lo_col : row_lo);  // floor: both >= 0
+            const unsigned hi = unsigned(hi_col < row_hi ? hi_col : row_hi);
+            const unsigned base = row_base(yy, zz, p);
+            row(cell_start[base + lo], cell_start[base + hi + 1]);
+        }
+    }
 }
 
 // Every neighbour sum (density, force) is split into kSumLanes partial sums: the neighbour at
