@@ -15,6 +15,9 @@ model counts, on a jittered lattice (the block scene's spacing h / 2):
     python bench/neighbour_loops.py [--side 30] [--splits 1,2]
 
 Results go in bench/NOTES.md (it is a model: nothing is timed, nothing is appended to RESULTS.md).
+Its nested count matches the force kernel's measured instructions; its one-loop count leaves out
+what such a loop costs in registers and divergence, and a kernel built on it was 11% slower (NOTES,
+log 11).
 """
 
 import argparse
