@@ -87,7 +87,7 @@ target_link_libraries(_core PRIVATE sphcore_backends)
 target_compile_definitions(_core PRIVATE SPHCORE_VERSION="${PROJECT_VERSION}"
                                          SPHCORE_CPU_FLAGS="${SPHCORE_CPU_FLAGS_STR}")
 install(TARGETS _core DESTINATION sphcore)
-install(DIRECTORY shaders/ DESTINATION sphcore/shaders FILES_MATCHING PATTERN "*.glsl" PATTERN "*.vert" PATTERN "*.frag")
+install(DIRECTORY shaders/ DESTINATION sphcore/shaders FILES_MATCHING PATTERN "*.glsl" PATTERN "*.vert" PATTERN "*.frag" PATTERN "*.comp")
 
 if(SPHCORE_BUILD_TESTS)
   enable_testing()

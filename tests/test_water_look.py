@@ -113,6 +113,32 @@ def test_each_look_builds_and_runs_only_its_own_passes(ctx):
     water.release()
 
 
+def test_the_water_look_without_compute_shaders_says_what_it_needs():
+    """The water look's passes are compute shaders (OpenGL 4.3): an older context gets a clear error."""
+
+    class OldContext:  # what the renderer reads of a context before it builds the water passes
+        version_code = 410
+        info = {"GL_VERSION": "4.1 (test)", "GL_RENDERER": "test", "GL_VENDOR": "test"}
+
+        def query(self, **kw):
+            raise AssertionError("not reached")
+
+    with pytest.raises(render.RenderUnavailable, match=r"water look needs OpenGL 4\.3 .*4\.1 \(test\).*spheres"):
+        render.Renderer(water_scene(), size=(W, H), context=OldContext())
+
+
+def test_splats_spanning_rows_of_groups_cover_every_particle(ctx, monkeypatch):
+    """More particles than one dispatch row of groups holds (65535 x 128) run as rows of groups:
+    with rows of 3 groups, the passes are those of a single row, bit for bit."""
+    scene, x = water_scene(), pool(3)  # 1,200 particles: 10 groups of 128
+    _, want, _, _ = render_passes(ctx, scene, x)
+    monkeypatch.setattr(render, "MAX_GROUPS_X", 3)  # 4 rows of 3 groups (the last part empty)
+    _, got, _, _ = render_passes(ctx, scene, x)
+    assert (want["depth"] > 0).sum() > 1000
+    for name in ("depth", "thickness", "smoothed_depth"):
+        np.testing.assert_array_equal(got[name], want[name])
+
+
 # --- the surface -------------------------------------------------------------------------------
 
 

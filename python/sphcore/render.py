@@ -20,20 +20,22 @@ that the water in front of them veils them; spray and foam after it, depth-teste
 The look (the scene's `look`): "spheres" is the above; "water" draws one smoothed surface instead
 (screen-space fluid rendering), in passes, each run only for that look (`_WaterPasses`, a shader
 each): background (environment, obstacles and bubbles, into a texture with its depth); depth (the
-spheres' eye-space depth, R32F, nearest per pixel); thickness (additive sprites, half resolution,
-blurred); smoothing (the scene's depth filter, narrow-range or bilateral, x then y per iteration);
-normals (from the smoothed depth); composite (refraction, Beer-Lambert absorption, Fresnel
-reflection, specular; it writes the water's depth); then spray and foam as in the spheres look;
-then, only with water_look.tank, the tank (`_GlassTank`): the box as thin glass, its far walls drawn
-into the background pass (so the water refracts them), its near walls last, over the image,
+spheres' eye-space depth, nearest per pixel); thickness (the spheres' chords summed, half
+resolution, blurred); smoothing (the scene's depth filter, narrow-range or bilateral, x then y per
+iteration); normals (from the smoothed depth); composite (refraction, Beer-Lambert absorption,
+Fresnel reflection, specular; it writes the water's depth); then spray and foam as in the spheres
+look; then, only with water_look.tank, the tank (`_GlassTank`): the box as thin glass, its far walls
+drawn into the background pass (so the water refracts them), its near walls last, over the image,
 depth-tested against the water. The water look needs no depth sort and no per-particle foam factor.
-Early depth tests: the sprite passes write each fragment's exact sphere depth (gl_FragDepth) and
-discard outside the disc, which would leave the GPU's early depth test off (every one of the many
-sprite layers of a deep body of water shaded); particles.vert rasterises each sprite at its sphere's
-nearest point and the fragment shaders declare `depth_greater` (GL_ARB_conservative_depth), so
-occluded fragments can be rejected before shading. The depth and thickness passes test against the
-background pass's depth with the ordinary depth test (a copy of it in their depth buffers, made
-only for frames whose background pass left depth), not a texture read per fragment.
+Compute shaders (OpenGL 4.3) for depth, thickness and smoothing: the depth and thickness passes
+splat each particle's sphere into an image by atomics (water_splat.comp: the pixels of particles.vert's
+sprite, tested against the background pass's depth), the filters run a pixel an invocation. Measured
+why (bench/NOTES.md): an H100 runs vertex and fragment shaders on a few of its SMs only, and the
+sprite and full-screen passes were most of the frame; a compute dispatch runs on all of them.
+Early depth tests (the spheres look): the sprites write each fragment's exact sphere depth
+(gl_FragDepth) and discard outside the disc, which would leave the GPU's early depth test off;
+particles.vert rasterises each sprite at its sphere's nearest point and particles.frag declares
+`depth_greater` (GL_ARB_conservative_depth), so occluded fragments can be rejected before shading.
 With `time_passes=True` each pass is timed with GL timer queries (`pass_ms`).
 
 Contexts: headless EGL by default (`create_context`); a window passes its own (sphcore.window).
@@ -49,7 +51,13 @@ from pathlib import Path
 
 import numpy as np
 
-GL_VERSION = 330  # what the shaders need: GLSL 3.30 core (gl_PointCoord, gl_VertexID, gl_FragDepth)
+GL_VERSION = 330  # what the spheres look needs: GLSL 3.30 core (gl_PointCoord, gl_VertexID, gl_FragDepth)
+COMPUTE_GL_VERSION = 430  # what the water look needs: compute shaders, image atomics
+# The water look's splats (water_splat.comp): invocations a group, the most groups a dispatch row
+# (GL's guaranteed minimum), and the thickness's fixed point (units a metre: 1 um steps, 4 km at most).
+SPLAT_GROUP = 128
+MAX_GROUPS_X = 65535
+THICKNESS_UNITS = 2**20
 
 #: Direction towards the sun of the generated environment (world space, y up).
 SUN_DIRECTION = (0.55, 0.6, 0.58)
@@ -290,15 +298,20 @@ def foam_factor(velocities, densities, rest_density: float, *, speed_range=(0.8,
 
 
 def create_context(backend: str = "egl", device_index: int = 0):
-    """A headless moderngl context of GL_VERSION (EGL: the GPU driver where there is one, else Mesa)."""
+    """A headless moderngl context (EGL: the GPU driver where there is one, else Mesa): of
+    COMPUTE_GL_VERSION where the driver has it (the water look's), else of GL_VERSION (the spheres')."""
     try:
         import moderngl
     except ImportError:
         raise RenderUnavailable(f"moderngl is not installed; {HOW_TO_GET_RENDERING}") from None
+    kwargs = {"device_index": device_index} if backend == "egl" else {}
     try:
-        kwargs = {"device_index": device_index} if backend == "egl" else {}
+        return moderngl.create_standalone_context(require=COMPUTE_GL_VERSION, backend=backend, **kwargs)
+    except Exception:  # glcontext raises plain Exceptions; a driver without 4.3 may still have 3.3
+        pass
+    try:
         return moderngl.create_standalone_context(require=GL_VERSION, backend=backend, **kwargs)
-    except Exception as e:  # glcontext raises plain Exceptions
+    except Exception as e:
         msg = " ".join(str(e).split()) or type(e).__name__
         raise RenderUnavailable(f"no OpenGL {GL_VERSION // 100}.{GL_VERSION // 10 % 10} context "
                                 f"through {backend.upper()} ({msg}); {HOW_TO_GET_RENDERING}") from None
@@ -383,43 +396,43 @@ class _WaterPasses:
     def __init__(self, ctx, scene, radius: float, environment_light: bool):
         import moderngl
 
+        if ctx.version_code < COMPUTE_GL_VERSION:
+            raise RenderUnavailable(
+                f"the water look needs OpenGL {COMPUTE_GL_VERSION // 100}.{COMPUTE_GL_VERSION // 10 % 10} "
+                f"(compute shaders); this context is {ctx.info.get('GL_VERSION', '?')}. Use look = \"spheres\", "
+                "or a driver with OpenGL 4.3 (Mesa's llvmpipe has it)")
         self._mgl, self.ctx = moderngl, ctx
         self.settings = scene.water_look
         self.radius = radius
         # particle volume over sphere volume: the thickness sum then estimates the path length
         self.volume_ratio = (scene.particle_mass / scene.rest_density) / (4.0 / 3.0 * np.pi * radius**3)
-        sprite, full_screen = shader_source("particles.vert"), shader_source("background.vert")
+        full_screen = shader_source("background.vert")
         narrow = int(self.settings.depth_filter == "narrow_range")
-        self.depth = ctx.program(vertex_shader=sprite, fragment_shader=shader_source("water_depth.frag"))
-        # thickness: with the scene's depth (a depth test against a half-resolution copy of it) for
-        # frames whose background pass left depth, without (no test, no texture) for the others
-        self.thickness_programs = {
-            scene_depth: ctx.program(vertex_shader=sprite, fragment_shader=shader_source(
-                "water_thickness.frag", {"SCENE_DEPTH": int(scene_depth)}))
-            for scene_depth in (False, True)}
-        # the background pass's depth copied into the depth pass's depth buffer (full resolution)
-        # and into the thickness pass's (half), for frames whose background pass left depth
-        self.copy_depth = {scale: ctx.program(vertex_shader=full_screen, fragment_shader=shader_source(
-            "water_scene_depth.frag", {"SCALE": f"{scale:.1f}"})) for scale in (1, 2)}
-        self.blur = ctx.program(vertex_shader=full_screen, fragment_shader=shader_source("water_blur_thickness.frag"))
-        self.filter = ctx.program(vertex_shader=full_screen, fragment_shader=shader_source(
-            "water_filter_depth.frag", {"NARROW_RANGE": narrow, "MAX_RADIUS_PX": MAX_FILTER_RADIUS_PX}))
+        units = {"THICKNESS_UNITS": f"{THICKNESS_UNITS:.1f}"}
+        # the splats: depth (full resolution) and thickness (half), each with the background pass's
+        # depth to test against (frames whose background pass left depth) or without
+        self.splat = {(depth, scene_depth): ctx.compute_shader(shader_source("water_splat.comp", {
+            "DEPTH": int(depth), "SCENE_DEPTH": int(scene_depth), "SCALE": 1 if depth else 2, **units}))
+            for depth in (True, False) for scene_depth in (False, True)}
+        self.clear = ctx.compute_shader(shader_source("water_clear.comp"))
+        # the first direction of each filter reads its splat's image, the others a float image
+        self.blur = {raw: ctx.compute_shader(shader_source("water_blur_thickness.comp", {"RAW_SOURCE": int(raw), **units}))
+                     for raw in (True, False)}
+        self.filter = {raw: ctx.compute_shader(shader_source("water_filter_depth.comp", {
+            "NARROW_RANGE": narrow, "MAX_RADIUS_PX": MAX_FILTER_RADIUS_PX, "RAW_SOURCE": int(raw)}))
+            for raw in (True, False)}
         self.normals = ctx.program(vertex_shader=full_screen, fragment_shader=shader_source("water_normals.frag"))
         self.composite = ctx.program(vertex_shader=full_screen, fragment_shader=shader_source(
             "water_composite.frag", {"ENVIRONMENT_LIGHT": int(environment_light)}))
         self.environment_light = environment_light
-        self._full_screen = {prog: ctx.vertex_array(prog, []) for prog in
-                             (self.blur, self.filter, self.normals, self.composite, *self.copy_depth.values())}
-        self._sprites = {}
+        self._full_screen = {prog: ctx.vertex_array(prog, []) for prog in (self.normals, self.composite)}
+        self.positions = None
         self._resources: list = []
         self.size = None
 
     def bind_positions(self, vbo) -> None:
-        """Sprite vertex arrays of the depth and thickness passes over the renderer's position buffer."""
-        for vao in self._sprites.values():
-            vao.release()
-        self._sprites = {prog: self.ctx.vertex_array(prog, [(vbo, "3f", "in_position")])
-                         for prog in (self.depth, *self.thickness_programs.values())}
+        """The renderer's position buffer (x, y, z per particle, float32), which the splats read."""
+        self.positions = vbo
 
     def resize(self, size) -> None:
         if self.size == size:
@@ -445,116 +458,93 @@ class _WaterPasses:
         self.scene_depth = ctx.depth_texture(size)
         self.scene_depth.compare_func = ""  # read as values, not compared
         self.scene_depth.filter = (mgl.NEAREST, mgl.NEAREST)
-        fluid_depth = ctx.depth_renderbuffer(size)
-        self._resources += [self.scene_depth, fluid_depth]
+        self._resources.append(self.scene_depth)
         self.scene_fbo = target(self.scene_colour, self.scene_depth)
-        self.raw_depth = texture(size, 1, "f4")
-        self.depth_fbo = target(self.raw_depth, fluid_depth)
-        self.depth_copy_fbo = ctx.framebuffer(depth_attachment=fluid_depth)  # depth only: the copy's
-        self._resources.append(self.depth_copy_fbo)
+        self.raw_depth = texture(size, 1, "u4")  # the depth splat's: eye depth's float bits
         self.smoothed = [texture(size, 1, "f4") for _ in range(2)]
-        self.smoothed_fbos = [target(t) for t in self.smoothed]
         self.normal_map = texture(size, 4, "f2")
         self.normals_fbo = target(self.normal_map)
         self.half_size = half
+        self.raw_thickness = texture(half, 1, "u4")  # the thickness splat's: fixed point
         self.thick = [texture(half, 1, "f4", filtered=True) for _ in range(2)]
-        self.thick_fbos = [target(t) for t in self.thick]
-        thick_depth = ctx.depth_renderbuffer(half)  # the scene's depth at half resolution
-        self._resources.append(thick_depth)
-        self.thick_sprite_fbo = target(self.thick[0], thick_depth)
-        self.thick_copy_fbo = ctx.framebuffer(depth_attachment=thick_depth)
-        self._resources.append(self.thick_copy_fbo)
         self.size = size
 
-    def _copy_scene_depth(self, fbo, scale: int, viewport) -> None:
-        """The background pass's depth into the depth buffer of `fbo` (depth only), scale 1 or 2."""
-        mgl, ctx = self._mgl, self.ctx
-        fbo.use()
-        ctx.viewport = viewport
-        prog = self.copy_depth[scale]
-        prog["sceneDepth"].value = 1
-        ctx.enable(mgl.DEPTH_TEST)
-        ctx.depth_func = "1"  # always: every pixel's depth is written
-        self._full_screen[prog].render(mgl.TRIANGLES, vertices=3)
-        ctx.depth_func = "<"
-        ctx.disable(mgl.DEPTH_TEST)
+    def _run(self, prog, size) -> None:
+        """One dispatch of an image's compute shader, 16 x 16 pixels a group, then a barrier."""
+        prog.run(-(-size[0] // 16), -(-size[1] // 16))
+        self.ctx.memory_barrier()
+
+    def _splat(self, n: int, image, depth: bool, scene_depth: bool, view, proj) -> None:
+        """The depth or thickness splat of n particles into `image` (water_splat.comp)."""
+        image.bind_to_image(0, read=True, write=True)
+        self.clear["value"].value = 0xFFFFFFFF if depth else 0
+        self._run(self.clear, image.size)
+        if not n:
+            return
+        prog = self.splat[(depth, scene_depth)]
+        prog["view"].write(_gl(view))
+        prog["projection"].write(_gl(proj))
+        prog["radius"].value = self.radius
+        prog["count"].value = n
+        if not depth:
+            prog["volumeRatio"].value = float(self.volume_ratio)
+        if scene_depth:
+            prog["sceneDepth"].value = 1
+        self.positions.bind_to_storage_buffer(0)
+        groups = -(-n // SPLAT_GROUP)
+        rows = -(-groups // MAX_GROUPS_X)
+        prog.run(-(-groups // rows), rows)
+        self.ctx.memory_barrier()
+
+    def _filter(self, programs, source, outputs, passes: int, sampler: str):
+        """A separable filter's directions, x then y, `passes` times: the first reads `source` (a
+        splat's image, with programs[True]), pass k writes outputs[k % 2]; returns the last written."""
+        for k in range(2 * passes):
+            prog = programs[k == 0]
+            dst = outputs[k % 2]
+            source.use(location=2)
+            prog[sampler].value = 2
+            prog["direction"].value = (1, 0) if k % 2 == 0 else (0, 1)
+            dst.bind_to_image(0, read=False, write=True)
+            self._run(prog, dst.size)
+            source = dst
+        return source
 
     def draw(self, n: int, target, view, proj, inv_view, light, timer: _PassTimer, scene_depth: bool = True) -> None:
         """The passes after the background (already in scene_fbo): depth, thickness, smoothing,
         normals, then the composite into `target`. scene_depth: whether the background pass may have
-        left depth (obstacles, the tank's far walls, bubbles); without, its depth is the cleared 1
-        everywhere, and the depth and thickness passes skip their tests against it."""
+        left depth (obstacles); without, its depth is the cleared 1 everywhere, and the splats skip
+        their tests against it."""
         mgl, ctx = self._mgl, self.ctx
         w, h = self.size
         self.scene_depth.use(location=1)
 
         with timer.time("depth"):
-            # the depth test against the spheres in front and the scene's geometry at once: the
-            # depth buffer starts as the background pass's depth (or its cleared 1)
-            self.depth_fbo.use()
-            ctx.viewport = (0, 0, w, h)
-            ctx.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-            if scene_depth:
-                self._copy_scene_depth(self.depth_copy_fbo, 1, (0, 0, w, h))
-                self.depth_fbo.use()
-            self._sprite_uniforms(self.depth, view, proj, h)
-            ctx.enable(mgl.DEPTH_TEST | mgl.PROGRAM_POINT_SIZE)
-            ctx.depth_func = "<"
-            if n:
-                self._sprites[self.depth].render(mgl.POINTS, vertices=n)
-            ctx.disable(mgl.DEPTH_TEST)
+            self._splat(n, self.raw_depth, True, scene_depth, view, proj)
 
         with timer.time("thickness"):
-            hw, hh = self.half_size
-            t = self.thickness_programs[bool(scene_depth)]
-            sprite_fbo = self.thick_sprite_fbo if scene_depth else self.thick_fbos[0]
-            sprite_fbo.use()
-            ctx.viewport = (0, 0, hw, hh)
-            ctx.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-            if scene_depth:
-                self._copy_scene_depth(self.thick_copy_fbo, 2, (0, 0, hw, hh))
-                sprite_fbo.depth_mask = False  # tested against, not written: every sphere adds
-                sprite_fbo.use()
-                ctx.enable(mgl.DEPTH_TEST)
-                ctx.depth_func = "<"
-            self._sprite_uniforms(t, view, proj, hh)
-            t["volumeRatio"].value = float(self.volume_ratio)
-            ctx.enable(mgl.BLEND)
-            ctx.blend_func = mgl.ONE, mgl.ONE
-            if n:
-                self._sprites[t].render(mgl.POINTS, vertices=n)
-            ctx.disable(mgl.BLEND | mgl.DEPTH_TEST)
-            sprite_fbo.depth_mask = True
-            self.blur["blurRadius"].value = THICKNESS_BLUR_PX
-            self.blur["thickness"].value = 2
-            for src, dst, direction in ((0, 1, (1, 0)), (1, 0, (0, 1))):
-                self.thick_fbos[dst].use()
-                self.thick[src].use(location=2)
-                self.blur["direction"].value = direction
-                self._full_screen[self.blur].render(mgl.TRIANGLES, vertices=3)
+            self._splat(n, self.raw_thickness, False, scene_depth, view, proj)
+            for prog in self.blur.values():
+                prog["blurRadius"].value = THICKNESS_BLUR_PX
+            # x into thick[1], y into thick[0] (the composite's)
+            self._filter(self.blur, self.raw_thickness, self.thick[::-1], 1, "thickness")
 
         with timer.time("smoothing"):
-            ctx.viewport = (0, 0, w, h)
-            f, r = self.filter, self.radius
-            f["depth"].value = 2
-            f["radiusPxPerDepth"].value = float(self.settings.depth_filter_radius * r * proj[1, 1] * h / 2)
-            if "threshold" in f:  # narrow range
-                f["threshold"].value = NARROW_RANGE_THRESHOLD_RADII * r
-                f["clampDepth"].value = NARROW_RANGE_CLAMP_RADII * r
-            else:
-                f["depthSigma"].value = BILATERAL_DEPTH_SIGMA_RADII * r
-            source = self.raw_depth
-            for _ in range(self.settings.depth_filter_iterations):
-                for dst, direction in ((0, (1, 0)), (1, (0, 1))):
-                    self.smoothed_fbos[dst].use()
-                    source.use(location=2)
-                    f["direction"].value = direction
-                    self._full_screen[f].render(mgl.TRIANGLES, vertices=3)
-                    source = self.smoothed[dst]
+            r = self.radius
+            for f in self.filter.values():
+                f["radiusPxPerDepth"].value = float(self.settings.depth_filter_radius * r * proj[1, 1] * h / 2)
+                if "threshold" in f:  # narrow range
+                    f["threshold"].value = NARROW_RANGE_THRESHOLD_RADII * r
+                    f["clampDepth"].value = NARROW_RANGE_CLAMP_RADII * r
+                else:
+                    f["depthSigma"].value = BILATERAL_DEPTH_SIGMA_RADII * r
+            source = self._filter(self.filter, self.raw_depth, self.smoothed,
+                                  self.settings.depth_filter_iterations, "depth")
             self.surface_depth = source
 
         with timer.time("normals"):
             self.normals_fbo.use()
+            ctx.viewport = (0, 0, w, h)
             nm = self.normals
             source.use(location=2)
             nm["depth"].value = 2
@@ -587,25 +577,20 @@ class _WaterPasses:
             ctx.depth_func = "<"
             ctx.disable(mgl.DEPTH_TEST)
 
-    def _sprite_uniforms(self, prog, view, proj, viewport_height) -> None:
-        prog["view"].write(_gl(view))
-        prog["projection"].write(_gl(proj))
-        prog["radius"].value = self.radius
-        prog["viewport_height"].value = float(viewport_height)
-
     def images(self) -> dict[str, np.ndarray]:
         """The last frame's pass outputs (Renderer.water_pass_images says what each is)."""
 
         def read(tex, components, dtype):
             w, h = tex.size
-            a = np.frombuffer(tex.read(alignment=1), dtype=dtype).reshape(h, w, components)[::-1]
-            return a.astype(np.float32)
+            return np.frombuffer(tex.read(alignment=1), dtype=dtype).reshape(h, w, components)[::-1]
 
-        return {"background": read(self.scene_colour, 4, np.uint8)[..., :3] / np.float32(255.0),
-                "depth": read(self.raw_depth, 1, np.float32)[..., 0],
-                "smoothed_depth": read(self.surface_depth, 1, np.float32)[..., 0],
-                "normals": read(self.normal_map, 4, np.float16)[..., :3],
-                "thickness": read(self.thick[0], 1, np.float32)[..., 0]}
+        bits = read(self.raw_depth, 1, np.uint32)[..., 0]
+        depth = np.where(bits == 0xFFFFFFFF, np.uint32(0), bits).view(np.float32)  # 0: no water
+        return {"background": read(self.scene_colour, 4, np.uint8)[..., :3].astype(np.float32) / np.float32(255.0),
+                "depth": depth,
+                "smoothed_depth": read(self.surface_depth, 1, np.float32)[..., 0].copy(),
+                "normals": read(self.normal_map, 4, np.float16)[..., :3].astype(np.float32),
+                "thickness": read(self.thick[0], 1, np.float32)[..., 0].copy()}
 
     def _release_targets(self) -> None:
         for r in self._resources:
@@ -614,10 +599,10 @@ class _WaterPasses:
 
     def release(self) -> None:
         self._release_targets()
-        for vao in (*self._full_screen.values(), *self._sprites.values()):
+        for vao in self._full_screen.values():
             vao.release()
-        for prog in (self.depth, *self.thickness_programs.values(), *self.copy_depth.values(), self.blur,
-                     self.filter, self.normals, self.composite):
+        for prog in (*self.splat.values(), self.clear, *self.blur.values(), *self.filter.values(), self.normals,
+                     self.composite):
             prog.release()
 
 

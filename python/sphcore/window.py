@@ -85,24 +85,26 @@ def run_window(solver, plan, radius=None) -> int:
         raise WindowUnavailable("--window needs the glfw package: pip install glfw") from None
     import moderngl
 
-    from .render import GL_VERSION, Renderer
+    from .render import COMPUTE_GL_VERSION, GL_VERSION, Renderer
     from .solver import Solver
 
     if not glfw.init():
         raise WindowUnavailable(f"GLFW cannot open the display {os.environ.get('DISPLAY', '')!r}")
     scene = plan.scene  # the solver's, with the run's render options (--look)
+    version = COMPUTE_GL_VERSION if scene.look == "water" else GL_VERSION  # the water look's compute shaders
     try:
-        glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, GL_VERSION // 100)
-        glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, GL_VERSION // 10 % 10)
+        glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, version // 100)
+        glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, version // 10 % 10)
         glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
         glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
         w, h = plan.size
         win = glfw.create_window(w, h, f"sphcore: {scene.name}", None, None)
         if not win:
-            raise WindowUnavailable("GLFW could not open an OpenGL 3.3 core window on this display")
+            raise WindowUnavailable(f"GLFW could not open an OpenGL {version // 100}.{version // 10 % 10} core window "
+                                    "on this display")
         glfw.make_context_current(win)
         glfw.swap_interval(1)
-        ctx = moderngl.create_context(require=GL_VERSION)
+        ctx = moderngl.create_context(require=version)
         renderer = Renderer(scene, size=glfw.get_framebuffer_size(win), context=ctx, radius=radius)
         orbit = Orbit(renderer.camera)
         shots = _screenshot_paths(plan.screenshot, scene.name)

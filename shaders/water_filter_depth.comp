@@ -1,5 +1,6 @@
-#version 330 core
-// Water look, pass "smoothing": one direction of the depth filter, run x then y per iteration.
+#version 430
+// Water look, pass "smoothing": one direction of the depth filter, run x then y per iteration
+// (a compute shader, a pixel an invocation: water_splat.comp says why compute).
 // Separable on purpose: a radius of R pixels costs 2(2R+1) taps instead of (2R+1)^2 (R reaches
 // 20-30 px at 1080p), and the narrow-range filter's range extension needs the samples in order of
 // distance from the centre, which a line gives. Iterating the pair removes the cross artefacts.
@@ -18,15 +19,29 @@
 #ifndef MAX_RADIUS_PX
 #define MAX_RADIUS_PX 32
 #endif
+// RAW_SOURCE 1: the source is the depth splat's image (the float bits of the eye depth,
+// 0xffffffff where no sphere is); 0: a float image of an earlier filter pass.
+#ifndef RAW_SOURCE
+#define RAW_SOURCE 0
+#endif
+layout(local_size_x = 16, local_size_y = 16) in;
 
+#if RAW_SOURCE
+uniform usampler2D depth;
+float eyeDepth(ivec2 p) {
+    uint bits = texelFetch(depth, p, 0).r;
+    return bits == 0xffffffffu ? 0.0 : uintBitsToFloat(bits);
+}
+#else
 uniform sampler2D depth;
+float eyeDepth(ivec2 p) { return texelFetch(depth, p, 0).r; }
+#endif
+layout(r32f, binding = 0) uniform writeonly image2D filtered;
 uniform ivec2 direction;        // (1, 0) or (0, 1)
 uniform float radiusPxPerDepth; // world radius projected: pixels at eye depth 1 m
 uniform float threshold;        // narrow range [m]
 uniform float clampDepth;       // narrow range [m]
 uniform float depthSigma;       // bilateral [m]
-
-out float EyeDepth;
 
 #if NARROW_RANGE
 // One sample of one side: its depth and weight, the side's range updated (range extension).
@@ -43,24 +58,25 @@ void narrowRange(inout float s, inout float w, inout float lower, inout float up
 #endif
 
 void main() {
-    ivec2 p = ivec2(gl_FragCoord.xy);
-    float d = texelFetch(depth, p, 0).r;
+    ivec2 p = ivec2(gl_GlobalInvocationID.xy);
+    ivec2 last = textureSize(depth, 0) - 1;
+    if (any(greaterThan(p, last))) return;
+    float d = eyeDepth(p);
     if (d <= 0.0) {
-        EyeDepth = 0.0;
+        imageStore(filtered, p, vec4(0.0));
         return;
     }
     int radius = int(min(ceil(radiusPxPerDepth / d), float(MAX_RADIUS_PX)));
     float sigma = max(float(radius) / 3.0, 0.5);
     float inv2s2 = 1.0 / (2.0 * sigma * sigma);
-    ivec2 last = textureSize(depth, 0) - 1;
     float sum = d, wsum = 1.0;
 #if NARROW_RANGE
     float lowerA = d - threshold, upperA = d + threshold, lowerB = lowerA, upperB = upperA;
 #endif
     for (int i = 1; i <= radius; ++i) {
         float g = exp(-float(i * i) * inv2s2);
-        float a = texelFetch(depth, clamp(p + i * direction, ivec2(0), last), 0).r;
-        float b = texelFetch(depth, clamp(p - i * direction, ivec2(0), last), 0).r;
+        float a = eyeDepth(clamp(p + i * direction, ivec2(0), last));
+        float b = eyeDepth(clamp(p - i * direction, ivec2(0), last));
 #if NARROW_RANGE
         float wa = g, wb = g;
         narrowRange(a, wa, lowerA, upperA, d);
@@ -75,5 +91,5 @@ void main() {
         wsum += wa + wb;
 #endif
     }
-    EyeDepth = sum / wsum;
+    imageStore(filtered, p, vec4(sum / wsum));
 }
