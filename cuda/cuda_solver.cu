@@ -226,15 +226,38 @@ struct ParticleThreads {
         mask = group << ((threadIdx.x % 32) & ~(Threads - 1));
     }
     // Calls fn(j, k) for the neighbours j of [begin, end) in this thread's partials k, each
-    // partial's in increasing j (grid.hpp: partial q takes the j with j % kSumLanes == q).
+    // partial's in increasing j (grid.hpp: partial q takes the j with j % kSumLanes == q). With
+    // several threads a particle (one partial each), two groups at a time: the second group's loads
+    // issue while the first's terms run (the sums still add in order).
     template <class Fn>
     __device__ void for_each_neighbour(unsigned begin, unsigned end, Fn&& fn) const {
+#pragma unroll(Threads > 1 ? 2 : 1)
         for (unsigned base = begin & ~(kSumLanes - 1); base < end; base += kSumLanes) {
 #pragma unroll
             for (unsigned k = 0; k < kPartials; ++k) {
                 const unsigned j = base + lane + Threads * k;
                 if (j >= begin && j < end) fn(j, k);
             }
+        }
+    }
+    // for_each_neighbour over the rows of for_each_pruned_row around (x, y, z). With several threads
+    // a particle (scenes smaller than the device, whose kernels take as long as one thread's chain of
+    // dependent steps) the rows are all found first: their windows and cell_start loads then issue
+    // back to back, not each after the last row's walk. One thread a particle keeps the nested
+    // loops, whose row ranges would cost registers and so occupancy (bench/NOTES.md, log 11).
+    template <class Real, class Fn>
+    __device__ void for_each_pruned_neighbour(Real x, Real y, Real z, const SimParams<Real>& p,
+                                              const unsigned* cell_start, Fn&& fn) const {
+        if constexpr (Threads == 1) {
+            for_each_pruned_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e) { for_each_neighbour(b, e, fn); });
+        } else {
+            NeighbourRows rows;
+            for_each_pruned_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e) {
+                rows.begin[rows.count] = b;
+                rows.end[rows.count] = e;
+                ++rows.count;
+            });
+            for (int r = 0; r < rows.count; ++r) for_each_neighbour(rows.begin[r], rows.end[r], fn);
         }
     }
     // The partial that neighbour j falls in, of this thread's kPartials (for_each_neighbour's k).
@@ -325,18 +348,14 @@ __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsig
     const unsigned i = t.particle;
     const Real4<Real> xi = sx[i];
     Real w[t.kPartials] = {};
-    for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
-        t.for_each_neighbour(b, e, [&](unsigned j, unsigned k) {
-            const Real4<Real> xj = sx[j];
-            accumulate_density(w[k], norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), p);
-        });
+    t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned j, unsigned k) {
+        const Real4<Real> xj = sx[j];
+        accumulate_density(w[k], norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), p);
     });
     if constexpr (Boundary)
-        for_each_pruned_row(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned b, unsigned e) {
-            t.for_each_neighbour(b, e, [&](unsigned j, unsigned k) {
-                const Real4<Real> xj = bx[j];
-                accumulate_boundary_density(w[k], norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), xj.w, p);
-            });
+        t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
+            const Real4<Real> xj = bx[j];
+            accumulate_boundary_density(w[k], norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), xj.w, p);
         });
     const Real w_sum = t.fold(w);
     if (t.lane != 0) return;
@@ -357,11 +376,9 @@ __global__ void surface_normals(const Real4<Real>* __restrict__ sx, const Real4<
     const unsigned i = t.particle;
     const Real4<Real> xi = sx[i];
     Real nx[t.kPartials] = {}, ny[t.kPartials] = {}, nz[t.kPartials] = {};
-    for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
-        t.for_each_neighbour(b, e, [&](unsigned j, unsigned k) {
-            const Real4<Real> xj = sx[j];
-            accumulate_normal(nx[k], ny[k], nz[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, sv[j].w, p);
-        });
+    t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned j, unsigned k) {
+        const Real4<Real> xj = sx[j];
+        accumulate_normal(nx[k], ny[k], nz[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, sv[j].w, p);
     });
     const Real4<Real> ni{t.fold(nx), t.fold(ny), t.fold(nz), Real(0)};
     if (t.lane == 0) sn[i] = ni;
@@ -444,17 +461,14 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
                 },
                 add_pair);
         } else {
-            for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start,
-                                [&](unsigned b, unsigned e) { t.for_each_neighbour(b, e, add_pair); });
+            t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, add_pair);
         }
         if constexpr (has(Effects, kObstacles)) {
             const Real push = pi > Real(0) ? pi : Real(0);
-            for_each_pruned_row(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned b, unsigned e) {
-                t.for_each_neighbour(b, e, [&](unsigned j, unsigned k) {
-                    const Real4<Real> xj = bx[j];
-                    accumulate_boundary_force<Effects>(fx[k], fy[k], fz[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z,
-                                                       vi.x, vi.y, vi.z, xj.w, push, vi.w, p);
-                });
+            t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
+                const Real4<Real> xj = bx[j];
+                accumulate_boundary_force<Effects>(fx[k], fy[k], fz[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z,
+                                                   vi.x, vi.y, vi.z, xj.w, push, vi.w, p);
             });
         }
         const Vec3<Real> f{t.fold(fx), t.fold(fy), t.fold(fz)};
@@ -513,18 +527,14 @@ __global__ void dfsph_factor_kernel(const Real4<Real>* __restrict__ sx, const un
     const unsigned i = t.particle;
     const Real4<Real> xi = sx[i];
     Real gx[P] = {}, gy[P] = {}, gz[P] = {}, g2[P] = {}, ox[P] = {}, oy[P] = {}, oz[P] = {};
-    for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
-        t.for_each_neighbour(b, e, [&](unsigned j, unsigned k) {
-            const Real4<Real> xj = sx[j];
-            accumulate_dfsph_factor(gx[k], gy[k], gz[k], g2[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, p);
-        });
+    t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned j, unsigned k) {
+        const Real4<Real> xj = sx[j];
+        accumulate_dfsph_factor(gx[k], gy[k], gz[k], g2[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, p);
     });
     if constexpr (Boundary)
-        for_each_pruned_row(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned b, unsigned e) {
-            t.for_each_neighbour(b, e, [&](unsigned j, unsigned k) {
-                const Real4<Real> xj = bx[j];
-                accumulate_boundary_gradient(ox[k], oy[k], oz[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, xj.w, p);
-            });
+        t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
+            const Real4<Real> xj = bx[j];
+            accumulate_boundary_gradient(ox[k], oy[k], oz[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, xj.w, p);
         });
     const Vec3<Real> g{t.fold(gx), t.fold(gy), t.fold(gz)};
     const Real g2_sum = t.fold(g2);
@@ -553,12 +563,10 @@ __global__ void dfsph_source_kernel(const Real4<Real>* __restrict__ sx, const Re
         const unsigned i = t.particle;
         const Real4<Real> xi = sx[i], vi = vel[i];
         Real div[P] = {};
-        for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
-            t.for_each_neighbour(b, e, [&](unsigned j, unsigned k) {
-                const Real4<Real> xj = sx[j], vj = vel[j];
-                accumulate_dfsph_divergence(div[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vi.x - vj.x, vi.y - vj.y,
-                                            vi.z - vj.z, p);
-            });
+        t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned j, unsigned k) {
+            const Real4<Real> xj = sx[j], vj = vel[j];
+            accumulate_dfsph_divergence(div[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vi.x - vj.x, vi.y - vj.y,
+                                        vi.z - vj.z, p);
         });
         const Real d = t.fold(div);
         if (t.lane == 0) {
@@ -614,11 +622,9 @@ __global__ void dfsph_apply_kernel(const Real4<Real>* __restrict__ sx, Real4<Rea
     const Real4<Real> xi = sx[i];
     const Real ki = k[i];
     Real ax[P] = {}, ay[P] = {}, az[P] = {};
-    for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
-        t.for_each_neighbour(b, e, [&](unsigned j, unsigned q) {
-            const Real4<Real> xj = sx[j];
-            accumulate_dfsph_pressure(ax[q], ay[q], az[q], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, ki + k[j], p);
-        });
+    t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned j, unsigned q) {
+        const Real4<Real> xj = sx[j];
+        accumulate_dfsph_pressure(ax[q], ay[q], az[q], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, ki + k[j], p);
     });
     const Vec3<Real> a{t.fold(ax), t.fold(ay), t.fold(az)};
     if (t.lane != 0) return;
@@ -719,12 +725,10 @@ __global__ void foam_potentials_kernel(const Real4<Real>* __restrict__ sx, const
     const Real4<Real> xi = sx[i], vi = sv[i];
     const Vec3<Real> ni = xyz(un[i]);
     Real trapped[kSumLanes] = {}, crest[kSumLanes] = {}, count[kSumLanes] = {};
-    for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned b, unsigned e) {
-        t.for_each_neighbour(b, e, [&](unsigned j, unsigned k) {
-            const Real4<Real> xj = sx[j], vj = sv[j];
-            accumulate_foam_pair(trapped[k], crest[k], count[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vi.x - vj.x,
-                                 vi.y - vj.y, vi.z - vj.z, ni, xyz(un[j]), p, f);
-        });
+    t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned j, unsigned k) {
+        const Real4<Real> xj = sx[j], vj = sv[j];
+        accumulate_foam_pair(trapped[k], crest[k], count[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vi.x - vj.x,
+                             vi.y - vj.y, vi.z - vj.z, ni, xyz(un[j]), p, f);
     });
     const unsigned id = sorted_ids[i];
     const FoamPotentials<Real> u = foam_potentials(t.fold(trapped), t.fold(crest), t.fold(count), xyz(vi), ni, p);
