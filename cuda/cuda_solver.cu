@@ -609,7 +609,7 @@ __global__ void dfsph_source_kernel(const Real4<Real>* __restrict__ sx, const Re
     cudaGraphSetConditional(go_on, done ? 0u : 1u);
 }
 
-// Apply pass: vel[i] -= dt (sum_j m (k_i + k_j) grad W_ij + k_i gs_i); with kappa, k_i also into it.
+// Apply pass: vel[i] -= dt (sum_j m (k_i + k_j) grad W_ij + 2 k_i gs_i); with kappa, k_i also into it.
 template <class Real, unsigned Threads>
 __global__ void dfsph_apply_kernel(const Real4<Real>* __restrict__ sx, Real4<Real>* __restrict__ vel,
                                    const unsigned* __restrict__ cell_start, const Real4<Real>* __restrict__ sg,

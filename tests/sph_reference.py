@@ -40,12 +40,14 @@ pressure force; K = 315 / (64 pi h^9) below is poly6's, for the walls):
     rho_i   = sum_j m W_poly6(r_ij) + sum_b Psi_b W_poly6(r_ib) + the faces' rho0 phi(d)
     gs_i    = sum_b Psi_b grad W_ib - sum_faces rho0 push(d) n     (the static part of grad_i rho_i)
     g_i     = sum_j m grad W_ij + gs_i          (grad_i rho_i, but for the fluid's kernel being spiky's)
-    D_i     = |g_i|^2 + sum_j |m grad W_ij|^2
+    D_i     = max(g_i . (g_i + gs_i), 0) + sum_j |m grad W_ij|^2
     alpha_i = 1 / D_i, or 0 where D_i <= 1e-6 (m Gmax)^2, Gmax = 45 / (pi h^4) = max |grad W|
     source(v):   div_i = sum_j m (v_i - v_j) . grad W_ij + v_i . gs_i           (= D rho_i / Dt)
-    apply(v, k): v_i -= dt (sum_j m (k_i + k_j) grad W_ij + k_i gs_i)           (all i at once)
-      (Monaghan's symmetric pressure acceleration with p_i = rho_i^2 k_i; k_i alone changes div_i by
-      -dt k_i D_i, which is what alpha_i inverts)
+    apply(v, k): v_i -= dt (sum_j m (k_i + k_j) grad W_ij + 2 k_i gs_i)         (all i at once)
+      (Monaghan's symmetric pressure acceleration with p_i = rho_i^2 k_i; the static boundary's
+      pressure mirrors the particle's, k_b = k_i, so its pair terms sum to 2 k_i gs_i; k_i alone
+      changes div_i by -dt k_i (g_i . (g_i + gs_i) + sum_j |m grad W_ij|^2), which alpha_i inverts
+      where g_i . (g_i + gs_i) >= 0)
     1. divergence solve (dfsph_divergence_free), on the step's start velocities, warm-started from
        the last step's kappa_v (0 at the start): kappa_v_i = kappa_v_i / 2 where div_i > 0, else 0;
        v = apply(v, kappa_v); then s_i = max(div_i, 0), k_i = s_i alpha_i / dt, E = mean_i(s_i dt / rho0);
@@ -284,7 +286,7 @@ class DFSPHFactors(NamedTuple):
     mgrad: np.ndarray  # (N, N, 3) m grad W_ij
     gs: np.ndarray     # (N, 3)    the static (boundary particles', walls') part of grad_i rho_i
     g: np.ndarray      # (N, 3)    grad_i rho_i
-    D: np.ndarray      # (N,)      |g_i|^2 + sum_j |m grad W_ij|^2
+    D: np.ndarray      # (N,)      max(g_i . (g_i + gs_i), 0) + sum_j |m grad W_ij|^2
     alpha: np.ndarray  # (N,)      1 / D_i, 0 for a particle (nearly) without neighbours
 
 
@@ -298,7 +300,7 @@ def dfsph_factors(x: np.ndarray, P: Params) -> DFSPHFactors:
         grad_b = _grad_spiky(x[:, None, :] - P.boundary[None, :, :], h)
         gs = gs + np.einsum("b,ibk->ik", boundary_psi(P.boundary, P), grad_b)
     g = mgrad.sum(axis=1) + gs
-    D = np.einsum("ik,ik->i", g, g) + np.einsum("ijk,ijk->i", mgrad, mgrad)
+    D = np.maximum(np.einsum("ik,ik->i", g, g + gs), 0.0) + np.einsum("ijk,ijk->i", mgrad, mgrad)
     # 1 / D_i blows up for a particle alone; below a millionth of one neighbour at the kernel's
     # steepest point it gets no pressure at all
     g_max = 45.0 / (math.pi * h**4)
@@ -312,8 +314,8 @@ def dfsph_source(f: DFSPHFactors, vel: np.ndarray) -> np.ndarray:
 
 
 def dfsph_apply(f: DFSPHFactors, vel: np.ndarray, k: np.ndarray, dt: float) -> np.ndarray:
-    """v_i - dt (sum_j m (k_i + k_j) grad W_ij + k_i gs_i), for all i at once (Jacobi)."""
-    return vel - dt * (np.einsum("ij,ijk->ik", k[:, None] + k[None, :], f.mgrad) + k[:, None] * f.gs)
+    """v_i - dt (sum_j m (k_i + k_j) grad W_ij + 2 k_i gs_i), for all i at once (Jacobi)."""
+    return vel - dt * (np.einsum("ij,ijk->ik", k[:, None] + k[None, :], f.mgrad) + 2.0 * k[:, None] * f.gs)
 
 
 def dfsph_divergence_solve(f: DFSPHFactors, v: np.ndarray, P: Params, kappa_v: np.ndarray | None = None):

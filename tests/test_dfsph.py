@@ -19,10 +19,14 @@ FIXED = dict(density_tolerance=0.0, divergence_tolerance=0.0, max_iterations=4)
 
 
 def dfsph_scene(precision="float64", dfsph=FIXED, **changes):
-    """The reference test's 294-particle box, with DFSPH; its lattice 5 mm from the walls (analytic
-    walls closer than that make the start violent enough for float32's rounding to grow past 1e-4 L
-    in 6 steps: measured 1.8e-4 from 3 mm)."""
-    changes.setdefault("block", [dict(min=[0.005] * 3, count=[7, 7, 6], spacing=0.0095)])
+    """The reference test's box, with DFSPH: a 6 x 6 x 5 lattice (180 particles) at 0.9 of the rest
+    spacing (densities 1.2 rho0 on average, up to 1.5 with the analytic walls' shares), 5 mm from the
+    lower walls and 13-14 mm from the upper ones, all within h. (Its 7 x 7 x 6 lattice at 0.95 of it,
+    294 particles, overfilled the box by a third: it could never reach rho0, and its start threw
+    particles at 20-60 m/s, fast enough for float32's rounding to grow past 1e-4 L in 6 steps once
+    the walls pushed with their mirrored pressure: measured 2.5e-4 to 1.7e-3 over seeds 7, 1, 2, 3;
+    this lattice: 6.5e-7 to 8.2e-7, at 9-11 m/s.)"""
+    changes.setdefault("block", [dict(min=[0.005] * 3, count=[6, 6, 5], spacing=0.009)])
     return base_scene(precision, pressure_solver="dfsph", dfsph=dfsph, **changes)
 
 
@@ -153,8 +157,10 @@ def test_dfsph_holds_a_tank_at_rest_density_where_wcsph_compresses_it():
 def test_dfsph_tank_pressure_is_hydrostatic_on_average():
     """The solves' pressure rho^2 (kappa + kappa_v) grows with depth as rho g, time-averaged: a
     Jacobi solve of a few iterations leaves each snapshot noisy (measured: the fitted slope of one
-    snapshot scatters by 0.3-0.5 rho g, and the average over 0.5 s lies between 1.1 and 1.45 rho g
-    over starts, steps and tolerances; without the divergence solve's share it ranged 0.1-29)."""
+    snapshot ranges 0.1-2.6 rho g here; without the divergence solve's share the average ranged
+    0.1-29). Measured on this 2-core Xeon: 1.28 here (before the walls pushed with the mirrored
+    pressure, dfsph.hpp: 1.53), 0.99-1.38 over steps of 1, 2 and 4 ms and tolerances 0.01-0.0001
+    (larger steps, larger: the clamped solves' kicks leave a positive bias)."""
     scene = tank("dfsph")
     sim = sphcore.Solver(scene, backend="cpu")
     sim.advance(1.0)
@@ -165,7 +171,31 @@ def test_dfsph_tank_pressure_is_hydrostatic_on_average():
         depth = x[:, 1].max() - x[:, 1]
         inner = (x[:, 0] > 0.02) & (x[:, 0] < 0.06) & (x[:, 2] > 0.02) & (x[:, 2] < 0.06) & (depth > 0.04)
         slopes.append(np.polyfit(depth[inner], p[inner], 1)[0] / (scene.rest_density * 9.81))
-    assert 0.8 < np.mean(slopes) < 1.6, slopes
+    assert 0.8 < np.mean(slopes) < 1.45, slopes
+
+
+def test_dfsph_tank_bottom_pressure_as_the_accuracy_sweep_measures_it():
+    """The accuracy sweep's DFSPH tank (10 deep, analytic walls, tolerance 0.001, steps of at most
+    4 ms), measured as the sweep does (validation.run_hydrostatic): the bottom layer's pressure error
+    relative to rho0 g H, and the particles held off the walls by their pressure, not by the walls'
+    clamp. Measured on this 2-core Xeon before the walls pushed with the mirrored pressure (2 k_i gs_i,
+    dfsph.hpp): bottom error +1.70, 4-8 particles on the floor and 30-32 on the side walls (within 5%
+    of a spacing) at each of 10 steps; since: +0.197, none on the floor, at most 1 on the side walls
+    (tolerance 0.01: +1.15, 8 and 49-51 before; +0.097, 0 and at most 3 since)."""
+    from sphcore import validation as V
+
+    scene = V.hydrostatic_scene(10, pressure_solver="dfsph", wall_boundary="analytic", time_step=0.004,
+                                dfsph=dict(density_tolerance=1e-3, divergence_tolerance=1e-3))
+    r = V.run_hydrostatic(scene, backend="cpu")
+    assert abs(r["bottom_pressure_error"]) < 0.35 and r["profile_pressure_error"] < 0.35, r
+    sim = sphcore.Solver(scene, backend="cpu")
+    sim.advance(1.0)
+    spacing = float(scene.blocks[0].spacing)
+    for _ in range(10):
+        sim.step(1)
+        x = sim.positions
+        side = np.minimum(np.minimum(x[:, 0], scene.box_max[0] - x[:, 0]), np.minimum(x[:, 2], scene.box_max[2] - x[:, 2]))
+        assert (x[:, 1] < 0.05 * spacing).sum() == 0 and (side < 0.05 * spacing).sum() <= 5
 
 
 def test_advance_to_any_time_leaves_no_sliver_of_a_step():

@@ -113,11 +113,31 @@ def test_gradient_and_diagonal_against_finite_differences():
     # the walls and the sheet are a real part of it
     no_static = f.g - f.gs
     assert np.abs(f.gs).max() > 0.3 * scale and np.abs(f.g - g_fd).max() < 1e-6 * np.abs(no_static - g_fd).max()
-    # D_i = sum_j |d rho_i / d x_j|^2 over the fluid; alpha_i = 1 / D_i
-    D_fd = np.einsum("ijk,ijk->i", jac, jac)
+    # D_i is how fast k_i alone changes div_i: the fluid's sum_j |d rho_i / d x_j|^2 (j = i included:
+    # |g_i|^2), plus g_i . gs_i from the boundary's mirrored pressure (its push is 2 k_i gs_i, not the
+    # k_i gs_i of d rho_i / d x_i), that own part g_i . (g_i + gs_i) clamped at 0; alpha_i = 1 / D_i
+    others = np.einsum("ijk,ijk->i", jac, jac) - np.einsum("ik,ik->i", g_fd, g_fd)
+    own = np.einsum("ik,ik->i", g_fd, g_fd + f.gs)
+    D_fd = np.maximum(own, 0.0) + others
     np.testing.assert_allclose(f.D, D_fd, rtol=1e-6, atol=1e-6 * D_fd.max())
+    assert (own < 0).any() and (own > 0).any()  # both branches of the clamp are in play
+    assert np.abs(np.einsum("ik,ik->i", g_fd, f.gs)).max() > 0.1 * D_fd.max()  # and the mirrored part
     np.testing.assert_allclose(f.alpha[:-1], 1.0 / f.D[:-1], rtol=1e-14)
     assert f.D[-1] == 0.0 and f.alpha[-1] == 0.0
+    # what alpha_i inverts: a k on particle i alone changes div_i by -dt k D_i where the own part is
+    # >= 0, and by less (the clamp: never more) where it is negative
+    dt = P.time_step
+    v0 = np.zeros_like(x)
+    for i in range(0, len(x) - 1, 5):
+        k = np.zeros(len(x))
+        k[i] = 1.0
+        change = ref.dfsph_source(f, ref.dfsph_apply(f, v0, k, dt))[i]
+        exact = -dt * (own[i] + others[i])
+        assert change == pytest.approx(exact, rel=1e-6, abs=1e-9 * dt * D_fd.max())
+        if own[i] >= 0:
+            assert change == pytest.approx(-dt * f.D[i], rel=1e-6)
+        else:
+            assert -dt * f.D[i] < change < 0
 
 
 def test_pressure_solves_conserve_momentum():

@@ -624,7 +624,7 @@ private:
         }
     }
 
-    // Apply pass of the k in kk: v_i -= dt (sum_j m (k_i + k_j) grad W_ij + k_i gs_i); with kappa,
+    // Apply pass of the k in kk: v_i -= dt (sum_j m (k_i + k_j) grad W_ij + 2 k_i gs_i); with kappa,
     // k_i also into it.
     void dfsph_apply_pass(const Column& kk, Column& vx, Column& vy, Column& vz, Column* kappa) {
         for_each_lane_block([&](int cx, int cy, int cz, unsigned first, unsigned last) {

@@ -197,11 +197,21 @@ def hydrostatic_scene(particles_per_depth: int = 20, precision: str = "float32",
     return base.replace(**fields)
 
 
-def run_hydrostatic(scene: Scene, backend: str = "auto", settle: float = 1.0) -> dict:
-    """Settles the tank for `settle` seconds: hydrostatic_errors, the depth's error against the depth
-    the water fills at rest density (the kernel's missing neighbours beside the seed's walls make
-    the water there look thin, and it packs closer than rho0), the mean density error, the wall
-    time [s] and the steps taken."""
+def run_hydrostatic(scene: Scene, backend: str = "auto", settle: float = 1.0, average_steps: int = 10) -> dict:
+    """Settles the tank for `settle` seconds, then measures it over `average_steps` more steps of the
+    solver's own size (0: the state advance() lands on): hydrostatic_errors of the particles' mean
+    positions and pressures over those steps, the depth's error against the depth the water fills at
+    rest density (the kernel's missing neighbours beside the seed's walls make the water there look
+    thin, and it packs closer than rho0), the mean density error, the wall time [s] and the steps
+    taken (both with the measuring steps).
+
+    Why whole steps, averaged: DFSPH's pressure is the impulse its solves apply over a step, which
+    also removes the compression the last step's solve left (up to its tolerance) within this step,
+    as a k that grows as 1 / dt^2; advance() splits its last two steps so as to land on its end
+    time, so the state it lands on overstates the pressure (measured, 10 deep, tolerance 0.01, this
+    2-core Xeon: bottom error +1.20 after advance(1 s) ending on a 2 ms step, +0.08 on average over
+    whole 4 ms steps), and one step's bottom error ranges -0.57 to +0.98 over 20 such steps (-0.07 to
+    +0.39 at tolerance 0.001)."""
     import time
 
     from .solver import Solver
@@ -209,10 +219,18 @@ def run_hydrostatic(scene: Scene, backend: str = "auto", settle: float = 1.0) ->
     sim = Solver(scene, backend=backend)
     start = time.perf_counter()
     sim.advance(settle)
+    x, p = sim.positions.astype(np.float64), sim.pressures.astype(np.float64)
+    if average_steps > 0:
+        x, p = np.zeros_like(x), np.zeros_like(p)
+        for _ in range(int(average_steps)):
+            sim.step(1)
+            x += sim.positions
+            p += sim.pressures
+        x, p = x / average_steps, p / average_steps
     wall = time.perf_counter() - start
     spacing = float(scene.blocks[0].spacing)
     rho = sim.densities.astype(np.float64)
-    errors = hydrostatic_errors(sim.positions, sim.pressures, scene, spacing)
+    errors = hydrostatic_errors(x, p, scene, spacing)
     # the depth the water's mass fills at rest density over the tank's floor
     floor = (scene.box_max[0] - scene.box_min[0]) * (scene.box_max[2] - scene.box_min[2])
     depth = sim.n_particles * scene.particle_mass / (scene.rest_density * floor)

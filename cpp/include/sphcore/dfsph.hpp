@@ -6,11 +6,28 @@
 // With grad W_ij = grad_i W_spiky(x_i - x_j) (the seed's pressure kernel, kernels.hpp) and the static
 // boundary's gradient gs_i (obstacles' boundary particles: sum_b Psi_b grad W_ib; analytic walls:
 // -rho0 push(d) n per face within h, n into the fluid: the gradients of their density shares):
-//   g_i = sum_j m grad W_ij + gs_i,  D_i = |g_i|^2 + sum_j |m grad W_ij|^2,  alpha_i = 1 / D_i
+//   g_i = sum_j m grad W_ij + gs_i,  D_i = max(g_i . (g_i + gs_i), 0) + sum_j |m grad W_ij|^2,  alpha_i = 1 / D_i
 //   source:  div_i = sum_j m (v_i - v_j) . grad W_ij + v_i . gs_i         (D rho_i / Dt)
-//   apply:   v_i -= dt (sum_j m (k_i + k_j) grad W_ij + k_i gs_i)         (k = p / rho^2)
-// D_i is how fast particle i's own k changes its div_i, so k_i = (what div_i must lose) alpha_i / dt
-// solves it for i alone (a Jacobi step; the solves iterate it):
+//   apply:   v_i -= dt (sum_j m (k_i + k_j) grad W_ij + 2 k_i gs_i)       (k = p / rho^2)
+// The boundary stands for fluid at rest beyond it whose pressure mirrors the particle's (k_b = k_i,
+// as the equation-of-state solver's walls and boundary particles push: stages.hpp, effects.hpp),
+// so a boundary neighbour's pair term m (k_i + k_b) grad W_ib sums to 2 k_i gs_i. With k_i gs_i
+// alone (the boundary's pressure 0) a uniform pressure pushed near-wall particles into the wall:
+// k_i's own push on i, k_i g_i, nearly vanishes where the density is uniform (g_i ~ 0), so the
+// walls held only half the weight a fluid layer's k gives them. Measured (the hydrostatic tank
+// 10 deep, float64 reference, 4 ms steps, tolerance 0.001): the floor's k_i gs_i carried the
+// weight (0.96-0.99 of it, with the divergence solve's share), so the bottom layer stood at
+// 2.4 rho0 g d; 7-19 particles a step (tolerances 0.01-0.0001) were clamped onto the walls, and
+// the fluid there, with its kernel cut off, carried a hydrostatic k's gradient only 0.55-0.85
+// strong, so the interior stood at 1.4-1.6 rho0 g d. Mirrored: bottom 1.2, interior 1.1-1.2
+// (that gradient 0.7-0.9 strong in the settled, disordered fluid: 0.81 beside a wall on the
+// lattice), 0.1-0.5 wall hits a step. (The core, float32, the accuracy sweep's tank: bottom
+// errors 0.6-4.1 rho0 g H before, 0.02-0.30 since, 10 and 20 deep, tolerances 0.01-0.0001.)
+// D_i is how fast particle i's own k changes its div_i (the max keeps it at least the neighbours'
+// share, where a particle's fluid and boundary gradients nearly cancel), so k_i = (what div_i must
+// lose) alpha_i / dt solves it for i alone (a Jacobi step; the solves iterate it). (|g_i|^2 in place
+// of g_i . (g_i + gs_i), Bender & Koschier's form, undershoots it near walls by up to 2.4 times,
+// measured: a Jacobi step past twice its own correction.)
 //   divergence solve (step start, v): k_i = max(div_i, 0) alpha_i / dt,  error max(div_i, 0) dt / rho0
 //   density solve (v* = v + dt a_nonpressure): rho*_i = rho_i + dt div_i,
 //            k_i = max(rho*_i - rho0, 0) alpha_i / dt^2,  error max(rho*_i - rho0, 0) / rho0
@@ -88,7 +105,8 @@ SPH_HD inline Vec3<Real> static_gradient(Vec3<Real> boundary_sum, Vec3<Real> x, 
 template <class Real>
 SPH_HD inline Real dfsph_alpha(Vec3<Real> g_fluid, Real g2, Vec3<Real> gs, const SimParams<Real>& p) {
     const Real gx = g_fluid.x + gs.x, gy = g_fluid.y + gs.y, gz = g_fluid.z + gs.z;
-    const Real d = sph_fma(gx, gx, sph_fma(gy, gy, sph_fma(gz, gz, g2)));
+    const Real own = sph_fma(gx, gx + gs.x, sph_fma(gy, gy + gs.y, gz * (gz + gs.z)));  // g_i . (g_i + gs_i)
+    const Real d = (own > Real(0) ? own : Real(0)) + g2;
     return d > p.dfsph_min_denominator ? Real(1) / d : Real(0);
 }
 
@@ -163,10 +181,12 @@ SPH_HD inline Real dfsph_warm_kappa(Real excess, Real kappa) {
     return excess > Real(0) ? Real(0.5) * kappa : Real(0);
 }
 
-// Finishes particle i's apply pass: v_i -= dt (fluid sum a + k_i gs_i).
+// Finishes particle i's apply pass: v_i -= dt (fluid sum a + 2 k_i gs_i) (the static boundary's
+// mirrored pressure, k_b = k_i: the header's comment).
 template <class Real>
 SPH_HD inline Vec3<Real> dfsph_apply(Vec3<Real> v, Vec3<Real> a, Real k, Vec3<Real> gs, Real dt) {
-    return {v.x - dt * sph_fma(k, gs.x, a.x), v.y - dt * sph_fma(k, gs.y, a.y), v.z - dt * sph_fma(k, gs.z, a.z)};
+    const Real k2 = k + k;
+    return {v.x - dt * sph_fma(k2, gs.x, a.x), v.y - dt * sph_fma(k2, gs.y, a.y), v.z - dt * sph_fma(k2, gs.z, a.z)};
 }
 
 }  // namespace sphcore
