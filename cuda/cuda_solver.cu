@@ -226,12 +226,9 @@ struct ParticleThreads {
         mask = group << ((threadIdx.x % 32) & ~(Threads - 1));
     }
     // Calls fn(j, k) for the neighbours j of [begin, end) in this thread's partials k, each
-    // partial's in increasing j (grid.hpp: partial q takes the j with j % kSumLanes == q). With
-    // several threads a particle (one partial each), two groups at a time: the second group's loads
-    // issue while the first's terms run (the sums still add in order).
+    // partial's in increasing j (grid.hpp: partial q takes the j with j % kSumLanes == q).
     template <class Fn>
     __device__ void for_each_neighbour(unsigned begin, unsigned end, Fn&& fn) const {
-#pragma unroll(Threads > 1 ? 2 : 1)
         for (unsigned base = begin & ~(kSumLanes - 1); base < end; base += kSumLanes) {
 #pragma unroll
             for (unsigned k = 0; k < kPartials; ++k) {
@@ -240,25 +237,12 @@ struct ParticleThreads {
             }
         }
     }
-    // for_each_neighbour over the rows of for_each_pruned_row around (x, y, z). With several threads
-    // a particle (scenes smaller than the device, whose kernels take as long as one thread's chain of
-    // dependent steps) the rows are all found first: their windows and cell_start loads then issue
-    // back to back, not each after the last row's walk. One thread a particle keeps the nested
-    // loops, whose row ranges would cost registers and so occupancy (bench/NOTES.md, log 11).
+    // for_each_neighbour over the rows of for_each_pruned_row around (x, y, z), row by row. (Finding
+    // all rows before walking any, for the 4-thread layout's latency, measured slower: NOTES, log 12.)
     template <class Real, class Fn>
     __device__ void for_each_pruned_neighbour(Real x, Real y, Real z, const SimParams<Real>& p,
                                               const unsigned* cell_start, Fn&& fn) const {
-        if constexpr (Threads == 1) {
-            for_each_pruned_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e) { for_each_neighbour(b, e, fn); });
-        } else {
-            NeighbourRows rows;
-            for_each_pruned_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e) {
-                rows.begin[rows.count] = b;
-                rows.end[rows.count] = e;
-                ++rows.count;
-            });
-            for (int r = 0; r < rows.count; ++r) for_each_neighbour(rows.begin[r], rows.end[r], fn);
-        }
+        for_each_pruned_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e) { for_each_neighbour(b, e, fn); });
     }
     // The partial that neighbour j falls in, of this thread's kPartials (for_each_neighbour's k).
     __device__ static unsigned partial_of(unsigned j) { return (j & (kSumLanes - 1)) / Threads; }
