@@ -11,6 +11,9 @@ and densities (so the foam factor is computed), framed by the seed camera's dire
 distance that fills about half of the image. --tank: the water rows with the glass tank
 (water_look.tank; the seed box, its own pass "tank" in passes ms). Columns:
     render()   frames/s of Renderer.render: foam factor, depth sort, upload, draw, read back to NumPy
+               (the rows "water, CUDA solver", where CUDA is usable: Renderer.render_solver of a CUDA
+               solver holding the same particles, whose positions go into the vertex buffer on the
+               GPU, CUDA-OpenGL interop, instead of the upload)
     draw       frames/s of Renderer.draw + glFinish (no read-back): what a window gets
     sort ms    the NumPy depth sort alone (part of both; the spheres look only)
     passes ms  GPU milliseconds of each pass (GL timer queries, a separate run of 3 frames)
@@ -32,6 +35,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 import report  # noqa: E402
 
+import sphcore  # noqa: E402
 from sphcore import render  # noqa: E402
 from sphcore.scene import LOOKS, load_scene  # noqa: E402
 
@@ -76,6 +80,22 @@ def sort_time(renderer, x, seconds: float) -> float:
     return timed(sort, seconds)
 
 
+def solver_row(scene, x, cam, size, ctx, seconds: float, look: str) -> list[str]:
+    """The water look drawn from a CUDA solver holding the particles x (render_solver, draw_solver:
+    the positions copied into the vertex buffer on the GPU)."""
+    margin = 0.05
+    box = dict(box_min=(x.min(axis=0) - margin).tolist(), box_max=(x.max(axis=0) + margin).tolist())
+    sim = sphcore.Solver(scene.replace(**box), backend="cuda")
+    sim.set_state(x)
+    with render.Renderer(scene, size=size, context=ctx, radius=0.01) as r:
+        r.set_camera(**cam)
+        full = timed(lambda: r.render_solver(sim), seconds)
+        draw = timed(lambda: (r.draw_solver(sim), ctx.finish()), seconds)
+        assert r._device_positions, "the CUDA solver's positions were uploaded from the host"
+    return [f"{look}, CUDA solver", f"{len(x):,}", f"{size[0]}x{size[1]}", f"{1 / full:.1f}", f"{1000 * full:.1f}",
+            f"{1 / draw:.1f}", "-", "as above"]
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--sizes", default="800x600,1920x1080")
@@ -95,6 +115,7 @@ def main(argv=None) -> int:
 
     ctx = render.create_context()
     info = render.context_info(ctx)
+    cuda = sphcore.backends()["cuda"]["usable"]
     rows = []
     for look in looks:
         tank = args.tank and look == "water"
@@ -116,6 +137,10 @@ def main(argv=None) -> int:
                        f"{1 / draw:.1f}", "-" if srt is None else f"{1000 * srt:.1f}", passes]
                 rows.append(row)
                 print(" | ".join(row), flush=True)
+                if look == "water" and cuda:
+                    row = solver_row(scene, x, cam, size, ctx, args.seconds, row[0])
+                    rows.append(row)
+                    print(" | ".join(row), flush=True)
     table = report.markdown_table(["look", "particles", "size", "render() frames/s", "ms/frame", "draw frames/s",
                                    "sort ms", "passes ms"], rows)
     devices = (f"Renderer: {info['renderer']} ({info['vendor']}, OpenGL {info['version']}) through EGL; "

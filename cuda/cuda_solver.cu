@@ -19,6 +19,8 @@
 // order, exactly as on the CPU backend: both sum each particle's neighbours in the same order.
 // Steps are captured in CUDA graphs (one of a single step, one of kStepsPerGraph steps) and
 // replayed; step(n) does no host round trip and synchronises once at the end.
+// The renderer can take the positions without a host round trip (write_positions_to_gl_buffer:
+// CUDA-OpenGL interop, a device-to-device copy into its vertex buffer).
 // Physics: cpp/include/sphcore/stages.hpp, shared with the CPU backend.
 #include <cuda_runtime.h>
 
@@ -36,6 +38,11 @@
 #include "sphcore/grid.hpp"
 #include "sphcore/solver.hpp"
 #include "sphcore/stages.hpp"
+
+// The one CUDA-OpenGL call needed (cudart's, from cuda_gl_interop.h, which would need the GL headers
+// for its GLuint, an unsigned int); the mapping calls are in cuda_runtime_api.h.
+extern "C" cudaError_t CUDARTAPI cudaGraphicsGLRegisterBuffer(cudaGraphicsResource** resource, unsigned int buffer,
+                                                             unsigned int flags);
 
 namespace sphcore {
 namespace {
@@ -780,6 +787,16 @@ __global__ void emit_diffuse_kernel(DeviceFluid<Real> fluid, const unsigned* __r
 
 __global__ void probe_kernel() {}
 
+// Positions in float32 for a renderer's vertex buffer (float64 solvers).
+__global__ void positions_to_float(const Real3<double>* __restrict__ x, float* __restrict__ out, unsigned n) {
+    const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
+    if (i >= n) return;
+    const Real3<double> xi = x[i];
+    out[3 * i] = float(xi.x);
+    out[3 * i + 1] = float(xi.y);
+    out[3 * i + 2] = float(xi.z);
+}
+
 // --- the solver -----------------------------------------------------------------------------
 
 template <class Real, unsigned Effects>
@@ -939,6 +956,36 @@ public:
         }
     }
     PressureSolveStats pressure_solve_stats() const override { return stats_; }
+    void write_positions_to_gl_buffer(unsigned gl_buffer) const override {
+        // registered for this copy only: the renderer may replace its buffer (and GL reuse the name)
+        cudaGraphicsResource* resource = nullptr;
+        CUDA_CHECK(cudaGraphicsGLRegisterBuffer(&resource, gl_buffer, cudaGraphicsRegisterFlagsWriteDiscard));
+        struct Registered {  // unregistered however the copy ends
+            cudaGraphicsResource* r;
+            ~Registered() { cudaGraphicsUnregisterResource(r); }
+        } registered{resource};
+        CUDA_CHECK(cudaGraphicsMapResources(1, &resource, stream_));
+        void* dst = nullptr;
+        std::size_t size = 0;
+        cudaError_t e = cudaGraphicsResourceGetMappedPointer(&dst, &size, resource);
+        const std::size_t bytes = n_ * 3 * sizeof(float);
+        if (e == cudaSuccess && size < bytes) {
+            cudaGraphicsUnmapResources(1, &resource, stream_);
+            throw std::invalid_argument("the OpenGL buffer holds " + std::to_string(size) + " bytes; the positions need " +
+                                        std::to_string(bytes));
+        }
+        if (e == cudaSuccess) {
+            if constexpr (sizeof(Real) == 4) {
+                e = cudaMemcpyAsync(dst, x_.get(), bytes, cudaMemcpyDeviceToDevice, stream_);
+            } else {
+                positions_to_float<<<blocks_for(n_), kBlock, 0, stream_>>>(x_.get(), static_cast<float*>(dst), unsigned(n_));
+                e = cudaGetLastError();
+            }
+        }
+        const cudaError_t unmapped = cudaGraphicsUnmapResources(1, &resource, stream_);  // orders GL after the copy
+        check_cuda(e, "the copy of the positions into the OpenGL buffer");
+        check_cuda(unmapped, "cudaGraphicsUnmapResources");
+    }
     std::pair<std::uint64_t, std::uint64_t> foam_counts() const override {
         if (!foam_) return {0, 0};
         const FoamCounters c = read_foam_counters();

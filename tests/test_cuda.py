@@ -189,3 +189,22 @@ def test_dfsph_adaptive_steps_match_cpu_and_both_layouts_agree(monkeypatch):
     for a, b in zip(*runs):
         np.testing.assert_array_equal(a, b)
     assert np.abs(runs[0][0] - cpu.positions).max() < 1e-9
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_the_water_look_takes_a_cuda_solvers_positions_on_the_gpu(ctx, precision):
+    """draw_solver with the water look: the CUDA solver copies its positions into the renderer's
+    vertex buffer (CUDA-OpenGL interop), and the frame is the one its uploaded positions give, bit
+    for bit (float64: converted to float32 on the device, as NumPy rounds)."""
+    from sphcore import render
+
+    scene = sphcore.load_scene("seed_cube").replace(look="water", precision=precision)
+    sim = sphcore.Solver(scene, backend="cuda")
+    sim.step(40)
+    with render.Renderer(scene, size=(160, 120), context=ctx) as r:
+        r.draw_solver(sim)
+        on_device = r.read()
+        assert r._device_positions  # no fallback
+        r.render(sim.positions)
+        np.testing.assert_array_equal(on_device, r.read())
+        assert (on_device != r.render(np.zeros((0, 3)))).any()  # the water is in the frame

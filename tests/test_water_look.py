@@ -601,3 +601,29 @@ def test_the_thickness_pass_sums_the_chords_in_front_of_the_scene(ctx, with_box)
     if with_box:  # the box hides some spheres' chords
         hidden = np.where((r2 <= 1) & (depth >= scene_depth), chord, 0.0).sum(axis=0)
         assert (hidden > 0.1 * chord.max()).sum() > 20
+
+
+def test_a_solver_that_cannot_write_the_gl_buffer_is_uploaded_with_a_warning(ctx):
+    """draw_solver's fallback: a CUDA solver whose copy into the GL buffer fails (here, by design:
+    a stand-in that raises) is read and uploaded instead, with one warning, and the frame is the same."""
+    scene = water_scene()
+    x = pool(2).astype(np.float32)
+
+    class FailingCudaSolver:
+        backend, n_particles, positions = "cuda", len(x), x
+        velocities, densities = np.zeros_like(x), np.full(len(x), 1000.0, np.float32)
+        calls = 0
+
+        def write_positions_to_gl_buffer(self, gl_buffer):
+            FailingCudaSolver.calls += 1
+            raise RuntimeError("the GL context is on another device")
+
+    with render.Renderer(scene, size=(W, H), context=ctx) as r:
+        r.set_camera(**CAMERA)
+        want = r.render(x)
+        with pytest.warns(RuntimeWarning, match="another device.*uploads them instead"):
+            r.draw_solver(FailingCudaSolver())
+        np.testing.assert_array_equal(r.read(), want)
+        r.draw_solver(FailingCudaSolver())  # no second attempt
+        assert FailingCudaSolver.calls == 1
+        np.testing.assert_array_equal(r.read(), want)

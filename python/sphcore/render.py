@@ -46,6 +46,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import os
+import warnings
 from importlib import resources
 from pathlib import Path
 
@@ -755,6 +756,7 @@ class Renderer:
 
         self._capacity = 0
         self._vbo_pos = self._vbo_foam = self._ibo = self._vao = None
+        self._device_positions = True  # draw_solver: a CUDA solver writes the water look's positions itself
         self.fbo = None
         self.size = None
         self.resize(size)
@@ -839,8 +841,25 @@ class Renderer:
         ctx.disable(mgl.DEPTH_TEST | mgl.BLEND)
 
     def draw_solver(self, solver, framebuffer=None) -> None:
-        """Draw a solver's state: its particles and, in a scene with foam, its diffuse particles."""
+        """Draw a solver's state: its particles and, in a scene with foam, its diffuse particles.
+
+        The water look needs the positions only, and takes a CUDA solver's on the GPU: the solver
+        copies them into the renderer's vertex buffer (CUDA-OpenGL interop), with no round trip
+        through the host (12 MB each way at 1M particles). Where it cannot (a context on another
+        device or driver) the renderer warns once and reads and uploads them instead."""
         diffuse = solver.diffuse() if self._diffuse is not None else None
+        if self._water is not None and self._device_positions and solver.backend == "cuda":
+            n = solver.n_particles
+            self._reserve(max(n, 1))
+            try:
+                solver.write_positions_to_gl_buffer(self._vbo_pos.glo)
+            except (RuntimeError, ValueError) as e:
+                self._device_positions = False
+                warnings.warn(f"{e}; the renderer reads the positions and uploads them instead", RuntimeWarning,
+                              stacklevel=2)
+            else:
+                self._draw(n, None, None, None, None, framebuffer, diffuse)
+                return
         self.draw(solver.positions, solver.velocities, solver.densities, framebuffer=framebuffer, diffuse=diffuse)
 
     def render_solver(self, solver) -> np.ndarray:
@@ -852,10 +871,14 @@ class Renderer:
         """Draw one state into `framebuffer` (default: the renderer's own offscreen one). diffuse: the
         diffuse particles (Solver.diffuse(): positions, velocities, kinds), in a scene with foam.
         The water look uses positions only (foam there is the diffuse particles)."""
+        x = np.ascontiguousarray(np.asarray(positions, dtype=np.float32).reshape(-1, 3))
+        self._draw(len(x), x, velocities, densities, foam, framebuffer, diffuse)
+
+    def _draw(self, n, x, velocities, densities, foam, framebuffer, diffuse) -> None:
+        """draw() of n particles at x, float32 (n, 3); x None: the water look's positions are already
+        in the vertex buffer (draw_solver)."""
         if diffuse is not None and self._diffuse is None:
             raise ValueError(f"diffuse particles given, but scene {self.scene.name!r} has no foam")
-        x = np.ascontiguousarray(np.asarray(positions, dtype=np.float32).reshape(-1, 3))
-        n = len(x)
         fbo = framebuffer if framebuffer is not None else self.fbo
         w, h = fbo.size if framebuffer is not None else self.size
         view, proj = camera_matrices(self.camera, (w, h))
@@ -884,7 +907,7 @@ class Renderer:
 
         if self._water is not None:
             self._reserve(max(n, 1))
-            if n:
+            if n and x is not None:
                 self._vbo_pos.write(x)
             # depth in the background pass: only the obstacles' (the tank's glass and the bubbles
             # write none)

@@ -254,6 +254,16 @@ class Solver:
     def pressures(self) -> np.ndarray:
         return self._core.read("pressures")
 
+    def write_positions_to_gl_buffer(self, gl_buffer: int) -> None:
+        """The positions (float32 x, y, z, particle order) into the OpenGL buffer object `gl_buffer`
+        of the calling thread's current context, at least 12 bytes a particle: on CUDA a copy on the
+        device (CUDA-OpenGL interop, for a context on the same GPU); the CPU backend raises ValueError
+        (the renderer then uploads `positions` instead)."""
+        try:
+            self._core.write_positions_to_gl_buffer(int(gl_buffer))
+        except RuntimeError as e:
+            raise RuntimeError(f"the positions could not be written into GL buffer {gl_buffer}: {e}") from None
+
     # --- foam (a scene with the effect "foam") --------------------------------------------------
     @property
     def n_diffuse(self) -> int:

@@ -85,6 +85,12 @@ public:
     virtual void read_foam_potentials(void* /*dst*/) const { throw std::invalid_argument(kNoFoam); }
     virtual std::pair<std::uint64_t, std::uint64_t> foam_counts() const { return {0, 0}; }
     static constexpr int kDiffuseValues = 8, kPotentialValues = 4;
+    // The positions (id order, float32 x, y, z) into an OpenGL buffer object of the calling thread's
+    // current context, for the renderer: only a backend whose data already lives on that GPU can
+    // (CUDA: the device copies into the buffer); the others throw, and the renderer uploads instead.
+    virtual void write_positions_to_gl_buffer(unsigned /*gl_buffer*/) const {
+        throw std::invalid_argument("the " + backend() + " backend cannot write into an OpenGL buffer");
+    }
     static constexpr const char* kNoFoam = "the scene has no foam (its effects do not list \"foam\")";
 };
 
