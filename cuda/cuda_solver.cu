@@ -27,6 +27,7 @@
 #include <cub/device/device_radix_sort.cuh>
 #include <cub/device/device_scan.cuh>
 #include <cstdlib>
+#include <map>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -841,6 +842,7 @@ public:
     }
 
     ~CudaSolver() override {
+        for (const auto& [name, resource] : gl_buffers_) cudaGraphicsUnregisterResource(resource);
         drop_graphs();
         if (stream_) cudaStreamDestroy(stream_);
         if (body_stream_) cudaStreamDestroy(body_stream_);
@@ -956,14 +958,16 @@ public:
         }
     }
     PressureSolveStats pressure_solve_stats() const override { return stats_; }
-    void write_positions_to_gl_buffer(unsigned gl_buffer) const override {
-        // registered for this copy only: the renderer may replace its buffer (and GL reuse the name)
-        cudaGraphicsResource* resource = nullptr;
-        CUDA_CHECK(cudaGraphicsGLRegisterBuffer(&resource, gl_buffer, cudaGraphicsRegisterFlagsWriteDiscard));
-        struct Registered {  // unregistered however the copy ends
-            cudaGraphicsResource* r;
-            ~Registered() { cudaGraphicsUnregisterResource(r); }
-        } registered{resource};
+    void write_positions_to_gl_buffer(unsigned gl_buffer) override {
+        // registered once a buffer (registering costs about a millisecond a frame, measured); the
+        // renderer releases it (release_gl_buffer) before it deletes or replaces the buffer
+        auto found = gl_buffers_.find(gl_buffer);
+        if (found == gl_buffers_.end()) {
+            cudaGraphicsResource* r = nullptr;
+            CUDA_CHECK(cudaGraphicsGLRegisterBuffer(&r, gl_buffer, cudaGraphicsRegisterFlagsWriteDiscard));
+            found = gl_buffers_.emplace(gl_buffer, r).first;
+        }
+        cudaGraphicsResource* resource = found->second;
         CUDA_CHECK(cudaGraphicsMapResources(1, &resource, stream_));
         void* dst = nullptr;
         std::size_t size = 0;
@@ -985,6 +989,13 @@ public:
         const cudaError_t unmapped = cudaGraphicsUnmapResources(1, &resource, stream_);  // orders GL after the copy
         check_cuda(e, "the copy of the positions into the OpenGL buffer");
         check_cuda(unmapped, "cudaGraphicsUnmapResources");
+    }
+    void release_gl_buffer(unsigned gl_buffer) override {
+        const auto found = gl_buffers_.find(gl_buffer);
+        if (found == gl_buffers_.end()) return;
+        cudaGraphicsResource* resource = found->second;
+        gl_buffers_.erase(found);
+        CUDA_CHECK(cudaGraphicsUnregisterResource(resource));
     }
     std::pair<std::uint64_t, std::uint64_t> foam_counts() const override {
         if (!foam_) return {0, 0};
@@ -1339,6 +1350,7 @@ private:
     std::int64_t steps_ = 0;
     cudaStream_t stream_ = nullptr;
     cudaGraphExec_t one_step_ = nullptr, many_steps_ = nullptr;
+    std::map<unsigned, cudaGraphicsResource*> gl_buffers_;  // write_positions_to_gl_buffer's, by GL name
     DeviceBuffer<Real3<Real>> x_, v_;    // state, particle-id order
     static constexpr bool kNormals = has(Effects, kSurfaceTension);  // a normal pass before the forces
     static constexpr bool kBoundary = has(Effects, kObstacles);      // boundary particles in both passes

@@ -208,3 +208,8 @@ def test_the_water_look_takes_a_cuda_solvers_positions_on_the_gpu(ctx, precision
         r.render(sim.positions)
         np.testing.assert_array_equal(on_device, r.read())
         assert (on_device != r.render(np.zeros((0, 3)))).any()  # the water is in the frame
+        # a larger state replaces the vertex buffer: the solver lets the old one go, takes the new
+        r.render(np.tile(sim.positions, (3, 1)))
+        r.draw_solver(sim)
+        np.testing.assert_array_equal(r.read(), on_device)
+        assert r._device_positions

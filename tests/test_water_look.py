@@ -618,6 +618,9 @@ def test_a_solver_that_cannot_write_the_gl_buffer_is_uploaded_with_a_warning(ctx
             FailingCudaSolver.calls += 1
             raise RuntimeError("the GL context is on another device")
 
+        def release_gl_buffer(self, gl_buffer):
+            pass
+
     with render.Renderer(scene, size=(W, H), context=ctx) as r:
         r.set_camera(**CAMERA)
         want = r.render(x)

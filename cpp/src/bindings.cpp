@@ -197,6 +197,7 @@ PYBIND11_MODULE(_core, m) {
         .def_property_readonly("last_limiter", [](const Solver& s) { return kStepLimiterNames[s.last_limiter()]; })
         .def_property_readonly("n_diffuse", &Solver::n_diffuse)
         .def("write_positions_to_gl_buffer", &Solver::write_positions_to_gl_buffer, py::arg("gl_buffer"))
+        .def("release_gl_buffer", &Solver::release_gl_buffer, py::arg("gl_buffer"))
         .def("read_diffuse", [](const Solver& s) {
             return s.precision() == Precision::Float64 ? read_foam<double>(s, false) : read_foam<float>(s, false);
         }, "the diffuse particles, (n, 8): x, y, z, lifetime, vx, vy, vz, kind (0 spray, 1 foam, 2 bubble)")

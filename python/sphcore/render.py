@@ -47,6 +47,7 @@ import contextlib
 import dataclasses
 import os
 import warnings
+import weakref
 from importlib import resources
 from pathlib import Path
 
@@ -757,6 +758,7 @@ class Renderer:
         self._capacity = 0
         self._vbo_pos = self._vbo_foam = self._ibo = self._vao = None
         self._device_positions = True  # draw_solver: a CUDA solver writes the water look's positions itself
+        self._device_writers = weakref.WeakSet()  # the solvers that did (into self._vbo_pos)
         self.fbo = None
         self.size = None
         self.resize(size)
@@ -778,6 +780,7 @@ class Renderer:
     def _reserve(self, n: int) -> None:
         if n <= self._capacity:
             return
+        self._release_device_writers()
         for b in (self._vao, self._vbo_pos, self._vbo_foam, self._ibo):
             if b is not None:
                 b.release()
@@ -792,6 +795,13 @@ class Renderer:
                 self._particles, [(self._vbo_pos, "3f", "in_position"), (self._vbo_foam, "f", "in_foam")],
                 index_buffer=self._ibo, index_element_size=4)
         self._capacity = cap
+
+    def _release_device_writers(self) -> None:
+        """Before the position buffer goes: the CUDA solvers that wrote into it let it go (they keep
+        it registered with CUDA between frames)."""
+        for solver in list(self._device_writers):
+            solver.release_gl_buffer(self._vbo_pos.glo)
+        self._device_writers.clear()
 
     def matrices(self) -> tuple[np.ndarray, np.ndarray]:
         """(view, projection) of the current camera and size."""
@@ -852,6 +862,7 @@ class Renderer:
             n = solver.n_particles
             self._reserve(max(n, 1))
             try:
+                self._device_writers.add(solver)
                 solver.write_positions_to_gl_buffer(self._vbo_pos.glo)
             except (RuntimeError, ValueError) as e:
                 self._device_positions = False
@@ -1019,6 +1030,7 @@ class Renderer:
     def release(self) -> None:
         if self.ctx is None:
             return
+        self._release_device_writers()
         for r in (self._vao, self._vbo_pos, self._vbo_foam, self._ibo, self._background_vao,
                   self._skybox, self._particles, self._background, self._obstacle_vao, self._obstacle_vbo,
                   self._obstacles, *self._diffuse_batches, self._diffuse, self._water, self._tank):

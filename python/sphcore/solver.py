@@ -257,12 +257,17 @@ class Solver:
     def write_positions_to_gl_buffer(self, gl_buffer: int) -> None:
         """The positions (float32 x, y, z, particle order) into the OpenGL buffer object `gl_buffer`
         of the calling thread's current context, at least 12 bytes a particle: on CUDA a copy on the
-        device (CUDA-OpenGL interop, for a context on the same GPU); the CPU backend raises ValueError
-        (the renderer then uploads `positions` instead)."""
+        device (CUDA-OpenGL interop, for a context on the same GPU), the buffer kept registered until
+        release_gl_buffer; the CPU backend raises ValueError (the renderer then uploads `positions`)."""
         try:
             self._core.write_positions_to_gl_buffer(int(gl_buffer))
         except RuntimeError as e:
             raise RuntimeError(f"the positions could not be written into GL buffer {gl_buffer}: {e}") from None
+
+    def release_gl_buffer(self, gl_buffer: int) -> None:
+        """Let go of a GL buffer that write_positions_to_gl_buffer wrote (CUDA keeps it registered
+        between frames); call it before the buffer is deleted. A no-op for a buffer never written."""
+        self._core.release_gl_buffer(int(gl_buffer))
 
     # --- foam (a scene with the effect "foam") --------------------------------------------------
     @property

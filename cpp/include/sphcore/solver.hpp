@@ -88,9 +88,12 @@ public:
     // The positions (id order, float32 x, y, z) into an OpenGL buffer object of the calling thread's
     // current context, for the renderer: only a backend whose data already lives on that GPU can
     // (CUDA: the device copies into the buffer); the others throw, and the renderer uploads instead.
-    virtual void write_positions_to_gl_buffer(unsigned /*gl_buffer*/) const {
+    // The backend may keep the buffer registered: release_gl_buffer must come before the buffer is
+    // deleted (a no-op for a buffer it never wrote).
+    virtual void write_positions_to_gl_buffer(unsigned /*gl_buffer*/) {
         throw std::invalid_argument("the " + backend() + " backend cannot write into an OpenGL buffer");
     }
+    virtual void release_gl_buffer(unsigned /*gl_buffer*/) {}
     static constexpr const char* kNoFoam = "the scene has no foam (its effects do not list \"foam\")";
 };
 
