@@ -759,7 +759,6 @@ class Renderer:
         self._vbo_pos = self._vbo_foam = self._ibo = self._vao = None
         self._device_positions = True  # draw_solver: a CUDA solver writes the water look's positions itself
         self._device_writers = weakref.WeakSet()  # the solvers that did (into self._vbo_pos)
-        self._rgba = None  # read()'s buffer
         self.fbo = None
         self.size = None
         self.resize(size)
@@ -1018,15 +1017,10 @@ class Renderer:
         return self.read()
 
     def read(self, framebuffer=None) -> np.ndarray:
-        """The image drawn into `framebuffer` (default: the renderer's own): uint8 (height, width, 3), top
-        row first. Read as RGBA into a kept array (the driver's fast path: RGB rows are repacked on
-        the CPU), then one copy drops alpha and flips the rows."""
         fbo = framebuffer if framebuffer is not None else self.fbo
         w, h = fbo.size if framebuffer is not None else self.size
-        if self._rgba is None or self._rgba.shape != (h, w, 4):
-            self._rgba = np.empty((h, w, 4), dtype=np.uint8)
-        fbo.read_into(self._rgba, viewport=(0, 0, w, h), components=4, alignment=4)
-        return self._rgba[::-1, :, :3].copy()
+        data = fbo.read(viewport=(0, 0, w, h), components=3, alignment=1)
+        return np.frombuffer(data, dtype=np.uint8).reshape(h, w, 3)[::-1].copy()
 
     def set_camera(self, **changes) -> None:
         """Change the camera (position, target, up, fov_deg, near, far)."""
