@@ -24,7 +24,10 @@
 #ifndef RAW_SOURCE
 #define RAW_SOURCE 0
 #endif
-layout(local_size_x = 16, local_size_y = 16) in;
+#ifndef IMAGE_GROUP
+#define IMAGE_GROUP 16
+#endif
+layout(local_size_x = IMAGE_GROUP, local_size_y = IMAGE_GROUP) in;  // render.IMAGE_GROUP
 
 #if RAW_SOURCE
 uniform usampler2D depth;

@@ -28,7 +28,10 @@
 #ifndef THICKNESS_UNITS
 #define THICKNESS_UNITS 1048576.0
 #endif
-layout(local_size_x = 128) in;
+#ifndef SPLAT_GROUP
+#define SPLAT_GROUP 128
+#endif
+layout(local_size_x = SPLAT_GROUP) in;  // render.SPLAT_GROUP
 
 layout(std430, binding = 0) readonly buffer Positions { float position[]; };  // x, y, z per particle
 layout(r32ui, binding = 0) uniform uimage2D target;

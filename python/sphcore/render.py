@@ -55,10 +55,12 @@ import numpy as np
 
 GL_VERSION = 330  # what the spheres look needs: GLSL 3.30 core (gl_PointCoord, gl_VertexID, gl_FragDepth)
 COMPUTE_GL_VERSION = 430  # what the water look needs: compute shaders, image atomics
-# The water look's splats (water_splat.comp): invocations a group, the most groups a dispatch row
-# (GL's guaranteed minimum), and the thickness's fixed point (units a metre: 1 um steps, 4 km at most).
+# The water look's compute shaders: the splats' invocations a group (water_splat.comp), the most
+# groups a dispatch row (GL's guaranteed minimum), the image passes' groups (IMAGE_GROUP^2 pixels),
+# and the thickness's fixed point (units a metre: 1 um steps, 4 km at most). Passed as #defines.
 SPLAT_GROUP = 128
 MAX_GROUPS_X = 65535
+IMAGE_GROUP = 16
 THICKNESS_UNITS = 2**20
 
 #: Direction towards the sun of the generated environment (world space, y up).
@@ -410,18 +412,19 @@ class _WaterPasses:
         self.volume_ratio = (scene.particle_mass / scene.rest_density) / (4.0 / 3.0 * np.pi * radius**3)
         full_screen = shader_source("background.vert")
         narrow = int(self.settings.depth_filter == "narrow_range")
-        units = {"THICKNESS_UNITS": f"{THICKNESS_UNITS:.1f}"}
+        units = {"THICKNESS_UNITS": f"{THICKNESS_UNITS:.1f}", "IMAGE_GROUP": IMAGE_GROUP}
         # the splats: depth (full resolution) and thickness (half), each with the background pass's
         # depth to test against (frames whose background pass left depth) or without
         self.splat = {(depth, scene_depth): ctx.compute_shader(shader_source("water_splat.comp", {
-            "DEPTH": int(depth), "SCENE_DEPTH": int(scene_depth), "SCALE": 1 if depth else 2, **units}))
+            "DEPTH": int(depth), "SCENE_DEPTH": int(scene_depth), "SCALE": 1 if depth else 2, "SPLAT_GROUP": SPLAT_GROUP,
+            **units}))
             for depth in (True, False) for scene_depth in (False, True)}
-        self.clear = ctx.compute_shader(shader_source("water_clear.comp"))
+        self.clear = ctx.compute_shader(shader_source("water_clear.comp", {"IMAGE_GROUP": IMAGE_GROUP}))
         # the first direction of each filter reads its splat's image, the others a float image
         self.blur = {raw: ctx.compute_shader(shader_source("water_blur_thickness.comp", {"RAW_SOURCE": int(raw), **units}))
                      for raw in (True, False)}
         self.filter = {raw: ctx.compute_shader(shader_source("water_filter_depth.comp", {
-            "NARROW_RANGE": narrow, "MAX_RADIUS_PX": MAX_FILTER_RADIUS_PX, "RAW_SOURCE": int(raw)}))
+            "NARROW_RANGE": narrow, "MAX_RADIUS_PX": MAX_FILTER_RADIUS_PX, "RAW_SOURCE": int(raw), "IMAGE_GROUP": IMAGE_GROUP}))
             for raw in (True, False)}
         self.normals = ctx.program(vertex_shader=full_screen, fragment_shader=shader_source("water_normals.frag"))
         self.composite = ctx.program(vertex_shader=full_screen, fragment_shader=shader_source(
@@ -472,8 +475,8 @@ class _WaterPasses:
         self.size = size
 
     def _run(self, prog, size) -> None:
-        """One dispatch of an image's compute shader, 16 x 16 pixels a group, then a barrier."""
-        prog.run(-(-size[0] // 16), -(-size[1] // 16))
+        """One dispatch of an image's compute shader, IMAGE_GROUP^2 pixels a group, then a barrier."""
+        prog.run(-(-size[0] // IMAGE_GROUP), -(-size[1] // IMAGE_GROUP))
         self.ctx.memory_barrier()
 
     def _splat(self, n: int, image, depth: bool, scene_depth: bool, view, proj) -> None:
