@@ -219,14 +219,15 @@ def run_hydrostatic(scene: Scene, backend: str = "auto", settle: float = 1.0, av
     sim = Solver(scene, backend=backend)
     start = time.perf_counter()
     sim.advance(settle)
-    x, p = sim.positions.astype(np.float64), sim.pressures.astype(np.float64)
     if average_steps > 0:
-        x, p = np.zeros_like(x), np.zeros_like(p)
+        x, p = np.zeros((sim.n_particles, 3)), np.zeros(sim.n_particles)
         for _ in range(int(average_steps)):
             sim.step(1)
             x += sim.positions
             p += sim.pressures
         x, p = x / average_steps, p / average_steps
+    else:
+        x, p = sim.positions.astype(np.float64), sim.pressures.astype(np.float64)
     wall = time.perf_counter() - start
     spacing = float(scene.blocks[0].spacing)
     rho = sim.densities.astype(np.float64)
