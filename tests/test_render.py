@@ -186,6 +186,20 @@ def test_two_renders_of_one_state_are_identical(scene, ctx):
     assert not np.array_equal(a, r.render(x + 0.01, v, rho))
 
 
+def test_read_is_the_frame_top_row_first_bit_for_bit(scene, ctx):
+    """read() turns the frame over on the GPU: the same bytes as reading OpenGL's bottom-up rows and
+    reversing them on the host, with the top row (the sky) first, at an odd size; and a writable
+    array of its own."""
+    rng = np.random.default_rng(5)
+    x = rng.uniform(0.42, 0.58, (200, 3))
+    r = render.Renderer(scene, size=(37, 23), context=ctx)
+    img = r.render(x)
+    raw = np.frombuffer(r.fbo.read(components=3, alignment=1), dtype=np.uint8).reshape(23, 37, 3)
+    assert np.array_equal(img, raw[::-1])
+    assert img[0, 18, 2] > img[0, 18, 0] + 40  # sky: blue at the top
+    assert img.flags.writeable and img.flags.c_contiguous and img.base is None
+
+
 def test_blending_is_back_to_front_from_any_view(scene, ctx):
     """A translucent sphere in front of an opaque white one: the white shows through it whatever the
     input order; seen from the other side, the white one is in front and hides the other."""

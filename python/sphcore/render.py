@@ -731,6 +731,9 @@ class Renderer:
         self._background = self.ctx.program(vertex_shader=shader_source("background.vert"),
                                             fragment_shader=shader_source("background.frag"))
         self._background_vao = self.ctx.vertex_array(self._background, [])
+        self._flip = self.ctx.program(vertex_shader=shader_source("background.vert"),
+                                      fragment_shader=shader_source("flip_rows.frag"))
+        self._flip_vao = self.ctx.vertex_array(self._flip, [])
         # the scene's obstacles: a pass of their own, only where the scene has some
         self._obstacles = self._obstacle_vbo = self._obstacle_vao = None
         obstacles = tuple(getattr(scene, "obstacles", ()))
@@ -762,7 +765,7 @@ class Renderer:
         self._vbo_pos = self._vbo_foam = self._ibo = self._vao = None
         self._device_positions = True  # draw_solver: a CUDA solver writes the water look's positions itself
         self._device_writers = weakref.WeakSet()  # the solvers that did (into self._vbo_pos)
-        self.fbo = None
+        self.fbo = self._flipped_fbo = None
         self.size = None
         self.resize(size)
 
@@ -773,12 +776,19 @@ class Renderer:
             raise ValueError(f"size must be positive (width, height), got {size!r}")
         if self.size == (w, h):
             return
-        if self.fbo is not None:
-            for a in (*self.fbo.color_attachments, self.fbo.depth_attachment, self.fbo):
-                a.release()
+        self._release_framebuffers()
         self.size = (w, h)
-        self.fbo = self.ctx.framebuffer(color_attachments=[self.ctx.renderbuffer((w, h), 4)],
+        # the frame in a texture, so that read() can turn it top row first on the GPU (flip_rows.frag)
+        self.fbo = self.ctx.framebuffer(color_attachments=[self.ctx.texture((w, h), 4)],
                                         depth_attachment=self.ctx.depth_renderbuffer((w, h)))
+        self._flipped_fbo = self.ctx.framebuffer(color_attachments=[self.ctx.renderbuffer((w, h), 4)])
+
+    def _release_framebuffers(self) -> None:
+        for f in (self.fbo, self._flipped_fbo):
+            if f is not None:
+                for a in (*f.color_attachments, f.depth_attachment, f):
+                    if a is not None:
+                        a.release()
 
     def _reserve(self, n: int) -> None:
         if n <= self._capacity:
@@ -1020,10 +1030,24 @@ class Renderer:
         return self.read()
 
     def read(self, framebuffer=None) -> np.ndarray:
-        fbo = framebuffer if framebuffer is not None else self.fbo
-        w, h = fbo.size if framebuffer is not None else self.size
-        data = fbo.read(viewport=(0, 0, w, h), components=3, alignment=1)
-        return np.frombuffer(data, dtype=np.uint8).reshape(h, w, 3)[::-1].copy()
+        """The last frame drawn into `framebuffer` (default: the renderer's own) as a uint8 array
+        (height, width, 3), top row first. The renderer's own frame is turned over on the GPU and
+        read straight into the array; another framebuffer's rows are turned over on the host."""
+        if framebuffer is not None:
+            w, h = framebuffer.size
+            data = framebuffer.read(viewport=(0, 0, w, h), components=3, alignment=1)
+            return np.frombuffer(data, dtype=np.uint8).reshape(h, w, 3)[::-1].copy()
+        w, h = self.size
+        mgl, ctx = self._mgl, self.ctx
+        self._flipped_fbo.use()
+        ctx.viewport = (0, 0, w, h)
+        ctx.disable(mgl.DEPTH_TEST | mgl.BLEND)
+        self.fbo.color_attachments[0].use(location=7)  # a unit no pass binds
+        self._flip["frame"].value = 7
+        self._flip_vao.render(mgl.TRIANGLES, vertices=3)
+        image = np.empty((h, w, 3), dtype=np.uint8)
+        self._flipped_fbo.read_into(image, viewport=(0, 0, w, h), components=3, alignment=1)
+        return image
 
     def set_camera(self, **changes) -> None:
         """Change the camera (position, target, up, fov_deg, near, far)."""
@@ -1036,12 +1060,11 @@ class Renderer:
         self._release_device_writers()
         for r in (self._vao, self._vbo_pos, self._vbo_foam, self._ibo, self._background_vao,
                   self._skybox, self._particles, self._background, self._obstacle_vao, self._obstacle_vbo,
-                  self._obstacles, *self._diffuse_batches, self._diffuse, self._water, self._tank):
+                  self._obstacles, *self._diffuse_batches, self._diffuse, self._water, self._tank,
+                  self._flip_vao, self._flip):
             if r is not None:
                 r.release()
-        if self.fbo is not None:
-            for a in (*self.fbo.color_attachments, self.fbo.depth_attachment, self.fbo):
-                a.release()
+        self._release_framebuffers()
         if self._own_context:
             self.ctx.release()
         self.ctx = None
