@@ -183,6 +183,7 @@ PYBIND11_MODULE(_core, m) {
         })
         .def_property_readonly("n_particles", &Solver::n_particles)
         .def_property_readonly("backend", &Solver::backend)
+        .def_property_readonly("step_layout", &Solver::step_layout)
         .def_property_readonly("precision", [](const Solver& s) {
             return s.precision() == Precision::Float64 ? "float64" : "float32";
         })

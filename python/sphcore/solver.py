@@ -342,6 +342,12 @@ class Solver:
     def precision(self) -> str:
         return self._core.precision
 
+    @property
+    def step_layout(self) -> str:
+        """How a step runs here, in words (CUDA: the small-scene kernel on one cluster of thread
+        blocks, or a graph of kernels, and the threads a particle has)."""
+        return self._core.step_layout
+
     # --- checkpoints -------------------------------------------------------------------------
     def save(self, path) -> None:
         """Write the full state (scene, positions, velocities, clock) to `path` (.npz), atomically:

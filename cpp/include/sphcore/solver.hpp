@@ -68,6 +68,9 @@ public:
     // The step last taken (or to be taken first) and the limit that set it (kStepLimiterNames).
     virtual double last_dt() const = 0;
     virtual int last_limiter() const = 0;
+    // How a step runs on this backend for this scene (for benchmarks and tests: which kernels, and
+    // their layout), in words.
+    virtual std::string step_layout() const { return backend(); }
     // Memory the backend holds, by purpose ("state", "sort", "grid"), in bytes.
     virtual std::vector<std::pair<std::string, std::size_t>> memory() const = 0;
 
