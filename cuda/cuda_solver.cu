@@ -1079,6 +1079,12 @@ public:
                                   cudaMemcpyDeviceToHost));
             return;
         }
+        if (f == Field::DensityWarmStart || f == Field::DivergenceWarmStart) {  // id order, between steps
+            if (!p_.dfsph) throw std::invalid_argument(kNoDfsph);
+            CUDA_CHECK(cudaMemcpy(out, (f == Field::DensityWarmStart ? kappa_id_ : kappa_v_id_).get(), n * sizeof(Real),
+                                  cudaMemcpyDeviceToHost));
+            return;
+        }
         // densities and pressures live in cell order: scatter by the sorted ids
         std::vector<unsigned> ids(n);
         std::vector<Real> values(n);
@@ -1090,6 +1096,21 @@ public:
 
     void set_state(const void* positions, const void* velocities, std::size_t n) override {
         load(static_cast<const Real*>(positions), static_cast<const Real*>(velocities), n);
+    }
+
+    void set_warm_start(const void* kappa, const void* kappa_v) override {
+        if (!p_.dfsph) throw std::invalid_argument(kNoDfsph);
+        CUDA_CHECK(cudaMemcpy(kappa_id_.get(), kappa, n_ * sizeof(Real), cudaMemcpyHostToDevice));
+        CUDA_CHECK(cudaMemcpy(kappa_v_id_.get(), kappa_v, n_ * sizeof(Real), cudaMemcpyHostToDevice));
+    }
+    std::pair<double, double> step_maxima() const override {
+        return {double(host_clock_.v2max), double(host_clock_.a2max)};
+    }
+    void set_step_maxima(double v2max, double a2max) override {
+        host_clock_.v2max = Real(v2max);
+        host_clock_.a2max = Real(a2max);
+        host_clock_.dt = adaptive_ ? step_limit(host_clock_.v2max, host_clock_.a2max, p_.dt, p_, host_clock_.limiter) : p_.dt;
+        write_clock();
     }
 
     std::size_t n_particles() const override { return n_; }

@@ -69,6 +69,64 @@ def test_checkpoint_resumes_on_cuda_and_across_backends(tmp_path):
         np.testing.assert_array_equal(b.positions, a.positions)  # bit-identical backends
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("pressure_solver", ["wcsph", "dfsph"])
+def test_checkpoint_resumes_adaptive_and_dfsph_runs_bit_identically(tmp_path, backend, pressure_solver):
+    """What a step carries over besides the state travels in the checkpoint: DFSPH's warm start (its
+    solves' last pressures) and the maxima that set the next adaptive dt. With DFSPH a resume from the
+    state and clock alone starts its solves cold and parts from the uninterrupted run (checked too,
+    so that the test can tell)."""
+    scene = sphcore.load_scene("hydrostatic_tank").replace(time_stepping="adaptive", pressure_solver=pressure_solver)
+    a = sphcore.Solver(scene, backend=backend)
+    a.step(20)
+    a.save(tmp_path / "s.npz")
+    a.step(20)
+    b = sphcore.Solver.load(tmp_path / "s.npz", backend=backend)
+    assert b._core.step_maxima[0] > 0
+    if pressure_solver == "dfsph":
+        assert np.abs(b._core.read("divergence_warm_start")).max() > 0
+    b.step(20)
+    assert b.steps == a.steps and b.time == a.time and b._core.last_dt == a._core.last_dt
+    np.testing.assert_array_equal(b.positions, a.positions)
+    np.testing.assert_array_equal(b.velocities, a.velocities)
+    if pressure_solver == "dfsph":
+        def last_step(sim):  # the totals count from the solver's making
+            return {k: v for k, v in sim.pressure_solve_stats.items() if not k.endswith("_total")}
+        assert last_step(b) == last_step(a)
+    if pressure_solver == "dfsph":  # (WCSPH's steps here are the sound speed's, whatever the maxima)
+        with np.load(tmp_path / "s.npz") as data:
+            cold = sphcore.Solver(scene, backend=backend, positions=data["positions"], velocities=data["velocities"])
+            cold._core.set_clock(int(data["steps"]), float(data["time"]))
+        cold.step(20)
+        assert not np.array_equal(cold.positions, a.positions)
+
+
+def test_a_format_2_checkpoint_still_resumes(tmp_path):
+    """Checkpoints written before the warm start was kept (format 2) load and run on."""
+    scene = sphcore.load_scene("seed_cube").replace(pressure_solver="dfsph")
+    a = sphcore.Solver(scene, backend="cpu")
+    a.step(5)
+    a.save(tmp_path / "new.npz")
+    with np.load(tmp_path / "new.npz") as data:
+        old = {k: data[k] for k in data.files if k not in ("warm_start", "step_maxima")}
+    old["format"] = np.int64(2)
+    np.savez(tmp_path / "old.npz", **old)
+    b = sphcore.Solver.load(tmp_path / "old.npz", backend="cpu")
+    np.testing.assert_array_equal(b.positions, a.positions)
+    np.testing.assert_array_equal(b._core.read("density_warm_start"), 0)  # cold, as such a file resumed before
+    b.step(5)
+    assert b.steps == 10 and np.isfinite(b.positions).all()
+
+
+def test_warm_starts_are_refused_without_dfsph_or_of_the_wrong_size():
+    sim = sphcore.Solver("seed_cube", backend="cpu")
+    with pytest.raises(ValueError, match="not DFSPH"):
+        sim._core.read("density_warm_start")
+    dfsph = sphcore.Solver(sphcore.load_scene("seed_cube").replace(pressure_solver="dfsph"), backend="cpu")
+    with pytest.raises(ValueError, match="n_particles values"):
+        dfsph._core.set_warm_start(np.zeros(3, np.float32), np.zeros(3, np.float32))
+
+
 def test_save_is_atomic(tmp_path, monkeypatch):
     sim = sphcore.Solver("seed_cube", backend="cpu")
     path = tmp_path / "state.npz"

@@ -171,6 +171,8 @@ PYBIND11_MODULE(_core, m) {
             else if (name == "velocities") f = Field::Velocities;
             else if (name == "densities") f = Field::Densities;
             else if (name == "pressures") f = Field::Pressures;
+            else if (name == "density_warm_start") f = Field::DensityWarmStart;
+            else if (name == "divergence_warm_start") f = Field::DivergenceWarmStart;
             else throw py::value_error("unknown field '" + name + "'");
             return s.precision() == Precision::Float64 ? read_field<double>(s, f) : read_field<float>(s, f);
         })
@@ -181,6 +183,18 @@ PYBIND11_MODULE(_core, m) {
             py::gil_scoped_release nogil;
             s.set_state(xp, vp, n);
         })
+        .def("set_warm_start", [](Solver& s, const py::array& kappa, const py::array& kappa_v) {
+            const bool f64 = s.precision() == Precision::Float64;
+            for (const py::array* a : {&kappa, &kappa_v}) {
+                if (f64 ? !py::isinstance<py::array_t<double>>(*a) : !py::isinstance<py::array_t<float>>(*a))
+                    throw py::type_error("the warm starts must have the solver's dtype");
+                if (a->ndim() != 1 || std::size_t(a->shape(0)) != s.n_particles() || !(a->flags() & py::array::c_style))
+                    throw py::value_error("the warm starts must be contiguous arrays of n_particles values");
+            }
+            s.set_warm_start(kappa.data(), kappa_v.data());
+        })
+        .def_property_readonly("step_maxima", &Solver::step_maxima)
+        .def("set_step_maxima", &Solver::set_step_maxima, py::arg("v2max"), py::arg("a2max"))
         .def_property_readonly("n_particles", &Solver::n_particles)
         .def_property_readonly("backend", &Solver::backend)
         .def_property_readonly("step_layout", &Solver::step_layout)

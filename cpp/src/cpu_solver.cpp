@@ -82,8 +82,27 @@ public:
                 for (int a = 0; a < 3; ++a) out[3 * i + a] = (*c[a])[Eigen::Index(i)];
             return;
         }
+        if (f == Field::DensityWarmStart || f == Field::DivergenceWarmStart) {  // id order
+            if (!p_.dfsph) throw std::invalid_argument(kNoDfsph);
+            const Column& col = f == Field::DensityWarmStart ? kappa_id_ : kappa_v_id_;
+            for (std::size_t i = 0; i < n; ++i) out[i] = col[Eigen::Index(i)];
+            return;
+        }
         const Column& col = f == Field::Densities ? rho_ : prs_;  // cell order
         for (std::size_t s = 0; s < n; ++s) out[order_[s]] = col[Eigen::Index(s)];
+    }
+
+    void set_warm_start(const void* kappa, const void* kappa_v) override {
+        if (!p_.dfsph) throw std::invalid_argument(kNoDfsph);
+        const Real* a = static_cast<const Real*>(kappa);
+        const Real* b = static_cast<const Real*>(kappa_v);
+        for (Eigen::Index i = 0; i < kappa_id_.size(); ++i) { kappa_id_[i] = a[i]; kappa_v_id_[i] = b[i]; }
+    }
+    std::pair<double, double> step_maxima() const override { return {double(v2max_), double(a2max_)}; }
+    void set_step_maxima(double v2max, double a2max) override {
+        v2max_ = Real(v2max);
+        a2max_ = Real(a2max);
+        dt_now_ = adaptive_ ? step_limit(v2max_, a2max_, p_.dt, p_, limiter_) : p_.dt;
     }
 
     void set_state(const void* positions, const void* velocities, std::size_t n) override {

@@ -13,7 +13,8 @@ from .errors import BackendError, SceneError, SimulationError
 from .obstacles import Obstacle, boundary_particles
 from .scene import Scene, load_scene, scene_from_toml
 
-CHECKPOINT_FORMAT = 2  # 2: with the diffuse particles (foam)
+CHECKPOINT_FORMAT = 3  # 2: with the diffuse particles (foam); 3: with what a step carries over
+READABLE_CHECKPOINT_FORMATS = (2, 3)  # a format 2 checkpoint resumes with cold DFSPH solves and a fresh first dt
 
 # the diffuse particles' classes (core foam.hpp: DiffuseKind), by their kind value
 DIFFUSE_KINDS = ("spray", "foam", "bubble")
@@ -350,8 +351,10 @@ class Solver:
 
     # --- checkpoints -------------------------------------------------------------------------
     def save(self, path) -> None:
-        """Write the full state (scene, positions, velocities, clock) to `path` (.npz), atomically:
-        a temporary file in the same folder, renamed over `path` once complete."""
+        """Write the full state to `path` (.npz), atomically (a temporary file in the same folder,
+        renamed over `path` once complete): the scene, positions, velocities, the diffuse particles,
+        the clock, and what the next step starts from besides: with DFSPH its solves' last pressures
+        (the warm start), and the largest squared speed and acceleration that set the next adaptive step."""
         path = os.fspath(path)
         folder = os.path.dirname(os.path.abspath(path))
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=".sphcore-checkpoint-", suffix=".npz")
@@ -359,7 +362,8 @@ class Solver:
             with os.fdopen(fd, "wb") as f:
                 np.savez(f, format=CHECKPOINT_FORMAT, scene=self.scene.to_toml(), backend=self.backend,
                          positions=self.positions, velocities=self.velocities,
-                         diffuse=self._core.read_diffuse(),
+                         diffuse=self._core.read_diffuse(), warm_start=self._warm_start(),
+                         step_maxima=np.array(self._core.step_maxima, dtype=np.float64),
                          steps=np.int64(self.steps), time=np.float64(self.time))
                 f.flush()
                 os.fsync(f.fileno())
@@ -369,6 +373,12 @@ class Solver:
                 os.unlink(tmp)
             raise
 
+    def _warm_start(self) -> np.ndarray:
+        """DFSPH's warm start, (n, 2): the density and divergence solves' last kappa; (0, 2) without DFSPH."""
+        if self.scene.pressure_solver != "dfsph":
+            return np.zeros((0, 2))
+        return np.stack([self._core.read("density_warm_start"), self._core.read("divergence_warm_start")], axis=1)
+
     @classmethod
     def load(cls, path, backend: str = "auto") -> "Solver":
         """A solver resuming from a checkpoint written by save(). On the same backend and precision
@@ -377,18 +387,29 @@ class Solver:
         try:
             with np.load(path, allow_pickle=False) as data:
                 fmt = int(data["format"])
-                if fmt != CHECKPOINT_FORMAT:
-                    raise ValueError(f"checkpoint {path!r} has format {fmt}; this sphcore reads format {CHECKPOINT_FORMAT}")
+                if fmt not in READABLE_CHECKPOINT_FORMATS:
+                    raise ValueError(f"checkpoint {path!r} has format {fmt}; this sphcore reads formats "
+                                     f"{', '.join(map(str, READABLE_CHECKPOINT_FORMATS))}")
                 scene = scene_from_toml(str(data["scene"]), where=f"checkpoint {path}")
                 x, v = data["positions"], data["velocities"]
                 diffuse = data["diffuse"]
                 steps, time = int(data["steps"]), float(data["time"])
+                warm_start = data["warm_start"] if fmt >= 3 else None
+                step_maxima = tuple(float(m) for m in data["step_maxima"]) if fmt >= 3 else None
         except (OSError, KeyError, ValueError) as e:
             if isinstance(e, SceneError):
                 raise
             raise ValueError(f"{path!r} is not a readable sphcore checkpoint: {e}") from None
         sim = cls(scene, backend=backend, positions=x, velocities=v)
         sim._core.set_clock(steps, time)
+        if step_maxima is not None:
+            sim._core.set_step_maxima(*step_maxima)
+        if warm_start is not None and len(warm_start):
+            if warm_start.shape != (sim.n_particles, 2):
+                raise ValueError(f"checkpoint {path!r}: warm_start has shape {warm_start.shape}, "
+                                 f"expected ({sim.n_particles}, 2)")
+            dtype = np.float64 if sim.precision == "float64" else np.float32
+            sim._core.set_warm_start(*(np.ascontiguousarray(warm_start[:, k], dtype=dtype) for k in (0, 1)))
         if len(diffuse):
             sim.set_diffuse(diffuse[:, 0:3], diffuse[:, 4:7], diffuse[:, 3], diffuse[:, 7].astype(np.int64))
         return sim

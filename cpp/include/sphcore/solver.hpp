@@ -18,7 +18,9 @@ namespace sphcore {
 
 enum class Precision { Float32, Float64 };
 
-enum class Field { Positions, Velocities, Densities, Pressures };
+// DensityWarmStart, DivergenceWarmStart: DFSPH's solves' last pressures kappa, kappa_v (p / rho^2,
+// id order), from which the next step's solves start (dfsph.hpp); only with DFSPH.
+enum class Field { Positions, Velocities, Densities, Pressures, DensityWarmStart, DivergenceWarmStart };
 
 // A run went non-finite: the first step at which a particle's density, velocity or position was
 // NaN or infinite (the earliest step; at one step the lowest particle id; density before velocity
@@ -75,6 +77,15 @@ public:
     virtual std::vector<std::pair<std::string, std::size_t>> memory() const = 0;
 
     virtual PressureSolveStats pressure_solve_stats() const = 0;
+
+    // What a step carries over besides the state, so that a checkpoint resumes bit for bit: with
+    // DFSPH the solves' warm starts (read as DensityWarmStart, DivergenceWarmStart; n values each of
+    // the solver's precision, id order; set after set_state, which clears them), and the last force
+    // pass's largest squared speed and acceleration, which set the next adaptive step.
+    virtual void set_warm_start(const void* kappa, const void* kappa_v) = 0;
+    virtual std::pair<double, double> step_maxima() const = 0;
+    virtual void set_step_maxima(double v2max, double a2max) = 0;
+    static constexpr const char* kNoDfsph = "the scene's pressure solver is not DFSPH: it has no warm start";
 
     // Foam (foam.hpp), in a scene with it; without, there are no diffuse particles and the setters throw.
     // The diffuse particles, kDiffuseValues values each of the solver's precision: x, y, z, lifetime,
