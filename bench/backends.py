@@ -7,7 +7,7 @@ particle-steps/s, neighbours per particle and bytes per particle at larger sizes
 Each size is a resting-then-collapsing water block (spacing 0.01 m, h = 0.02 m, the seed's constants)
 in a tank twice its width; timings are taken after a warm-up of 20 steps, from the same run. A
 scene that CUDA runs on its small-scene kernel (one launch of many steps on one cluster) is also
-timed on the graph of kernels that larger scenes take (SPHCORE_SMALL_SCENE_KERNEL=0).
+timed on the graph of kernels that larger scenes take (SPHCORE_SMALL_SCENE_KERNEL=1, then 0).
 """
 
 from __future__ import annotations

@@ -19,8 +19,8 @@
 // order, exactly as on the CPU backend: both sum each particle's neighbours in the same order.
 // Steps are captured in CUDA graphs (one of a single step, one of kStepsPerGraph steps) and
 // replayed; step(n) does no host round trip and synchronises once at the end. Scenes of a few
-// thousand particles instead run all n steps in one launch on one cluster of thread blocks, with
-// the state in shared memory (small_scene_steps; the same stage bodies).
+// thousand particles can instead run all n steps in one launch on one cluster of thread blocks,
+// with the state in shared memory (small_scene_steps; the same stage bodies; opt-in for now).
 // The renderer can take the positions without a host round trip (write_positions_to_gl_buffer:
 // CUDA-OpenGL interop, a device-to-device copy into its vertex buffer).
 // Physics: cpp/include/sphcore/stages.hpp, shared with the CPU backend.
@@ -539,6 +539,9 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
 // Not for surface tension (its normal pass), obstacles, foam or DFSPH: those scenes take the graph.
 template <unsigned Effects>
 constexpr bool kSmallSceneEffects = !has(Effects, kSurfaceTension) && !has(Effects, kObstacles);
+// Opt-in (SPHCORE_SMALL_SCENE_KERNEL=1) until its tests have run on a GPU: it was written in a
+// session whose every request for a device was refused (bench/NOTES.md, log 13).
+constexpr bool kSmallSceneKernelByDefault = false;
 
 // The small-scene kernel's shared memory, per block: the sorted positions and velocities (w: 1 / rho)
 // and pressures, the (key, id) pairs of the state in id order, the sorted keys and ids, and the
@@ -1391,10 +1394,11 @@ private:
         }
     }
 
-    // SPHCORE_SMALL_SCENE_KERNEL: "0" keeps every scene on the graph; unset or "1", by the scene.
+    // SPHCORE_SMALL_SCENE_KERNEL: "1" runs the scenes that fit on the small-scene kernel, "0" keeps
+    // every scene on the graph; unset, kSmallSceneKernelByDefault.
     static bool small_scene_setting() {
         const char* v = std::getenv("SPHCORE_SMALL_SCENE_KERNEL");
-        if (!v || !*v) return true;
+        if (!v || !*v) return kSmallSceneKernelByDefault;
         const std::string s(v);
         if (s == "0" || s == "1") return s == "1";
         throw std::invalid_argument("SPHCORE_SMALL_SCENE_KERNEL must be 0 or 1, got '" + s + "'");

@@ -176,7 +176,7 @@ def test_small_scene_kernel_at_odd_sizes_and_one_cluster_limit(monkeypatch, n):
 
 
 def test_scenes_the_small_scene_kernel_does_not_take_run_as_graphs(monkeypatch):
-    monkeypatch.delenv("SPHCORE_SMALL_SCENE_KERNEL", raising=False)
+    monkeypatch.setenv("SPHCORE_SMALL_SCENE_KERNEL", "1")
     seed = sphcore.load_scene("seed_cube")
     assert sphcore.Solver(seed, backend="cuda").step_layout.startswith("small-scene kernel")
     tension = seed.replace(effects=("gravity", "viscosity", "surface_tension"), surface_tension=0.5)
