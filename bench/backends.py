@@ -5,16 +5,13 @@ particle-steps/s, neighbours per particle and bytes per particle at larger sizes
     python bench/backends.py [--sizes 10000,100000,1000000] [--backends cpu,cuda] [--no-append]
 
 Each size is a resting-then-collapsing water block (spacing 0.01 m, h = 0.02 m, the seed's constants)
-in a tank twice its width; timings are taken after a warm-up of 20 steps, from the same run. A
-scene that CUDA runs on its small-scene kernel (one launch of many steps on one cluster) is also
-timed on the graph of kernels that larger scenes take (SPHCORE_SMALL_SCENE_KERNEL=1, then 0).
+in a tank twice its width; timings are taken after a warm-up of 20 steps, from the same run. The
+layout column is the solver's step_layout: how its step ran.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import os
 import sys
 import time
 from pathlib import Path
@@ -42,20 +39,6 @@ def neighbours_per_particle(scene: sphcore.Scene) -> float:
     x, _ = scene.initial_state()
     pairs = _core.probe_grid_pairs(sphcore.solver._config(scene), x, scene.precision)
     return 2 * len(pairs) / len(x) + 1  # + the particle itself, as the density sum counts it
-
-
-@contextlib.contextmanager
-def small_scene_kernel(allowed: bool):
-    """Solvers made inside may (or may not) run small scenes on CUDA's small-scene kernel."""
-    before = os.environ.get("SPHCORE_SMALL_SCENE_KERNEL")
-    os.environ["SPHCORE_SMALL_SCENE_KERNEL"] = "1" if allowed else "0"
-    try:
-        yield
-    finally:
-        if before is None:
-            del os.environ["SPHCORE_SMALL_SCENE_KERNEL"]
-        else:
-            os.environ["SPHCORE_SMALL_SCENE_KERNEL"] = before
 
 
 def time_steps(sim: sphcore.Solver, seconds: float, min_steps: int = 3) -> tuple[float, int]:
@@ -114,22 +97,15 @@ def main(argv=None) -> int:
         for b in backends:
             if b == "cpu" and scene.n_particles > args.cpu_max:
                 continue
-            # a scene on CUDA's small-scene kernel is timed on the graph of kernels too (same run)
-            for graph in (False, True):
-                with small_scene_kernel(not graph):
-                    sim = sphcore.Solver(scene, backend=b)
-                if graph and not sim.step_layout.startswith("graph"):
-                    break
-                sim.step(20)
-                ms, steps = time_steps(sim, args.seconds)
-                mem = sim.memory()
-                threads = info["openmp_threads"] if b == "cpu" else "-"
-                rows.append([b, sim.step_layout, scene.name, threads, f"{scene.n_particles:,}", f"{ms:.4f}",
-                             f"{scene.n_particles / ms * 1e3:.3e}", f"{nb:.1f}", f"{(mem['state']) / scene.n_particles:.0f}",
-                             f"{(mem['sort'] + mem['grid']) / scene.n_particles:.0f}", steps])
-                print(f"{b:5s} n={scene.n_particles:>9,} {ms:9.4f} ms/step ({sim.step_layout})", flush=True)
-                if b != "cuda":
-                    break
+            sim = sphcore.Solver(scene, backend=b)
+            sim.step(20)
+            ms, steps = time_steps(sim, args.seconds)
+            mem = sim.memory()
+            threads = info["openmp_threads"] if b == "cpu" else "-"
+            rows.append([b, sim.step_layout, scene.name, threads, f"{scene.n_particles:,}", f"{ms:.4f}",
+                         f"{scene.n_particles / ms * 1e3:.3e}", f"{nb:.1f}", f"{(mem['state']) / scene.n_particles:.0f}",
+                         f"{(mem['sort'] + mem['grid']) / scene.n_particles:.0f}", steps])
+            print(f"{b:5s} n={scene.n_particles:>9,} {ms:9.4f} ms/step ({sim.step_layout})", flush=True)
     table = report.markdown_table(
         ["backend", "layout", "scene", "threads", "particles", "ms/step", "particle-steps/s", "neighbours/particle",
          "state B/particle", "sort+grid B/particle", "steps timed"], rows)

@@ -18,15 +18,12 @@
 // The radix sort is stable and its input is in id order, so particles of equal key are in id
 // order, exactly as on the CPU backend: both sum each particle's neighbours in the same order.
 // Steps are captured in CUDA graphs (one of a single step, one of kStepsPerGraph steps) and
-// replayed; step(n) does no host round trip and synchronises once at the end. Scenes of a few
-// thousand particles can instead run all n steps in one launch on one cluster of thread blocks,
-// with the state in shared memory (small_scene_steps; the same stage bodies; opt-in for now).
+// replayed; step(n) does no host round trip and synchronises once at the end.
 // The renderer can take the positions without a host round trip (write_positions_to_gl_buffer:
 // CUDA-OpenGL interop, a device-to-device copy into its vertex buffer).
 // Physics: cpp/include/sphcore/stages.hpp, shared with the CPU backend.
 #include <cuda_runtime.h>
 
-#include <cooperative_groups.h>
 #include <cub/device/device_radix_sort.cuh>
 #include <cub/device/device_scan.cuh>
 #include <cstdlib>
@@ -329,28 +326,7 @@ constexpr unsigned kQueueSlots = Threads == 1 ? 48 : 16;
 template <unsigned Effects>
 constexpr bool kQueueForces = has(Effects, kSurfaceTension);
 
-// Particle t.particle's poly6 sum over the sorted positions sx, in every one of its threads
-// (shared by the density kernel and the small-scene kernel, which passes its shared-memory copies).
 // Boundary: the obstacles' boundary particles bx (x, y, z, Psi_b / m; boundary.hpp) count too.
-// (No __restrict__ here or in the other shared bodies: the small-scene kernel writes these arrays
-// between its phases, where a read-only-cache load would be stale.)
-template <bool Boundary, class Real, unsigned Threads>
-__device__ Real density_sum(const ParticleThreads<Threads>& t, Real4<Real> xi, const Real4<Real>* sx,
-                            const unsigned* cell_start, const Real4<Real>* bx, const unsigned* boundary_start,
-                            const SimParams<Real>& p) {
-    Real w[t.kPartials] = {};
-    t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned j, unsigned k) {
-        const Real4<Real> xj = sx[j];
-        accumulate_density(w[k], norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), p);
-    });
-    if constexpr (Boundary)
-        t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
-            const Real4<Real> xj = bx[j];
-            accumulate_boundary_density(w[k], norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), xj.w, p);
-        });
-    return t.fold(w);
-}
-
 template <class Real, unsigned Threads, bool Boundary>
 __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start,
                                  const Real4<Real>* __restrict__ bx, const unsigned* __restrict__ boundary_start,
@@ -363,7 +339,17 @@ __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsig
     if (t.particle >= n) return;  // a particle's threads leave together
     const unsigned i = t.particle;
     const Real4<Real> xi = sx[i];
-    const Real w_sum = density_sum<Boundary>(t, xi, sx, cell_start, bx, boundary_start, p);
+    Real w[t.kPartials] = {};
+    t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned j, unsigned k) {
+        const Real4<Real> xj = sx[j];
+        accumulate_density(w[k], norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), p);
+    });
+    if constexpr (Boundary)
+        t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
+            const Real4<Real> xj = bx[j];
+            accumulate_boundary_density(w[k], norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), xj.w, p);
+        });
+    const Real w_sum = t.fold(w);
     if (t.lane != 0) return;
     const Real rho = density_of(w_sum, Vec3<Real>{xi.x, xi.y, xi.z}, p);
     rho_out[i] = rho;
@@ -390,19 +376,18 @@ __global__ void surface_normals(const Real4<Real>* __restrict__ sx, const Real4<
     if (t.lane == 0) sn[i] = ni;
 }
 
-// Block maximum of v2 and a2 (warp shuffles, then shared memory) into the clock, one atomic per block
-// (every thread of the block calls it).
+// Block maximum of v2 and a2 (warp shuffles, then shared memory) into the clock, one atomic per block.
 template <class Real>
 __device__ void reduce_step_maxima(Real v2, Real a2, DeviceClock<Real>* clock) {
     for (int o = 16; o > 0; o >>= 1) {
         v2 = max(v2, __shfl_down_sync(0xffffffffu, v2, o));
         a2 = max(a2, __shfl_down_sync(0xffffffffu, a2, o));
     }
-    __shared__ Real warp_v2[32], warp_a2[32];  // blocks of up to 1024 threads
+    __shared__ Real warp_v2[kBlock / 32], warp_a2[kBlock / 32];
     if ((threadIdx.x & 31) == 0) { warp_v2[threadIdx.x / 32] = v2; warp_a2[threadIdx.x / 32] = a2; }
     __syncthreads();
     if (threadIdx.x == 0) {
-        for (unsigned w = 1; w < blockDim.x / 32; ++w) { v2 = max(v2, warp_v2[w]); a2 = max(a2, warp_a2[w]); }
+        for (int w = 1; w < kBlock / 32; ++w) { v2 = max(v2, warp_v2[w]); a2 = max(a2, warp_a2[w]); }
         atomic_max_nonnegative(&clock->v2max, v2);
         atomic_max_nonnegative(&clock->a2max, a2);
     }
@@ -422,77 +407,8 @@ __device__ void finish_particle(unsigned s, Vec3<Real> xn, Vec3<Real> vn, Real p
     if (bad >= 0) atomicMin(&first_bad[bad], (clock->steps << 32) | id);  // earliest step, then lowest id
 }
 
-// Particle t.particle's force density f and XSPH correction u (xi, vi, pi, ni: its own sorted
-// position, velocity with 1 / rho in w, pressure and normal), in every one of its threads. sn: the
-// surface normals, read only with surface tension; bx, boundary_start: the obstacles' boundary
-// particles, read only with obstacles. (Shared by the force kernel and the small-scene kernel.)
-template <unsigned Effects, class Real, unsigned Threads>
-__device__ void force_sum(const ParticleThreads<Threads>& t, Real4<Real> xi, Real4<Real> vi, Real pi, Real4<Real> ni,
-                          const Real4<Real>* sx, const Real4<Real>* sv, const Real4<Real>* sn, const Real* prs,
-                          const unsigned* cell_start, const Real4<Real>* bx, const unsigned* boundary_start,
-                          const SimParams<Real>& p, Vec3<Real>& f_sum, Vec3<Real>& u_sum) {
-    constexpr unsigned P = ParticleThreads<Threads>::kPartials;
-    constexpr bool normals = has(Effects, kSurfaceTension);
-    // force density, XSPH's correction: partial sums
-    Real fx[P] = {}, fy[P] = {}, fz[P] = {}, ux[P] = {}, uy[P] = {}, uz[P] = {};
-    const auto add_pair = [&](unsigned j, unsigned k) {  // k: a run-time partial when queued
-        const Real4<Real> xj = sx[j], vj = sv[j];
-        const Real4<Real> nj = normals ? sn[j] : Real4<Real>{};
-        Real f[6] = {partial_at(fx, k), partial_at(fy, k), partial_at(fz, k)};
-        if constexpr (has(Effects, kXsph)) f[3] = partial_at(ux, k), f[4] = partial_at(uy, k), f[5] = partial_at(uz, k);
-        accumulate_force<Effects>(f[0], f[1], f[2], f[3], f[4], f[5], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z,
-                                  vj.x - vi.x, vj.y - vi.y, vj.z - vi.z, ni.x - nj.x, ni.y - nj.y, ni.z - nj.z,
-                                  pi, prs[j], vi.w, vj.w, p);
-        set_partial(fx, k, f[0]), set_partial(fy, k, f[1]), set_partial(fz, k, f[2]);
-        if constexpr (has(Effects, kXsph)) set_partial(ux, k, f[3]), set_partial(uy, k, f[4]), set_partial(uz, k, f[5]);
-    };
-    if constexpr (kQueueForces<Effects>) {
-        constexpr unsigned kSlots = kQueueSlots<Threads>;
-        __shared__ unsigned queue[kSlots * kBlock];
-        t.template for_each_near_neighbour<kSlots>(
-            queue, [&](auto&& row) { for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, row); },
-            [&](unsigned j) {
-                const Real4<Real> xj = sx[j];
-                return in_support(norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), p.kernel);
-            },
-            add_pair);
-    } else {
-        t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, add_pair);
-    }
-    if constexpr (has(Effects, kObstacles)) {
-        const Real push = pi > Real(0) ? pi : Real(0);
-        t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
-            const Real4<Real> xj = bx[j];
-            accumulate_boundary_force<Effects>(fx[k], fy[k], fz[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z,
-                                               vi.x, vi.y, vi.z, xj.w, push, vi.w, p);
-        });
-    }
-    f_sum = {t.fold(fx), t.fold(fy), t.fold(fz)};
-    u_sum = {0, 0, 0};
-    if constexpr (has(Effects, kXsph)) u_sum = {t.fold(ux), t.fold(uy), t.fold(uz)};
-}
-
-// The end of sorted particle i's force pass (one thread): its acceleration from f, and the step
-// (integrate, finish_particle), or with DFSPH v* into sw and u into su; v2 and a2 for the maxima.
-template <unsigned Effects, class Real>
-__device__ void end_force_pass(unsigned i, Vec3<Real> f, Vec3<Real> u, Real4<Real> xi, Real4<Real> vi, Real pi,
-                               Real4<Real>* sw, Real4<Real>* su, const unsigned* sorted_ids, Real3<Real>* x,
-                               Real3<Real>* v, unsigned* next_keys, const DeviceClock<Real>* clock,
-                               unsigned long long* first_bad, const SimParams<Real>& p, Real& v2, Real& a2) {
-    Vec3<Real> xn{xi.x, xi.y, xi.z}, vn{vi.x, vi.y, vi.z};
-    const Vec3<Real> a = acceleration<Effects>(f, xn, pi, vi.w, p);
-    const Real dt = clock->step_dt;
-    if (p.dfsph) {  // v* = v + dt a_nonpressure, for the density solve; the drift kernel moves
-        sw[i] = {sph_fma(dt, a.x, vn.x), sph_fma(dt, a.y, vn.y), sph_fma(dt, a.z, vn.z), Real(0)};
-        su[i] = {u.x, u.y, u.z, Real(0)};
-    } else {
-        integrate<Effects>(xn, vn, a, u, dt, p);
-        finish_particle(i, xn, vn, pi, sorted_ids, x, v, next_keys, clock, first_bad, p);
-        v2 = norm2(vn.x, vn.y, vn.z);
-    }
-    a2 = norm2(a.x, a.y, a.z);  // with DFSPH without pressure (dfsph.hpp); its v2: the drift's
-}
-
+// sn: the surface normals, read only with surface tension; bx, boundary_start: the obstacles'
+// boundary particles, read only with obstacles.
 template <class Real, unsigned Effects, unsigned Threads>
 __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv,
                                  const Real4<Real>* __restrict__ sn, const Real* __restrict__ prs,
@@ -505,178 +421,69 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
                                  unsigned n, bool adaptive, bool early_start, SimParams<Real> p) {
     wait_for_previous_kernel(early_start);
     const ParticleThreads<Threads> t;
+    constexpr unsigned P = ParticleThreads<Threads>::kPartials;
     Real v2 = 0, a2 = 0;
     if (t.particle < n) {  // a particle's threads are all in or all out
         const unsigned i = t.particle;
         const Real4<Real> xi = sx[i], vi = sv[i];
         const Real pi = prs[i];
-        const Real4<Real> ni = has(Effects, kSurfaceTension) ? sn[i] : Real4<Real>{};
-        Vec3<Real> f, u;
-        force_sum<Effects>(t, xi, vi, pi, ni, sx, sv, sn, prs, cell_start, bx, boundary_start, p, f, u);
-        if (t.lane == 0)
-            end_force_pass<Effects>(i, f, u, xi, vi, pi, sw, su, sorted_ids, x, v, next_keys, clock, first_bad, p, v2, a2);
+        constexpr bool normals = has(Effects, kSurfaceTension);
+        const Real4<Real> ni = normals ? sn[i] : Real4<Real>{};
+        // force density, XSPH's correction: partial sums
+        Real fx[P] = {}, fy[P] = {}, fz[P] = {}, ux[P] = {}, uy[P] = {}, uz[P] = {};
+        const auto add_pair = [&](unsigned j, unsigned k) {  // k: a run-time partial when queued
+            const Real4<Real> xj = sx[j], vj = sv[j];
+            const Real4<Real> nj = normals ? sn[j] : Real4<Real>{};
+            Real f[6] = {partial_at(fx, k), partial_at(fy, k), partial_at(fz, k)};
+            if constexpr (has(Effects, kXsph)) f[3] = partial_at(ux, k), f[4] = partial_at(uy, k), f[5] = partial_at(uz, k);
+            accumulate_force<Effects>(f[0], f[1], f[2], f[3], f[4], f[5], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z,
+                                      vj.x - vi.x, vj.y - vi.y, vj.z - vi.z, ni.x - nj.x, ni.y - nj.y, ni.z - nj.z,
+                                      pi, prs[j], vi.w, vj.w, p);
+            set_partial(fx, k, f[0]), set_partial(fy, k, f[1]), set_partial(fz, k, f[2]);
+            if constexpr (has(Effects, kXsph)) set_partial(ux, k, f[3]), set_partial(uy, k, f[4]), set_partial(uz, k, f[5]);
+        };
+        if constexpr (kQueueForces<Effects>) {
+            constexpr unsigned kSlots = kQueueSlots<Threads>;
+            __shared__ unsigned queue[kSlots * kBlock];
+            t.template for_each_near_neighbour<kSlots>(
+                queue, [&](auto&& row) { for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, row); },
+                [&](unsigned j) {
+                    const Real4<Real> xj = sx[j];
+                    return in_support(norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), p.kernel);
+                },
+                add_pair);
+        } else {
+            t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, add_pair);
+        }
+        if constexpr (has(Effects, kObstacles)) {
+            const Real push = pi > Real(0) ? pi : Real(0);
+            t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
+                const Real4<Real> xj = bx[j];
+                accumulate_boundary_force<Effects>(fx[k], fy[k], fz[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z,
+                                                   vi.x, vi.y, vi.z, xj.w, push, vi.w, p);
+            });
+        }
+        const Vec3<Real> f{t.fold(fx), t.fold(fy), t.fold(fz)};
+        Vec3<Real> u{0, 0, 0};
+        if constexpr (has(Effects, kXsph)) u = {t.fold(ux), t.fold(uy), t.fold(uz)};
+        if (t.lane == 0) {
+            Vec3<Real> xn{xi.x, xi.y, xi.z}, vn{vi.x, vi.y, vi.z};
+            const Vec3<Real> a = acceleration<Effects>(f, xn, pi, vi.w, p);
+            const Real dt = clock->step_dt;
+            if (p.dfsph) {  // v* = v + dt a_nonpressure, for the density solve; the drift kernel moves
+                sw[i] = {sph_fma(dt, a.x, vn.x), sph_fma(dt, a.y, vn.y), sph_fma(dt, a.z, vn.z), Real(0)};
+                su[i] = {u.x, u.y, u.z, Real(0)};
+            } else {
+                integrate<Effects>(xn, vn, a, u, dt, p);
+                finish_particle(i, xn, vn, pi, sorted_ids, x, v, next_keys, clock, first_bad, p);
+                v2 = norm2(vn.x, vn.y, vn.z);
+            }
+            a2 = norm2(a.x, a.y, a.z);  // with DFSPH without pressure (dfsph.hpp); its v2: the drift's
+        }
     }
     // the maxima only set adaptive steps; a step past t_end keeps those of the last one taken
     if (!adaptive || clock->step_dt == Real(0)) return;
     reduce_step_maxima(v2, a2, clock);
-}
-
-// --- small scenes: many whole steps in one launch on one thread-block cluster ----------------
-// For a scene of a few thousand particles each kernel of a step is as long as one thread's chain
-// of dependent loads from L2 (bench/NOTES.md, log 13), and the step is their sum plus the gaps
-// between launches. Here one cluster of blocks (Hopper: up to 16, one an SM) runs `steps` whole
-// steps in one launch. Every block keeps its own copy of the sorted state in shared memory, so the
-// pair loops load from there; the blocks trade what the others need through distributed shared
-// memory (each writes its results into every block's copy) and meet at the cluster's hardware
-// barrier. A step, in four phases:
-//   1. the sort: each particle's rank in (key, id) order, counted over all keys (n^2 compares in
-//      all, split over the cluster's threads), and its key and id stored at that rank in every block;
-//   2. each block's column starts (from its sorted keys) and the gather of the sorted positions and
-//      velocities (block barrier only: both are the block's own);
-//   3. density and pressure (density_sum), with p and 1 / rho stored in every block;
-//   4. forces and integration (force_sum, end_force_pass), as the force kernel.
-// The same bodies and the same neighbour order as the kernels of a graph step: the same bits.
-// Not for surface tension (its normal pass), obstacles, foam or DFSPH: those scenes take the graph.
-template <unsigned Effects>
-constexpr bool kSmallSceneEffects = !has(Effects, kSurfaceTension) && !has(Effects, kObstacles);
-// Opt-in (SPHCORE_SMALL_SCENE_KERNEL=1) until its tests have run on a GPU: it was written in a
-// session whose every request for a device was refused (bench/NOTES.md, log 13).
-constexpr bool kSmallSceneKernelByDefault = false;
-
-// The small-scene kernel's shared memory, per block: the sorted positions and velocities (w: 1 / rho)
-// and pressures, the (key, id) pairs of the state in id order, the sorted keys and ids, and the
-// column starts.
-template <class Real>
-struct SmallSceneMemory {
-    Real4<Real>* sx;
-    Real4<Real>* sv;
-    Real* prs;
-    unsigned long long* key_id;
-    unsigned* sorted_keys;
-    unsigned* sorted_ids;
-    unsigned* cell_start;
-    SPH_HD static std::size_t bytes(unsigned n, unsigned columns) {
-        return std::size_t(n) * (2 * sizeof(Real4<Real>) + sizeof(Real) + sizeof(unsigned long long) + 2 * sizeof(unsigned)) +
-               (std::size_t(columns) + 1) * sizeof(unsigned);
-    }
-    __device__ SmallSceneMemory(unsigned char* base, unsigned n) {  // widest first: every array aligned
-        sx = reinterpret_cast<Real4<Real>*>(base);
-        sv = sx + n;
-        key_id = reinterpret_cast<unsigned long long*>(sv + n);
-        prs = reinterpret_cast<Real*>(key_id + n);
-        sorted_keys = reinterpret_cast<unsigned*>(prs + n);
-        sorted_ids = sorted_keys + n;
-        cell_start = sorted_ids + n;
-    }
-};
-
-// What the small-scene kernel reads and writes in device memory: the state in id order (x, v, and
-// the keys of the next step, as the force kernel writes them) and, in cell order for read(), the
-// sorted ids, densities and pressures.
-template <class Real>
-struct SmallSceneState {
-    Real3<Real>* x;
-    Real3<Real>* v;
-    unsigned* keys;
-    unsigned* sorted_ids;
-    Real* rho;
-    Real* prs;
-    DeviceClock<Real>* clock;
-    unsigned long long* first_bad;
-    unsigned n, columns;
-};
-
-template <class Real, unsigned Effects>
-__global__ void small_scene_steps(SmallSceneState<Real> s, long long steps, bool adaptive, SimParams<Real> p) {
-#if defined(__CUDA_ARCH__) && __CUDA_ARCH__ >= 900
-    namespace cg = cooperative_groups;
-    const cg::cluster_group cluster = cg::this_cluster();
-    extern __shared__ __align__(16) unsigned char small_scene_shared[];
-    const SmallSceneMemory<Real> m(small_scene_shared, s.n);
-    const unsigned n = s.n, blocks = gridDim.x, threads = blocks * blockDim.x;
-    const unsigned g = blockIdx.x * blockDim.x + threadIdx.x;
-    // phase 1's split: `slices` adjacent threads count each particle's rank (a power of two up to 32)
-    unsigned slices = 32;
-    while (slices > 1 && std::size_t(n) * slices > threads) slices /= 2;
-    const unsigned slice_mask = (slices == 32 ? 0xffffffffu : (1u << slices) - 1) << ((threadIdx.x % 32) & ~(slices - 1));
-    const ParticleThreads<kSumLanes> t;  // the host launches n * kSumLanes <= threads
-    for (long long step = 0; step < steps; ++step) {
-        // 1. ranks: the number of (key, id) pairs below a particle's is its sorted index
-        if (g == 0) start_step(s.clock, p, adaptive);
-        for (unsigned k = threadIdx.x; k < n; k += blockDim.x) m.key_id[k] = (1ull * s.keys[k] << 32) | k;
-        __syncthreads();
-        if (g / slices < n) {  // a particle's slices are all in or all out
-            const unsigned i = g / slices, slice = g % slices;
-            const unsigned long long mine = m.key_id[i];
-            unsigned below = 0;
-            for (unsigned j = slice; j < n; j += slices) below += m.key_id[j] < mine ? 1u : 0u;
-            for (unsigned o = slices / 2; o > 0; o /= 2) below += __shfl_xor_sync(slice_mask, below, o);
-            for (unsigned b = slice; b < blocks; b += slices) {
-                cluster.map_shared_rank(m.sorted_keys, int(b))[below] = unsigned(mine >> 32);
-                cluster.map_shared_rank(m.sorted_ids, int(b))[below] = i;
-            }
-        }
-        cluster.sync();
-        // 2. this block's column starts (as cell_starts_and_reorder's: the number of keys below each
-        // column), each thread a run of columns: one binary search, then a walk; the gather of the state
-        {
-            const unsigned run = (s.columns + blockDim.x) / blockDim.x;  // columns + 1 starts in all
-            const unsigned c0 = min(threadIdx.x * run, s.columns + 1), c1 = min(c0 + run, s.columns + 1);
-            unsigned lo = 0, hi = n;
-            while (lo < hi) {
-                const unsigned mid = (lo + hi) / 2;
-                if (m.sorted_keys[mid] < c0) lo = mid + 1; else hi = mid;
-            }
-            for (unsigned c = c0; c < c1; ++c) {
-                while (lo < n && m.sorted_keys[lo] < c) ++lo;
-                m.cell_start[c] = lo;
-            }
-        }
-        for (unsigned k = threadIdx.x; k < n; k += blockDim.x) {
-            const unsigned id = m.sorted_ids[k];
-            const Real3<Real> xk = s.x[id], vk = s.v[id];
-            m.sx[k] = {xk.x, xk.y, xk.z, Real(0)};
-            // not sv[k].w: phase 3 of the other blocks may already be writing it
-            m.sv[k].x = vk.x, m.sv[k].y = vk.y, m.sv[k].z = vk.z;
-        }
-        __syncthreads();
-        // 3. density and pressure, into every block's copy
-        if (t.particle < n) {
-            const unsigned i = t.particle;
-            const Real4<Real> xi = m.sx[i];
-            const Real w_sum = density_sum<false>(t, xi, m.sx, m.cell_start, static_cast<const Real4<Real>*>(nullptr),
-                                                  static_cast<const unsigned*>(nullptr), p);
-            const Real rho = density_of(w_sum, Vec3<Real>{xi.x, xi.y, xi.z}, p), pressure = pressure_of(rho, p);
-            for (unsigned b = t.lane; b < blocks; b += kSumLanes) {
-                cluster.map_shared_rank(m.sv, int(b))[i].w = Real(1) / rho;
-                cluster.map_shared_rank(m.prs, int(b))[i] = pressure;
-            }
-            if (t.lane == 0) {
-                s.rho[i] = rho;
-                s.prs[i] = pressure;
-                s.sorted_ids[i] = m.sorted_ids[i];
-            }
-        }
-        cluster.sync();
-        // 4. forces and integration
-        Real v2 = 0, a2 = 0;
-        if (t.particle < n) {
-            const unsigned i = t.particle;
-            const Real4<Real> xi = m.sx[i], vi = m.sv[i];
-            const Real pi = m.prs[i];
-            Vec3<Real> f, u;
-            force_sum<Effects>(t, xi, vi, pi, Real4<Real>{}, m.sx, m.sv, static_cast<const Real4<Real>*>(nullptr), m.prs,
-                               m.cell_start, static_cast<const Real4<Real>*>(nullptr), static_cast<const unsigned*>(nullptr),
-                               p, f, u);
-            if (t.lane == 0)
-                end_force_pass<Effects>(i, f, u, xi, vi, pi, static_cast<Real4<Real>*>(nullptr),
-                                        static_cast<Real4<Real>*>(nullptr), m.sorted_ids, s.x, s.v, s.keys, s.clock,
-                                        s.first_bad, p, v2, a2);
-        }
-        if (adaptive && s.clock->step_dt != Real(0)) reduce_step_maxima(v2, a2, s.clock);
-        cluster.sync();  // the state, keys and clock of this step before the next reads them
-    }
-#endif
 }
 
 // --- DFSPH (dfsph.hpp) ------------------------------------------------------------------------
@@ -1120,10 +927,6 @@ public:
     Precision precision() const override { return sizeof(Real) == 4 ? Precision::Float32 : Precision::Float64; }
     std::string backend() const override { return "cuda"; }
     std::string step_layout() const override {
-        if (small_scene_.blocks)
-            return "small-scene kernel: " + std::to_string(small_scene_.blocks) + " blocks x " +
-                   std::to_string(small_scene_.threads) + " threads (one cluster), " + std::to_string(kSumLanes) +
-                   " threads a particle";
         return "graph of kernels: " + std::to_string(wide_ ? kSumLanes : 1u) + (wide_ ? " threads" : " thread") +
                " a particle";
     }
@@ -1261,7 +1064,6 @@ private:
             CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp_bytes, keys_in_.get(), keys_out_.get(),
                                                        ids_in_.get(), ids_out_.get(), int(n), 0, key_bits_, stream_));
             sort_temp_.allocate(temp_bytes);
-            configure_small_scene();
         }
         CUDA_CHECK(cudaMemcpy(x_.get(), positions, n * sizeof(Real3<Real>), cudaMemcpyHostToDevice));
         CUDA_CHECK(cudaMemcpy(v_.get(), velocities, n * sizeof(Real3<Real>), cudaMemcpyHostToDevice));
@@ -1306,102 +1108,20 @@ private:
         CUDA_CHECK(cudaMemcpy(&clock_.get()->t_end, &t_end, sizeof(t_end), cudaMemcpyHostToDevice));
     }
 
-    // `count` steps (one small-scene launch, or graph replays), then one synchronisation: the clock
-    // and the non-finite flags.
+    // `count` steps (graph replays), then one synchronisation: the clock and the non-finite flags.
     void launch_steps(std::int64_t count) {
         if (count <= 0) return;
-        if (small_scene_.blocks) {
-            launch_small_scene(count);
-        } else {
-            if (!one_step_) {
-                one_step_ = capture_steps(1);
-                many_steps_ = capture_steps(kStepsPerGraph);
-            }
-            for (std::int64_t s = 0; s < count / kStepsPerGraph; ++s) CUDA_CHECK(cudaGraphLaunch(many_steps_, stream_));
-            for (std::int64_t s = 0; s < count % kStepsPerGraph; ++s) CUDA_CHECK(cudaGraphLaunch(one_step_, stream_));
+        if (!one_step_) {
+            one_step_ = capture_steps(1);
+            many_steps_ = capture_steps(kStepsPerGraph);
         }
+        for (std::int64_t s = 0; s < count / kStepsPerGraph; ++s) CUDA_CHECK(cudaGraphLaunch(many_steps_, stream_));
+        for (std::int64_t s = 0; s < count % kStepsPerGraph; ++s) CUDA_CHECK(cudaGraphLaunch(one_step_, stream_));
         CUDA_CHECK(cudaStreamSynchronize(stream_));
         CUDA_CHECK(cudaMemcpy(&host_clock_, clock_.get(), sizeof(host_clock_), cudaMemcpyDeviceToHost));
         steps_ = std::int64_t(host_clock_.steps);
         if (p_.dfsph) read_solve_stats();
         throw_if_nonfinite();
-    }
-
-    // Whether the scene runs on the small-scene kernel (small_scene_steps), and its launch: the
-    // most blocks a cluster this device allows (16, else 8, 4, 2) of the most threads a block the
-    // kernel's registers allow, holding n * kSumLanes threads, with the state's copy in each
-    // block's shared memory. SPHCORE_SMALL_SCENE_KERNEL=0 (for benchmarks and tests) keeps the graph.
-    void configure_small_scene() {
-        small_scene_ = {};
-        if constexpr (kSmallSceneEffects<Effects>) {
-            if (p_.dfsph || foam_ || !small_scene_setting()) return;
-            int device = 0, major = 0, optin = 0;
-            CUDA_CHECK(cudaGetDevice(&device));
-            CUDA_CHECK(cudaDeviceGetAttribute(&major, cudaDevAttrComputeCapabilityMajor, device));
-            CUDA_CHECK(cudaDeviceGetAttribute(&optin, cudaDevAttrMaxSharedMemoryPerBlockOptin, device));
-            if (major < 9) return;  // clusters: Hopper on
-            constexpr auto kernel = small_scene_steps<Real, Effects>;
-            const std::size_t bytes = SmallSceneMemory<Real>::bytes(unsigned(n_), columns_);
-            cudaFuncAttributes attr{};
-            CUDA_CHECK(cudaFuncGetAttributes(&attr, kernel));
-            if (bytes + attr.sharedSizeBytes > std::size_t(optin)) return;
-            // the most any solver's launch may ask (an attribute of the kernel, shared by all solvers)
-            CUDA_CHECK(cudaFuncSetAttribute(kernel, cudaFuncAttributeMaxDynamicSharedMemorySize,
-                                            optin - int(attr.sharedSizeBytes)));
-            CUDA_CHECK(cudaFuncSetAttribute(kernel, cudaFuncAttributeNonPortableClusterSizeAllowed, 1));
-            const unsigned threads = unsigned(std::min(1024, attr.maxThreadsPerBlock)) / 32 * 32;
-            for (unsigned blocks = 16; blocks >= 2 && n_ * kSumLanes <= std::size_t(blocks) * threads; blocks /= 2) {
-                const SmallSceneLaunch launch{blocks, threads, bytes};
-                cudaLaunchAttribute attribute{};
-                const cudaLaunchConfig_t config = small_scene_config(launch, attribute);
-                int clusters = 0;
-                if (cudaOccupancyMaxActiveClusters(&clusters, kernel, &config) == cudaSuccess && clusters >= 1) {
-                    small_scene_ = launch;
-                    return;
-                }
-                cudaGetLastError();  // this size is refused: try a smaller cluster
-            }
-        }
-    }
-
-    struct SmallSceneLaunch {
-        unsigned blocks = 0, threads = 0;  // blocks: 0 when the scene takes the graph
-        std::size_t bytes = 0;             // dynamic shared memory a block
-    };
-    cudaLaunchConfig_t small_scene_config(const SmallSceneLaunch& launch, cudaLaunchAttribute& cluster) const {
-        cudaLaunchConfig_t config = {};
-        config.gridDim = dim3(launch.blocks);  // one cluster
-        config.blockDim = dim3(launch.threads);
-        config.dynamicSmemBytes = launch.bytes;
-        config.stream = stream_;
-        cluster.id = cudaLaunchAttributeClusterDimension;
-        cluster.val.clusterDim.x = launch.blocks;
-        cluster.val.clusterDim.y = cluster.val.clusterDim.z = 1;
-        config.attrs = &cluster;
-        config.numAttrs = 1;
-        return config;
-    }
-
-    void launch_small_scene(std::int64_t steps) {
-        if constexpr (kSmallSceneEffects<Effects>) {
-            cudaLaunchAttribute attribute{};
-            const cudaLaunchConfig_t config = small_scene_config(small_scene_, attribute);
-            const SmallSceneState<Real> state{x_.get(),   v_.get(),   keys_in_.get(), ids_out_.get(), rho_.get(),
-                                              prs_.get(), clock_.get(), first_bad_.get(), unsigned(n_), columns_};
-            check_cuda(cudaLaunchKernelEx(&config, small_scene_steps<Real, Effects>, state, static_cast<long long>(steps),
-                                          adaptive_, p_),
-                       "cudaLaunchKernelEx (small-scene steps)");
-        }
-    }
-
-    // SPHCORE_SMALL_SCENE_KERNEL: "1" runs the scenes that fit on the small-scene kernel, "0" keeps
-    // every scene on the graph; unset, kSmallSceneKernelByDefault.
-    static bool small_scene_setting() {
-        const char* v = std::getenv("SPHCORE_SMALL_SCENE_KERNEL");
-        if (!v || !*v) return kSmallSceneKernelByDefault;
-        const std::string s(v);
-        if (s == "0" || s == "1") return s == "1";
-        throw std::invalid_argument("SPHCORE_SMALL_SCENE_KERNEL must be 0 or 1, got '" + s + "'");
     }
 
     // The last step's solves (DfsphSolveState), as PressureSolveStats.
@@ -1651,7 +1371,6 @@ private:
     int sm_count_ = 1, sm_threads_ = 2048;
     unsigned threads_per_particle_ = 0;  // 0: by the scene's size
     bool wide_ = true;                   // kSumLanes threads a particle, else 1
-    SmallSceneLaunch small_scene_;       // the small-scene kernel's launch, if the scene takes it
     std::size_t n_ = 0;
     std::int64_t steps_ = 0;
     cudaStream_t stream_ = nullptr;

@@ -119,72 +119,13 @@ def test_one_or_many_threads_per_particle_give_the_same_bits(monkeypatch, effect
         np.testing.assert_array_equal(a, b)
 
 
-def small_scene_runs(monkeypatch, scene, steps=None, advance=None, positions=None):
-    """The same run on the small-scene kernel and on the graph of kernels: (layout, positions,
-    velocities, densities, pressures, steps, time) each."""
-    runs = []
-    for setting in ("1", "0"):
-        monkeypatch.setenv("SPHCORE_SMALL_SCENE_KERNEL", setting)
-        sim = sphcore.Solver(scene, backend="cuda", positions=positions)
-        if steps:
-            sim.step(steps)
-        if advance:
-            sim.advance(advance)
-        runs.append((sim.step_layout, sim.positions, sim.velocities, sim.densities, sim.pressures, sim.steps, sim.time))
-    return runs
-
-
-@pytest.mark.parametrize("precision", ["float32", "float64"])
-@pytest.mark.parametrize("effects", [("gravity", "viscosity"), ("gravity", "viscosity", "artificial_viscosity", "xsph")])
-def test_small_scene_kernel_gives_the_graphs_bits(monkeypatch, precision, effects):
-    """The seed cube's 300 steps in one cluster launch (the state in shared memory) and as a graph of
-    kernels: the same bits, with the effects the small-scene kernel takes."""
-    params = {"artificial_viscosity": 0.05, "xsph": 0.2}
-    scene = sphcore.load_scene("seed_cube").replace(precision=precision, effects=effects,
-                                                    **{k: v for k, v in params.items() if k in effects})
-    (layout, *small), (graph_layout, *graph) = small_scene_runs(monkeypatch, scene, steps=300)
-    assert layout.startswith("small-scene kernel") and graph_layout.startswith("graph")
-    for a, b in zip(small, graph):
-        np.testing.assert_array_equal(a, b)
-
-
-def test_small_scene_kernel_lands_adaptive_steps_on_time(monkeypatch):
-    """Adaptive steps and advance()'s landing (its steps past the end change nothing) on the
-    small-scene kernel, against the graph's, on a falling and splashing block that spans many cells."""
-    scene = sphcore.load_scene("seed_cube").replace(time_stepping="adaptive")
-    (layout, *small), (_, *graph) = small_scene_runs(monkeypatch, scene, advance=0.123)
-    assert layout.startswith("small-scene kernel")
-    assert small[-1] == pytest.approx(0.123, abs=1e-12)
-    for a, b in zip(small, graph):
-        np.testing.assert_array_equal(a, b)
-
-
-@pytest.mark.parametrize("n", [1, 33, 2000])
-def test_small_scene_kernel_at_odd_sizes_and_one_cluster_limit(monkeypatch, n):
-    """One particle; a size that leaves most threads idle; and 2,000 random particles, spread over
-    the box's empty and crowded columns, both layouts agreeing with the CPU backend too."""
-    scene = sphcore.load_scene("seed_cube").replace(precision="float64")
-    rng = np.random.default_rng(n)
-    x = rng.uniform(scene.box_min, scene.box_max, (n, 3))
-    (layout, *small), (_, *graph) = small_scene_runs(monkeypatch, scene, steps=40, positions=x)
-    assert layout.startswith("small-scene kernel")
-    for a, b in zip(small, graph):
-        np.testing.assert_array_equal(a, b)
-    cpu = sphcore.Solver(scene, backend="cpu", positions=x)
-    cpu.step(40)
-    np.testing.assert_allclose(small[0], cpu.positions, rtol=0, atol=1e-9)
-
-
-def test_scenes_the_small_scene_kernel_does_not_take_run_as_graphs(monkeypatch):
-    monkeypatch.setenv("SPHCORE_SMALL_SCENE_KERNEL", "1")
+def test_step_layout_says_how_the_step_runs(monkeypatch):
     seed = sphcore.load_scene("seed_cube")
-    assert sphcore.Solver(seed, backend="cuda").step_layout.startswith("small-scene kernel")
-    tension = seed.replace(effects=("gravity", "viscosity", "surface_tension"), surface_tension=0.5)
-    assert sphcore.Solver(tension, backend="cuda").step_layout.startswith("graph")
-    assert sphcore.Solver(sphcore.load_scene("dam_break"), backend="cuda").step_layout.startswith("graph")
-    monkeypatch.setenv("SPHCORE_SMALL_SCENE_KERNEL", "2")
-    with pytest.raises(ValueError, match="SPHCORE_SMALL_SCENE_KERNEL must be 0 or 1"):
-        sphcore.Solver(seed, backend="cuda")
+    assert sphcore.Solver(seed, backend="cuda").step_layout == "graph of kernels: %d threads a particle" % (
+        sphcore.build_info()["sum_lanes"])
+    monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", "1")
+    assert sphcore.Solver(seed, backend="cuda").step_layout == "graph of kernels: 1 thread a particle"
+    assert sphcore.Solver(seed, backend="cpu").step_layout == "cpu"
 
 
 def test_a_bad_threads_per_particle_setting_is_refused(monkeypatch):
