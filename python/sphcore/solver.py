@@ -345,8 +345,7 @@ class Solver:
 
     @property
     def step_layout(self) -> str:
-        """How a step runs here, in words (CUDA: the small-scene kernel on one cluster of thread
-        blocks, or a graph of kernels, and the threads a particle has)."""
+        """How a step runs here, in words (CUDA: a graph of kernels, and the threads a particle has)."""
         return self._core.step_layout
 
     # --- checkpoints -------------------------------------------------------------------------
