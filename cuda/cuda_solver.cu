@@ -37,6 +37,7 @@
 #include "sphcore/dfsph.hpp"
 #include "sphcore/foam.hpp"
 #include "sphcore/grid.hpp"
+#include "sphcore/neighbour_masks.hpp"
 #include "sphcore/solver.hpp"
 #include "sphcore/stages.hpp"
 
@@ -252,6 +253,46 @@ struct ParticleThreads {
                                               const unsigned* cell_start, Fn&& fn) const {
         for_each_pruned_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e) { for_each_neighbour(b, e, fn); });
     }
+    // The candidates of [begin, end) that this thread visits in for_each_neighbour: the j = lane
+    // (mod Threads), the first of them at first_visit(begin).
+    __device__ unsigned first_visit(unsigned begin) const { return begin + ((lane - begin) & (Threads - 1)); }
+    __device__ unsigned visits(unsigned begin, unsigned end) const {
+        const unsigned first = first_visit(begin);
+        return first < end ? (end - first + Threads - 1) / Threads : 0;
+    }
+    // Neighbour masks (neighbour_masks.hpp): a row is walked in spans of kMaskSpan candidates, so
+    // that a thread's visits of one span are one mask word's bits at most, bit c for its visit c.
+    static constexpr unsigned kMaskSpan = 32 * Threads;
+    // for_each_neighbour, fn(j, k) returning whether j lies within h; those answers go to `mask`.
+    template <class Fn>
+    __device__ void for_each_neighbour_recording(unsigned begin, unsigned end, NeighbourMaskWriter& mask, Fn&& fn) const {
+        for (unsigned b = begin; b < end; b += kMaskSpan) {
+            const unsigned e = end - b > kMaskSpan ? b + kMaskSpan : end;
+            unsigned bits = 0;
+            for_each_neighbour(b, e, [&](unsigned j, unsigned k) { bits |= unsigned(fn(j, k)) << ((j - b) / Threads); });
+            mask.append(bits, visits(b, e));
+        }
+    }
+    // fn(j, k) for the candidates of [begin, end) whose bits in `mask` are set (those within h,
+    // as recorded by for_each_neighbour_recording over the same rows): each partial k's in
+    // increasing j, the partials one after another (they are separate sums: the same bits as
+    // for_each_neighbour), so that k is known at compile time and a thread's loop runs over its
+    // own neighbours only.
+    template <class Fn>
+    __device__ void for_each_marked_neighbour(unsigned begin, unsigned end, NeighbourMaskReader& mask, Fn&& fn) const {
+        // visit c falls in partial (partial_of(first) + c) % kPartials: every kPartials-th bit
+        constexpr unsigned kEveryPartial = ~0u / unsigned((1ull << kPartials) - 1);
+        for (unsigned b = begin; b < end; b += kMaskSpan) {
+            const unsigned e = end - b > kMaskSpan ? b + kMaskSpan : end;
+            const unsigned first = first_visit(b);
+            const unsigned bits = mask.take(visits(b, e)), q0 = partial_of(first);
+#pragma unroll
+            for (unsigned k = 0; k < kPartials; ++k) {
+                for (unsigned mine = bits & (kEveryPartial << ((k - q0) & (kPartials - 1))); mine; mine &= mine - 1)
+                    fn(first + Threads * unsigned(__ffs(int(mine)) - 1), k);
+            }
+        }
+    }
     // The partial that neighbour j falls in, of this thread's kPartials (for_each_neighbour's k).
     __device__ static unsigned partial_of(unsigned j) { return (j & (kSumLanes - 1)) / Threads; }
     // For pair sums whose terms are expensive (forces, foam): calls pair(j, k) for the neighbours j
@@ -326,13 +367,28 @@ constexpr unsigned kQueueSlots = Threads == 1 ? 48 : 16;
 template <unsigned Effects>
 constexpr bool kQueueForces = has(Effects, kSurfaceTension);
 
+// Elsewhere the density kernel records which of the candidates lie within h (neighbour_masks.hpp),
+// and the force kernel runs its pair terms on those alone (bench/NOTES.md, log 14). Mask words a
+// thread: room for 160 candidates a particle (at rest, the 1M block's particles have up to ~151);
+// candidates past it are evaluated unrecorded.
+template <unsigned Effects>
+constexpr bool kMaskForces = !kQueueForces<Effects>;
+template <unsigned Threads>
+constexpr unsigned kMaskWords = (160 / Threads + 31) / 32;
+// A particle's threads' masks: thread g's words at masks[w * n Threads + g].
+template <unsigned Threads>
+__device__ inline unsigned long long mask_thread(const ParticleThreads<Threads>& t) {
+    return 1ull * t.particle * Threads + t.lane;
+}
+
 // Boundary: the obstacles' boundary particles bx (x, y, z, Psi_b / m; boundary.hpp) count too.
-template <class Real, unsigned Threads, bool Boundary>
+// Record: which fluid candidates lie within h, into masks (kMaskForces).
+template <class Real, unsigned Threads, bool Boundary, bool Record>
 __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start,
                                  const Real4<Real>* __restrict__ bx, const unsigned* __restrict__ boundary_start,
                                  Real4<Real>* __restrict__ sv, Real* __restrict__ rho_out, Real* __restrict__ prs_out,
-                                 unsigned n, DeviceClock<Real>* __restrict__ clock, bool start, bool adaptive,
-                                 bool early_start, SimParams<Real> p) {
+                                 unsigned* __restrict__ masks, unsigned n, DeviceClock<Real>* __restrict__ clock,
+                                 bool start, bool adaptive, bool early_start, SimParams<Real> p) {
     wait_for_previous_kernel(early_start);
     const ParticleThreads<Threads> t;
     if (start && t.particle == 0 && t.lane == 0) start_step(clock, p, adaptive);
@@ -340,10 +396,20 @@ __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsig
     const unsigned i = t.particle;
     const Real4<Real> xi = sx[i];
     Real w[t.kPartials] = {};
-    t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned j, unsigned k) {
+    const auto add = [&](unsigned j, unsigned k) {
         const Real4<Real> xj = sx[j];
-        accumulate_density(w[k], norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), p);
-    });
+        const Real r2 = norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z);
+        accumulate_density(w[k], r2, p);
+        return in_support(r2, p.kernel);
+    };
+    if constexpr (Record) {
+        NeighbourMaskWriter mask(masks + mask_thread(t), 1ull * n * Threads, kMaskWords<Threads>);
+        for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start,
+                            [&](unsigned b, unsigned e) { t.for_each_neighbour_recording(b, e, mask, add); });
+        mask.finish();
+    } else {
+        t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, add);
+    }
     if constexpr (Boundary)
         t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
             const Real4<Real> xj = bx[j];
@@ -408,7 +474,7 @@ __device__ void finish_particle(unsigned s, Vec3<Real> xn, Vec3<Real> vn, Real p
 }
 
 // sn: the surface normals, read only with surface tension; bx, boundary_start: the obstacles'
-// boundary particles, read only with obstacles.
+// boundary particles, read only with obstacles; masks: the density kernel's (kMaskForces).
 template <class Real, unsigned Effects, unsigned Threads>
 __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv,
                                  const Real4<Real>* __restrict__ sn, const Real* __restrict__ prs,
@@ -418,7 +484,8 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
                                  Real3<Real>* __restrict__ v, unsigned* __restrict__ next_keys,
                                  Real4<Real>* __restrict__ sw, Real4<Real>* __restrict__ su,
                                  DeviceClock<Real>* __restrict__ clock, unsigned long long* __restrict__ first_bad,
-                                 unsigned n, bool adaptive, bool early_start, SimParams<Real> p) {
+                                 const unsigned* __restrict__ masks, unsigned n, bool adaptive, bool early_start,
+                                 SimParams<Real> p) {
     wait_for_previous_kernel(early_start);
     const ParticleThreads<Threads> t;
     constexpr unsigned P = ParticleThreads<Threads>::kPartials;
@@ -453,7 +520,9 @@ __global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4
                 },
                 add_pair);
         } else {
-            t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, add_pair);
+            NeighbourMaskReader mask(masks + mask_thread(t), 1ull * n * Threads, kMaskWords<Threads>);
+            for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start,
+                                [&](unsigned b, unsigned e) { t.for_each_marked_neighbour(b, e, mask, add_pair); });
         }
         if constexpr (has(Effects, kObstacles)) {
             const Real push = pi > Real(0) ? pi : Real(0);
@@ -1063,7 +1132,10 @@ private:
             std::size_t temp_bytes = 0;
             CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp_bytes, keys_in_.get(), keys_out_.get(),
                                                        ids_in_.get(), ids_out_.get(), int(n), 0, key_bits_, stream_));
-            sort_temp_.allocate(temp_bytes);
+            // the neighbour masks live in the sort's scratch: written after a sort, read before the next
+            const std::size_t mask_bytes =
+                kMaskForces<Effects> ? n * (wide_ ? kSumLanes * kMaskWords<kSumLanes> : kMaskWords<1>) * sizeof(unsigned) : 0;
+            sort_temp_.allocate(std::max(temp_bytes, mask_bytes));
         }
         CUDA_CHECK(cudaMemcpy(x_.get(), positions, n * sizeof(Real3<Real>), cudaMemcpyHostToDevice));
         CUDA_CHECK(cudaMemcpy(v_.get(), velocities, n * sizeof(Real3<Real>), cudaMemcpyHostToDevice));
@@ -1082,6 +1154,7 @@ private:
     }
 
     const unsigned* sorted_ids() const { return ids_out_.get(); }
+    unsigned* masks() const { return kMaskForces<Effects> ? reinterpret_cast<unsigned*>(sort_temp_.get()) : nullptr; }
 
     FoamCounters read_foam_counters() const {
         FoamCounters c{};
@@ -1179,9 +1252,9 @@ private:
     void enqueue_density(bool count_step) {
         const unsigned n = unsigned(n_);
         const unsigned pair_blocks = blocks_for(std::size_t(n) * Threads);
-        constexpr auto kernel = density_pressure<Real, Threads, kBoundary>;
+        constexpr auto kernel = density_pressure<Real, Threads, kBoundary, kMaskForces<Effects>>;
         launch_after_previous(kernel, pair_blocks, sx_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(),
-                              sv_.get(), rho_.get(), prs_.get(), n, clock_.get(), count_step, adaptive_,
+                              sv_.get(), rho_.get(), prs_.get(), masks(), n, clock_.get(), count_step, adaptive_,
                               fits_at_once(kernel, pair_blocks), p_);
     }
 
@@ -1293,8 +1366,8 @@ private:
         // the next kernel is CUB's sort, launched plainly: no early start
         launch_after_previous(forces_integrate<Real, Effects, Threads>, pair_blocks, sx_.get(), sv_.get(), sn_.get(),
                               prs_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(), ids_out_.get(), x_.get(),
-                              v_.get(), keys_in_.get(), sw_.get(), su_.get(), clock_.get(), first_bad_.get(), n, adaptive_,
-                              false, p_);
+                              v_.get(), keys_in_.get(), sw_.get(), su_.get(), clock_.get(), first_bad_.get(), masks(), n,
+                              adaptive_, false, p_);
     }
 
     // Launches kernel<<<blocks, kBlock>>> on the stream with programmatic dependent launch

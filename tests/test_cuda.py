@@ -22,8 +22,12 @@ def test_step0_densities_match_cpu(name, precision):
     np.testing.assert_allclose(gpu.pressures, cpu.pressures, rtol=1e-4, atol=1e-5 * 200 * 1000)
 
 
+@pytest.mark.parametrize("threads", ["auto", "1"])
 @pytest.mark.parametrize("precision, tol", [("float32", 1e-5), ("float64", 1e-9)])
-def test_seed_cube_100_steps_positions_match_cpu(precision, tol):
+def test_seed_cube_100_steps_positions_match_cpu(monkeypatch, precision, tol, threads):
+    # "1": the large scenes' layout, one thread a particle, forced on the seed cube
+    if threads != "auto":
+        monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", threads)
     cpu, gpu = pair(sphcore.load_scene("seed_cube").replace(precision=precision))
     cpu.step(100)
     gpu.step(100)
@@ -135,17 +139,20 @@ def test_a_bad_threads_per_particle_setting_is_refused(monkeypatch):
 
 
 @pytest.mark.parametrize("threads", ["1", "many"])
-def test_more_neighbours_than_the_pair_kernels_queue_holds(monkeypatch, threads):
-    """Crowded particles (~200 neighbours each) overfill the force kernel's neighbour queue (it
-    queues with surface tension: 48 slots with one thread a particle, 16 a thread with several),
-    so that nearly every particle's queue is drained early, mid-walk: the sums must still run in
-    the CPU's order (and the foam potentials, which walk all candidates, too)."""
+@pytest.mark.parametrize("force_walk", ["queue", "masks"])
+def test_more_neighbours_than_the_pair_kernels_queue_or_masks_hold(monkeypatch, threads, force_walk):
+    """Crowded particles (~200 neighbours each, more candidates) overfill what the force kernel
+    keeps of its neighbours: with surface tension its queue (48 slots with one thread a particle,
+    16 a thread with several), drained early, mid-walk; without it the density kernel's masks (160
+    candidates a particle), past which candidates are evaluated unrecorded. The sums must still
+    run in the CPU's order (and the foam potentials, which walk all candidates, too)."""
     if threads == "many":
         threads = str(sphcore.build_info()["sum_lanes"])
     monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", threads)
+    effects = ("gravity", "viscosity", "artificial_viscosity", "xsph", "foam")
     scene = sphcore.load_scene("seed_cube").replace(
-        precision="float64", effects=("gravity", "viscosity", "artificial_viscosity", "xsph", "surface_tension", "foam"),
-        artificial_viscosity=0.05, xsph=0.2, surface_tension=0.5)
+        precision="float64", effects=effects + (("surface_tension",) if force_walk == "queue" else ()),
+        artificial_viscosity=0.05, xsph=0.2, **({"surface_tension": 0.5} if force_walk == "queue" else {}))
     h = scene.smoothing_radius
     rng = np.random.default_rng(11)
     centre = (np.array(scene.box_min) + np.array(scene.box_max)) / 2

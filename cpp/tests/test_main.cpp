@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "sphcore/kernels.hpp"
+#include "sphcore/neighbour_masks.hpp"
 #include "sphcore/probe.hpp"
 #include "sphcore/solver.hpp"
 #include "sphcore/stages.hpp"
@@ -183,6 +184,47 @@ void test_momentum_conserved() {
     check(std::sqrt(diff) / norm < 1e-10, "momentum conserved without gravity and walls (rel " + std::to_string(std::sqrt(diff) / norm) + ")");
 }
 
+// The neighbour masks' bit stream against a plain vector of bits: rows of random lengths (0 to 32
+// bits) written by several interleaved threads (stride) and read back; past the capacity, ones.
+void test_neighbour_mask_stream() {
+    std::mt19937 rng(7);
+    const unsigned threads = 3, capacity = 4;
+    for (int trial = 0; trial < 200; ++trial) {
+        std::vector<unsigned> words(capacity * threads, 0xdeadbeefu);
+        std::vector<std::vector<unsigned>> lengths(threads), rows(threads);
+        for (unsigned g = 0; g < threads; ++g) {
+            const int n_rows = int(rng() % 12);
+            for (int r = 0; r < n_rows; ++r) {
+                const unsigned count = rng() % 33;
+                lengths[g].push_back(count);
+                rows[g].push_back(unsigned(rng()) & low_bits(count));
+            }
+        }
+        for (unsigned g = 0; g < threads; ++g) {  // thread g's words at g, g + threads, ...
+            NeighbourMaskWriter writer(words.data() + g, threads, capacity);
+            for (std::size_t r = 0; r < rows[g].size(); ++r) writer.append(rows[g][r], lengths[g][r]);
+            writer.finish();
+        }
+        for (unsigned g = 0; g < threads; ++g) {
+            NeighbourMaskReader reader(words.data() + g, threads, capacity);
+            unsigned at = 0;  // bits read so far
+            bool same = true;
+            for (std::size_t r = 0; r < rows[g].size(); ++r) {
+                const unsigned count = lengths[g][r];
+                unsigned want = 0;
+                for (unsigned b = 0; b < count; ++b) {
+                    const bool bit = at + b < 32 * capacity ? (rows[g][r] >> b) & 1u : true;
+                    want |= unsigned(bit) << b;
+                }
+                same = same && reader.take(count) == want;
+                at += count;
+            }
+            check(same, "mask stream of thread " + std::to_string(g) + " in trial " + std::to_string(trial) +
+                            " reads back what was written (ones past " + std::to_string(32 * capacity) + " bits)");
+        }
+    }
+}
+
 }  // namespace
 
 int main() {
@@ -194,6 +236,7 @@ int main() {
         {"grid pairs", test_grid_pairs_match_brute_force},
         {"two-particle step", test_two_particle_step},
         {"momentum", test_momentum_conserved},
+        {"neighbour mask stream", test_neighbour_mask_stream},
     };
     for (const auto& [name, fn] : tests) {
         const int before = g_failures;
