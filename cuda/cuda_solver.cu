@@ -475,8 +475,13 @@ __device__ void finish_particle(unsigned s, Vec3<Real> xn, Vec3<Real> vn, Real p
 
 // sn: the surface normals, read only with surface tension; bx, boundary_start: the obstacles'
 // boundary particles, read only with obstacles; masks: the density kernel's (kMaskForces).
+// The seed's force kernel (pressure and viscosity) in float at one thread a particle: registers
+// capped so that 8 blocks fit an SM, as they did before the masks.
 template <class Real, unsigned Effects, unsigned Threads>
-__global__ void forces_integrate(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv,
+constexpr int kForceMinBlocks = (sizeof(Real) == 4 && Threads == 1 && (Effects & ~kViscosity) == 0) ? 8 : 1;
+
+template <class Real, unsigned Effects, unsigned Threads>
+__global__ void __launch_bounds__(kBlock, kForceMinBlocks<Real, Effects, Threads>) forces_integrate(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv,
                                  const Real4<Real>* __restrict__ sn, const Real* __restrict__ prs,
                                  const unsigned* __restrict__ cell_start, const Real4<Real>* __restrict__ bx,
                                  const unsigned* __restrict__ boundary_start,
