@@ -6,11 +6,16 @@ for_each_pruned_row), each cut to the columns of its x window. With one thread a
 row's candidates run as groups of kSumLanes slots aligned to the sorted index (partial j % 4), and a
 warp of 32 consecutive particles runs each row until its longest lane is done (nested loops). The
 model counts, on a jittered lattice (the block scene's spacing h / 2):
-  candidates   the particles in a lane's pruned rows
+  candidates   the particles in a lane's pruned rows (most: the largest count)
   rows         its non-empty pruned rows
   lane slots   its aligned groups x 4
   warp nested  slots a warp issues per lane with the rows in lockstep (today's loops)
   warp flat    the same if each lane ran its groups back to back (max over the warp's lanes)
+and, for the force pass on the density pass's neighbour masks (NOTES, log 14), which runs a row's
+neighbours (those within h) partial by partial:
+  neighbours   a lane's candidates within h
+  masked       iterations a warp runs per lane: for each row, the most neighbours of one partial
+               that a lane of the warp has in it, summed over the rows and the partials
 
     python bench/neighbour_loops.py [--side 30] [--splits 1,2]
 
@@ -51,7 +56,10 @@ def analyse(x: np.ndarray, h: float, split: int) -> dict:
     start = np.searchsorted(key[order], np.arange(rows * rows * cols + 1))
     n, span = len(x), 2 * split + 1
     groups = np.zeros((n, span * span), dtype=np.int64)  # aligned groups per row position
+    near = np.zeros((n, span * span, SUM_LANES), dtype=np.int64)  # neighbours per row position and partial
     cand = np.zeros(n)
+    xs = x[order] / cell  # positions in cell units, sorted
+    h2 = (h / cell) ** 2
     reach2 = (1 + MARGIN) ** 2
     for t in range(n):
         ux, uy, uz = us[t]
@@ -74,17 +82,23 @@ def analyse(x: np.ndarray, h: float, split: int) -> dict:
                 if e > b:
                     cand[t] += e - b
                     groups[t, pos] = (e - 1) // SUM_LANES - b // SUM_LANES + 1
+                    j = np.arange(b, e)[((xs[b:e] - xs[t]) ** 2).sum(axis=1) < h2]
+                    near[t, pos] = np.bincount(j % SUM_LANES, minlength=SUM_LANES)
     # lanes away from the block's faces, and whole warps of them
     inner = np.all((us > us.min(axis=0) + 2.5) & (us < us.max(axis=0) - 2.5), axis=1)
     w = np.flatnonzero(inner)
     w = w[: len(w) // 32 * 32]
     g = groups[w].reshape(-1, 32, groups.shape[1])
+    m = near[w].reshape(-1, 32, *near.shape[1:])
     return {
         "candidates": cand[inner].mean(),
+        "most": cand[inner].max(),
         "rows": (groups[inner] > 0).sum(axis=1).mean(),
         "lane slots": SUM_LANES * groups[inner].sum(axis=1).mean(),
         "warp nested": SUM_LANES * g.max(axis=1).sum(axis=1).mean(),
         "warp flat": SUM_LANES * g.sum(axis=2).max(axis=1).mean(),
+        "neighbours": near[inner].sum(axis=(1, 2)).mean(),
+        "masked": m.max(axis=1).sum(axis=(1, 2)).mean(),
     }
 
 
@@ -97,12 +111,12 @@ def main() -> None:
     h, spacing = 0.02, 0.01
     x = lattice(args.side, spacing, args.jitter)
     print(f"block of {len(x):,} particles, spacing {spacing} m, h = {h} m, jitter {args.jitter} spacing")
-    print("| rows a cell | candidates | rows | lane slots | warp nested | warp flat |")
-    print("|---|---|---|---|---|---|")
+    columns = ("candidates", "most", "rows", "lane slots", "warp nested", "warp flat", "neighbours", "masked")
+    print("| rows a cell | " + " | ".join(columns) + " |")
+    print("|---" * (len(columns) + 1) + "|")
     for split in (int(s) for s in args.splits.split(",")):
         r = analyse(x, h, split)
-        print(f"| {split} | " + " | ".join(f"{r[k]:.1f}" for k in
-                                           ("candidates", "rows", "lane slots", "warp nested", "warp flat")) + " |")
+        print(f"| {split} | " + " | ".join(f"{r[k]:.1f}" for k in columns) + " |")
 
 
 if __name__ == "__main__":

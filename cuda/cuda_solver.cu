@@ -369,8 +369,8 @@ constexpr bool kQueueForces = has(Effects, kSurfaceTension);
 
 // Elsewhere the density kernel records which of the candidates lie within h (neighbour_masks.hpp),
 // and the force kernel runs its pair terms on those alone (bench/NOTES.md, log 14). Mask words a
-// thread: room for 160 candidates a particle (at rest, the 1M block's particles have up to ~151);
-// candidates past it are evaluated unrecorded.
+// thread: room for 160 candidates a particle (at rest, a jittered block's particles have up to 151:
+// bench/neighbour_loops.py); candidates past it are evaluated unrecorded.
 template <unsigned Effects>
 constexpr bool kMaskForces = !kQueueForces<Effects>;
 template <unsigned Threads>
