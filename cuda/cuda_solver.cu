@@ -12,9 +12,9 @@
 // In 3 and 4 each particle has kSumLanes threads, one per partial sum of grid.hpp's order, when the
 // scene's threads fit on the device at once: they walk its neighbour rows together (adjacent
 // threads load adjacent particles) and combine their partials with warp shuffles in that order.
-// Larger scenes have one thread per particle, holding all its partials (ParticleThreads). With
-// surface tension, whose pair terms are dear, the force kernel first queues each particle's
-// neighbours within h and then runs the terms over the queue (for_each_near_neighbour).
+// Larger scenes have one thread per particle, holding all its partials (ParticleThreads). The
+// density kernel tests every candidate against h and records the answers (neighbour_masks.hpp);
+// the normals, forces and DFSPH's kernels then run their pair terms on the neighbours alone.
 // The radix sort is stable and its input is in id order, so particles of equal key are in id
 // order, exactly as on the CPU backend: both sum each particle's neighbours in the same order.
 // Steps are captured in CUDA graphs (one of a single step, one of kStepsPerGraph steps) and
@@ -262,7 +262,12 @@ struct ParticleThreads {
     }
     // Neighbour masks (neighbour_masks.hpp): a row is walked in spans of kMaskSpan candidates, so
     // that a thread's visits of one span are one mask word's bits at most, bit c for its visit c.
+    // kMaskWords a thread: room for 160 candidates a particle (at rest, a jittered block's particles
+    // have up to 151: bench/neighbour_loops.py); candidates past it are evaluated unrecorded.
+    // Thread g of the n Threads has its words at masks[w * n Threads + g].
     static constexpr unsigned kMaskSpan = 32 * Threads;
+    static constexpr unsigned kMaskWords = (160 / Threads + 31) / 32;
+    __device__ unsigned long long mask_thread() const { return 1ull * particle * Threads + lane; }
     // for_each_neighbour, fn(j, k) returning whether j lies within h; those answers go to `mask`.
     template <class Fn>
     __device__ void for_each_neighbour_recording(unsigned begin, unsigned end, NeighbourMaskWriter& mask, Fn&& fn) const {
@@ -293,37 +298,26 @@ struct ParticleThreads {
             }
         }
     }
+    // for_each_pruned_neighbour of a particle of the n, fn(j, k) returning whether j lies within h:
+    // the answers recorded into masks.
+    template <class Real, class Fn>
+    __device__ void record_pruned_neighbours(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start,
+                                             unsigned* masks, unsigned n, Fn&& fn) const {
+        NeighbourMaskWriter mask(masks + mask_thread(), 1ull * n * Threads, kMaskWords);
+        for_each_pruned_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e) { for_each_neighbour_recording(b, e, mask, fn); });
+        mask.finish();
+    }
+    // for_each_pruned_neighbour on the neighbours that record_pruned_neighbours marked (the same
+    // rows: the same position and grid), each partial's in increasing j: the same sums.
+    template <class Real, class Fn>
+    __device__ void for_each_marked_pruned_neighbour(Real x, Real y, Real z, const SimParams<Real>& p,
+                                                     const unsigned* cell_start, const unsigned* masks, unsigned n,
+                                                     Fn&& fn) const {
+        NeighbourMaskReader mask(masks + mask_thread(), 1ull * n * Threads, kMaskWords);
+        for_each_pruned_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e) { for_each_marked_neighbour(b, e, mask, fn); });
+    }
     // The partial that neighbour j falls in, of this thread's kPartials (for_each_neighbour's k).
     __device__ static unsigned partial_of(unsigned j) { return (j & (kSumLanes - 1)) / Threads; }
-    // For pair sums whose terms are expensive (forces, foam): calls pair(j, k) for the neighbours j
-    // of the rows that `rows` visits for which near(j) holds, each partial's in increasing j, with k
-    // = partial_of(j) known only at run time (partial_at, set_partial). Why: a pair term is
-    // branch-free, so in a warp whose threads walk their own candidates every lane pays for it at
-    // every step, though only ~30 of a particle's ~109 candidates lie within h. Here the walk only
-    // tests near(j) and queues the neighbours' indices in shared memory (`queue`: Slots per thread,
-    // slot s of thread t at queue[s * kBlock + t]); the queue is then drained with every lane on a
-    // real neighbour. A full queue is drained early (rare: Slots exceeds the usual neighbour
-    // count). Candidates that near() drops must add exactly zero to every sum.
-    template <unsigned Slots, class RowsFn, class NearFn, class PairFn>
-    __device__ void for_each_near_neighbour(unsigned* queue, RowsFn&& rows, NearFn&& near, PairFn&& pair) const {
-        unsigned* const mine = queue + threadIdx.x;
-        unsigned count = 0;
-        const auto drain = [&] {
-            for (unsigned s = 0; s < count; ++s) {
-                const unsigned j = mine[s * kBlock];
-                pair(j, partial_of(j));
-            }
-            count = 0;
-        };
-        rows([&](unsigned begin, unsigned end) {
-            for_each_neighbour(begin, end, [&](unsigned j, unsigned) {
-                if (!near(j)) return;
-                mine[count * kBlock] = j;
-                if (++count == Slots) drain();
-            });
-        });
-        drain();
-    }
     // The particle's sum of its partials, in grid.hpp's order (for_each_fold: s[q] += s[q + o]),
     // in each of its threads: rounds of o >= Threads within the thread, the rest by warp shuffles.
     template <class Real>
@@ -339,51 +333,9 @@ struct ParticleThreads {
     }
 };
 
-// Partial k of s, and partial k of s set to v, for a k known only at run time: selects keep s in
-// registers (an indexed register array would go to local memory); v reaches s[k] unchanged.
-template <class Real, unsigned P>
-__device__ inline Real partial_at(const Real (&s)[P], unsigned k) {
-    Real v = s[0];
-#pragma unroll
-    for (unsigned q = 1; q < P; ++q) v = k == q ? s[q] : v;
-    return v;
-}
-template <class Real, unsigned P>
-__device__ inline void set_partial(Real (&s)[P], unsigned k, Real v) {
-#pragma unroll
-    for (unsigned q = 0; q < P; ++q) s[q] = k == q ? v : s[q];
-}
-
-// Neighbour queue slots per thread of for_each_near_neighbour: a little over the most neighbours
-// a particle's partials usually hold (~30 in all, ~8 in one of four).
-template <unsigned Threads>
-constexpr unsigned kQueueSlots = Threads == 1 ? 48 : 16;
-
-// Whether the force kernel queues its neighbours (for_each_near_neighbour) or runs the pair terms
-// over all candidates: queued where the pair terms are dear (surface tension: its cohesion and
-// curvature). Measured on an H100 at 1M particles (bench/NOTES.md, log 10): the queue cuts the
-// force kernel's instructions by a third, but its shared memory takes the L1 cache that the
-// neighbours' loads hit (87% -> 22%): the seed's terms lose 3% a step, surface tension gains 12%.
-template <unsigned Effects>
-constexpr bool kQueueForces = has(Effects, kSurfaceTension);
-
-// Elsewhere the density kernel records which of the candidates lie within h (neighbour_masks.hpp),
-// and the force kernel runs its pair terms on those alone (bench/NOTES.md, log 14). Mask words a
-// thread: room for 160 candidates a particle (at rest, a jittered block's particles have up to 151:
-// bench/neighbour_loops.py); candidates past it are evaluated unrecorded.
-template <unsigned Effects>
-constexpr bool kMaskForces = !kQueueForces<Effects>;
-template <unsigned Threads>
-constexpr unsigned kMaskWords = (160 / Threads + 31) / 32;
-// A particle's threads' masks: thread g's words at masks[w * n Threads + g].
-template <unsigned Threads>
-__device__ inline unsigned long long mask_thread(const ParticleThreads<Threads>& t) {
-    return 1ull * t.particle * Threads + t.lane;
-}
-
 // Boundary: the obstacles' boundary particles bx (x, y, z, Psi_b / m; boundary.hpp) count too.
-// Record: which fluid candidates lie within h, into masks (kMaskForces).
-template <class Real, unsigned Threads, bool Boundary, bool Record>
+// Which fluid candidates lie within h goes to masks, for the step's later pair kernels.
+template <class Real, unsigned Threads, bool Boundary>
 __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start,
                                  const Real4<Real>* __restrict__ bx, const unsigned* __restrict__ boundary_start,
                                  Real4<Real>* __restrict__ sv, Real* __restrict__ rho_out, Real* __restrict__ prs_out,
@@ -396,20 +348,12 @@ __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsig
     const unsigned i = t.particle;
     const Real4<Real> xi = sx[i];
     Real w[t.kPartials] = {};
-    const auto add = [&](unsigned j, unsigned k) {
+    t.record_pruned_neighbours(xi.x, xi.y, xi.z, p, cell_start, masks, n, [&](unsigned j, unsigned k) {
         const Real4<Real> xj = sx[j];
         const Real r2 = norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z);
         accumulate_density(w[k], r2, p);
         return in_support(r2, p.kernel);
-    };
-    if constexpr (Record) {
-        NeighbourMaskWriter mask(masks + mask_thread(t), 1ull * n * Threads, kMaskWords<Threads>);
-        for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start,
-                            [&](unsigned b, unsigned e) { t.for_each_neighbour_recording(b, e, mask, add); });
-        mask.finish();
-    } else {
-        t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, add);
-    }
+    });
     if constexpr (Boundary)
         t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
             const Real4<Real> xj = bx[j];
@@ -426,15 +370,15 @@ __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsig
 // Surface tension's normals (effects.hpp), into sn (w unused: one 16-byte load per neighbour).
 template <class Real, unsigned Threads>
 __global__ void surface_normals(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv,
-                                const unsigned* __restrict__ cell_start, Real4<Real>* __restrict__ sn, unsigned n,
-                                bool early_start, SimParams<Real> p) {
+                                const unsigned* __restrict__ cell_start, const unsigned* __restrict__ masks,
+                                Real4<Real>* __restrict__ sn, unsigned n, bool early_start, SimParams<Real> p) {
     wait_for_previous_kernel(early_start);
     const ParticleThreads<Threads> t;
     if (t.particle >= n) return;
     const unsigned i = t.particle;
     const Real4<Real> xi = sx[i];
     Real nx[t.kPartials] = {}, ny[t.kPartials] = {}, nz[t.kPartials] = {};
-    t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned j, unsigned k) {
+    t.for_each_marked_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, masks, n, [&](unsigned j, unsigned k) {
         const Real4<Real> xj = sx[j];
         accumulate_normal(nx[k], ny[k], nz[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, sv[j].w, p);
     });
@@ -474,7 +418,7 @@ __device__ void finish_particle(unsigned s, Vec3<Real> xn, Vec3<Real> vn, Real p
 }
 
 // sn: the surface normals, read only with surface tension; bx, boundary_start: the obstacles'
-// boundary particles, read only with obstacles; masks: the density kernel's (kMaskForces).
+// boundary particles, read only with obstacles; masks: the density kernel's.
 // The seed's force kernel (pressure and viscosity) in float at one thread a particle: registers
 // capped so that 8 blocks fit an SM, as they did before the masks.
 template <class Real, unsigned Effects, unsigned Threads>
@@ -503,32 +447,13 @@ __global__ void __launch_bounds__(kBlock, kForceMinBlocks<Real, Effects, Threads
         const Real4<Real> ni = normals ? sn[i] : Real4<Real>{};
         // force density, XSPH's correction: partial sums
         Real fx[P] = {}, fy[P] = {}, fz[P] = {}, ux[P] = {}, uy[P] = {}, uz[P] = {};
-        const auto add_pair = [&](unsigned j, unsigned k) {  // k: a run-time partial when queued
+        t.for_each_marked_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, masks, n, [&](unsigned j, unsigned k) {
             const Real4<Real> xj = sx[j], vj = sv[j];
             const Real4<Real> nj = normals ? sn[j] : Real4<Real>{};
-            Real f[6] = {partial_at(fx, k), partial_at(fy, k), partial_at(fz, k)};
-            if constexpr (has(Effects, kXsph)) f[3] = partial_at(ux, k), f[4] = partial_at(uy, k), f[5] = partial_at(uz, k);
-            accumulate_force<Effects>(f[0], f[1], f[2], f[3], f[4], f[5], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z,
+            accumulate_force<Effects>(fx[k], fy[k], fz[k], ux[k], uy[k], uz[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z,
                                       vj.x - vi.x, vj.y - vi.y, vj.z - vi.z, ni.x - nj.x, ni.y - nj.y, ni.z - nj.z,
                                       pi, prs[j], vi.w, vj.w, p);
-            set_partial(fx, k, f[0]), set_partial(fy, k, f[1]), set_partial(fz, k, f[2]);
-            if constexpr (has(Effects, kXsph)) set_partial(ux, k, f[3]), set_partial(uy, k, f[4]), set_partial(uz, k, f[5]);
-        };
-        if constexpr (kQueueForces<Effects>) {
-            constexpr unsigned kSlots = kQueueSlots<Threads>;
-            __shared__ unsigned queue[kSlots * kBlock];
-            t.template for_each_near_neighbour<kSlots>(
-                queue, [&](auto&& row) { for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start, row); },
-                [&](unsigned j) {
-                    const Real4<Real> xj = sx[j];
-                    return in_support(norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), p.kernel);
-                },
-                add_pair);
-        } else {
-            NeighbourMaskReader mask(masks + mask_thread(t), 1ull * n * Threads, kMaskWords<Threads>);
-            for_each_pruned_row(xi.x, xi.y, xi.z, p, cell_start,
-                                [&](unsigned b, unsigned e) { t.for_each_marked_neighbour(b, e, mask, add_pair); });
-        }
+        });
         if constexpr (has(Effects, kObstacles)) {
             const Real push = pi > Real(0) ? pi : Real(0);
             t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
@@ -582,6 +507,7 @@ struct DfsphSolveState {
 // alpha_i and gs_i into sg[i] = (gs, alpha); its first thread starts both solves' counts.
 template <class Real, unsigned Threads, bool Boundary>
 __global__ void dfsph_factor_kernel(const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start,
+                                    const unsigned* __restrict__ masks,
                                     const Real4<Real>* __restrict__ bx, const unsigned* __restrict__ boundary_start,
                                     Real4<Real>* __restrict__ sg, DfsphSolveState* __restrict__ solves,
                                     const DeviceClock<Real>* __restrict__ clock, unsigned n, SimParams<Real> p) {
@@ -593,7 +519,7 @@ __global__ void dfsph_factor_kernel(const Real4<Real>* __restrict__ sx, const un
     const unsigned i = t.particle;
     const Real4<Real> xi = sx[i];
     Real gx[P] = {}, gy[P] = {}, gz[P] = {}, g2[P] = {}, ox[P] = {}, oy[P] = {}, oz[P] = {};
-    t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned j, unsigned k) {
+    t.for_each_marked_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, masks, n, [&](unsigned j, unsigned k) {
         const Real4<Real> xj = sx[j];
         accumulate_dfsph_factor(gx[k], gy[k], gz[k], g2[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, p);
     });
@@ -616,7 +542,8 @@ __global__ void dfsph_factor_kernel(const Real4<Real>* __restrict__ sx, const un
 // kappa[i] from the last step's instead, and decides nothing.
 template <class Real, unsigned Threads>
 __global__ void dfsph_source_kernel(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ vel,
-                                    const unsigned* __restrict__ cell_start, const Real4<Real>* __restrict__ sg,
+                                    const unsigned* __restrict__ cell_start, const unsigned* __restrict__ masks,
+                                    const Real4<Real>* __restrict__ sg,
                                     const Real* __restrict__ rho, Real* __restrict__ k_out, Real* __restrict__ kappa,
                                     DfsphSolveState* __restrict__ state, DfsphSolve solve, bool warm,
                                     cudaGraphConditionalHandle go_on, const DeviceClock<Real>* __restrict__ clock,
@@ -629,7 +556,7 @@ __global__ void dfsph_source_kernel(const Real4<Real>* __restrict__ sx, const Re
         const unsigned i = t.particle;
         const Real4<Real> xi = sx[i], vi = vel[i];
         Real div[P] = {};
-        t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned j, unsigned k) {
+        t.for_each_marked_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, masks, n, [&](unsigned j, unsigned k) {
             const Real4<Real> xj = sx[j], vj = vel[j];
             accumulate_dfsph_divergence(div[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vi.x - vj.x, vi.y - vj.y,
                                         vi.z - vj.z, p);
@@ -678,7 +605,8 @@ __global__ void dfsph_source_kernel(const Real4<Real>* __restrict__ sx, const Re
 // Apply pass: vel[i] -= dt (sum_j m (k_i + k_j) grad W_ij + 2 k_i gs_i); with kappa, k_i also into it.
 template <class Real, unsigned Threads>
 __global__ void dfsph_apply_kernel(const Real4<Real>* __restrict__ sx, Real4<Real>* __restrict__ vel,
-                                   const unsigned* __restrict__ cell_start, const Real4<Real>* __restrict__ sg,
+                                   const unsigned* __restrict__ cell_start, const unsigned* __restrict__ masks,
+                                   const Real4<Real>* __restrict__ sg,
                                    const Real* __restrict__ k, Real* __restrict__ kappa,
                                    const DeviceClock<Real>* __restrict__ clock, unsigned n, SimParams<Real> p) {
     const ParticleThreads<Threads> t;
@@ -688,7 +616,7 @@ __global__ void dfsph_apply_kernel(const Real4<Real>* __restrict__ sx, Real4<Rea
     const Real4<Real> xi = sx[i];
     const Real ki = k[i];
     Real ax[P] = {}, ay[P] = {}, az[P] = {};
-    t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, [&](unsigned j, unsigned q) {
+    t.for_each_marked_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, masks, n, [&](unsigned j, unsigned q) {
         const Real4<Real> xj = sx[j];
         accumulate_dfsph_pressure(ax[q], ay[q], az[q], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, ki + k[j], p);
     });
@@ -1138,8 +1066,8 @@ private:
             CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp_bytes, keys_in_.get(), keys_out_.get(),
                                                        ids_in_.get(), ids_out_.get(), int(n), 0, key_bits_, stream_));
             // the neighbour masks live in the sort's scratch: written after a sort, read before the next
-            const std::size_t mask_bytes =
-                kMaskForces<Effects> ? n * (wide_ ? kSumLanes * kMaskWords<kSumLanes> : kMaskWords<1>) * sizeof(unsigned) : 0;
+            const std::size_t mask_bytes = n * sizeof(unsigned) *
+                (wide_ ? kSumLanes * ParticleThreads<kSumLanes>::kMaskWords : ParticleThreads<1>::kMaskWords);
             sort_temp_.allocate(std::max(temp_bytes, mask_bytes));
         }
         CUDA_CHECK(cudaMemcpy(x_.get(), positions, n * sizeof(Real3<Real>), cudaMemcpyHostToDevice));
@@ -1159,7 +1087,7 @@ private:
     }
 
     const unsigned* sorted_ids() const { return ids_out_.get(); }
-    unsigned* masks() const { return kMaskForces<Effects> ? reinterpret_cast<unsigned*>(sort_temp_.get()) : nullptr; }
+    unsigned* masks() const { return reinterpret_cast<unsigned*>(sort_temp_.get()); }
 
     FoamCounters read_foam_counters() const {
         FoamCounters c{};
@@ -1257,7 +1185,7 @@ private:
     void enqueue_density(bool count_step) {
         const unsigned n = unsigned(n_);
         const unsigned pair_blocks = blocks_for(std::size_t(n) * Threads);
-        constexpr auto kernel = density_pressure<Real, Threads, kBoundary, kMaskForces<Effects>>;
+        constexpr auto kernel = density_pressure<Real, Threads, kBoundary>;
         launch_after_previous(kernel, pair_blocks, sx_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(),
                               sv_.get(), rho_.get(), prs_.get(), masks(), n, clock_.get(), count_step, adaptive_,
                               fits_at_once(kernel, pair_blocks), p_);
@@ -1281,7 +1209,7 @@ private:
         }
         const unsigned n = unsigned(n_);
         launch_after_previous(dfsph_factor_kernel<Real, Threads, kBoundary>, blocks_for(std::size_t(n) * Threads),
-                              sx_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(), sg_.get(), solves_.get(),
+                              sx_.get(), cell_start_.get(), masks(), bx_.get(), boundary_start_.get(), sg_.get(), solves_.get(),
                               clock_.get(), n, p_);
         if (p_.dfsph_divergence_free) enqueue_dfsph_solve<Threads>(DfsphSolve::Divergence, sv_.get(), kappa_v_.get());
         enqueue_forces<Threads>();  // v* into sw_, u into su_
@@ -1310,11 +1238,11 @@ private:
         cudaGraphConditionalHandle go_on = 0;
         CUDA_CHECK(cudaGraphConditionalHandleCreate(&go_on, graph, 0, cudaGraphCondAssignDefault));
         const auto source = [&](cudaStream_t stream, bool warm) {
-            launch(stream, false, dfsph_source_kernel<Real, Threads>, blocks, sx_.get(), vel, cell_start_.get(), sg_.get(),
+            launch(stream, false, dfsph_source_kernel<Real, Threads>, blocks, sx_.get(), vel, cell_start_.get(), masks(), sg_.get(),
                    rho_.get(), k_.get(), kappa, state, solve, warm, go_on, clock_.get(), n, p_);
         };
         source(stream_, true);
-        launch(stream_, false, dfsph_apply_kernel<Real, Threads>, blocks, sx_.get(), vel, cell_start_.get(), sg_.get(),
+        launch(stream_, false, dfsph_apply_kernel<Real, Threads>, blocks, sx_.get(), vel, cell_start_.get(), masks(), sg_.get(),
                static_cast<const Real*>(kappa), static_cast<Real*>(nullptr), clock_.get(), n, p_);
         source(stream_, false);
         CUDA_CHECK(cudaStreamGetCaptureInfo(stream_, &status, nullptr, &graph, &deps, &edges, &n_deps));
@@ -1330,7 +1258,7 @@ private:
         CUDA_CHECK(cudaStreamBeginCaptureToGraph(body_stream_, body, nullptr, nullptr, 0, cudaStreamCaptureModeThreadLocal));
         try {
             launch(body_stream_, false, dfsph_apply_kernel<Real, Threads>, blocks, sx_.get(), vel, cell_start_.get(),
-                   sg_.get(), k_.get(), kappa, clock_.get(), n, p_);
+                   masks(), sg_.get(), k_.get(), kappa, clock_.get(), n, p_);
             source(body_stream_, false);
         } catch (...) {
             cudaStreamEndCapture(body_stream_, &body);
@@ -1367,7 +1295,7 @@ private:
         const unsigned pair_blocks = blocks_for(std::size_t(n) * Threads);
         if (normals_)
             launch_after_previous(surface_normals<Real, Threads>, pair_blocks, sx_.get(), sv_.get(), cell_start_.get(),
-                                  sn_.get(), n, fits_at_once(surface_normals<Real, Threads>, pair_blocks), p_);
+                                  masks(), sn_.get(), n, fits_at_once(surface_normals<Real, Threads>, pair_blocks), p_);
         // the next kernel is CUB's sort, launched plainly: no early start
         launch_after_previous(forces_integrate<Real, Effects, Threads>, pair_blocks, sx_.get(), sv_.get(), sn_.get(),
                               prs_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(), ids_out_.get(), x_.get(),

@@ -139,20 +139,19 @@ def test_a_bad_threads_per_particle_setting_is_refused(monkeypatch):
 
 
 @pytest.mark.parametrize("threads", ["1", "many"])
-@pytest.mark.parametrize("force_walk", ["queue", "masks"])
-def test_more_neighbours_than_the_pair_kernels_queue_or_masks_hold(monkeypatch, threads, force_walk):
-    """Crowded particles (~200 neighbours each, more candidates) overfill what the force kernel
-    keeps of its neighbours: with surface tension its queue (48 slots with one thread a particle,
-    16 a thread with several), drained early, mid-walk; without it the density kernel's masks (160
-    candidates a particle), past which candidates are evaluated unrecorded. The sums must still
-    run in the CPU's order (and the foam potentials, which walk all candidates, too)."""
+@pytest.mark.parametrize("surface_tension", [False, True])
+def test_more_candidates_than_the_neighbour_masks_hold(monkeypatch, threads, surface_tension):
+    """Crowded particles (~200 neighbours each, more candidates) overfill the density kernel's
+    neighbour masks (160 candidates a particle), past which the later pair kernels evaluate the
+    candidates unrecorded. The sums must still run in the CPU's order: the forces (with surface
+    tension, its normals and cohesion too) and the foam potentials, which walk all candidates."""
     if threads == "many":
         threads = str(sphcore.build_info()["sum_lanes"])
     monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", threads)
     effects = ("gravity", "viscosity", "artificial_viscosity", "xsph", "foam")
     scene = sphcore.load_scene("seed_cube").replace(
-        precision="float64", effects=effects + (("surface_tension",) if force_walk == "queue" else ()),
-        artificial_viscosity=0.05, xsph=0.2, **({"surface_tension": 0.5} if force_walk == "queue" else {}))
+        precision="float64", effects=effects + (("surface_tension",) if surface_tension else ()),
+        artificial_viscosity=0.05, xsph=0.2, **({"surface_tension": 0.5} if surface_tension else {}))
     h = scene.smoothing_radius
     rng = np.random.default_rng(11)
     centre = (np.array(scene.box_min) + np.array(scene.box_max)) / 2
@@ -161,7 +160,7 @@ def test_more_neighbours_than_the_pair_kernels_queue_or_masks_hold(monkeypatch, 
     cpu, gpu = pair(scene, positions=x, velocities=v)
     d = x[:, None, :] - x[None, :, :]
     neighbours = (np.einsum("ijk,ijk->ij", d, d) < h * h).sum(axis=1)
-    assert np.median(neighbours) > 2 * 48
+    assert np.median(neighbours) > 160  # so more candidates still than the masks hold
     np.testing.assert_allclose(gpu.densities, cpu.densities, rtol=1e-13)
     cpu.step(3)
     gpu.step(3)
