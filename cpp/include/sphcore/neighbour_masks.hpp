@@ -1,11 +1,11 @@
 // Which of a particle's candidate neighbours lie within h: recorded by the CUDA density pass, which
-// tests every candidate anyway, and read back by the force pass, which then runs its pair terms on
-// those candidates alone (bench/NOTES.md, log 14).
+// tests every candidate anyway, and read back by the step's later pair kernels (surface normals,
+// forces, DFSPH's), which then run their pair terms on those candidates alone (bench/NOTES.md, log 14).
 //
 // A GPU thread's record is a stream of bits, one per candidate it visits, in visit order, packed
 // into at most `capacity` 32-bit words: word w of thread g is at words[w * stride + g], so that
 // adjacent threads touch adjacent words. Candidates past the capacity are not recorded and read
-// back as 1 (evaluate): that costs the force pass time, never a bit of its result, because every
+// back as 1 (evaluate): that costs the pair kernels time, never a bit of their results, because every
 // pair term is exactly 0 outside the support (kernels.hpp, in_support).
 #pragma once
 
