@@ -174,6 +174,49 @@ def test_analytic_walls_fill_the_half_space_beyond_a_face():
     assert rho[1] == rho[0]  # beyond h: nothing
 
 
+@pytest.mark.parametrize("form", ["seed", "monaghan"])
+@pytest.mark.parametrize("face", ["floor", "side"])
+def test_analytic_walls_push_as_the_hydrostatic_fluid_they_stand_for(face, form):
+    """A lone particle at distance d from the floor or a side wall: its acceleration in one step from
+    rest (stages.hpp: the wall's p_i part and its pressure gradient's) against the pressure force of
+    a fine lattice of rest-density fluid filling the half-space beyond the face, at the pressure of
+    fluid at rest in that form, p_b = p_i + grad p . (x_b - x_i), summed pair by pair (float64)."""
+    import sphcore
+    h, m, dt = 0.02, 6e-3, 1e-6  # m: the particle's own share keeps p_i > 0 (the walls push only then)
+    scene = V.hydrostatic_scene(10, pressure_force=form).replace(
+        precision="float64", wall_boundary="analytic", time_stepping="fixed", time_step=dt, smoothing_radius=h,
+        particle_mass=m, box_min=[-0.5, 0.0, -0.5], box_max=[0.5, 0.3, 0.5],
+        block=[dict(min=[0.0, 0.1, 0.0], count=[1, 1, 1], spacing=0.01)])
+    rho0, g = scene.rest_density, np.array(scene.gravity)
+    axis, wall = (1, 0.0) if face == "floor" else (0, -0.5)  # the floor y = 0, or the side x = -0.5
+    fine, normal = h / 60, h / 240  # the midpoint rule's error goes as their squares
+    across = np.arange(-h, h + fine / 2, fine)
+    beyond = -(np.arange(240) + 0.5) * normal
+    for d in (0.25 * h, 0.5 * h, 0.75 * h):
+        x = np.array([0.0, 0.15, 0.0])
+        x[axis] = wall + d
+        sim = sphcore.Solver(scene, backend="cpu", positions=x[None, :])
+        rho_i, p_i = sim.densities[0], sim.pressures[0]
+        assert p_i > 0
+        sim.step(1)
+        a = sim.velocities[0] / dt
+        grids = [across] * 3
+        grids[axis] = beyond  # the fluid's offsets from the face's point nearest the particle
+        r = -np.stack(np.meshgrid(*grids, indexing="ij"), -1).reshape(-1, 3)
+        r[:, axis] += d  # x_i - x_b
+        rl = np.sqrt(np.einsum("ij,ij->i", r, r))
+        inside = rl < h
+        r, rl = r[inside], rl[inside]
+        grad = (-45 / (np.pi * h**6) * (h - rl) ** 2 / rl)[:, None] * r
+        c = 0.5 if form == "seed" else rho_i / rho0  # the form's share of a linear field's gradient
+        p_b = p_i + rho_i / c * (-r) @ g  # at rest: c grad p = rho_i g
+        factor = 0.5 * (p_i + p_b) / rho0 if form == "seed" else rho_i * (p_i / rho_i**2 + p_b / rho0**2)
+        force = -(rho0 * fine * fine * normal * factor[:, None] * grad).sum(axis=0)
+        want = force / rho_i + g
+        # (the quadrature's own error: 1.2e-4 of the push at 0.75 h, less nearer)
+        np.testing.assert_allclose(a, want, rtol=0, atol=5e-4 * np.abs(want - g).max(), err_msg=f"{face} {d / h}")
+
+
 def test_analytic_walls_keep_the_tank_at_the_depth_its_mass_fills():
     seed = V.run_hydrostatic(V.hydrostatic_scene(10), backend="cpu", settle=0.5)
     analytic = V.run_hydrostatic(V.hydrostatic_scene(10, wall_boundary="analytic"), backend="cpu", settle=0.5)

@@ -34,9 +34,25 @@ SPH_HD inline void accumulate_density(Real& w_sum, Real r2, const SimParams<Real
 // fluid at rest density filling the half-space beyond it. Its share of the poly6 sum is rho0 phi(d),
 //   phi(d) = (pi K / 4) int_d^h (h^2 - z^2)^4 dz = (315/256) (128/315 - G(d/h)),  K = 315 / (64 pi h^9),
 //   G(u) = u - 4 u^3 / 3 + 6 u^5 / 5 - 4 u^7 / 7 + u^9 / 9             (phi(0) = 1/2, phi(h) = 0)
-// (the poly6 weight of a plane at distance z is (pi K / 4) (h^2 - z^2)^4), and its pressure, mirrored
-// (p_j = p_i) and not pulling (max(p_i, 0)), pushes with the force density
-//   -max(p_i, 0) grad phi = max(p_i, 0) (315 / (256 h)) (1 - (d/h)^2)^4 n      (n into the fluid).
+// (the poly6 weight of a plane at distance z is (pi K / 4) (h^2 - z^2)^4; -dphi/dd = wall_push, the
+// gradient of the walls' share that DFSPH's solves take: dfsph.hpp). Where the particle's p_i > 0
+// (no pull), that fluid pushes as the pair sum -sum_b m_b F(p_i, p_b) grad W_spiky of the pressure
+// force's own form (F: its factor, effects.hpp) would, as an integral over the half-space, with
+// the pressure p_b(x) = p_i + grad p . (x - x_i) of fluid at rest in that form (Adami, Hu & Adams
+// 2012, J. Comput. Phys. 231, extrapolate the wall pressure likewise): grad p = rho_i g / c, c = 1/2
+// for the seed's form (half the gradient) and rho_i / rho0 for Monaghan's. With u = d / h and n into
+// the fluid, t along the face:
+//   p_i's part:     F(p_i, p_i) rho0 P(u) n,   P(u) = int grad W_spiky = (3 / (2 h)) (1 - u)^4 (1 + 4u)
+//   the gradient's: -rho_i (N(u) (g.n) n + T(u) g_t), with the moments of grad W_spiky
+//                   N(u) = (1 - u)^4 (10u^2 + 4u + 1) / 2 (normal), T(u) = (1 - u)^5 (2u + 1) / 2
+//                   (tangential), each 1/2 at the face: the half-space's share of the weight that
+//                   the fluid around a particle at rest holds up.
+// So a uniform pressure pushes a particle beside a wall as the fluid it stands for would (with
+// poly6's gradient in P, as before, a particle at the face was pulled in by 0.27 p / h), and the
+// fluid within h of a side wall is held up as in the bulk: with p_b = p_i the pressure's rise below
+// it was missing from its support, and a resting tank kept rolling, sinking at the side walls
+// (measured, 20 deep, Monaghan's force, this 2-core Xeon: the median particle moved 4.2 cm in the
+// second after 2 s settling; 0.5 cm with both parts, 1.7 and 3.3 cm with one alone).
 template <class Real>
 SPH_HD inline Real wall_fill(Real d, const SimParams<Real>& p) {
     const Real u = d * p.wall_inv_h;
@@ -51,6 +67,20 @@ SPH_HD inline Real wall_push(Real d, const SimParams<Real>& p) {  // -dphi/dd
     if (!(u < Real(1))) return Real(0);
     const Real a = Real(1) - u * u, a2 = a * a;
     return Real(315.0 / 256.0) * p.wall_inv_h * a2 * a2;
+}
+// The spiky gradient's integrals over the half-space beyond a face at distance d (above): P, N, T.
+template <class Real>
+struct WallMoments {
+    Real push, normal, tangential;
+};
+template <class Real>
+SPH_HD inline WallMoments<Real> wall_moments(Real d, const SimParams<Real>& p) {
+    const Real u = d * p.wall_inv_h;
+    if (!(u < Real(1))) return {Real(0), Real(0), Real(0)};
+    const Real a = Real(1) - u, a2 = a * a, a4 = a2 * a2;
+    return {Real(1.5) * p.wall_inv_h * a4 * sph_fma(Real(4), u, Real(1)),
+            Real(0.5) * a4 * sph_fma(u, sph_fma(Real(10), u, Real(4)), Real(1)),
+            Real(0.5) * a4 * a * sph_fma(Real(2), u, Real(1))};
 }
 
 // Calls face(d, axis, sign) for each face of the box within h of x (d >= 0: distance, sign: +1 for
@@ -132,18 +162,22 @@ SPH_HD inline void accumulate_force(Real& fx, Real& fy, Real& fz, Real& ux, Real
 }
 
 // Acceleration from the summed force density (gravity's force rho_i g gives a = g), with analytic
-// walls their push on a particle at x with pressure pressure_i: the mirrored fluid beyond a face
-// (p_j = p_i, rho_j = rho0) in the pressure force's form, pressure_factor x rho0 (the seed's: p_i).
+// walls their push on a particle at x with pressure pressure_i: the fluid at rest beyond a face
+// (wall_fill's comment) in the pressure force's form.
 template <unsigned Effects, class Real>
 SPH_HD inline Vec3<Real> acceleration(Vec3<Real> force, Vec3<Real> x, Real pressure_i, Real inv_rho_i,
                                       const SimParams<Real>& p) {
     if (p.analytic_walls && pressure_i > Real(0)) {
         const Real mirrored = pressure_factor<Effects>(pressure_i, pressure_i, inv_rho_i, Real(1) / p.rest_density) * p.rest_density;
-        Real f[3] = {force.x, force.y, force.z};
+        const Real g[3] = {p.gravity.x, p.gravity.y, p.gravity.z};
+        Real f[3] = {force.x, force.y, force.z}, held[3] = {0, 0, 0};  // held: the share of g the faces hold up
         for_each_near_wall(x, p, [&](Real d, int axis, Real sign) {
-            f[axis] = sph_fma(sign * mirrored, wall_push(d, p), f[axis]);
+            const WallMoments<Real> m = wall_moments(d, p);
+            for (int b = 0; b < 3; ++b) held[b] = sph_fma(b == axis ? m.normal : m.tangential, g[b], held[b]);
+            f[axis] = sph_fma(sign * mirrored, m.push, f[axis]);
         });
-        force = {f[0], f[1], f[2]};
+        return {sph_fma(f[0], inv_rho_i, p.gravity.x - held[0]), sph_fma(f[1], inv_rho_i, p.gravity.y - held[1]),
+                sph_fma(f[2], inv_rho_i, p.gravity.z - held[2])};
     }
     return {sph_fma(force.x, inv_rho_i, p.gravity.x), sph_fma(force.y, inv_rho_i, p.gravity.y),
             sph_fma(force.z, inv_rho_i, p.gravity.z)};
