@@ -104,12 +104,11 @@ def main(argv=None) -> int:
             threads = info["openmp_threads"] if b == "cpu" else "-"
             rows.append([b, sim.step_layout, scene.name, threads, f"{scene.n_particles:,}", f"{ms:.4f}",
                          f"{scene.n_particles / ms * 1e3:.3e}", f"{nb:.1f}", f"{(mem['state']) / scene.n_particles:.0f}",
-                         f"{(mem['sort'] + mem['grid']) / scene.n_particles:.0f}",
-                         f"{mem.get('neighbour lists', 0) / scene.n_particles:.0f}", steps])
+                         f"{(mem['sort'] + mem['grid']) / scene.n_particles:.0f}", steps])
             print(f"{b:5s} n={scene.n_particles:>9,} {ms:9.4f} ms/step ({sim.step_layout})", flush=True)
     table = report.markdown_table(
         ["backend", "layout", "scene", "threads", "particles", "ms/step", "particle-steps/s", "neighbours/particle",
-         "state B/particle", "sort+grid B/particle", "neighbour lists B/particle", "steps timed"], rows)
+         "state B/particle", "sort+grid B/particle", "steps timed"], rows)
     out = "Seed table (one step per frame):\n\n" + seed_table + "\n\nScaling:\n\n" + table
     print(devices)
     print(out)

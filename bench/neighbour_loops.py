@@ -16,10 +16,6 @@ neighbours (those within h) partial by partial:
   neighbours   a lane's candidates within h
   masked       iterations a warp runs per lane: for each row, the most neighbours of one partial
                that a lane of the warp has in it, summed over the rows and the partials
-and for the pair passes on the density pass's neighbour lists (NOTES, log 15), one list a partial:
-  listed       iterations a warp runs per lane: for each partial, the most neighbours of it that a
-               lane of the warp has, summed over the partials
-  fullest      a lane's fullest partial (most over the lanes; a list holds 15)
 
     python bench/neighbour_loops.py [--side 30] [--splits 1,2]
 
@@ -103,8 +99,6 @@ def analyse(x: np.ndarray, h: float, split: int) -> dict:
         "warp flat": SUM_LANES * g.sum(axis=2).max(axis=1).mean(),
         "neighbours": near[inner].sum(axis=(1, 2)).mean(),
         "masked": m.max(axis=1).sum(axis=(1, 2)).mean(),
-        "listed": m.sum(axis=2).max(axis=1).sum(axis=1).mean(),
-        "fullest": near[inner].sum(axis=1).max(),
     }
 
 
@@ -117,8 +111,7 @@ def main() -> None:
     h, spacing = 0.02, 0.01
     x = lattice(args.side, spacing, args.jitter)
     print(f"block of {len(x):,} particles, spacing {spacing} m, h = {h} m, jitter {args.jitter} spacing")
-    columns = ("candidates", "most", "rows", "lane slots", "warp nested", "warp flat", "neighbours", "masked", "listed",
-               "fullest")
+    columns = ("candidates", "most", "rows", "lane slots", "warp nested", "warp flat", "neighbours", "masked")
     print("| rows a cell | " + " | ".join(columns) + " |")
     print("|---" * (len(columns) + 1) + "|")
     for split in (int(s) for s in args.splits.split(",")):

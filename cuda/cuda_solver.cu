@@ -13,8 +13,8 @@
 // scene's threads fit on the device at once: they walk its neighbour rows together (adjacent
 // threads load adjacent particles) and combine their partials with warp shuffles in that order.
 // Larger scenes have one thread per particle, holding all its partials (ParticleThreads). The
-// density kernel tests every candidate against h and lists those within (neighbour_lists.hpp);
-// the normals, forces and DFSPH's kernels then loop over the listed neighbours alone.
+// density kernel tests every candidate against h and records the answers (neighbour_masks.hpp);
+// the normals, forces and DFSPH's kernels then run their pair terms on the neighbours alone.
 // The radix sort is stable and its input is in id order, so particles of equal key are in id
 // order, exactly as on the CPU backend: both sum each particle's neighbours in the same order.
 // Steps are captured in CUDA graphs (one of a single step, one of kStepsPerGraph steps) and
@@ -37,7 +37,7 @@
 #include "sphcore/dfsph.hpp"
 #include "sphcore/foam.hpp"
 #include "sphcore/grid.hpp"
-#include "sphcore/neighbour_lists.hpp"
+#include "sphcore/neighbour_masks.hpp"
 #include "sphcore/solver.hpp"
 #include "sphcore/stages.hpp"
 
@@ -253,40 +253,68 @@ struct ParticleThreads {
                                               const unsigned* cell_start, Fn&& fn) const {
         for_each_pruned_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e) { for_each_neighbour(b, e, fn); });
     }
-    // Neighbour lists (neighbour_lists.hpp): kListSlots a partial, room for 60 neighbours a
-    // particle with the default 4 partials, 15 a partial (at rest a particle has ~30: 7.5 a
-    // partial; bench/neighbour_loops.py); a thread with a fuller list walks all its candidates.
-    // Thread g of the n Threads keeps its lists at g.
-    static constexpr unsigned kListSlots = 64 / kSumLanes > 2 ? 64 / kSumLanes : 2;
-    using ListWriter = NeighbourListWriter<kPartials, kListSlots>;
-    using ListReader = NeighbourListReader<kPartials, kListSlots>;
-    __device__ unsigned long long list_thread() const { return 1ull * particle * Threads + lane; }
-    // for_each_pruned_neighbour of a particle, fn(j, k) returning whether j lies within h: those
-    // j into the lists.
+    // The candidates of [begin, end) that this thread visits in for_each_neighbour: the j = lane
+    // (mod Threads), the first of them at first_visit(begin).
+    __device__ unsigned first_visit(unsigned begin) const { return begin + ((lane - begin) & (Threads - 1)); }
+    __device__ unsigned visits(unsigned begin, unsigned end) const {
+        const unsigned first = first_visit(begin);
+        return first < end ? (end - first + Threads - 1) / Threads : 0;
+    }
+    // Neighbour masks (neighbour_masks.hpp): a row is walked in spans of kMaskSpan candidates, so
+    // that a thread's visits of one span are one mask word's bits at most, bit c for its visit c.
+    // kMaskWords a thread: room for 160 candidates a particle (at rest, a jittered block's particles
+    // have up to 151: bench/neighbour_loops.py); candidates past it are evaluated unrecorded.
+    // Thread g of the n Threads has its words at masks[w * n Threads + g].
+    static constexpr unsigned kMaskSpan = 32 * Threads;
+    static constexpr unsigned kMaskWords = (160 / Threads + 31) / 32;
+    __device__ unsigned long long mask_thread() const { return 1ull * particle * Threads + lane; }
+    // for_each_neighbour, fn(j, k) returning whether j lies within h; those answers go to `mask`.
+    template <class Fn>
+    __device__ void for_each_neighbour_recording(unsigned begin, unsigned end, NeighbourMaskWriter& mask, Fn&& fn) const {
+        for (unsigned b = begin; b < end; b += kMaskSpan) {
+            const unsigned e = end - b > kMaskSpan ? b + kMaskSpan : end;
+            unsigned bits = 0;
+            for_each_neighbour(b, e, [&](unsigned j, unsigned k) { bits |= unsigned(fn(j, k)) << ((j - b) / Threads); });
+            mask.append(bits, visits(b, e));
+        }
+    }
+    // fn(j, k) for the candidates of [begin, end) whose bits in `mask` are set (those within h,
+    // as recorded by for_each_neighbour_recording over the same rows): each partial k's in
+    // increasing j, the partials one after another (they are separate sums: the same bits as
+    // for_each_neighbour), so that k is known at compile time and a thread's loop runs over its
+    // own neighbours only.
+    template <class Fn>
+    __device__ void for_each_marked_neighbour(unsigned begin, unsigned end, NeighbourMaskReader& mask, Fn&& fn) const {
+        // visit c falls in partial (partial_of(first) + c) % kPartials: every kPartials-th bit
+        constexpr unsigned kEveryPartial = ~0u / unsigned((1ull << kPartials) - 1);
+        for (unsigned b = begin; b < end; b += kMaskSpan) {
+            const unsigned e = end - b > kMaskSpan ? b + kMaskSpan : end;
+            const unsigned first = first_visit(b);
+            const unsigned bits = mask.take(visits(b, e)), q0 = partial_of(first);
+#pragma unroll
+            for (unsigned k = 0; k < kPartials; ++k) {
+                for (unsigned mine = bits & (kEveryPartial << ((k - q0) & (kPartials - 1))); mine; mine &= mine - 1)
+                    fn(first + Threads * unsigned(__ffs(int(mine)) - 1), k);
+            }
+        }
+    }
+    // for_each_pruned_neighbour of a particle of the n, fn(j, k) returning whether j lies within h:
+    // the answers recorded into masks.
     template <class Real, class Fn>
     __device__ void record_pruned_neighbours(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start,
-                                             NeighbourLists lists, Fn&& fn) const {
-        ListWriter list(lists, list_thread());
-        for_each_pruned_neighbour(x, y, z, p, cell_start, [&](unsigned j, unsigned k) {
-            if (fn(j, k)) list.append(k, j);
-        });
-        list.finish();
+                                             unsigned* masks, unsigned n, Fn&& fn) const {
+        NeighbourMaskWriter mask(masks + mask_thread(), 1ull * n * Threads, kMaskWords);
+        for_each_pruned_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e) { for_each_neighbour_recording(b, e, mask, fn); });
+        mask.finish();
     }
-    // fn(j, k) for the neighbours that record_pruned_neighbours listed (the same position and
-    // grid), each partial k's in increasing j, the partials one after another (separate sums: the
-    // same bits as for_each_pruned_neighbour), so that k is known at compile time; with an overfull
-    // list, for_each_pruned_neighbour itself.
+    // for_each_pruned_neighbour on the neighbours that record_pruned_neighbours marked (the same
+    // rows: the same position and grid), each partial's in increasing j: the same sums.
     template <class Real, class Fn>
-    __device__ void for_each_listed_neighbour(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start,
-                                              NeighbourLists lists, Fn&& fn) const {
-        const ListReader list(lists, list_thread());
-        if (!list.complete()) {
-            for_each_pruned_neighbour(x, y, z, p, cell_start, fn);
-            return;
-        }
-#pragma unroll
-        for (unsigned k = 0; k < kPartials; ++k)
-            for (unsigned c = 0, m = list.count(k); c < m; ++c) fn(list.entry(k, c), k);
+    __device__ void for_each_marked_pruned_neighbour(Real x, Real y, Real z, const SimParams<Real>& p,
+                                                     const unsigned* cell_start, const unsigned* masks, unsigned n,
+                                                     Fn&& fn) const {
+        NeighbourMaskReader mask(masks + mask_thread(), 1ull * n * Threads, kMaskWords);
+        for_each_pruned_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e) { for_each_marked_neighbour(b, e, mask, fn); });
     }
     // The partial that neighbour j falls in, of this thread's kPartials (for_each_neighbour's k).
     __device__ static unsigned partial_of(unsigned j) { return (j & (kSumLanes - 1)) / Threads; }
@@ -306,12 +334,12 @@ struct ParticleThreads {
 };
 
 // Boundary: the obstacles' boundary particles bx (x, y, z, Psi_b / m; boundary.hpp) count too.
-// The fluid candidates within h go to the neighbour lists, for the step's later pair kernels.
+// Which fluid candidates lie within h goes to masks, for the step's later pair kernels.
 template <class Real, unsigned Threads, bool Boundary>
 __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start,
                                  const Real4<Real>* __restrict__ bx, const unsigned* __restrict__ boundary_start,
                                  Real4<Real>* __restrict__ sv, Real* __restrict__ rho_out, Real* __restrict__ prs_out,
-                                 NeighbourLists lists, unsigned n, DeviceClock<Real>* __restrict__ clock,
+                                 unsigned* __restrict__ masks, unsigned n, DeviceClock<Real>* __restrict__ clock,
                                  bool start, bool adaptive, bool early_start, SimParams<Real> p) {
     wait_for_previous_kernel(early_start);
     const ParticleThreads<Threads> t;
@@ -320,7 +348,7 @@ __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsig
     const unsigned i = t.particle;
     const Real4<Real> xi = sx[i];
     Real w[t.kPartials] = {};
-    t.record_pruned_neighbours(xi.x, xi.y, xi.z, p, cell_start, lists, [&](unsigned j, unsigned k) {
+    t.record_pruned_neighbours(xi.x, xi.y, xi.z, p, cell_start, masks, n, [&](unsigned j, unsigned k) {
         const Real4<Real> xj = sx[j];
         const Real r2 = norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z);
         accumulate_density(w[k], r2, p);
@@ -342,7 +370,7 @@ __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsig
 // Surface tension's normals (effects.hpp), into sn (w unused: one 16-byte load per neighbour).
 template <class Real, unsigned Threads>
 __global__ void surface_normals(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv,
-                                const unsigned* __restrict__ cell_start, NeighbourLists lists,
+                                const unsigned* __restrict__ cell_start, const unsigned* __restrict__ masks,
                                 Real4<Real>* __restrict__ sn, unsigned n, bool early_start, SimParams<Real> p) {
     wait_for_previous_kernel(early_start);
     const ParticleThreads<Threads> t;
@@ -350,7 +378,7 @@ __global__ void surface_normals(const Real4<Real>* __restrict__ sx, const Real4<
     const unsigned i = t.particle;
     const Real4<Real> xi = sx[i];
     Real nx[t.kPartials] = {}, ny[t.kPartials] = {}, nz[t.kPartials] = {};
-    t.for_each_listed_neighbour(xi.x, xi.y, xi.z, p, cell_start, lists, [&](unsigned j, unsigned k) {
+    t.for_each_marked_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, masks, n, [&](unsigned j, unsigned k) {
         const Real4<Real> xj = sx[j];
         accumulate_normal(nx[k], ny[k], nz[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, sv[j].w, p);
     });
@@ -390,9 +418,9 @@ __device__ void finish_particle(unsigned s, Vec3<Real> xn, Vec3<Real> vn, Real p
 }
 
 // sn: the surface normals, read only with surface tension; bx, boundary_start: the obstacles'
-// boundary particles, read only with obstacles; lists: the density kernel's.
+// boundary particles, read only with obstacles; masks: the density kernel's.
 // The seed's force kernel (pressure and viscosity) in float at one thread a particle: registers
-// capped so that 8 blocks fit an SM (NOTES, log 14).
+// capped so that 8 blocks fit an SM, as they did before the masks.
 template <class Real, unsigned Effects, unsigned Threads>
 constexpr int kForceMinBlocks = (sizeof(Real) == 4 && Threads == 1 && (Effects & ~kViscosity) == 0) ? 8 : 1;
 
@@ -405,7 +433,7 @@ __global__ void __launch_bounds__(kBlock, kForceMinBlocks<Real, Effects, Threads
                                  Real3<Real>* __restrict__ v, unsigned* __restrict__ next_keys,
                                  Real4<Real>* __restrict__ sw, Real4<Real>* __restrict__ su,
                                  DeviceClock<Real>* __restrict__ clock, unsigned long long* __restrict__ first_bad,
-                                 NeighbourLists lists, unsigned n, bool adaptive, bool early_start,
+                                 const unsigned* __restrict__ masks, unsigned n, bool adaptive, bool early_start,
                                  SimParams<Real> p) {
     wait_for_previous_kernel(early_start);
     const ParticleThreads<Threads> t;
@@ -419,7 +447,7 @@ __global__ void __launch_bounds__(kBlock, kForceMinBlocks<Real, Effects, Threads
         const Real4<Real> ni = normals ? sn[i] : Real4<Real>{};
         // force density, XSPH's correction: partial sums
         Real fx[P] = {}, fy[P] = {}, fz[P] = {}, ux[P] = {}, uy[P] = {}, uz[P] = {};
-        t.for_each_listed_neighbour(xi.x, xi.y, xi.z, p, cell_start, lists, [&](unsigned j, unsigned k) {
+        t.for_each_marked_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, masks, n, [&](unsigned j, unsigned k) {
             const Real4<Real> xj = sx[j], vj = sv[j];
             const Real4<Real> nj = normals ? sn[j] : Real4<Real>{};
             accumulate_force<Effects>(fx[k], fy[k], fz[k], ux[k], uy[k], uz[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z,
@@ -479,7 +507,7 @@ struct DfsphSolveState {
 // alpha_i and gs_i into sg[i] = (gs, alpha); its first thread starts both solves' counts.
 template <class Real, unsigned Threads, bool Boundary>
 __global__ void dfsph_factor_kernel(const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start,
-                                    NeighbourLists lists,
+                                    const unsigned* __restrict__ masks,
                                     const Real4<Real>* __restrict__ bx, const unsigned* __restrict__ boundary_start,
                                     Real4<Real>* __restrict__ sg, DfsphSolveState* __restrict__ solves,
                                     const DeviceClock<Real>* __restrict__ clock, unsigned n, SimParams<Real> p) {
@@ -491,7 +519,7 @@ __global__ void dfsph_factor_kernel(const Real4<Real>* __restrict__ sx, const un
     const unsigned i = t.particle;
     const Real4<Real> xi = sx[i];
     Real gx[P] = {}, gy[P] = {}, gz[P] = {}, g2[P] = {}, ox[P] = {}, oy[P] = {}, oz[P] = {};
-    t.for_each_listed_neighbour(xi.x, xi.y, xi.z, p, cell_start, lists, [&](unsigned j, unsigned k) {
+    t.for_each_marked_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, masks, n, [&](unsigned j, unsigned k) {
         const Real4<Real> xj = sx[j];
         accumulate_dfsph_factor(gx[k], gy[k], gz[k], g2[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, p);
     });
@@ -514,7 +542,7 @@ __global__ void dfsph_factor_kernel(const Real4<Real>* __restrict__ sx, const un
 // kappa[i] from the last step's instead, and decides nothing.
 template <class Real, unsigned Threads>
 __global__ void dfsph_source_kernel(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ vel,
-                                    const unsigned* __restrict__ cell_start, NeighbourLists lists,
+                                    const unsigned* __restrict__ cell_start, const unsigned* __restrict__ masks,
                                     const Real4<Real>* __restrict__ sg,
                                     const Real* __restrict__ rho, Real* __restrict__ k_out, Real* __restrict__ kappa,
                                     DfsphSolveState* __restrict__ state, DfsphSolve solve, bool warm,
@@ -528,7 +556,7 @@ __global__ void dfsph_source_kernel(const Real4<Real>* __restrict__ sx, const Re
         const unsigned i = t.particle;
         const Real4<Real> xi = sx[i], vi = vel[i];
         Real div[P] = {};
-        t.for_each_listed_neighbour(xi.x, xi.y, xi.z, p, cell_start, lists, [&](unsigned j, unsigned k) {
+        t.for_each_marked_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, masks, n, [&](unsigned j, unsigned k) {
             const Real4<Real> xj = sx[j], vj = vel[j];
             accumulate_dfsph_divergence(div[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vi.x - vj.x, vi.y - vj.y,
                                         vi.z - vj.z, p);
@@ -577,7 +605,7 @@ __global__ void dfsph_source_kernel(const Real4<Real>* __restrict__ sx, const Re
 // Apply pass: vel[i] -= dt (sum_j m (k_i + k_j) grad W_ij + 2 k_i gs_i); with kappa, k_i also into it.
 template <class Real, unsigned Threads>
 __global__ void dfsph_apply_kernel(const Real4<Real>* __restrict__ sx, Real4<Real>* __restrict__ vel,
-                                   const unsigned* __restrict__ cell_start, NeighbourLists lists,
+                                   const unsigned* __restrict__ cell_start, const unsigned* __restrict__ masks,
                                    const Real4<Real>* __restrict__ sg,
                                    const Real* __restrict__ k, Real* __restrict__ kappa,
                                    const DeviceClock<Real>* __restrict__ clock, unsigned n, SimParams<Real> p) {
@@ -588,7 +616,7 @@ __global__ void dfsph_apply_kernel(const Real4<Real>* __restrict__ sx, Real4<Rea
     const Real4<Real> xi = sx[i];
     const Real ki = k[i];
     Real ax[P] = {}, ay[P] = {}, az[P] = {};
-    t.for_each_listed_neighbour(xi.x, xi.y, xi.z, p, cell_start, lists, [&](unsigned j, unsigned q) {
+    t.for_each_marked_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, masks, n, [&](unsigned j, unsigned q) {
         const Real4<Real> xj = sx[j];
         accumulate_dfsph_pressure(ax[q], ay[q], az[q], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, ki + k[j], p);
     });
@@ -920,15 +948,13 @@ public:
                                   (sx_.size() + sv_.size() + sn_.size() + sg_.size() + sw_.size() + su_.size()) * sizeof(Real4<Real>) +
                                   (rho_.size() + prs_.size() + k_.size() + kappa_.size() + kappa_v_.size() + kappa_id_.size() +
                                    kappa_v_id_.size()) * sizeof(Real);
-        // the lists share the sort's scratch: they count what they add to it
         const std::size_t sort = (keys_in_.size() + keys_out_.size() + ids_in_.size() + ids_out_.size()) * sizeof(unsigned) +
-                                 sort_scratch_bytes_;
+                                 sort_temp_.size();
         const std::size_t foam = (diffuse_.size() + diffuse_moved_.size()) * sizeof(DiffuseSlot<Real>) +
                                  (keep_.size() + keep_at_.size() + counts_.size() + emit_at_.size()) * sizeof(unsigned) +
                                  potentials_.size() * sizeof(FoamPotentials<Real>) + un_.size() * sizeof(Real4<Real>) +
                                  scan_temp_.size();
-        return {{"state", state}, {"sort", sort}, {"neighbour lists", sort_temp_.size() - sort_scratch_bytes_},
-                {"grid", cell_start_.size() * sizeof(unsigned)},
+        return {{"state", state}, {"sort", sort}, {"grid", cell_start_.size() * sizeof(unsigned)},
                 {"obstacles", bx_.size() * sizeof(Real4<Real>) + boundary_start_.size() * sizeof(unsigned)},
                 {"foam", foam}};
     }
@@ -1036,11 +1062,13 @@ private:
             rho_.allocate(n);
             prs_.allocate(n);
             for (DeviceBuffer<unsigned>* b : {&keys_in_, &keys_out_, &ids_in_, &ids_out_}) b->allocate(n);
-            sort_scratch_bytes_ = 0;
-            CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, sort_scratch_bytes_, keys_in_.get(), keys_out_.get(),
+            std::size_t temp_bytes = 0;
+            CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp_bytes, keys_in_.get(), keys_out_.get(),
                                                        ids_in_.get(), ids_out_.get(), int(n), 0, key_bits_, stream_));
-            // the neighbour lists live in the sort's scratch: written after a sort, read before the next
-            sort_temp_.allocate(std::max(sort_scratch_bytes_, list_bytes(n)));
+            // the neighbour masks live in the sort's scratch: written after a sort, read before the next
+            const std::size_t mask_bytes = n * sizeof(unsigned) *
+                (wide_ ? kSumLanes * ParticleThreads<kSumLanes>::kMaskWords : ParticleThreads<1>::kMaskWords);
+            sort_temp_.allocate(std::max(temp_bytes, mask_bytes));
         }
         CUDA_CHECK(cudaMemcpy(x_.get(), positions, n * sizeof(Real3<Real>), cudaMemcpyHostToDevice));
         CUDA_CHECK(cudaMemcpy(v_.get(), velocities, n * sizeof(Real3<Real>), cudaMemcpyHostToDevice));
@@ -1059,16 +1087,7 @@ private:
     }
 
     const unsigned* sorted_ids() const { return ids_out_.get(); }
-    // The neighbour lists (ParticleThreads): kListSlots entries and a count for each of a
-    // particle's kSumLanes partials, in either thread layout.
-    static constexpr unsigned kListSlots = ParticleThreads<1>::kListSlots;
-    static_assert(ParticleThreads<kSumLanes>::kListSlots == kListSlots, "both layouts keep the same lists");
-    static std::size_t list_bytes(std::size_t n) { return n * kSumLanes * (kListSlots * sizeof(unsigned) + 1); }
-    NeighbourLists lists() const {
-        const std::size_t n = x_.size();
-        unsigned* entries = reinterpret_cast<unsigned*>(sort_temp_.get());
-        return {entries, reinterpret_cast<unsigned char*>(entries + n * kSumLanes * kListSlots), n * (wide_ ? kSumLanes : 1)};
-    }
+    unsigned* masks() const { return reinterpret_cast<unsigned*>(sort_temp_.get()); }
 
     FoamCounters read_foam_counters() const {
         FoamCounters c{};
@@ -1168,7 +1187,7 @@ private:
         const unsigned pair_blocks = blocks_for(std::size_t(n) * Threads);
         constexpr auto kernel = density_pressure<Real, Threads, kBoundary>;
         launch_after_previous(kernel, pair_blocks, sx_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(),
-                              sv_.get(), rho_.get(), prs_.get(), lists(), n, clock_.get(), count_step, adaptive_,
+                              sv_.get(), rho_.get(), prs_.get(), masks(), n, clock_.get(), count_step, adaptive_,
                               fits_at_once(kernel, pair_blocks), p_);
     }
 
@@ -1190,7 +1209,7 @@ private:
         }
         const unsigned n = unsigned(n_);
         launch_after_previous(dfsph_factor_kernel<Real, Threads, kBoundary>, blocks_for(std::size_t(n) * Threads),
-                              sx_.get(), cell_start_.get(), lists(), bx_.get(), boundary_start_.get(), sg_.get(), solves_.get(),
+                              sx_.get(), cell_start_.get(), masks(), bx_.get(), boundary_start_.get(), sg_.get(), solves_.get(),
                               clock_.get(), n, p_);
         if (p_.dfsph_divergence_free) enqueue_dfsph_solve<Threads>(DfsphSolve::Divergence, sv_.get(), kappa_v_.get());
         enqueue_forces<Threads>();  // v* into sw_, u into su_
@@ -1219,11 +1238,11 @@ private:
         cudaGraphConditionalHandle go_on = 0;
         CUDA_CHECK(cudaGraphConditionalHandleCreate(&go_on, graph, 0, cudaGraphCondAssignDefault));
         const auto source = [&](cudaStream_t stream, bool warm) {
-            launch(stream, false, dfsph_source_kernel<Real, Threads>, blocks, sx_.get(), vel, cell_start_.get(), lists(), sg_.get(),
+            launch(stream, false, dfsph_source_kernel<Real, Threads>, blocks, sx_.get(), vel, cell_start_.get(), masks(), sg_.get(),
                    rho_.get(), k_.get(), kappa, state, solve, warm, go_on, clock_.get(), n, p_);
         };
         source(stream_, true);
-        launch(stream_, false, dfsph_apply_kernel<Real, Threads>, blocks, sx_.get(), vel, cell_start_.get(), lists(), sg_.get(),
+        launch(stream_, false, dfsph_apply_kernel<Real, Threads>, blocks, sx_.get(), vel, cell_start_.get(), masks(), sg_.get(),
                static_cast<const Real*>(kappa), static_cast<Real*>(nullptr), clock_.get(), n, p_);
         source(stream_, false);
         CUDA_CHECK(cudaStreamGetCaptureInfo(stream_, &status, nullptr, &graph, &deps, &edges, &n_deps));
@@ -1239,7 +1258,7 @@ private:
         CUDA_CHECK(cudaStreamBeginCaptureToGraph(body_stream_, body, nullptr, nullptr, 0, cudaStreamCaptureModeThreadLocal));
         try {
             launch(body_stream_, false, dfsph_apply_kernel<Real, Threads>, blocks, sx_.get(), vel, cell_start_.get(),
-                   lists(), sg_.get(), k_.get(), kappa, clock_.get(), n, p_);
+                   masks(), sg_.get(), k_.get(), kappa, clock_.get(), n, p_);
             source(body_stream_, false);
         } catch (...) {
             cudaStreamEndCapture(body_stream_, &body);
@@ -1276,11 +1295,11 @@ private:
         const unsigned pair_blocks = blocks_for(std::size_t(n) * Threads);
         if (normals_)
             launch_after_previous(surface_normals<Real, Threads>, pair_blocks, sx_.get(), sv_.get(), cell_start_.get(),
-                                  lists(), sn_.get(), n, fits_at_once(surface_normals<Real, Threads>, pair_blocks), p_);
+                                  masks(), sn_.get(), n, fits_at_once(surface_normals<Real, Threads>, pair_blocks), p_);
         // the next kernel is CUB's sort, launched plainly: no early start
         launch_after_previous(forces_integrate<Real, Effects, Threads>, pair_blocks, sx_.get(), sv_.get(), sn_.get(),
                               prs_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(), ids_out_.get(), x_.get(),
-                              v_.get(), keys_in_.get(), sw_.get(), su_.get(), clock_.get(), first_bad_.get(), lists(), n,
+                              v_.get(), keys_in_.get(), sw_.get(), su_.get(), clock_.get(), first_bad_.get(), masks(), n,
                               adaptive_, false, p_);
     }
 
@@ -1383,8 +1402,7 @@ private:
     bool adaptive_;
     std::int64_t clock_steps_ = 0;  // the clock: time = clock_time_ + (steps_ - clock_steps_) dt
     double clock_time_ = 0.0;
-    DeviceBuffer<unsigned char> sort_temp_;  // the sort's scratch (sort_scratch_bytes_ of it), or the neighbour lists
-    std::size_t sort_scratch_bytes_ = 0;
+    DeviceBuffer<unsigned char> sort_temp_;
     // foam (empty without it): the diffuse particles and their moved copies, whether each lives on
     // and its slot among the survivors; per fluid particle (id order) its potentials, emission
     // count and first slot among the new, and (cell order) its outward unit normal; the

@@ -140,11 +140,11 @@ def test_a_bad_threads_per_particle_setting_is_refused(monkeypatch):
 
 @pytest.mark.parametrize("threads", ["1", "many"])
 @pytest.mark.parametrize("surface_tension", [False, True])
-def test_more_neighbours_than_the_lists_hold(monkeypatch, threads, surface_tension):
-    """Crowded particles (~200 neighbours each in the middle, fewer at the edges) overfill the
-    density kernel's neighbour lists (15 a partial sum, 60 a particle), past which the later pair
-    kernels walk all their candidates. The sums must still run in the CPU's order: the forces (with
-    surface tension, its normals and cohesion too) and the foam potentials, which walk all candidates."""
+def test_more_candidates_than_the_neighbour_masks_hold(monkeypatch, threads, surface_tension):
+    """Crowded particles (~200 neighbours each, more candidates) overfill the density kernel's
+    neighbour masks (160 candidates a particle), past which the later pair kernels evaluate the
+    candidates unrecorded. The sums must still run in the CPU's order: the forces (with surface
+    tension, its normals and cohesion too) and the foam potentials, which walk all candidates."""
     if threads == "many":
         threads = str(sphcore.build_info()["sum_lanes"])
     monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", threads)
@@ -160,7 +160,7 @@ def test_more_neighbours_than_the_lists_hold(monkeypatch, threads, surface_tensi
     cpu, gpu = pair(scene, positions=x, velocities=v)
     d = x[:, None, :] - x[None, :, :]
     neighbours = (np.einsum("ijk,ijk->ij", d, d) < h * h).sum(axis=1)
-    assert np.median(neighbours) > 60 > neighbours.min()  # overfull lists beside complete ones
+    assert np.median(neighbours) > 160  # so more candidates still than the masks hold
     np.testing.assert_allclose(gpu.densities, cpu.densities, rtol=1e-13)
     cpu.step(3)
     gpu.step(3)
@@ -168,31 +168,6 @@ def test_more_neighbours_than_the_lists_hold(monkeypatch, threads, surface_tensi
     np.testing.assert_allclose(gpu.velocities, cpu.velocities, rtol=0, atol=1e-9)
     for k, want in cpu.foam_potentials().items():
         np.testing.assert_allclose(gpu.foam_potentials()[k], want, rtol=1e-12, atol=1e-15, err_msg=k)
-
-
-@pytest.mark.parametrize("threads", ["1", "many"])
-def test_dfsph_with_overfull_neighbour_lists_matches_cpu(monkeypatch, threads):
-    """A block squeezed to 0.8 of its spacing: 72 neighbours a particle (median; 20 at the corners),
-    so that the lists of most partial sums overflow (15 entries) and their threads walk all
-    candidates in DFSPH's factor, source and apply kernels, while the rest loop over their lists."""
-    if threads == "many":
-        threads = str(sphcore.build_info()["sum_lanes"])
-    monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", threads)
-    scene = sphcore.load_scene("seed_cube").replace(
-        precision="float64", pressure_solver="dfsph", wall_boundary="analytic",
-        block=[{"min": [0.452, 0.452, 0.452], "count": [12, 12, 12], "spacing": 0.008}])
-    h = scene.smoothing_radius
-    x = sphcore.Solver(scene, backend="cpu").positions
-    d = x[:, None, :] - x[None, :, :]
-    neighbours = (np.einsum("ijk,ijk->ij", d, d) < h * h).sum(axis=1)
-    assert np.median(neighbours) > 60 > neighbours.min()  # overfull lists beside complete ones
-    cpu, gpu = pair(scene)
-    for _ in range(3):
-        cpu.step(5)
-        gpu.step(5)
-        assert gpu.pressure_solve_stats == cpu.pressure_solve_stats
-    np.testing.assert_allclose(gpu.positions, cpu.positions, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(gpu.velocities, cpu.velocities, rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize("precision, tol", [("float32", 1e-5), ("float64", 1e-9)])

@@ -124,7 +124,6 @@ public:
         const std::size_t n = order_.size();
         return {{"state", n * (15 + (normals_ ? 3 : 0) + (p_.dfsph ? 15 : 0)) * sizeof(Real)},
                 {"sort", n * 2 * sizeof(unsigned) + fill_.size() * sizeof(unsigned)},
-                {"neighbour lists", 0},  // the CPU walks the rows in every pass
                 {"grid", cell_start_.size() * sizeof(unsigned)},
                 {"obstacles", boundary_.size() * 4 * sizeof(Real) + boundary_.cell_start.size() * sizeof(unsigned)},
                 {"foam", diffuse_.capacity() * sizeof(DiffuseParticle<Real>) + potentials_.size() * sizeof(FoamPotentials<Real>) +

@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "sphcore/kernels.hpp"
-#include "sphcore/neighbour_lists.hpp"
+#include "sphcore/neighbour_masks.hpp"
 #include "sphcore/probe.hpp"
 #include "sphcore/solver.hpp"
 #include "sphcore/stages.hpp"
@@ -184,41 +184,43 @@ void test_momentum_conserved() {
     check(std::sqrt(diff) / norm < 1e-10, "momentum conserved without gravity and walls (rel " + std::to_string(std::sqrt(diff) / norm) + ")");
 }
 
-// The neighbour lists against plain vectors: several interleaved threads (stride) append random
-// neighbours to their partials, some past a list's capacity, and read them back; a thread with an
-// overfull list must say so (it then walks all its candidates).
-void test_neighbour_lists() {
-    constexpr unsigned kPartials = 3, kSlots = 5;
+// The neighbour masks' bit stream against a plain vector of bits: rows of random lengths (0 to 32
+// bits) written by several interleaved threads (stride) and read back; past the capacity, ones.
+void test_neighbour_mask_stream() {
     std::mt19937 rng(7);
-    const unsigned threads = 4;
+    const unsigned threads = 3, capacity = 4;
     for (int trial = 0; trial < 200; ++trial) {
-        std::vector<unsigned> entries(kPartials * kSlots * threads, 0xdeadbeefu);
-        std::vector<unsigned char> counts(kPartials * threads, 0xee);
-        const NeighbourLists lists{entries.data(), counts.data(), threads};
-        std::vector<std::vector<std::vector<unsigned>>> want(threads, std::vector<std::vector<unsigned>>(kPartials));
+        std::vector<unsigned> words(capacity * threads, 0xdeadbeefu);
+        std::vector<std::vector<unsigned>> lengths(threads), rows(threads);
         for (unsigned g = 0; g < threads; ++g) {
-            NeighbourListWriter<kPartials, kSlots> writer(lists, g);
-            const int appends = int(rng() % 16);
-            for (int a = 0; a < appends; ++a) {
-                const unsigned k = rng() % kPartials, j = unsigned(rng());
-                writer.append(k, j);
-                want[g][k].push_back(j);
+            const int n_rows = int(rng() % 12);
+            for (int r = 0; r < n_rows; ++r) {
+                const unsigned count = rng() % 33;
+                lengths[g].push_back(count);
+                rows[g].push_back(unsigned(rng()) & low_bits(count));
             }
+        }
+        for (unsigned g = 0; g < threads; ++g) {  // thread g's words at g, g + threads, ...
+            NeighbourMaskWriter writer(words.data() + g, threads, capacity);
+            for (std::size_t r = 0; r < rows[g].size(); ++r) writer.append(rows[g][r], lengths[g][r]);
             writer.finish();
         }
         for (unsigned g = 0; g < threads; ++g) {
-            const NeighbourListReader<kPartials, kSlots> reader(lists, g);
-            bool fits = true;
-            for (const auto& w : want[g]) fits = fits && w.size() < kSlots;
-            check(reader.complete() == fits, "thread " + std::to_string(g) + " in trial " + std::to_string(trial) +
-                                                 " says whether its lists overflowed");
-            if (!fits) continue;
+            NeighbourMaskReader reader(words.data() + g, threads, capacity);
+            unsigned at = 0;  // bits read so far
             bool same = true;
-            for (unsigned k = 0; k < kPartials; ++k) {
-                same = same && reader.count(k) == want[g][k].size();
-                for (unsigned c = 0; same && c < want[g][k].size(); ++c) same = reader.entry(k, c) == want[g][k][c];
+            for (std::size_t r = 0; r < rows[g].size(); ++r) {
+                const unsigned count = lengths[g][r];
+                unsigned want = 0;
+                for (unsigned b = 0; b < count; ++b) {
+                    const bool bit = at + b < 32 * capacity ? (rows[g][r] >> b) & 1u : true;
+                    want |= unsigned(bit) << b;
+                }
+                same = same && reader.take(count) == want;
+                at += count;
             }
-            check(same, "thread " + std::to_string(g) + " in trial " + std::to_string(trial) + " reads back its lists");
+            check(same, "mask stream of thread " + std::to_string(g) + " in trial " + std::to_string(trial) +
+                            " reads back what was written (ones past " + std::to_string(32 * capacity) + " bits)");
         }
     }
 }
@@ -234,7 +236,7 @@ int main() {
         {"grid pairs", test_grid_pairs_match_brute_force},
         {"two-particle step", test_two_particle_step},
         {"momentum", test_momentum_conserved},
-        {"neighbour lists", test_neighbour_lists},
+        {"neighbour mask stream", test_neighbour_mask_stream},
     };
     for (const auto& [name, fn] : tests) {
         const int before = g_failures;
