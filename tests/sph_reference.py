@@ -54,7 +54,9 @@ pressure force; K = 315 / (64 pi h^9) below is poly6's, for the walls):
        apply (adding k to kappa_v) and recompute at least once, until E <= dfsph_divergence_tolerance
        or dfsph_max_iterations
     2. v* = v + dt a_np, a_np = step()'s a_i with p = 0 (viscosity, artificial viscosity, surface
-       tension, gravity, the obstacles' viscosity); u_i (XSPH) from v
+       tension, gravity, the obstacles' viscosity), less, with analytic walls, the share of g that
+       their fluid at rest holds up for a particle with rho_i > rho0 (analytic_walls_held); u_i
+       (XSPH) from v
     3. density solve on v*, warm-started from the last step's kappa (p / rho^2, 0 at the start):
        kappa_i = kappa_i / 2 where rho_i + dt div_i(v*) > rho0, else 0; v* = apply(v*, kappa); then
        rho*_i = rho_i + dt div_i, s_i = max(rho*_i - rho0, 0), k_i = s_i alpha_i / dt^2, E = mean_i(s_i / rho0);
@@ -270,6 +272,28 @@ def analytic_walls(x: np.ndarray, P: Params):
     return rho_w, grad_w
 
 
+def analytic_walls_held(x: np.ndarray, rho: np.ndarray, P: Params) -> np.ndarray:
+    """The share of g that the analytic walls' fluid at rest holds up for each particle pressed
+    against them (rho_i > rho0), (N,3): summed over the faces within h, N(u) (g.n) n + T(u) g_t, with
+    the spiky gradient's half-space moments N(u) = (1 - u)^4 (10u^2 + 4u + 1) / 2 and
+    T(u) = (1 - u)^5 (2u + 1) / 2 (stages.hpp; tests/test_validation.py checks them by quadrature)."""
+    x = np.asarray(x, dtype=np.float64)
+    held = np.zeros_like(x)
+    if not (P.walls and P.wall_boundary == "analytic"):
+        return held
+    g = np.asarray(P.gravity, dtype=np.float64)
+    h = P.smoothing_radius
+    pressed = np.asarray(rho) > P.rest_density
+    for a in range(3):
+        for dist in (x[:, a] - P.box_min[a], P.box_max[a] - x[:, a]):
+            u = np.clip(dist, 0.0, h) / h
+            normal = 0.5 * (1 - u) ** 4 * (10 * u * u + 4 * u + 1)
+            tangential = 0.5 * (1 - u) ** 5 * (2 * u + 1)
+            share = np.where(np.arange(3) == a, normal[:, None], tangential[:, None]) * g[None, :]
+            held += np.where((pressed & (dist < h))[:, None], share, 0.0)
+    return held
+
+
 def _grad_spiky(d: np.ndarray, h: float) -> np.ndarray:
     """grad W_spiky at the separations d (..., 3): -45 / (pi h^6) (h - r)^2 d / r for (1e-6 h)^2 <= r^2 < h^2,
     else 0 (coincident points: no direction)."""
@@ -376,7 +400,7 @@ def dfsph_step(x: np.ndarray, v: np.ndarray, P: Params, kappa: np.ndarray | None
     if P.dfsph_divergence_free:
         v, div_it, div_error, kappa_v = dfsph_divergence_solve(f, v, P, kappa_v)
     a_np, u = _accelerations(x, v, f.rho, np.zeros(len(x)), P)
-    v_star = v + a_np * dt
+    v_star = v + (a_np - analytic_walls_held(x, f.rho, P)) * dt
     kappa = np.zeros(len(x)) if kappa is None else np.asarray(kappa, dtype=np.float64)
     v_star, kappa, dens_it, dens_error = dfsph_density_solve(f, v_star, P, kappa)
     x = x + (v_star + u) * dt

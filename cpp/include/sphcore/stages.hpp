@@ -163,11 +163,17 @@ SPH_HD inline void accumulate_force(Real& fx, Real& fy, Real& fz, Real& ux, Real
 
 // Acceleration from the summed force density (gravity's force rho_i g gives a = g), with analytic
 // walls their push on a particle at x with pressure pressure_i: the fluid at rest beyond a face
-// (wall_fill's comment) in the pressure force's form.
+// (wall_fill's comment) in the pressure force's form. With DFSPH the walls' p_i part is the solves'
+// (2 k_i gs_i, dfsph.hpp), and this pass, before them, takes the share of the weight the faces hold
+// up (without it a resting tank rolled as with the equation of state: measured, 20 deep, tolerance
+// 0.001, this 2-core Xeon, the side walls' fluid sank 6.2 cm and the middle rose 4.5 cm in the
+// second after 2 s).
 template <unsigned Effects, class Real>
 SPH_HD inline Vec3<Real> acceleration(Vec3<Real> force, Vec3<Real> x, Real pressure_i, Real inv_rho_i,
                                       const SimParams<Real>& p) {
-    if (p.analytic_walls && pressure_i > Real(0)) {
+    // pressed against the walls: p_i > 0, or with DFSPH (no pressure before its solves) rho_i > rho0,
+    // which is the same test for an equation of state
+    if (p.analytic_walls && (pressure_i > Real(0) || (p.dfsph && inv_rho_i < Real(1) / p.rest_density))) {
         const Real mirrored = pressure_factor<Effects>(pressure_i, pressure_i, inv_rho_i, Real(1) / p.rest_density) * p.rest_density;
         const Real g[3] = {p.gravity.x, p.gravity.y, p.gravity.z};
         Real f[3] = {force.x, force.y, force.z}, held[3] = {0, 0, 0};  // held: the share of g the faces hold up
