@@ -59,10 +59,7 @@ def main() -> int:
         print(f"the CUDA backend is not usable here: {sphcore.backends()['cuda']}")
         return 2
     os.makedirs(args.out, exist_ok=True)
-    kwargs = {"particles_per_width": args.across, "pressure_solver": "dfsph", "wall_boundary": "analytic",
-              "time_step": 0.004, "dfsph": {"density_tolerance": args.tolerance, "divergence_tolerance": args.tolerance}}
-    if args.seed:
-        kwargs.update(jitter=accuracy.JITTER, seed=args.seed)
+    kwargs = accuracy.starting({"particles_per_width": args.across, **accuracy.dfsph_setting(args.tolerance)}, args.seed)
     scene = validation.martin_moyce_scene(**kwargs)
     cpu, gpu, again = (sphcore.Solver(scene, backend=b) for b in ("cpu", "cuda", "cuda"))
     tag = f"{args.across}across_tol{args.tolerance:g}_seed{args.seed}"

@@ -69,12 +69,10 @@ def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
     for walls in ("seed", "analytic"):
         runs.append(("martin_moyce", "pressure force", f"{mm_base} across, monaghan, {walls} walls",
                      {"particles_per_width": mm_base, "pressure_force": "monaghan", "wall_boundary": walls}))
-    # DFSPH: no speed of sound in its CFL limit, so its steps may be much longer (time_step is the largest)
     dfsph_tolerances = (1e-2, 1e-3, 1e-4)
     for tol in dfsph_tolerances:
         runs.append(("martin_moyce", "pressure solver", f"{mm_base} across, DFSPH, tolerance {tol:g}, analytic walls",
-                     {"particles_per_width": mm_base, "pressure_solver": "dfsph", "wall_boundary": "analytic",
-                      "time_step": 0.004, "dfsph": {"density_tolerance": tol, "divergence_tolerance": tol}}))
+                     {"particles_per_width": mm_base, **dfsph_setting(tol)}))
     hs_res = (10, 20) if quick else (10, 20, 30, 40)
     for n in hs_res:
         runs.append(("hydrostatic", "pressure force", f"{n} deep, monaghan, analytic walls",
@@ -86,8 +84,7 @@ def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
         runs.append(("hydrostatic", "resolution", f"{n} deep", {"particles_per_depth": n}))
         for tol in dfsph_tolerances:
             runs.append(("hydrostatic", "pressure solver", f"{n} deep, DFSPH, tolerance {tol:g}, analytic walls",
-                         {"particles_per_depth": n, "pressure_solver": "dfsph", "wall_boundary": "analytic",
-                          "time_step": 0.004, "dfsph": {"density_tolerance": tol, "divergence_tolerance": tol}}))
+                         {"particles_per_depth": n, **dfsph_setting(tol)}))
         s = V.HYDROSTATIC_DEPTH / n
         runs.append(("hydrostatic", "walls", f"{n} deep, analytic walls", {"particles_per_depth": n, "wall_boundary": "analytic"}))
         runs.append(("hydrostatic", "walls", f"{n} deep, wall particles",
@@ -101,8 +98,20 @@ def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
 JITTER = 0.05
 
 
+def dfsph_setting(tolerance: float) -> dict:
+    """The sweep's DFSPH knobs at one tolerance (both solves'), with analytic walls; no speed of
+    sound in DFSPH's CFL limit, so its steps may be much longer (time_step is the largest)."""
+    return {"pressure_solver": "dfsph", "wall_boundary": "analytic", "time_step": 0.004,
+            "dfsph": {"density_tolerance": tolerance, "divergence_tolerance": tolerance}}
+
+
+def starting(kwargs: dict, seed: int) -> dict:
+    """A setting's scene fields for start `seed`: 0 the lattice, else jittered by JITTER."""
+    return {**kwargs, "jitter": JITTER, "seed": seed} if seed else kwargs
+
+
 def run_once(case: str, kwargs: dict, backend: str, seed: int) -> dict:
-    kwargs = {**kwargs, "jitter": JITTER, "seed": seed} if seed else kwargs
+    kwargs = starting(kwargs, seed)
     if case == "martin_moyce":
         return V.run_martin_moyce(V.martin_moyce_scene(**kwargs), backend=backend)
     return V.run_hydrostatic(V.hydrostatic_scene(**kwargs), backend=backend)

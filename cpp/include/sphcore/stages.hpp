@@ -173,8 +173,9 @@ SPH_HD inline Vec3<Real> acceleration(Vec3<Real> force, Vec3<Real> x, Real press
                                       const SimParams<Real>& p) {
     // pressed against the walls: p_i > 0, or with DFSPH (no pressure before its solves) rho_i > rho0,
     // which is the same test for an equation of state
-    if (p.analytic_walls && (pressure_i > Real(0) || (p.dfsph && inv_rho_i < Real(1) / p.rest_density))) {
-        const Real mirrored = pressure_factor<Effects>(pressure_i, pressure_i, inv_rho_i, Real(1) / p.rest_density) * p.rest_density;
+    const Real inv_rho0 = Real(1) / p.rest_density;
+    if (p.analytic_walls && (pressure_i > Real(0) || (p.dfsph && inv_rho_i < inv_rho0))) {
+        const Real mirrored = pressure_factor<Effects>(pressure_i, pressure_i, inv_rho_i, inv_rho0) * p.rest_density;
         const Real g[3] = {p.gravity.x, p.gravity.y, p.gravity.z};
         Real f[3] = {force.x, force.y, force.z}, held[3] = {0, 0, 0};  // held: the share of g the faces hold up
         for_each_near_wall(x, p, [&](Real d, int axis, Real sign) {
