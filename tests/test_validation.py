@@ -217,6 +217,25 @@ def test_analytic_walls_push_as_the_hydrostatic_fluid_they_stand_for(face, form)
         np.testing.assert_allclose(a, want, rtol=0, atol=5e-4 * np.abs(want - g).max(), err_msg=f"{face} {d / h}")
 
 
+def test_the_tank_is_measured_over_the_whole_steps_that_cover_the_window():
+    import sphcore
+    scene = V.hydrostatic_scene(4, time_stepping="fixed", time_step=0.001)
+    r = V.run_hydrostatic(scene, backend="cpu", settle=0.05, window=0.0105)
+    sim = sphcore.Solver(scene, backend="cpu")
+    sim.advance(0.05)
+    settled = sim.steps
+    x, p = np.zeros((sim.n_particles, 3)), np.zeros(sim.n_particles)
+    for _ in range(11):  # 10.5 ms of 1 ms steps: 11 whole steps, equal weights
+        sim.step(1)
+        x, p = x + sim.positions, p + sim.pressures
+    want = V.hydrostatic_errors(x / 11, p / 11, scene, float(scene.blocks[0].spacing))
+    assert r["steps"] == settled + 11
+    assert r["bottom_pressure_error"] == pytest.approx(want["bottom_pressure_error"], rel=1e-9, abs=1e-12)
+    for bad in (-0.1, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="window must be a finite number of seconds >= 0"):
+            V.run_hydrostatic(scene, backend="cpu", window=bad)
+
+
 def test_analytic_walls_keep_the_tank_at_the_depth_its_mass_fills():
     seed = V.run_hydrostatic(V.hydrostatic_scene(10), backend="cpu", settle=0.5)
     analytic = V.run_hydrostatic(V.hydrostatic_scene(10, wall_boundary="analytic"), backend="cpu", settle=0.5)

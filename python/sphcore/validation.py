@@ -197,35 +197,44 @@ def hydrostatic_scene(particles_per_depth: int = 20, precision: str = "float32",
     return base.replace(**fields)
 
 
-def run_hydrostatic(scene: Scene, backend: str = "auto", settle: float = 1.0, average_steps: int = 10) -> dict:
-    """Settles the tank for `settle` seconds, then measures it over `average_steps` more steps of the
-    solver's own size (0: the state advance() lands on): hydrostatic_errors of the particles' mean
-    positions and pressures over those steps, the depth's error against the depth the water fills at
-    rest density (the kernel's missing neighbours beside the seed's walls make the water there look
-    thin, and it packs closer than rho0), the mean density error, the wall time [s] and the steps
-    taken (both with the measuring steps).
+def run_hydrostatic(scene: Scene, backend: str = "auto", settle: float = 1.0, window: float = 0.4) -> dict:
+    """Settles the tank for `settle` seconds, then measures it over the whole steps of the solver's
+    own size that cover the next `window` seconds (0: the state advance() lands on):
+    hydrostatic_errors of the particles' positions and pressures averaged over those steps (each
+    weighted by its dt), the depth's error against the depth the water fills at rest density (the
+    kernel's missing neighbours beside the seed's walls make the water there look thin, and it packs
+    closer than rho0), the mean density error, the wall time [s] and the steps taken (both with the
+    measuring steps).
 
-    Why whole steps, averaged: DFSPH's pressure is the impulse its solves apply over a step, which
-    also removes the compression the last step's solve left (up to its tolerance) within this step,
-    as a k that grows as 1 / dt^2; advance() splits its last two steps so as to land on its end
-    time, so the state it lands on overstates the pressure (measured, 10 deep, tolerance 0.01, this
-    2-core Xeon: bottom error +1.20 after advance(1 s) ending on a 2 ms step, +0.08 on average over
-    whole 4 ms steps), and one step's bottom error ranges -0.57 to +0.98 over 20 such steps (-0.07 to
-    +0.39 at tolerance 0.001)."""
+    Why whole steps: DFSPH's pressure is the impulse its solves apply over a step, which also
+    removes the compression the last step's solve left (up to its tolerance) within this step, as a
+    k that grows as 1 / dt^2; advance() splits its last two steps so as to land on its end time, so
+    the state it lands on overstates the pressure (measured, 10 deep, tolerance 0.01, this 2-core
+    Xeon: bottom error +1.20 after advance(1 s) ending on a 2 ms step, +0.08 on average over whole
+    4 ms steps). Why 0.4 s: the settled tank still sloshes, its slowest mode (omega^2 = g k tanh(k H),
+    k = pi / L) taking 0.36 s in the 0.1 m wide tank, and an equation of state's tank breathes (4 H / c
+    = 40 ms, 20 deep). Measured (this 2-core Xeon, 20 deep, three starts): WCSPH with Monaghan's
+    force, over 10 steps +0.078, +0.010, -0.100, over 300 (~0.1 s) +0.020, +0.025, +0.029; DFSPH
+    at tolerance 0.001, over 0.1 s after settling 1, 2 or 4 s anywhere from -0.012 to +0.075, over
+    0.4 s +0.004, +0.018, +0.012."""
     import time
 
     from .solver import Solver
 
+    if not (window >= 0 and math.isfinite(window)):
+        raise ValueError(f"window must be a finite number of seconds >= 0, got {window!r}")
     sim = Solver(scene, backend=backend)
     start = time.perf_counter()
     sim.advance(settle)
-    if average_steps > 0:
-        x, p = np.zeros((sim.n_particles, 3)), np.zeros(sim.n_particles)
-        for _ in range(int(average_steps)):
+    if window > 0:
+        x, p, covered = np.zeros((sim.n_particles, 3)), np.zeros(sim.n_particles), 0.0
+        while covered < window:
             sim.step(1)
-            x += sim.positions
-            p += sim.pressures
-        x, p = x / average_steps, p / average_steps
+            dt = float(sim.stats()["dt"])
+            x += dt * sim.positions.astype(np.float64)  # (a float times a float32 array stays float32)
+            p += dt * sim.pressures.astype(np.float64)
+            covered += dt
+        x, p = x / covered, p / covered
     else:
         x, p = sim.positions.astype(np.float64), sim.pressures.astype(np.float64)
     wall = time.perf_counter() - start
