@@ -181,13 +181,15 @@ def test_dfsph_tank_bottom_pressure_as_the_accuracy_sweep_measures_it():
     clamp. Measured on this 2-core Xeon before the walls pushed with the mirrored pressure (2 k_i gs_i,
     dfsph.hpp): bottom error +1.70, 4-8 particles on the floor and 30-32 on the side walls (within 5%
     of a spacing) at each of 10 steps; since: +0.197, none on the floor, at most 1 on the side walls
-    (tolerance 0.01: +1.15, 8 and 49-51 before; +0.097, 0 and at most 3 since)."""
+    (tolerance 0.01: +1.15, 8 and 49-51 before; +0.097, 0 and at most 3 since). Those errors are
+    over 10 steps; over 0.4 s, as run_hydrostatic measures since the walls hold their share of the
+    weight: -0.006 (the quick sweep's three starts: 0.0174 +- 0.0099)."""
     from sphcore import validation as V
 
     scene = V.hydrostatic_scene(10, pressure_solver="dfsph", wall_boundary="analytic", time_step=0.004,
                                 dfsph=dict(density_tolerance=1e-3, divergence_tolerance=1e-3))
     r = V.run_hydrostatic(scene, backend="cpu")
-    assert abs(r["bottom_pressure_error"]) < 0.35 and r["profile_pressure_error"] < 0.35, r
+    assert abs(r["bottom_pressure_error"]) < 0.05 and r["profile_pressure_error"] < 0.15, r
     sim = sphcore.Solver(scene, backend="cpu")
     sim.advance(1.0)
     spacing = float(scene.blocks[0].spacing)

@@ -240,7 +240,7 @@ def test_analytic_walls_keep_the_tank_at_the_depth_its_mass_fills():
     seed = V.run_hydrostatic(V.hydrostatic_scene(10), backend="cpu", settle=0.5)
     analytic = V.run_hydrostatic(V.hydrostatic_scene(10, wall_boundary="analytic"), backend="cpu", settle=0.5)
     assert seed["depth_error"] < -0.3  # the seed's walls: the thin-looking fluid packs (measured -49%)
-    assert abs(analytic["depth_error"]) < 0.08  # measured +6.2% here (after 1 s: +4.6%; 20 deep: +1.5%)
+    assert abs(analytic["depth_error"]) < 0.08  # measured +4.6% here over 0.5-0.9 s (+6.2% at 0.5 s; 20 deep: +1.5%)
 
 
 def test_monaghan_pressure_force_carries_the_tank_with_the_full_gradient():
