@@ -31,6 +31,7 @@ import report  # noqa: E402
 
 import sphcore  # noqa: E402
 from sphcore import _core  # noqa: E402
+from sphcore.validation import oscillation_frequency  # noqa: E402
 
 SPACING = 0.01
 G = 9.81
@@ -73,11 +74,8 @@ def frequency(backend: str, gamma: float, mode: int, length: float, width: float
         shape = mode_shape(run.positions.astype(np.float64), k)
         ts.append(run.time)
         qs.append(float(np.einsum("ij,ij->", run.velocities.astype(np.float64), shape)))
-    t, q = np.array(ts), np.array(qs)
-    i = np.flatnonzero(np.sign(q[1:]) != np.sign(q[:-1]))
-    crossings = t[i] - q[i] * (t[i + 1] - t[i]) / (q[i + 1] - q[i])
     # the first crossings, before the wave has decayed into the settled pool's noise
-    omega = math.pi / float(np.median(np.diff(crossings[:6]))) if len(crossings) >= 3 else math.nan
+    omega = oscillation_frequency(ts, qs)
     return {"k": k, "depth": h_water, "omega": omega, "particles": len(x)}
 
 

@@ -28,7 +28,7 @@ import report  # noqa: E402
 
 import sphcore  # noqa: E402
 from sphcore import _core  # noqa: E402
-from sphcore.validation import virial_pressure  # noqa: E402
+from sphcore.validation import oscillation_frequency, virial_pressure  # noqa: E402
 
 SPACING = 0.01
 
@@ -81,8 +81,7 @@ def measure(backend: str, spacings: float, gamma: float, pressure_force: str) ->
         qs.append(float((d[:, 2] ** 2).mean() - 0.5 * ((d[:, 0] ** 2).mean() + (d[:, 1] ** 2).mean())))
     t, q = np.array(ts), np.array(qs)
     q = q - q[len(q) // 2:].mean()
-    crossings = t[1:][np.sign(q[1:]) != np.sign(q[:-1])]
-    omega = math.pi / float(np.median(np.diff(crossings[:7]))) if len(crossings) >= 3 else float("nan")
+    omega = oscillation_frequency(t, q, crossings=7)
     sigma_laplace = p_in * r_vol / 2
     sigma_virial = p_virial * r_vol / 2
     sigma_rayleigh = omega**2 * 1000 * r_vol**3 / 8

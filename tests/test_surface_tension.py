@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import sphcore
+from sphcore import validation as V
 
 BACKENDS = ["cpu", pytest.param("cuda", marks=pytest.mark.cuda)]
 
@@ -85,10 +86,9 @@ def mode2_frequency(spacings: float, gamma: float, backend: str = "cpu") -> tupl
         d = run.positions - run.positions.mean(axis=0)
         t.append(run.time)
         q.append((d[:, 2] ** 2).mean() - 0.5 * ((d[:, 0] ** 2).mean() + (d[:, 1] ** 2).mean()))
-    t, q = np.array(t), np.array(q) - np.mean(q[len(q) // 2:])
-    crossings = t[1:][np.sign(q[1:]) != np.sign(q[:-1])]
-    assert len(crossings) >= 4, "no oscillation"
-    return float(np.pi / np.median(np.diff(crossings[:6]))), r
+    q = np.array(q) - np.mean(q[len(q) // 2:])
+    assert (np.sign(q[1:]) != np.sign(q[:-1])).sum() >= 4, "no oscillation"
+    return V.oscillation_frequency(t, q), r
 
 
 def test_a_droplet_oscillates_as_rayleigh_says_with_radius_and_strength():

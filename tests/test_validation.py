@@ -65,6 +65,16 @@ def test_hydrostatic_errors_of_exact_and_offset_pressures():
     assert e["profile_pressure_error"] == pytest.approx(e["bottom_pressure_error"], rel=1e-9)  # deepest is worst
 
 
+def test_oscillation_frequency_of_a_damped_cosine_sampled_coarsely():
+    t = np.arange(0.0, 3.0, 0.013)  # ~37 samples a period, not aligned with the crossings
+    q = np.exp(-0.8 * t) * np.cos(12.0 * t + 0.4)
+    assert V.oscillation_frequency(t, q) == pytest.approx(12.0, rel=2e-3)
+    # later crossings sunk in noise are left out by counting only the first ones
+    noisy = np.where(t < 1.2, q, 0.3 * np.random.default_rng(0).standard_normal(t.size) * np.exp(-0.8 * t))
+    assert V.oscillation_frequency(t, noisy, crossings=6) == pytest.approx(12.0, rel=2e-3)
+    assert np.isnan(V.oscillation_frequency(t[:20], q[:20]))  # one crossing: no frequency
+
+
 def test_martin_moyce_errors_of_the_measurements_themselves_and_of_a_delayed_copy():
     front, height = V.martin_moyce_data()
     a = V.MARTIN_MOYCE_A

@@ -249,6 +249,21 @@ def run_hydrostatic(scene: Scene, backend: str = "auto", settle: float = 1.0, wi
             "steps": sim.steps, "particles": sim.n_particles}
 
 
+# --- oscillations -------------------------------------------------------------------------------
+
+
+def oscillation_frequency(times, signal, crossings: int = 6) -> float:
+    """Angular frequency [rad/s] of a sampled oscillation about 0: pi over the median spacing of its
+    first `crossings` zero crossings (each placed by linear interpolation between the samples either
+    side), the early ones, before a damped oscillation sinks into noise. NaN with fewer than 3."""
+    t, q = np.asarray(times, dtype=np.float64), np.asarray(signal, dtype=np.float64)
+    i = np.flatnonzero(np.sign(q[1:]) != np.sign(q[:-1]))[:crossings]
+    if len(i) < 3:
+        return math.nan
+    at = t[i] - q[i] * (t[i + 1] - t[i]) / (q[i + 1] - q[i])
+    return math.pi / float(np.median(np.diff(at)))
+
+
 # --- mechanical (virial) pressure --------------------------------------------------------------
 
 
