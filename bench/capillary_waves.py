@@ -10,10 +10,11 @@ model is a capillary surface, sigma is the same for every mode; bench/NOTES.md d
     python bench/capillary_waves.py [--backend auto|cpu|cuda] [--modes 2,3,4] [--gamma 1.0]
                                     [--length 0.3] [--width 0.08] [--depth 12] [--no-append]
 
-The pool: the hydrostatic tank's fluid (k = 392, viscosity 1, artificial viscosity 0.1, analytic
-walls, Monaghan's pressure force) on the seed's lattice (spacing 0.01 m, h = 0.02 m), settled 2.5
-s, then given mode n's potential-flow velocity (surface amplitude 0.6 spacings) and run at
-viscosity 0.1; omega is taken from the zero crossings of the velocity's projection on the mode.
+The pool: the hydrostatic tank's fluid as the accuracy sweep steps it (validation.hydrostatic_scene:
+WCSPH, k = 392, viscosity 1, artificial viscosity 0.1), with analytic walls and Monaghan's pressure
+force, on the seed's lattice (spacing 0.01 m, h = 0.02 m), settled 2.5 s, then given mode n's
+potential-flow velocity (surface amplitude 0.6 spacings) and run at viscosity 0.1; omega is
+taken from the zero crossings of the velocity's projection on the mode.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import report  # noqa: E402
 
 import sphcore  # noqa: E402
 from sphcore import _core  # noqa: E402
+from sphcore import validation  # noqa: E402
 from sphcore.validation import oscillation_frequency  # noqa: E402
 
 SPACING = 0.01
@@ -42,7 +44,7 @@ SIGMA_PER_GAMMA = 9.0  # a guess (bench/NOTES.md: 8-10 N/m per unit gamma) for t
 def pool_scene(gamma: float, viscosity: float, length: float, width: float, depth: int) -> sphcore.Scene:
     effects = ["gravity", "viscosity", "artificial_viscosity"] + (["surface_tension"] if gamma > 0 else [])
     tension = {"surface_tension": gamma} if gamma > 0 else {}
-    return sphcore.load_scene("hydrostatic_tank").replace(
+    return validation.hydrostatic_scene(round(validation.HYDROSTATIC_DEPTH / SPACING)).replace(
         effects=effects, viscosity=viscosity, box_min=[0.0] * 3, box_max=[length, 0.4, width],
         wall_boundary="analytic", pressure_force="monaghan",
         block=[dict(min=[0.5 * SPACING] * 3, count=[round(length / SPACING), depth, round(width / SPACING)],

@@ -1,6 +1,7 @@
 """The validation measurements (sphcore.validation) on synthetic particle sets with known answers,
 and a coarse Martin & Moyce dam break held to a bound."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -128,6 +129,36 @@ def test_pareto_front_keeps_the_runs_nothing_beats_in_both_time_and_error():
     from sphcore.accuracy import pareto
     rows = [{"wall_s": t, "error": e} for t, e in [(1.0, 0.5), (2.0, 0.2), (3.0, 0.3), (4.0, 0.1), (0.5, 0.9), (2.0, 0.25)]]
     assert pareto(rows) == {0, 1, 3, 4}
+
+
+def _fields_match(a, b, rel: float) -> list[str]:
+    """The names of the (nested) scene fields where a and b differ, numbers beyond a relative rel
+    (a scene file's numbers are rounded; description and name are not settings)."""
+    if dataclasses.is_dataclass(a) and dataclasses.is_dataclass(b) and type(a) is type(b):
+        return [f"{f.name}.{d}" if d else f.name for f in dataclasses.fields(a)
+                if f.name not in ("name", "description")
+                for d in _fields_match(getattr(a, f.name), getattr(b, f.name), rel)]
+    if isinstance(a, (tuple, list)) and isinstance(b, (tuple, list)):
+        return [""] if len(a) != len(b) else [d for x, y in zip(a, b) for d in _fields_match(x, y, rel)]
+    if isinstance(a, float) or isinstance(b, float):
+        return [] if math.isclose(a, b, rel_tol=rel) else [""]
+    return [] if a == b else [""]
+
+
+def test_the_built_in_validation_scenes_are_settings_of_the_quick_sweep():
+    """Their defaults are to be settings on the sweep's Pareto front (issue 7; README says which
+    sweep), so each must be one of its settings: martin_moyce 16 across by the seed's method, the
+    hydrostatic tank 10 deep with DFSPH at tolerance 0.01 and analytic walls."""
+    import sphcore
+    from sphcore import accuracy
+
+    settings = {(case, label): kwargs for case, _, label, kwargs in accuracy.sweep(quick=True)}
+    column = settings[("martin_moyce", "16 across")]
+    tank = settings[("hydrostatic", "10 deep, DFSPH, tolerance 0.01, analytic walls")]
+    assert _fields_match(sphcore.load_scene("martin_moyce"), V.martin_moyce_scene(**column), 1e-4) == []
+    assert _fields_match(sphcore.load_scene("hydrostatic_tank"), V.hydrostatic_scene(**tank), 1e-12) == []
+    # and the comparison can fail: the sweep's WCSPH tank of the same size is another setting
+    assert "pressure_solver" in _fields_match(sphcore.load_scene("hydrostatic_tank"), V.hydrostatic_scene(10), 1e-12)
 
 
 def test_the_study_writes_its_csv_tables_and_plots(tmp_path, monkeypatch, capsys):

@@ -52,9 +52,9 @@ Schema (SI units). Top-level keys:
     [dfsph]                    DFSPH's settings (read only with pressure_solver = "dfsph"):
         density_tolerance      the mean predicted density error, relative to rest_density, at which
                                the density solve stops, in [0, 1) (default 0.001; 0: always
-                               max_iterations). Looser than 0.001 is unsafe in violent flows: at
-                               0.01 the square column (scene martin_moyce) threw particles off at
-                               up to 37 m/s, or went non-finite
+                               max_iterations). The accuracy sweep runs 0.01 to 0.0001 (README);
+                               0.01 once threw particles off in the square column, before two fixes
+                               of the adaptive step (bench/NOTES.md)
         divergence_tolerance   the same for the divergence solve: the mean density gain over a step
                                from the velocity's divergence, relative (default 0.001)
         max_iterations         iterations each solve may take a step, an integer in [1, 10000]

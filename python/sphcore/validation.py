@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .scene import Scene, load_scene
+from .scene import Dfsph, Scene, load_scene
 
 # Martin & Moyce's square column: height = width = a = 2.25 in.
 MARTIN_MOYCE_A = 0.05715
@@ -183,15 +183,22 @@ def run_martin_moyce(scene: Scene, backend: str = "auto", t_max: float = 3.2, sa
 HYDROSTATIC_DEPTH = 0.2
 
 
+# Where the tank's knobs start from (the accuracy sweep's and the tests'): the seed's method. The
+# built-in scene's own defaults are the sweep's cheapest setting within 5% instead (DFSPH).
+SEED_TANK_METHOD = dict(pressure_solver="wcsph", wall_boundary="seed", time_step=0.001, dfsph=Dfsph())
+
+
 def hydrostatic_scene(particles_per_depth: int = 20, precision: str = "float32", **changes) -> Scene:
     """The resting tank (scenes/hydrostatic_tank.toml) with `particles_per_depth` particles over its
-    0.2 m depth and half as many across each way; `changes` are further scene fields."""
+    0.2 m depth and half as many across each way, stepped by the seed's method (SEED_TANK_METHOD);
+    `changes` are further scene fields."""
     n = int(particles_per_depth)
     if n < 4 or n % 2:
         raise ValueError(f"particles_per_depth must be even and >= 4, got {particles_per_depth!r}")
     base = load_scene("hydrostatic_tank")
     spacing = HYDROSTATIC_DEPTH / n
-    fields = dict(precision=precision, smoothing_radius=2 * spacing, particle_mass=base.rest_density * spacing**3,
+    fields = dict(SEED_TANK_METHOD, precision=precision, smoothing_radius=2 * spacing,
+                  particle_mass=base.rest_density * spacing**3,
                   block=[dict(min=[0.5 * spacing] * 3, count=[n // 2, n, n // 2], spacing=spacing)])
     fields.update(changes)
     return base.replace(**fields)
