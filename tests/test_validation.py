@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+import sphcore
 from sphcore import validation as V
 
 S = 0.01  # spacing of the synthetic sets
@@ -120,6 +121,43 @@ def test_a_coarse_dam_break_follows_martin_and_moyce():
     assert mean["front_error_shifted"] < 0.1, mean
     assert abs(mean["shift"]) < 0.3, mean
     assert mean["height_error"] < 0.41, mean
+
+
+# --- SPHERIC test 2 ------------------------------------------------------------------------------
+
+
+def test_gauge_heights_are_the_top_of_the_water_at_each_gauge():
+    spacing, mid_z = 0.02, 0.5
+    # columns of particles at the first three gauges, 5, 10 and 1 particles high; none at the fourth;
+    # a taller column off the mid-plane and one a gauge's spacing away in x do not count
+    cols = []
+    for gx, n in zip((0.496, 0.992, 1.488), (5, 10, 1)):
+        cols += [(gx + 0.5 * spacing, (k + 0.5) * spacing, mid_z - 0.5 * spacing) for k in range(n)]
+    cols += [(0.496, (k + 0.5) * spacing, mid_z + 1.5 * spacing) for k in range(30)]
+    cols += [(2.638 + spacing, (k + 0.5) * spacing, mid_z) for k in range(30)]
+    h = V.gauge_heights(np.array(cols), spacing, mid_z)
+    assert h == pytest.approx({"H_x0.496_m": 0.1, "H_x0.992_m": 0.2, "H_x1.488_m": 0.02, "H_x2.638_m": 0.0})
+
+
+def test_spheric2_errors_of_the_measured_series_itself_are_zero():
+    t_data, h_data = V.spheric2_data()
+    assert set(h_data) == set(V.SPHERIC2_GAUGES) and t_data[0] < 1e-3 and t_data[-1] > 7
+    t = np.arange(0.0, 6.0 + 1e-9, 0.01)
+    exact = V.spheric2_errors(t, {g: np.interp(t, t_data, h) for g, h in h_data.items()})
+    late = V.spheric2_errors(t, {g: np.interp(t - 0.1, t_data, h) for g, h in h_data.items()})
+    for g, e in exact.items():
+        assert e["rms_error"] == pytest.approx(0, abs=1e-12) and e["mean_error"] == pytest.approx(0, abs=1e-12)
+        assert 0.0 <= e["wets_at_measured"] < 6.0 and abs(e["wets_at"] - e["wets_at_measured"]) <= 0.01
+        assert late[g]["rms_error"] > 0.01
+    # H4 (x = 2.638 m) stands in the column at the start; the front then reaches H3, H2 and H1 in
+    # turn (measured: 0.22, 0.37 and 0.92 s), and a series 0.1 s late arrives 0.1 s late
+    arrivals = [exact[g]["wets_at_measured"] for g in ("H_x2.638_m", "H_x1.488_m", "H_x0.992_m", "H_x0.496_m")]
+    assert arrivals == sorted(arrivals) and arrivals[0] < 0.01 < 0.2 < arrivals[1]
+    for g in ("H_x1.488_m", "H_x0.992_m", "H_x0.496_m"):
+        assert late[g]["wets_at"] == pytest.approx(exact[g]["wets_at"] + 0.1, abs=0.011)
+    assert V.first_wet([0.0, 1.0], [0.0, 0.0]) != V.first_wet([0.0, 1.0], [0.0, 0.0])  # nan: never wet
+    with pytest.raises(ValueError, match="until and sample"):
+        V.run_spheric2(sphcore.load_scene("obstacle_dam_break"), backend="cpu", until=-1.0)
 
 
 # --- the study (sphcore.accuracy) ----------------------------------------------------------------

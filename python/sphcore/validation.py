@@ -17,6 +17,10 @@ Cases:
   compares a run's front and residual height with the measurements, with and without a fitted
   time shift for the front (the gate's opening).
 - the hydrostatic tank: `hydrostatic_scene`.
+- SPHERIC test 2 (Kleefsman et al. 2005; sphcore/data/spheric_test2_heights.csv, its source in its
+  header): the scene obstacle_dam_break, `gauge_heights` (the water height at the four gauges: the
+  highest particle within a spacing of each, plus half a spacing), `run_spheric2` and
+  `spheric2_errors` (arrival times and height errors against the measured series).
 """
 
 from __future__ import annotations
@@ -254,6 +258,79 @@ def run_hydrostatic(scene: Scene, backend: str = "auto", settle: float = 1.0, wi
     return {**errors, "depth_error": errors["depth"] / depth - 1,
             "density_error": float(np.abs(rho / scene.rest_density - 1).mean()), "wall_s": wall,
             "steps": sim.steps, "particles": sim.n_particles}
+
+
+# --- SPHERIC test 2 (Kleefsman et al. 2005) ------------------------------------------------------
+
+# The MARIN experiment's water-height gauges: x [m] at the tank's mid-width, by the data's columns.
+SPHERIC2_GAUGES = {"H_x0.496_m": 0.496, "H_x0.992_m": 0.992, "H_x1.488_m": 1.488, "H_x2.638_m": 2.638}
+SPHERIC2_WET = 0.02  # m: the height at which the front counts as arrived at a gauge
+
+
+def spheric2_data() -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """(t [s], {gauge: measured height [m]}) of SPHERIC test 2 (sphcore/data/spheric_test2_heights.csv)."""
+    path = DATA / "spheric_test2_heights.csv"
+    header = next(line for line in path.read_text(encoding="utf-8").splitlines()
+                  if line.strip() and not line.startswith("#")).split(",")
+    values = read_csv(path)
+    return values[:, 0], {g: values[:, header.index(g)] for g in SPHERIC2_GAUGES}
+
+
+def gauge_heights(positions, spacing: float, mid_z: float, floor: float = 0.0) -> dict[str, float]:
+    """The water height at each gauge: the highest particle within one spacing of the gauge's
+    (x, mid_z), plus half a spacing (a particle's extent), above the floor; 0 where none is."""
+    x = np.asarray(positions, dtype=np.float64)
+    out = {}
+    for g, gx in SPHERIC2_GAUGES.items():
+        near = (np.abs(x[:, 0] - gx) < spacing) & (np.abs(x[:, 2] - mid_z) < spacing)
+        out[g] = float(x[near, 1].max() + 0.5 * spacing - floor) if near.any() else 0.0
+    return out
+
+
+def first_wet(times, heights, wet: float = SPHERIC2_WET) -> float:
+    """The first time a height series passes `wet` (nan if it never does)."""
+    above = np.nonzero(np.asarray(heights) > wet)[0]
+    return float(np.asarray(times)[above[0]]) if len(above) else float("nan")
+
+
+def spheric2_errors(times, heights: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:
+    """Per gauge, a run's height series (sampled at `times`) against the measurements over the same
+    span: when the front arrives (simulated, measured), the RMS and mean height error [m], and the
+    largest measured height."""
+    t = np.asarray(times, dtype=np.float64)
+    t_data, h_data = spheric2_data()
+    span = t_data <= t[-1]
+    out = {}
+    for g in SPHERIC2_GAUGES:
+        diff = np.asarray(heights[g], dtype=np.float64) - np.interp(t, t_data, h_data[g])
+        out[g] = {"wets_at": first_wet(t, heights[g]), "wets_at_measured": first_wet(t_data[span], h_data[g][span]),
+                  "rms_error": float(np.sqrt(np.mean(diff**2))), "mean_error": float(diff.mean()),
+                  "largest_measured": float(h_data[g][span].max())}
+    return out
+
+
+def run_spheric2(scene: Scene, backend: str = "auto", until: float = 6.0, sample: float = 0.01) -> dict:
+    """Runs the SPHERIC test 2 scene (obstacle_dam_break) to `until`, sampling the gauges every
+    `sample` seconds: spheric2_errors of the run, its wall time [s], steps, particles and backend."""
+    import time
+
+    from .solver import Solver
+
+    if not (until > 0 and sample > 0 and math.isfinite(until) and math.isfinite(sample)):
+        raise ValueError(f"until and sample must be finite numbers of seconds > 0, got {until!r} and {sample!r}")
+    spacing = float(scene.blocks[0].spacing)
+    mid_z = 0.5 * (scene.box_min[2] + scene.box_max[2])
+    sim = Solver(scene, backend=backend)
+    times, samples = [0.0], [gauge_heights(sim.positions, spacing, mid_z, scene.box_min[1])]
+    start = time.perf_counter()
+    while sim.time < until - 1e-9:
+        sim.advance(sample)
+        times.append(sim.time)
+        samples.append(gauge_heights(sim.positions, spacing, mid_z, scene.box_min[1]))
+    wall = time.perf_counter() - start
+    heights = {g: np.array([h[g] for h in samples]) for g in SPHERIC2_GAUGES}
+    return {"gauges": spheric2_errors(times, heights), "wall_s": wall, "steps": sim.steps,
+            "particles": sim.n_particles, "backend": sim.backend}
 
 
 # --- oscillations -------------------------------------------------------------------------------
