@@ -49,9 +49,8 @@ pressure force; K = 315 / (64 pi h^9) below is poly6's, for the walls):
       changes div_i by -dt k_i (g_i . (g_i + gs_i) + sum_j |m grad W_ij|^2), which alpha_i inverts
       where g_i . (g_i + gs_i) >= 0)
     1. divergence solve (dfsph_divergence_free), on the step's start velocities, warm-started from
-       the last step's kappa_v (0 at the start): kappa_v_i = kappa_v_i / 2 where s_i > 0, else 0;
-       v = apply(v, kappa_v); then s_i = max(div_i - max(rho0 - rho_i, 0) / dt, 0) (a particle below
-       rho0 may gain up to it), k_i = s_i alpha_i / dt, E = mean_i(s_i dt / rho0);
+       the last step's kappa_v (0 at the start): kappa_v_i = kappa_v_i / 2 where div_i > 0, else 0;
+       v = apply(v, kappa_v); then s_i = max(div_i, 0), k_i = s_i alpha_i / dt, E = mean_i(s_i dt / rho0);
        apply (adding k to kappa_v) and recompute at least once, until E <= dfsph_divergence_tolerance
        or dfsph_max_iterations
     2. v* = v + dt a_np, a_np = step()'s a_i with p = 0 (viscosity, artificial viscosity, surface
@@ -63,7 +62,6 @@ pressure force; K = 315 / (64 pi h^9) below is poly6's, for the walls):
        rho*_i = rho_i + dt div_i, s_i = max(rho*_i - rho0, 0), k_i = s_i alpha_i / dt^2, E = mean_i(s_i / rho0);
        at least 2 iterations, until E <= dfsph_density_tolerance or dfsph_max_iterations, each
        applying k and adding it to kappa; p_i = rho_i^2 (kappa_i + kappa_v_i)
-       (both solves' E as the core sums them: each term floored to units of 2^-32, mean_error)
     4. x += dt (v* + u), then the obstacles' boxes and the walls as in step(); v = v* after them
 """
 
@@ -344,27 +342,16 @@ def dfsph_apply(f: DFSPHFactors, vel: np.ndarray, k: np.ndarray, dt: float) -> n
     return vel - dt * (np.einsum("ij,ijk->ik", k[:, None] + k[None, :], f.mgrad) + 2.0 * k[:, None] * f.gs)
 
 
-def mean_error(e: np.ndarray) -> float:
-    """mean_i e_i as the core sums a solve's errors, so that it stops where the core does: each
-    e_i (capped at 1) floored to units of 2^-32 (dfsph.hpp's kErrorScale), whose sum has no order."""
-    return float(np.floor(np.minimum(e, 1.0) * 2.0**32).sum() / 2.0**32 / len(e)) if len(e) else 0.0
-
-
 def dfsph_divergence_solve(f: DFSPHFactors, v: np.ndarray, P: Params, kappa_v: np.ndarray | None = None):
     """The divergence-free solve on v, warm-started from kappa_v (None: 0). Returns (v, iterations,
     mean error, kappa_v)."""
     dt, rho0 = P.time_step, P.rest_density
-    deficit = np.maximum(rho0 - f.rho, 0.0)
-
-    def gain(vel):  # the density gained over the step beyond rho0 (only that is corrected)
-        return np.maximum(dfsph_source(f, vel) - deficit / dt, 0.0)
-
-    kappa_v = np.zeros(len(v)) if kappa_v is None else np.where(gain(v) > 0, 0.5 * kappa_v, 0.0)
+    kappa_v = np.zeros(len(v)) if kappa_v is None else np.where(dfsph_source(f, v) > 0, 0.5 * kappa_v, 0.0)
     v = dfsph_apply(f, v, kappa_v, dt)
 
     def residual(vel):
-        s = gain(vel)
-        return s * f.alpha / dt, mean_error(s * dt / rho0)
+        s = np.maximum(dfsph_source(f, vel), 0.0)  # only compression is corrected
+        return s * f.alpha / dt, float(np.mean(s)) * dt / rho0
 
     k, error = residual(v)
     it = 0
@@ -385,7 +372,7 @@ def dfsph_density_solve(f: DFSPHFactors, v: np.ndarray, P: Params, kappa: np.nda
 
     def residual(vel):
         s = np.maximum(f.rho + dt * dfsph_source(f, vel) - rho0, 0.0)  # predicted compression only
-        return s * f.alpha / dt**2, mean_error(s / rho0)
+        return s * f.alpha / dt**2, float(np.mean(s)) / rho0
 
     k, error = residual(v)
     it = 0

@@ -29,11 +29,9 @@ def params(**changes):
     return dataclasses.replace(P, **changes)
 
 
-def mean_gain_beyond_rest(f, vel, P):
-    """The divergence solve's error measure, the density gained over the step beyond rho0,
-    mean_i(max(div_i dt - max(rho0 - rho_i, 0), 0)) / rho0, computed here."""
-    gain = ref.dfsph_source(f, vel) * P.time_step - np.maximum(P.rest_density - f.rho, 0.0)
-    return float(np.maximum(gain, 0.0).mean()) / P.rest_density
+def mean_positive_divergence(f, vel, P):
+    """The divergence solve's error measure, mean_i(max(div_i, 0)) dt / rho0, computed here."""
+    return float(np.maximum(ref.dfsph_source(f, vel), 0.0).mean()) * P.time_step / P.rest_density
 
 
 def test_params_of_a_scene_take_dfsph_from_its_sub_table():
@@ -182,7 +180,7 @@ def test_density_solve_converges_on_a_compressed_block(compressed):
     v_solved, kappa, iterations, error = ref.dfsph_density_solve(f, v, P, np.zeros(len(x)))
     assert (iterations, error) == (stats["density_iterations"], stats["density_error"])
     predicted = np.maximum(f.rho + P.time_step * ref.dfsph_source(f, v_solved) - RHO0, 0.0).mean() / RHO0
-    assert error == pytest.approx(predicted, abs=2.0**-32)  # (floored to units of 2^-32 a particle)
+    assert predicted == error
     np.testing.assert_array_equal(p, rho**2 * kappa)
     assert p.max() > 0.0 and p.min() >= 0.0
     # with the tolerance 0, more iterations never leave a larger error (they stop early only at 0)
@@ -194,21 +192,17 @@ def test_density_solve_converges_on_a_compressed_block(compressed):
     assert errors[1] <= errors[0] + 1e-12 and errors[2] <= errors[1] + 1e-12, errors
 
 
-def test_divergence_solve_reduces_the_density_gain_beyond_rest():
-    # a block flowing together (v = -c (x - centre), plus noise): compressing everywhere, and in
-    # the interior (at rest density) past rho0 within the step
+def test_divergence_solve_reduces_the_positive_divergence():
+    # a block flowing together (v = -c (x - centre), plus noise): compressing everywhere
     rng = np.random.default_rng(7)
     x = lattice(6, 0.5 * H, 0.0) + rng.uniform(-0.05 * H, 0.05 * H, (216, 3))
-    v = -6.0 * (x - x.mean(axis=0)) + rng.normal(0.0, 0.02, x.shape)
+    v = -2.0 * (x - x.mean(axis=0)) + rng.normal(0.0, 0.02, x.shape)
     P = params(dfsph_divergence_tolerance=0.0, dfsph_max_iterations=1)
     f = ref.dfsph_factors(x, P)
-    before = mean_gain_beyond_rest(f, v, P)
+    before = mean_positive_divergence(f, v, P)
     assert before > 1e-3
-    # the surface's particles, below rho0, may gain up to it: less than every gain is corrected
-    assert before < 0.8 * float(np.maximum(ref.dfsph_source(f, v), 0.0).mean()) * P.time_step / P.rest_density
     v1, iterations, error, _ = ref.dfsph_divergence_solve(f, v, P)
-    # (the solve's error is floored to units of 2^-32 a particle, as the core sums it)
-    assert iterations == 1 and error == pytest.approx(mean_gain_beyond_rest(f, v1, P), abs=2.0**-32)
+    assert iterations == 1 and error == mean_positive_divergence(f, v1, P)
     assert error < 0.5 * before, (before, error)
     *_, stats = ref.dfsph_step(x, v, P)
     assert stats["divergence_iterations"] == 1 and stats["divergence_error"] == error

@@ -28,8 +28,7 @@
 // lose) alpha_i / dt solves it for i alone (a Jacobi step; the solves iterate it). (|g_i|^2 in place
 // of g_i . (g_i + gs_i), Bender & Koschier's form, undershoots it near walls by up to 2.4 times,
 // measured: a Jacobi step past twice its own correction.)
-//   divergence solve (step start, v): e_i = max(div_i dt - max(rho0 - rho_i, 0), 0),
-//            k_i = e_i alpha_i / dt^2,  error e_i / rho0
+//   divergence solve (step start, v): k_i = max(div_i, 0) alpha_i / dt,  error max(div_i, 0) dt / rho0
 //   density solve (v* = v + dt a_nonpressure): rho*_i = rho_i + dt div_i,
 //            k_i = max(rho*_i - rho0, 0) alpha_i / dt^2,  error max(rho*_i - rho0, 0) / rho0
 // each until the mean error is at most its tolerance (at least 1 and 2 iterations, at most
@@ -41,11 +40,6 @@
 // act over the step, so the pressure is p_i = rho_i^2 (kappa_i + kappa_v_i) (density, divergence).
 // Clamping at 0 keeps the solves from pulling (free surfaces: no tensile pressure). The position
 // then moves with the solved velocity: x += dt (v* + u).
-// The divergence solve leaves a particle below rho0 free to gain density up to it. Correcting
-// every gain (Bender & Koschier's max(div_i, 0)) locked in whatever the density solve's pushes
-// had expanded, for nothing let the fluid recompress: the resting tank at tolerance 0.0001 stood
-// 20% (10 deep) and 12% (20 deep) higher than its mass fills at rest density (5.8% and 2.3% since;
-// this 2-core Xeon, three starts), and the square column's front lagged more (bench/NOTES.md).
 // Adaptive steps: the CFL limit takes the solved velocity, the force limit the acceleration without
 // pressure. The solves' impulse removes the compression a step starts with within that step, so
 // as an acceleration it grows as 1 / dt^2: fed to the force limit it shortened the next step, whose
@@ -165,15 +159,13 @@ SPH_HD inline bool dfsph_done(DfsphSolve solve, int iterations, std::uint64_t er
 // The mean error a sum of units stands for.
 inline double mean_error(std::uint64_t error_sum, std::uint64_t n) { return n ? double(error_sum) / kErrorScale / double(n) : 0.0; }
 
-// What a solve must remove from particle i (>= 0): the density gained over the step, less what
-// takes a particle below rho0 up to it, or the predicted compression. From its fluid sum div,
-// velocity v_i, gs_i, density rho_i and dt.
+// What a solve must remove from particle i (>= 0): the density gained over the step, or the
+// predicted compression. From its fluid sum div, velocity v_i, gs_i, density rho_i and dt.
 template <class Real>
 SPH_HD inline Real dfsph_excess(DfsphSolve solve, Real div, Vec3<Real> v, Vec3<Real> gs, Real rho, Real dt,
                                 const SimParams<Real>& p) {
     div = sph_fma(v.x, gs.x, sph_fma(v.y, gs.y, sph_fma(v.z, gs.z, div)));
-    const Real deficit = p.rest_density > rho ? p.rest_density - rho : Real(0);
-    const Real excess = solve == DfsphSolve::Divergence ? div * dt - deficit : sph_fma(dt, div, rho) - p.rest_density;
+    const Real excess = solve == DfsphSolve::Divergence ? div * dt : sph_fma(dt, div, rho) - p.rest_density;
     return excess > Real(0) ? excess : Real(0);
 }
 
