@@ -33,7 +33,6 @@ import report  # noqa: E402
 import sphcore  # noqa: E402
 from sphcore import _core  # noqa: E402
 from sphcore import validation  # noqa: E402
-from sphcore.validation import oscillation_frequency  # noqa: E402
 
 SPACING = 0.01
 G = 9.81
@@ -77,7 +76,7 @@ def frequency(backend: str, gamma: float, mode: int, length: float, width: float
         ts.append(run.time)
         qs.append(float(np.einsum("ij,ij->", run.velocities.astype(np.float64), shape)))
     # the first crossings, before the wave has decayed into the settled pool's noise
-    omega = oscillation_frequency(ts, qs)
+    omega = validation.oscillation_frequency(ts, qs)
     return {"k": k, "depth": h_water, "omega": omega, "particles": len(x)}
 
 
