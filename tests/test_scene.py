@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import sphcore
+from sphcore import validation
 from sphcore.scene import scene_from_toml
 
 SCENE_TOML = """
@@ -97,7 +98,7 @@ def test_obstacle_dam_break_has_the_spheric_test2_geometry():
     # sphcore/data/spheric_test2_heights.csv's header (Kleefsman et al. 2005; z up there, y here):
     # tank 3.22 x 1.0 x 1.0 m; water x in [1.992, 3.22], full width, 0.55 m deep; box x in
     # [0.6635, 0.8245], y in [0.2955, 0.6985], z in [0, 0.161]
-    header = (sphcore.validation.DATA / "spheric_test2_heights.csv").read_text()
+    header = (validation.DATA / "spheric_test2_heights.csv").read_text()
     assert "tank 3.22 x 1.0 x 1.0 m" in header and "[0.6635, 0.8245], y in [0.2955, 0.6985], z in [0, 0.161]" in header
     s = sphcore.load_scene("obstacle_dam_break")
     assert s.box_min == (0.0, 0.0, 0.0) and s.box_max == (3.22, 1.0, 1.0)

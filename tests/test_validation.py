@@ -187,7 +187,6 @@ def test_the_built_in_validation_scenes_are_settings_of_the_quick_sweep():
     """Their defaults are to be settings on the sweep's Pareto front (issue 7; README says which
     sweep), so each must be one of its settings: martin_moyce 16 across by the seed's method, the
     hydrostatic tank 10 deep with DFSPH at tolerance 0.01 and analytic walls."""
-    import sphcore
     from sphcore import accuracy
 
     settings = {(case, label): kwargs for case, _, label, kwargs in accuracy.sweep(quick=True)}
@@ -217,7 +216,6 @@ def test_the_study_writes_its_csv_tables_and_plots(tmp_path, monkeypatch, capsys
 
 
 def test_wall_boundary_particles_put_the_walls_boundary_particles_in_the_density():
-    import sphcore
     plain = V.hydrostatic_scene(10)
     walled = plain.replace(wall_boundary="particles")
     a, b = sphcore.Solver(plain, backend="cpu"), sphcore.Solver(walled, backend="cpu")
@@ -234,7 +232,6 @@ def test_wall_boundary_particles_put_the_walls_boundary_particles_in_the_density
 def test_analytic_walls_fill_the_half_space_beyond_a_face():
     """The core's phi(d) (stages.hpp), seen through a particle's density at distance d from the
     floor, against the poly6 sum of a fine lattice filling the half-space below it (float64)."""
-    import sphcore
     h = 0.02
     base = V.hydrostatic_scene(10).replace(precision="float64", smoothing_radius=h, particle_mass=1e-3,
                                            box_min=[-0.5, 0.0, -0.5], box_max=[0.5, 0.3, 0.5],
@@ -260,7 +257,6 @@ def test_analytic_walls_push_as_the_hydrostatic_fluid_they_stand_for(face, form)
     rest (stages.hpp: the wall's p_i part and its pressure gradient's) against the pressure force of
     a fine lattice of rest-density fluid filling the half-space beyond the face, at the pressure of
     fluid at rest in that form, p_b = p_i + grad p . (x_b - x_i), summed pair by pair (float64)."""
-    import sphcore
     h, m, dt = 0.02, 6e-3, 1e-6  # m: the particle's own share keeps p_i > 0 (the walls push only then)
     scene = V.hydrostatic_scene(10, pressure_force=form).replace(
         precision="float64", wall_boundary="analytic", time_stepping="fixed", time_step=dt, smoothing_radius=h,
@@ -297,7 +293,6 @@ def test_analytic_walls_push_as_the_hydrostatic_fluid_they_stand_for(face, form)
 
 
 def test_the_tank_is_measured_over_the_whole_steps_that_cover_the_window():
-    import sphcore
     scene = V.hydrostatic_scene(4, time_stepping="fixed", time_step=0.001)
     r = V.run_hydrostatic(scene, backend="cpu", settle=0.05, window=0.0105)
     sim = sphcore.Solver(scene, backend="cpu")
@@ -326,7 +321,6 @@ def test_monaghan_pressure_force_carries_the_tank_with_the_full_gradient():
     """Settled, a tank's equation-of-state pressure grows with depth as rho g with Monaghan's pressure
     force, and as 2 rho g with the seed's, which is half the gradient (bench/NOTES.md): the slope of
     p(y) over the particles more than h from the floor and from the surface, after 1 s."""
-    import sphcore
     slopes = {}
     for form in ("seed", "monaghan"):
         scene = V.hydrostatic_scene(20, pressure_force=form)
@@ -344,7 +338,6 @@ def test_monaghan_pressure_force_carries_the_tank_with_the_full_gradient():
 @pytest.mark.parametrize("form", ["seed", "monaghan"])
 @pytest.mark.parametrize("walls", ["analytic", "particles"])
 def test_cuda_walls_match_the_cpu(walls, form):
-    import sphcore
     scene = V.hydrostatic_scene(10, wall_boundary=walls, pressure_force=form)
     cpu, gpu = (sphcore.Solver(scene, backend=b) for b in ("cpu", "cuda"))
     for s in (cpu, gpu):
@@ -358,7 +351,6 @@ def test_virial_pressure_of_a_resting_lattice_is_its_pair_forces_moment():
     is (N / (6 V)) sum_j x_ij . F_ij of one interior particle (N lattice points in the sphere's
     volume V), F_ij = -m^2 p / rho^2 grad W_spiky (the seed's force with p_i = p_j), summed here
     over the lattice by brute force."""
-    import sphcore
     from sphcore.scene import scene_from_toml
     spacing, h = 0.01, 0.02
     scene = scene_from_toml(f"""
@@ -397,7 +389,6 @@ spacing = {spacing}
 def test_virial_pressure_counts_surface_tension_as_the_core_applies_it():
     """Two particles 0.6 h apart with surface tension, at rest: x_12 . F_12 / (3 V) with F_12 written
     out from Akinci et al. 2013 (cohesion and the normals' difference) and the seed's pressure."""
-    import sphcore
     h, m, gamma = 0.02, 0.001, 0.7
     scene = V.hydrostatic_scene(10).replace(
         effects=["surface_tension"], viscosity=0.0, gravity=[0.0, 0.0, 0.0], surface_tension=gamma,

@@ -97,11 +97,16 @@ def hydrostatic_errors(positions, pressures, scene: Scene, spacing: float) -> di
 # --- Martin & Moyce (1952) -------------------------------------------------------------------
 
 
-def read_csv(path) -> np.ndarray:
-    """The numbers of a validation CSV: '#' lines (the source) and the header row skipped."""
+def read_table(path) -> tuple[list[str], np.ndarray]:
+    """A validation CSV's header row and numbers ('#' lines, the source, skipped)."""
     rows = [line.split(",") for line in Path(path).read_text(encoding="utf-8").splitlines()
             if line.strip() and not line.startswith("#")]
-    return np.array([[float(v) for v in row] for row in rows[1:]])
+    return [c.strip() for c in rows[0]], np.array([[float(v) for v in row] for row in rows[1:]])
+
+
+def read_csv(path) -> np.ndarray:
+    """The numbers of a validation CSV: '#' lines (the source) and the header row skipped."""
+    return read_table(path)[1]
 
 
 def martin_moyce_data() -> tuple[np.ndarray, np.ndarray]:
@@ -269,10 +274,7 @@ SPHERIC2_WET = 0.02  # m: the height at which the front counts as arrived at a g
 
 def spheric2_data() -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """(t [s], {gauge: measured height [m]}) of SPHERIC test 2 (sphcore/data/spheric_test2_heights.csv)."""
-    path = DATA / "spheric_test2_heights.csv"
-    header = next(line for line in path.read_text(encoding="utf-8").splitlines()
-                  if line.strip() and not line.startswith("#")).split(",")
-    values = read_csv(path)
+    header, values = read_table(DATA / "spheric_test2_heights.csv")
     return values[:, 0], {g: values[:, header.index(g)] for g in SPHERIC2_GAUGES}
 
 
