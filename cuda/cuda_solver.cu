@@ -802,7 +802,7 @@ __global__ void positions_to_float(const Real3<double>* __restrict__ x, float* _
 
 // --- the solver -----------------------------------------------------------------------------
 
-template <class Real, unsigned Effects>
+template <class Real>
 class CudaSolver final : public Solver {
 public:
     CudaSolver(const SceneConfig& scene, const Real* positions, const Real* velocities, std::size_t n)
@@ -811,8 +811,9 @@ public:
           columns_(unsigned(make_grid_shape(scene).columns())),
           check_every_(scene.check_every > 0 ? scene.check_every : 1),
           adaptive_(scene.adaptive),
+          effects_(scene.effects),
           foam_(has(scene.effects, kFoam)),
-          normals_(kNormals || foam_),
+          normals_(has(scene.effects, kSurfaceTension) || foam_),
           fp_(make_foam_params<Real>(scene)) {
         std::string why;
         if (!cuda_usable(why)) throw std::runtime_error("the CUDA backend cannot run here: " + why);
@@ -833,7 +834,7 @@ public:
         key_bits_ = 1;
         while ((1ull << key_bits_) < columns_) ++key_bits_;
         cell_start_.allocate(columns_ + 1);
-        if constexpr (kBoundary) upload_boundary(make_boundary<Real>(scene, p_));
+        if (has(effects_, kObstacles)) upload_boundary(make_boundary<Real>(scene, p_));
         if (foam_) {
             for (DeviceBuffer<DiffuseSlot<Real>>* b : {&diffuse_, &diffuse_moved_}) b->allocate(fp_.capacity);
             for (DeviceBuffer<unsigned>* b : {&keep_, &keep_at_}) b->allocate(fp_.capacity);
@@ -1181,14 +1182,18 @@ private:
         else enqueue_density<1>(count_step);
     }
 
+    // (Each kernel is a template on the effects it reads: with_effects, effects.hpp, picks the
+    // scene's as the step is captured.)
     template <unsigned Threads>
     void enqueue_density(bool count_step) {
         const unsigned n = unsigned(n_);
         const unsigned pair_blocks = blocks_for(std::size_t(n) * Threads);
-        constexpr auto kernel = density_pressure<Real, Threads, kBoundary>;
-        launch_after_previous(kernel, pair_blocks, sx_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(),
-                              sv_.get(), rho_.get(), prs_.get(), masks(), n, clock_.get(), count_step, adaptive_,
-                              fits_at_once(kernel, pair_blocks), p_);
+        with_effects<kObstacles>(effects_, [&](auto effects) {
+            constexpr auto kernel = density_pressure<Real, Threads, has(decltype(effects)::value, kObstacles)>;
+            launch_after_previous(kernel, pair_blocks, sx_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(),
+                                  sv_.get(), rho_.get(), prs_.get(), masks(), n, clock_.get(), count_step, adaptive_,
+                                  fits_at_once(kernel, pair_blocks), p_);
+        });
     }
 
     // One step: the sort and density, the normals if any, then forces and integration (which also
@@ -1208,16 +1213,20 @@ private:
             return;
         }
         const unsigned n = unsigned(n_);
-        launch_after_previous(dfsph_factor_kernel<Real, Threads, kBoundary>, blocks_for(std::size_t(n) * Threads),
-                              sx_.get(), cell_start_.get(), masks(), bx_.get(), boundary_start_.get(), sg_.get(), solves_.get(),
-                              clock_.get(), n, p_);
+        with_effects<kObstacles>(effects_, [&](auto effects) {
+            launch_after_previous(dfsph_factor_kernel<Real, Threads, has(decltype(effects)::value, kObstacles)>,
+                                  blocks_for(std::size_t(n) * Threads), sx_.get(), cell_start_.get(), masks(), bx_.get(),
+                                  boundary_start_.get(), sg_.get(), solves_.get(), clock_.get(), n, p_);
+        });
         if (p_.dfsph_divergence_free) enqueue_dfsph_solve<Threads>(DfsphSolve::Divergence, sv_.get(), kappa_v_.get());
         enqueue_forces<Threads>();  // v* into sw_, u into su_
         enqueue_dfsph_solve<Threads>(DfsphSolve::Density, sw_.get(), kappa_.get());
-        launch_after_previous(dfsph_drift_kernel<Real, Effects>, blocks_for(n), sx_.get(), sw_.get(), su_.get(),
-                              rho_.get(), kappa_.get(), kappa_v_.get(), kappa_id_.get(), kappa_v_id_.get(), prs_.get(),
-                              ids_out_.get(), x_.get(), v_.get(), keys_in_.get(), clock_.get(), first_bad_.get(), n,
-                              adaptive_, p_);
+        with_effects<kObstacles>(effects_, [&](auto effects) {
+            launch_after_previous(dfsph_drift_kernel<Real, decltype(effects)::value>, blocks_for(n), sx_.get(), sw_.get(),
+                                  su_.get(), rho_.get(), kappa_.get(), kappa_v_.get(), kappa_id_.get(), kappa_v_id_.get(),
+                                  prs_.get(), ids_out_.get(), x_.get(), v_.get(), keys_in_.get(), clock_.get(),
+                                  first_bad_.get(), n, adaptive_, p_);
+        });
     }
 
     // One solve (dfsph.hpp) on the velocities vel, captured into the step's graph: the warm start
@@ -1297,10 +1306,12 @@ private:
             launch_after_previous(surface_normals<Real, Threads>, pair_blocks, sx_.get(), sv_.get(), cell_start_.get(),
                                   masks(), sn_.get(), n, fits_at_once(surface_normals<Real, Threads>, pair_blocks), p_);
         // the next kernel is CUB's sort, launched plainly: no early start
-        launch_after_previous(forces_integrate<Real, Effects, Threads>, pair_blocks, sx_.get(), sv_.get(), sn_.get(),
-                              prs_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(), ids_out_.get(), x_.get(),
-                              v_.get(), keys_in_.get(), sw_.get(), su_.get(), clock_.get(), first_bad_.get(), masks(), n,
-                              adaptive_, false, p_);
+        with_effects<kAllEffects>(effects_, [&](auto effects) {
+            launch_after_previous(forces_integrate<Real, decltype(effects)::value, Threads>, pair_blocks, sx_.get(),
+                                  sv_.get(), sn_.get(), prs_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(),
+                                  ids_out_.get(), x_.get(), v_.get(), keys_in_.get(), sw_.get(), su_.get(), clock_.get(),
+                                  first_bad_.get(), masks(), n, adaptive_, false, p_);
+        });
     }
 
     // Launches kernel<<<blocks, kBlock>>> on the stream with programmatic dependent launch
@@ -1383,8 +1394,6 @@ private:
     cudaGraphExec_t one_step_ = nullptr, many_steps_ = nullptr;
     std::map<unsigned, cudaGraphicsResource*> gl_buffers_;  // write_positions_to_gl_buffer's, by GL name
     DeviceBuffer<Real3<Real>> x_, v_;    // state, particle-id order
-    static constexpr bool kNormals = has(Effects, kSurfaceTension);  // a normal pass before the forces
-    static constexpr bool kBoundary = has(Effects, kObstacles);      // boundary particles in both passes
     DeviceBuffer<Real4<Real>> sx_, sv_;  // cell order; sv_.w holds 1 / rho
     DeviceBuffer<Real4<Real>> sn_;       // cell order: surface normals (surface tension only)
     DeviceBuffer<Real> rho_, prs_;       // cell order
@@ -1400,6 +1409,7 @@ private:
     DeviceClock<Real> host_clock_{};  // as last read back (or written)
     std::int64_t check_every_;
     bool adaptive_;
+    unsigned effects_;  // the scene's mask (effects.hpp)
     std::int64_t clock_steps_ = 0;  // the clock: time = clock_time_ + (steps_ - clock_steps_) dt
     double clock_time_ = 0.0;
     DeviceBuffer<unsigned char> sort_temp_;
@@ -1470,7 +1480,7 @@ std::string cuda_device_name() {
 
 std::unique_ptr<Solver> make_cuda_solver(const SceneConfig& scene, Precision precision, const void* positions,
                                          const void* velocities, std::size_t n) {
-    return make_for_effects<CudaSolver>(scene, precision, positions, velocities, n);
+    return make_for_precision<CudaSolver>(scene, precision, positions, velocities, n);
 }
 
 }  // namespace sphcore

@@ -15,7 +15,7 @@ from test_reference_step import DTYPE, TOL_X, base_scene, initial_state, run_ref
 
 PAIR_EFFECTS = ("viscosity", "artificial_viscosity", "xsph", "surface_tension")
 PARAMS = {"viscosity": 3.5, "artificial_viscosity": 0.1, "xsph": 0.5, "surface_tension": 2.0}
-# every subset of the pair effects: the masks the solver's dispatcher instantiates
+# every subset of the pair effects: masks the force pass is compiled for
 SUBSETS = [c for k in range(len(PAIR_EFFECTS) + 1) for c in itertools.combinations(PAIR_EFFECTS, k)]
 
 

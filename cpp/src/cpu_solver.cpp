@@ -22,13 +22,11 @@
 namespace sphcore {
 namespace {
 
-template <class Real, unsigned Effects>
+template <class Real>
 class CpuSolver final : public Solver {
     using Column = Eigen::Array<Real, Eigen::Dynamic, 1>;
     // particles of one cell processed together: one 256-bit register of Real
     static constexpr int kLanes = 32 / sizeof(Real);
-    static constexpr bool kNormals = has(Effects, kSurfaceTension);  // a normal pass before the forces
-    static constexpr bool kBoundary = has(Effects, kObstacles);      // boundary particles in both passes
     // largest squared speed and acceleration seen by one thread, padded to its own cache line
     struct alignas(64) Maxima {
         Real v2 = 0, a2 = 0;
@@ -41,13 +39,14 @@ class CpuSolver final : public Solver {
 public:
     CpuSolver(const SceneConfig& scene, const Real* positions, const Real* velocities, std::size_t n)
         : adaptive_(scene.adaptive),
+          effects_(scene.effects),
           foam_(has(scene.effects, kFoam)),
-          normals_(kNormals || foam_),
+          normals_(has(scene.effects, kSurfaceTension) || foam_),
           p_(make_params<Real>(scene)),
           fp_(make_foam_params<Real>(scene)),
           dt_(scene.time_step),
           cell_start_(std::size_t(make_grid_shape(scene).columns()) + 1) {
-        if constexpr (kBoundary) boundary_ = make_boundary<Real>(scene, p_);
+        if (has(effects_, kObstacles)) boundary_ = make_boundary<Real>(scene, p_);
         load(positions, velocities, n);
     }
 
@@ -252,9 +251,13 @@ private:
 
     // The per-block loops live in member functions, not in the lambdas that for_each_lane_block
     // calls: GCC does not vectorise a SIMD loop written inside a lambda in an OpenMP region.
+    // (Each pass is a template on the effects it reads: with_effects, effects.hpp.)
     void density_and_pressure() {
-        for_each_lane_block([this](int cx, int cy, int cz, unsigned first, unsigned last) {
-            density_block(cx, cy, cz, first, last);
+        with_effects<kObstacles>(effects_, [this](auto effects) {
+            using E = decltype(effects);
+            for_each_lane_block([this](int cx, int cy, int cz, unsigned first, unsigned last) {
+                this->template density_block<E::value>(cx, cy, cz, first, last);
+            });
         });
     }
 
@@ -266,15 +269,19 @@ private:
 
     void forces_and_integrate() {
         std::fill(thread_max_.begin(), thread_max_.end(), Maxima{});
-        for_each_lane_block([this](int cx, int cy, int cz, unsigned first, unsigned last) {
-            force_block(cx, cy, cz, first, last, thread_max_[std::size_t(omp_get_thread_num())]);
+        with_effects<kAllEffects>(effects_, [this](auto effects) {
+            using E = decltype(effects);
+            for_each_lane_block([this](int cx, int cy, int cz, unsigned first, unsigned last) {
+                this->template force_block<E::value>(cx, cy, cz, first, last, thread_max_[std::size_t(omp_get_thread_num())]);
+            });
         });
         if (!p_.dfsph) reduce_maxima();
     }
 
     // The boundary particles' rows around cell (cx, cy, cz): none without obstacles.
+    template <unsigned Effects>
     NeighbourRows boundary_rows_of(int cx, int cy, int cz) const {
-        if constexpr (kBoundary) return neighbour_rows(cx, cy, cz, p_, boundary_.cell_start.data());
+        if constexpr (has(Effects, kObstacles)) return neighbour_rows(cx, cy, cz, p_, boundary_.cell_start.data());
         return NeighbourRows{};
     }
 
@@ -298,6 +305,7 @@ private:
     }
 
     // Density and pressure of the particles first..last of cell (cx, cy, cz).
+    template <unsigned Effects>
     void density_block(int cx, int cy, int cz, unsigned first, unsigned last) {
         const Real *X = sx_.data(), *Y = sy_.data(), *Z = sz_.data();
         const SimParams<Real> p = p_;
@@ -307,7 +315,7 @@ private:
             xi[k] = X[i]; yi[k] = Y[i]; zi[k] = Z[i];
         }
         const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, cell_start_.data());
-        const NeighbourRows boundary_rows = boundary_rows_of(cx, cy, cz);
+        const NeighbourRows boundary_rows = boundary_rows_of<Effects>(cx, cy, cz);
         const Real *BX = boundary_.x.data(), *BY = boundary_.y.data(), *BZ = boundary_.z.data();
         const Real* BPSI = boundary_.psi_over_m.data();
         for (unsigned q = 0; q < kSumLanes; ++q) {
@@ -320,7 +328,7 @@ private:
                         accumulate_density(wq[k], norm2(xi[k] - xj, yi[k] - yj, zi[k] - zj), p);
                 }
             // the boundary particles after the fluid, in the same partials (as the GPU's)
-            if constexpr (kBoundary)
+            if constexpr (has(Effects, kObstacles))
             for (int r = 0; r < boundary_rows.count; ++r)
                 for (unsigned j = first_in_lane(boundary_rows.begin[r], q); j < boundary_rows.end[r]; j += kSumLanes) {
                     const Real xj = BX[j], yj = BY[j], zj = BZ[j], psi_j = BPSI[j];
@@ -413,7 +421,9 @@ private:
     }
 
     // Forces on the particles first..last of cell (cx, cy, cz), then their integration.
+    template <unsigned Effects>
     void force_block(int cx, int cy, int cz, unsigned first, unsigned last, Maxima& maxima) {
+        constexpr bool kNormals = has(Effects, kSurfaceTension);
         const Real *X = sx_.data(), *Y = sy_.data(), *Z = sz_.data();
         const Real *VX = svx_.data(), *VY = svy_.data(), *VZ = svz_.data();
         const Real *INV = inv_rho_.data(), *P = prs_.data();
@@ -433,7 +443,7 @@ private:
             if constexpr (kNormals) { nxi[k] = NX[i]; nyi[k] = NY[i]; nzi[k] = NZ[i]; }
         }
         const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, cell_start_.data());
-        const NeighbourRows boundary_rows = boundary_rows_of(cx, cy, cz);
+        const NeighbourRows boundary_rows = boundary_rows_of<Effects>(cx, cy, cz);
         const Real *BX = boundary_.x.data(), *BY = boundary_.y.data(), *BZ = boundary_.z.data();
         const Real* BPSI = boundary_.psi_over_m.data();
         for (unsigned q = 0; q < kSumLanes; ++q) {
@@ -451,7 +461,7 @@ private:
                                                   nyi[k] - nyj, nzi[k] - nzj, pi[k], pj, inv_rho_i[k], inv_rho_j, p);
                     }
                 }
-            if constexpr (kBoundary)
+            if constexpr (has(Effects, kObstacles))
             for (int r = 0; r < boundary_rows.count; ++r)
                 for (unsigned j = first_in_lane(boundary_rows.begin[r], q); j < boundary_rows.end[r]; j += kSumLanes) {
                     const Real xj = BX[j], yj = BY[j], zj = BZ[j], psi_j = BPSI[j];
@@ -518,11 +528,15 @@ private:
 
     // alpha_i and gs_i of every particle.
     void dfsph_factors() {
-        for_each_lane_block([this](int cx, int cy, int cz, unsigned first, unsigned last) {
-            dfsph_factor_block(cx, cy, cz, first, last);
+        with_effects<kObstacles>(effects_, [this](auto effects) {
+            using E = decltype(effects);
+            for_each_lane_block([this](int cx, int cy, int cz, unsigned first, unsigned last) {
+                this->template dfsph_factor_block<E::value>(cx, cy, cz, first, last);
+            });
         });
     }
 
+    template <unsigned Effects>
     void dfsph_factor_block(int cx, int cy, int cz, unsigned first, unsigned last) {
         const Real *X = sx_.data(), *Y = sy_.data(), *Z = sz_.data();
         const SimParams<Real> p = p_;
@@ -530,7 +544,7 @@ private:
         Partials gx, gy, gz, g2, bx, by, bz;
         load_positions(first, last, xi, yi, zi);
         const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, cell_start_.data());
-        const NeighbourRows boundary_rows = boundary_rows_of(cx, cy, cz);
+        const NeighbourRows boundary_rows = boundary_rows_of<Effects>(cx, cy, cz);
         const Real *BX = boundary_.x.data(), *BY = boundary_.y.data(), *BZ = boundary_.z.data();
         const Real* BPSI = boundary_.psi_over_m.data();
         for (unsigned q = 0; q < kSumLanes; ++q) {
@@ -543,7 +557,7 @@ private:
                     for (int k = 0; k < kLanes; ++k)
                         accumulate_dfsph_factor(gxq[k], gyq[k], gzq[k], g2q[k], xi[k] - xj, yi[k] - yj, zi[k] - zj, p);
                 }
-            if constexpr (kBoundary)
+            if constexpr (has(Effects, kObstacles))
             for (int r = 0; r < boundary_rows.count; ++r)
                 for (unsigned j = first_in_lane(boundary_rows.begin[r], q); j < boundary_rows.end[r]; j += kSumLanes) {
                     const Real xj = BX[j], yj = BY[j], zj = BZ[j], psi_j = BPSI[j];
@@ -683,6 +697,12 @@ private:
 
     // The step's end with DFSPH: each particle drifts with its solved velocity (stages.hpp: drift).
     void dfsph_drift() {
+        with_effects<kObstacles>(effects_, [this](auto effects) { this->template dfsph_drift_pass<decltype(effects)::value>(); });
+        reduce_maxima();
+    }
+
+    template <unsigned Effects>
+    void dfsph_drift_pass() {
         const std::int64_t n = std::int64_t(order_.size());
         const SimParams<Real> p = p_;
         const Real dt = dt_now_;
@@ -695,7 +715,6 @@ private:
             kappa_id_[order_[std::size_t(s)]] = kappa_[s];  // the next step's warm starts
             kappa_v_id_[order_[std::size_t(s)]] = kappa_v_[s];
         }
-        reduce_maxima();
     }
 
     // The sorted fluid of this step, as foam.hpp's advection reads it.
@@ -768,6 +787,7 @@ private:
     std::vector<ErrorSum> thread_error_ = std::vector<ErrorSum>(std::size_t(omp_get_max_threads()));
     PressureSolveStats stats_;
     bool adaptive_;
+    unsigned effects_;  // the scene's mask (effects.hpp)
     bool foam_;     // the scene has foam: its pass after each step
     bool normals_;  // a normal pass: surface tension or foam
     Real dt_now_ = 0, v2max_ = 0, a2max_ = 0;
@@ -807,7 +827,7 @@ private:
 
 std::unique_ptr<Solver> make_cpu_solver(const SceneConfig& scene, Precision precision, const void* positions,
                                         const void* velocities, std::size_t n) {
-    return make_for_effects<CpuSolver>(scene, precision, positions, velocities, n);
+    return make_for_precision<CpuSolver>(scene, precision, positions, velocities, n);
 }
 
 }  // namespace sphcore

@@ -1,10 +1,15 @@
-// The effects a scene can call for, beyond the seed's pressure and gravity, as a bit mask that is
-// fixed at compile time: each backend is instantiated for every mask the dispatcher can reach
-// (solver.hpp: make_for_effects), and picks the scene's at construction, so an effect that is off
-// is not in the inner loop at all. Adding an effect: a bit here, its term below, its name in
-// python/sphcore/scene.py's EFFECTS, tests and a row of bench/effects.py.
+// The effects a scene can call for, beyond the seed's pressure and gravity, as a bit mask. Each
+// pass of a backend is a template on the bits it reads (with_effects below picks the scene's at the
+// pass's launch, once a pass, not once a particle), so an effect that is off is not in the inner
+// loop at all, and a pass is compiled once for each subset of its own bits only: the force pass for
+// every mask of kAllEffects, the density pass twice (obstacles or not). Adding an effect: a bit
+// here, its term below, its name in python/sphcore/scene.py's EFFECTS, tests and a row of
+// bench/effects.py.
 // (Gravity is an effect of the scene as well, but a per-particle constant: off, it is zero.)
 #pragma once
+
+#include <type_traits>
+#include <utility>
 
 #include "params.hpp"
 
@@ -22,13 +27,22 @@ enum Effect : unsigned {
     kMonaghanPressure = 1u << 5,
     kFoam = 1u << 6,                  // Ihmsen et al. 2012 diffuse particles (foam.hpp)
 };
-// The effects that are terms of the fluid's loops: the kernels are instantiated for each mask of
-// them. Foam is a pass of its own after the fluid's (foam.hpp), which the solvers create only for a
-// scene with foam: it doubles no kernel.
+// The effects that are terms of the fluid's loops. Foam is a pass of its own after the fluid's
+// (foam.hpp), which the solvers create only for a scene with foam: it doubles no kernel.
 constexpr unsigned kAllEffects = kViscosity | kArtificialViscosity | kXsph | kSurfaceTension | kObstacles | kMonaghanPressure;
 constexpr unsigned kPassEffects = kFoam;
 
 SPH_HD constexpr bool has(unsigned effects, Effect e) { return (effects & e) != 0; }
+
+// Calls fn(std::integral_constant<unsigned, effects & Reads>{}): the run-time mask as a compile-time
+// one, restricted to the bits a pass reads, so that the pass is instantiated once for each subset of
+// Reads. Mask walks those subsets in increasing order ((Mask - Reads) & Reads is the next one).
+template <unsigned Reads, unsigned Mask = 0, class Fn>
+decltype(auto) with_effects(unsigned effects, Fn&& fn) {
+    if constexpr (Mask != Reads)
+        if ((effects & Reads) != Mask) return with_effects<Reads, ((Mask - Reads) & Reads)>(effects, std::forward<Fn>(fn));
+    return fn(std::integral_constant<unsigned, Mask>{});
+}
 
 // The pressure force density on i from j is -m pressure_factor grad W_spiky, by the scene's pressure_force:
 //   seed (Mueller 2003, eq. 10): (p_i + p_j) / (2 rho_j). Inside the fluid this is half the pressure

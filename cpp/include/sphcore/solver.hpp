@@ -111,23 +111,18 @@ public:
     static constexpr const char* kNoFoam = "the scene has no foam (its effects do not list \"foam\")";
 };
 
-// A backend's solver in the scene's precision and for its effect mask (effects.hpp):
-// Backend<float or double, mask>, the mask without the pass effects (foam), which the solver runs
-// by the scene's bit. Every mask up to kAllEffects is instantiated (all are reachable).
-template <template <class, unsigned> class Backend, unsigned Effects = 0>
-std::unique_ptr<Solver> make_for_effects(const SceneConfig& scene, Precision precision, const void* positions,
-                                         const void* velocities, std::size_t n) {
-    if constexpr (Effects > kAllEffects) {
+// A backend's solver in the scene's precision, Backend<float or double>; its passes pick their
+// effects from the scene's mask (effects.hpp: with_effects).
+template <template <class> class Backend>
+std::unique_ptr<Solver> make_for_precision(const SceneConfig& scene, Precision precision, const void* positions,
+                                           const void* velocities, std::size_t n) {
+    if ((scene.effects & ~(kAllEffects | kPassEffects)) != 0)
         throw std::invalid_argument("unknown effects in the scene's mask: " + std::to_string(scene.effects));
-    } else {
-        if ((scene.effects & ~kPassEffects) != Effects)
-            return make_for_effects<Backend, Effects + 1>(scene, precision, positions, velocities, n);
-        if (precision == Precision::Float32)
-            return std::make_unique<Backend<float, Effects>>(scene, static_cast<const float*>(positions),
-                                                             static_cast<const float*>(velocities), n);
-        return std::make_unique<Backend<double, Effects>>(scene, static_cast<const double*>(positions),
-                                                          static_cast<const double*>(velocities), n);
-    }
+    if (precision == Precision::Float32)
+        return std::make_unique<Backend<float>>(scene, static_cast<const float*>(positions),
+                                                static_cast<const float*>(velocities), n);
+    return std::make_unique<Backend<double>>(scene, static_cast<const double*>(positions),
+                                             static_cast<const double*>(velocities), n);
 }
 
 // CPU backend (always built). positions/velocities: n * 3 values of the given precision.
