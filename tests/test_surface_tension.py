@@ -87,8 +87,9 @@ def mode2_frequency(spacings: float, gamma: float, backend: str = "cpu") -> tupl
         t.append(run.time)
         q.append((d[:, 2] ** 2).mean() - 0.5 * ((d[:, 0] ** 2).mean() + (d[:, 1] ** 2).mean()))
     q = np.array(q) - np.mean(q[len(q) // 2:])
-    assert (np.sign(q[1:]) != np.sign(q[:-1])).sum() >= 4, "no oscillation"
-    return V.oscillation_frequency(t, q), r
+    omega = V.oscillation_frequency(t, q, least=4)
+    assert np.isfinite(omega), "no oscillation: fewer than 4 zero crossings"
+    return omega, r
 
 
 def test_a_droplet_oscillates_as_rayleigh_says_with_radius_and_strength():

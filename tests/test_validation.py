@@ -75,6 +75,11 @@ def test_oscillation_frequency_of_a_damped_cosine_sampled_coarsely():
     noisy = np.where(t < 1.2, q, 0.3 * np.random.default_rng(0).standard_normal(t.size) * np.exp(-0.8 * t))
     assert V.oscillation_frequency(t, noisy, crossings=6) == pytest.approx(12.0, rel=2e-3)
     assert np.isnan(V.oscillation_frequency(t[:20], q[:20]))  # one crossing: no frequency
+    with_three = np.flatnonzero(np.sign(q[1:]) != np.sign(q[:-1]))[2] + 2  # samples to the third crossing
+    assert np.isfinite(V.oscillation_frequency(t[:with_three], q[:with_three]))
+    assert np.isnan(V.oscillation_frequency(t[:with_three], q[:with_three], least=4))
+    with pytest.raises(ValueError, match="least"):
+        V.oscillation_frequency(t, q, least=2)
 
 
 def test_martin_moyce_errors_of_the_measurements_themselves_and_of_a_delayed_copy():

@@ -338,13 +338,16 @@ def run_spheric2(scene: Scene, backend: str = "auto", until: float = 6.0, sample
 # --- oscillations -------------------------------------------------------------------------------
 
 
-def oscillation_frequency(times, signal, crossings: int = 6) -> float:
+def oscillation_frequency(times, signal, crossings: int = 6, least: int = 3) -> float:
     """Angular frequency [rad/s] of a sampled oscillation about 0: pi over the median spacing of its
     first `crossings` zero crossings (each placed by linear interpolation between the samples either
-    side), the early ones, before a damped oscillation sinks into noise. NaN with fewer than 3."""
+    side), the early ones, before a damped oscillation sinks into noise. NaN with fewer than `least`
+    (at least 3: two spacings)."""
+    if not 3 <= least <= crossings:
+        raise ValueError(f"least must be from 3 to crossings ({crossings}), got {least!r}")
     t, q = np.asarray(times, dtype=np.float64), np.asarray(signal, dtype=np.float64)
     i = np.flatnonzero(np.sign(q[1:]) != np.sign(q[:-1]))[:crossings]
-    if len(i) < 3:
+    if len(i) < least:
         return math.nan
     at = t[i] - q[i] * (t[i + 1] - t[i]) / (q[i + 1] - q[i])
     return math.pi / float(np.median(np.diff(at)))
