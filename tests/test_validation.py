@@ -91,10 +91,36 @@ def test_martin_moyce_errors_of_the_measurements_themselves_and_of_a_delayed_cop
     H = np.interp(T, *height.T)
     e = V.martin_moyce_errors(T / scale, Z * a, H * a)
     assert e["front_error"] < 1e-9 and e["front_error_shifted"] < 1e-9 and e["height_error"] < 1e-9
-    # the same run 0.2 later in T: off by up to the front's rise over 0.2, and the shift finds it
+    assert e["height_error_shifted"] < 1e-9
+    # the same run 0.2 later in T: off by up to the front's rise over 0.2, and the shift finds it;
+    # the height, compared at the front's shift, is then exact too (it is delayed alike)
     late = V.martin_moyce_errors((T + 0.2) / scale, Z * a, H * a)
     assert late["front_error"] > 0.2 and late["front_error_shifted"] < 1e-9
     assert late["shift"] == pytest.approx(-0.2, abs=0.01)
+    assert late["height_error"] > 0.02 and late["height_error_shifted"] < 0.005
+    # a height that is late while the front is not: the front's shift is 0 and cannot hide it
+    lagging = V.martin_moyce_errors(T / scale, Z * a, np.interp(T - 0.3, *height.T) * a)
+    assert lagging["shift"] == pytest.approx(0.0, abs=0.01)
+    assert lagging["height_error_shifted"] == pytest.approx(lagging["height_error"]) and lagging["height_error"] > 0.05
+
+
+def test_the_column_settled_behind_the_gate_is_at_rest_and_in_it():
+    """settle_behind_gate (16 across, analytic walls, CPU): every particle stays within the gate's
+    box [0, a], the speed the last damping interval leaves is small against the collapse's sqrt(g a)
+    = 0.75 m/s, and the column keeps its height: its top stays within a spacing of the lattice's
+    (measured, this 2-core Xeon: 0.3 spacing above it), where the lattice released at once, at
+    1.0098 rho0 and 1.034 rho0 beside the walls, bursts up (its top above 1.1 a by T = 0.4)."""
+    scene = V.martin_moyce_scene(16, wall_boundary="analytic")
+    a, s = V.MARTIN_MOYCE_A, scene.blocks[0].spacing
+    lattice_top = sphcore.Solver(scene, backend="cpu").positions[:, 1].max()
+    settled = V.settle_behind_gate(scene, backend="cpu")
+    x = settled["positions"]
+    assert x.shape == (scene.n_particles, 3) and np.isfinite(x).all()
+    assert x[:, 0].min() >= 0.0 and x[:, 0].max() <= a * (1 + 1e-6)
+    assert settled["settled_speed"] < 0.05, settled["settled_speed"]
+    assert abs(x[:, 1].max() - lattice_top) < s, (x[:, 1].max(), lattice_top)
+    with pytest.raises(ValueError, match="damp_every"):
+        V.settle_behind_gate(scene, backend="cpu", seconds=0.01, damp_every=0.02)
 
 
 def test_martin_moyce_scene_at_a_resolution():
@@ -111,21 +137,22 @@ def test_martin_moyce_scene_at_a_resolution():
 
 
 def test_a_coarse_dam_break_follows_martin_and_moyce():
-    """24 particles across the column (2,304 in all, CPU, float32), averaged over four starts (the
-    lattice and three 5%-jittered ones, as the accuracy study averages): one run is chaotic (the
-    lattice moved by 1e-7 m took its front error after the fitted shift from 0.067 a to 0.111 a and
-    its residual height error from 0.25 a to 0.36 a), so a bound on one run holds by the luck of its
-    rounding. Over eight starts (this 2-core Xeon, 2026-12-13): front error after the fitted shift
-    0.062 a (sd 0.027 a), residual height 0.34 a (sd 0.056 a: without boundary particles at the walls
-    the corner at the back wall drains and the column slumps there early); the bounds on the mean of
-    four lie about 2.5 standard errors above those."""
+    """24 particles across the column (2,304 in all, CPU, float32, analytic walls, settled behind
+    the gate as the experiment starts), averaged over four starts (the lattice and three 5%-jittered
+    ones, as the accuracy study averages): one run is chaotic (its front error follows the tongue's
+    break-up), so a bound on one run holds by the luck of its rounding. Over eight starts (this
+    2-core Xeon, 2026-12-20): front error after the fitted shift 0.128 a (sd 0.027), shift +0.117
+    (sd 0.023), residual height 0.075 a (sd 0.014); the bounds on the mean of four lie about 2.5
+    standard errors above those. (Before the settling, from the lattice with the seed's walls: front
+    0.062 a, but residual height 0.34 a, the slab shrinking under those walls as it fell.)"""
     from sphcore import accuracy
 
-    runs = [accuracy.run_once("martin_moyce", {"particles_per_width": 24}, "cpu", seed) for seed in range(4)]
+    kwargs = {"particles_per_width": 24, "wall_boundary": "analytic"}
+    runs = [accuracy.run_once("martin_moyce", kwargs, "cpu", seed) for seed in range(4)]
     mean = {k: float(np.mean([r[k] for r in runs])) for k in ("front_error_shifted", "shift", "height_error")}
-    assert mean["front_error_shifted"] < 0.1, mean
+    assert mean["front_error_shifted"] < 0.17, mean
     assert abs(mean["shift"]) < 0.3, mean
-    assert mean["height_error"] < 0.41, mean
+    assert mean["height_error"] < 0.1, mean
 
 
 # --- SPHERIC test 2 ------------------------------------------------------------------------------
@@ -190,7 +217,7 @@ def _fields_match(a, b, rel: float) -> list[str]:
 
 def test_the_built_in_validation_scenes_are_settings_of_the_quick_sweep():
     """Their defaults are to be settings on the sweep's Pareto front (issue 7; README says which
-    sweep), so each must be one of its settings: martin_moyce 16 across by the seed's method, the
+    sweep), so each must be one of its settings: martin_moyce 16 across with analytic walls, the
     hydrostatic tank 10 deep with DFSPH at tolerance 0.01 and analytic walls."""
     from sphcore import accuracy
 
@@ -431,7 +458,7 @@ def test_a_setting_that_goes_non_finite_is_a_result_of_the_sweep(monkeypatch):
     assert bad["error"] == math.inf and bad["non_finite"].startswith("1 of 2 starts: ") and "step 7" in bad["non_finite"]
     assert bad["particles"] == V.martin_moyce_scene(6).n_particles
     good = {"error": 0.1, "error_spread": 0.0, "wall_s": 0.5, "steps": 10, "particles": 36, "front_error": 0.2,
-            "height_error": 0.3}
+            "height_error": 0.3, "height_error_shifted": 0.25}
     rows = [dict(good, knob="k", setting="fine"), dict(bad, knob="k", setting="blows up")]
     assert accuracy.pareto(rows) == {0}
     table = accuracy.markdown("martin_moyce", rows, {0}, "front_error_shifted", "cpu")

@@ -35,7 +35,7 @@ from .export import atomic_write
 
 MEASURE = {"martin_moyce": "front_error_shifted", "hydrostatic": "bottom_pressure_error"}
 # further measures shown beside it in the tables
-ALSO = {"martin_moyce": ("front_error", "height_error"), "hydrostatic": ("depth_error", "profile_pressure_error")}
+ALSO = {"martin_moyce": ("front_error", "height_error", "height_error_shifted"), "hydrostatic": ("depth_error", "profile_pressure_error")}
 
 
 def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
@@ -43,29 +43,32 @@ def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
     runs = []
     mm_res = (12, 16, 24, 32) if quick else (16, 24, 32, 48, 64)
     mm_base = 24 if quick else 32
+    # the column's walls: analytic (settled behind the gate, the seed's walls leave the 4-deep slab
+    # at 0.6 of its height: validation.settle_behind_gate), unless a row says otherwise
+    analytic = {"wall_boundary": "analytic"}
     for n in mm_res:
-        runs.append(("martin_moyce", "resolution", f"{n} across", {"particles_per_width": n}))
+        runs.append(("martin_moyce", "resolution", f"{n} across", {"particles_per_width": n, **analytic}))
     for precision in ("float64",):
-        runs.append(("martin_moyce", "precision", precision, {"particles_per_width": mm_base, "precision": precision}))
+        runs.append(("martin_moyce", "precision", precision,
+                     {"particles_per_width": mm_base, "precision": precision, **analytic}))
     for cfl in (0.2, 0.8):
         runs.append(("martin_moyce", "time step", f"adaptive, cfl {cfl}",
-                     {"particles_per_width": mm_base, "cfl_factor": cfl}))
+                     {"particles_per_width": mm_base, "cfl_factor": cfl, **analytic}))
     spacing = V.MARTIN_MOYCE_A / mm_base
     for factor in (0.2, 0.35):  # of h / c, inside the CFL limit 0.4 h / (c (1 + 1.2 alpha))
         dt = factor * 2 * spacing / (math.sqrt(112.0) * (1 + 1.2 * 0.05))
         runs.append(("martin_moyce", "time step", f"fixed {dt:.2e} s",
-                     {"particles_per_width": mm_base, "time_stepping": "fixed", "time_step": dt}))
+                     {"particles_per_width": mm_base, "time_stepping": "fixed", "time_step": dt, **analytic}))
     for k in (56.0, 448.0):
         runs.append(("martin_moyce", "stiffness", f"gas constant {k:g}",
-                     {"particles_per_width": mm_base, "gas_constant": k}))
+                     {"particles_per_width": mm_base, "gas_constant": k, **analytic}))
     for n in mm_res:
-        runs.append(("martin_moyce", "walls", f"{n} across, analytic walls",
-                     {"particles_per_width": n, "wall_boundary": "analytic"}))
+        runs.append(("martin_moyce", "walls", f"{n} across, seed walls", {"particles_per_width": n}))
     # Tait: c0 = v_max / sqrt(eta) for a density error eta, v_max = sqrt(2 g a) (the column's fall)
     for eta in (0.01, 0.003):
         c0 = math.sqrt(2 * 9.81 * V.MARTIN_MOYCE_A) / math.sqrt(eta)
         runs.append(("martin_moyce", "stiffness", f"Tait, c0 {c0:.1f} m/s ({eta:.1%} density error)",
-                     {"particles_per_width": mm_base, "equation_of_state": "tait", "sound_speed": c0}))
+                     {"particles_per_width": mm_base, "equation_of_state": "tait", "sound_speed": c0, **analytic}))
     for walls in ("seed", "analytic"):
         runs.append(("martin_moyce", "pressure force", f"{mm_base} across, monaghan, {walls} walls",
                      {"particles_per_width": mm_base, "pressure_force": "monaghan", "wall_boundary": walls}))

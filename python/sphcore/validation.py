@@ -15,7 +15,8 @@ Cases:
 - Martin & Moyce (1952), square column (sphcore/data/martin_moyce_1952_square*.csv, copies of
   the project's shared validation data, sources in their headers): `martin_moyce_scene` builds it at a resolution, `martin_moyce_errors`
   compares a run's front and residual height with the measurements, with and without a fitted
-  time shift for the front (the gate's opening).
+  time shift for the front (the gate's opening); `settle_behind_gate` gives the column the
+  experiment's start, water at rest behind the gate.
 - the hydrostatic tank: `hydrostatic_scene`.
 - SPHERIC test 2 (Kleefsman et al. 2005; sphcore/data/spheric_test2_heights.csv, its source in its
   header): the scene obstacle_dam_break, `gauge_heights` (the water height at the four gauges: the
@@ -138,7 +139,8 @@ def martin_moyce_errors(times, fronts, heights, a: float = MARTIN_MOYCE_A, t_max
     the largest |Z_sim - Z| over the measured T <= t_max (in units of a: 0.05 = 5% of the column
     width), also with the simulated times shifted by the best T shift in [-max_shift, max_shift]
     (the gate's opening delays the experiment), and the largest |H_sim - H| over the measured tau
-    the run covers."""
+    the run covers, as it is and at the front's shift (fitted on the front alone: the gate delays
+    both, so the height at that shift is a check the fit did not see)."""
     scale = math.sqrt(9.81 / a)
     T = np.asarray(times, dtype=np.float64) * scale
     Z = np.asarray(fronts, dtype=np.float64) / a
@@ -156,22 +158,69 @@ def martin_moyce_errors(times, fronts, heights, a: float = MARTIN_MOYCE_A, t_max
     shifts = np.linspace(-max_shift, max_shift, 201)
     errors = [front_error(s) for s in shifts]
     best = int(np.argmin(errors))
-    h_use = height[:, 0] <= T[-1]
+    def height_error(shift: float) -> float:
+        tau = height[:, 0] - shift
+        inside = (tau >= T[0]) & (tau <= T[-1])
+        return float(np.abs(np.interp(tau[inside], T, Hs) - height[inside, 1]).max())
+
     return {"front_error": front_error(0.0), "front_error_shifted": float(errors[best]),
-            "shift": float(shifts[best]),
-            "height_error": float(np.abs(np.interp(height[h_use, 0], T, Hs) - height[h_use, 1]).max())}
+            "shift": float(shifts[best]), "height_error": height_error(0.0),
+            "height_error_shifted": height_error(float(shifts[best]))}
 
 
-def run_martin_moyce(scene: Scene, backend: str = "auto", t_max: float = 3.2, samples: int = 65) -> dict:
+# The settling behind the gate: the velocities are zeroed every SETTLE_DAMP_EVERY seconds, about
+# an acoustic crossing of the column (a / c = 5.4 ms at the scene's c = 10.6 m/s), for SETTLE
+# seconds (2.6 free-fall times sqrt(a / g)).
+SETTLE, SETTLE_DAMP_EVERY = 0.2, 0.005
+
+
+def settle_behind_gate(scene: Scene, backend: str = "auto", seconds: float = SETTLE,
+                       damp_every: float = SETTLE_DAMP_EVERY) -> dict:
+    """The column at rest behind the gate, as the experiment starts: the scene in a box cut at the
+    column's far face (x = a, the gate; the scene's own walls there), relaxed by kinetic damping
+    (stepped for `damp_every` seconds, its velocities then zeroed, `seconds` in all), so that it
+    starts from the equilibrium of its own discretisation (its walls' share of the density, its
+    equation of state's compression under its weight) rather than from the lattice, which that
+    equilibrium is not: the lattice's poly6 sum at h = 2 spacings is 1.0098 rho0, and with analytic
+    walls the layer beside a face sums to 1.034 rho0 (measured), so released at once it bursts up
+    (with DFSPH to twice its height). Returns the positions, the rms speed the last interval left
+    [m/s] and the wall time [s]."""
+    import time
+
+    from .solver import Solver
+
+    if not (seconds > 0 and math.isfinite(seconds) and damp_every > 0 and damp_every <= seconds):
+        raise ValueError(f"settle_behind_gate: need 0 < damp_every <= seconds, finite; got seconds={seconds!r}, "
+                         f"damp_every={damp_every!r}")
+    box_max = list(scene.box_max)
+    box_max[0] = scene.box_min[0] + MARTIN_MOYCE_A
+    sim = Solver(scene.replace(box_max=box_max), backend=backend)
+    start = time.perf_counter()
+    speed = 0.0
+    for _ in range(max(1, round(seconds / damp_every))):
+        sim.advance(damp_every)
+        v = sim.velocities.astype(np.float64)
+        speed = float(np.sqrt((v * v).sum(axis=1).mean()))
+        sim.set_state(sim.positions, np.zeros_like(v))
+    return {"positions": sim.positions, "settled_speed": speed, "wall_s": time.perf_counter() - start}
+
+
+def run_martin_moyce(scene: Scene, backend: str = "auto", t_max: float = 3.2, samples: int = 65,
+                     settle: bool = True) -> dict:
     """Runs the column to T = t_max, measuring front and residual height at `samples` times: the
-    errors (martin_moyce_errors), the wall time [s] and the steps taken."""
+    errors (martin_moyce_errors), the wall time [s] and the steps taken of the collapse. With
+    `settle`, it starts from the column settled behind the gate (settle_behind_gate; its wall time
+    and the rms speed it left are `settle_wall_s` and `settled_speed`), else from the lattice.
+    Measured (this 2-core Xeon, CPU, float32, one start, analytic walls; from the lattice ->
+    settled): 16 across, residual height error 0.60 -> 0.10 a; 24 across, 0.36 -> 0.09 a."""
     import time
 
     from .solver import Solver
 
     a = MARTIN_MOYCE_A
     spacing = float(scene.blocks[0].spacing)
-    sim = Solver(scene, backend=backend)
+    settled = settle_behind_gate(scene, backend) if settle else None
+    sim = Solver(scene, backend=backend, positions=None if settled is None else settled["positions"])
     times = np.linspace(0.0, t_max / math.sqrt(9.81 / a), samples)
     fronts, heights = [], []
     wall = 0.0
@@ -183,8 +232,11 @@ def run_martin_moyce(scene: Scene, backend: str = "auto", t_max: float = 3.2, sa
         x = sim.positions
         fronts.append(surge_front(x, spacing))
         heights.append(residual_height(x, spacing))
-    return {**martin_moyce_errors(times, fronts, heights), "wall_s": wall, "steps": sim.steps,
-            "particles": sim.n_particles, "times": times, "fronts": np.array(fronts), "heights": np.array(heights)}
+    out = {**martin_moyce_errors(times, fronts, heights), "wall_s": wall, "steps": sim.steps,
+           "particles": sim.n_particles, "times": times, "fronts": np.array(fronts), "heights": np.array(heights)}
+    if settled is not None:
+        out.update(settle_wall_s=settled["wall_s"], settled_speed=settled["settled_speed"])
+    return out
 
 
 # --- the hydrostatic tank ----------------------------------------------------------------------
