@@ -49,8 +49,10 @@ pressure force; K = 315 / (64 pi h^9) below is poly6's, for the walls):
       changes div_i by -dt k_i (g_i . (g_i + gs_i) + sum_j |m grad W_ij|^2), which alpha_i inverts
       where g_i . (g_i + gs_i) >= 0)
     1. divergence solve (dfsph_divergence_free), on the step's start velocities, warm-started from
-       the last step's kappa_v (0 at the start): kappa_v_i = kappa_v_i / 2 where div_i > 0, else 0;
-       v = apply(v, kappa_v); then s_i = max(div_i, 0), k_i = s_i alpha_i / dt, E = mean_i(s_i dt / rho0);
+       the last step's kappa_v (0 at the start): kappa_v_i = kappa_v_i / 2 where s_i > 0, else 0;
+       v = apply(v, kappa_v); then s_i = max(div_i dt - c max(rho0 - rho_i, 0), 0) (c:
+       dfsph_recompression, the share of its deficit a particle may regain in a step),
+       k_i = s_i alpha_i / dt^2, E = mean_i(s_i / rho0);
        apply (adding k to kappa_v) and recompute at least once, until E <= dfsph_divergence_tolerance
        or dfsph_max_iterations
     2. v* = v + dt a_np, a_np = step()'s a_i with p = 0 (viscosity, artificial viscosity, surface
@@ -103,6 +105,7 @@ class Params:
     dfsph_divergence_tolerance: float = 1e-3
     dfsph_max_iterations: int = 100
     dfsph_divergence_free: bool = True
+    dfsph_recompression: float = 0.03
 
     def with_boundary(self, boundary, boxes=()) -> "Params":
         return dataclasses.replace(self, boundary=np.asarray(boundary, dtype=np.float64), boxes=tuple(boxes))
@@ -342,16 +345,28 @@ def dfsph_apply(f: DFSPHFactors, vel: np.ndarray, k: np.ndarray, dt: float) -> n
     return vel - dt * (np.einsum("ij,ijk->ik", k[:, None] + k[None, :], f.mgrad) + 2.0 * k[:, None] * f.gs)
 
 
+def mean_error(errors: np.ndarray) -> float:
+    """The mean of relative errors as the core sums them (dfsph.hpp, kErrorScale): each capped at 1
+    and floored to units of 2^-32, so that a solve whose every error lies below one unit stops."""
+    units = np.floor(np.minimum(errors, 1.0) * 2.0**32)
+    return float(units.sum()) / 2.0**32 / len(errors)
+
+
 def dfsph_divergence_solve(f: DFSPHFactors, v: np.ndarray, P: Params, kappa_v: np.ndarray | None = None):
     """The divergence-free solve on v, warm-started from kappa_v (None: 0). Returns (v, iterations,
     mean error, kappa_v)."""
     dt, rho0 = P.time_step, P.rest_density
-    kappa_v = np.zeros(len(v)) if kappa_v is None else np.where(dfsph_source(f, v) > 0, 0.5 * kappa_v, 0.0)
+    credit = P.dfsph_recompression * np.maximum(rho0 - f.rho, 0.0)  # of the deficit, regained a step
+
+    def excess(vel):  # the density gain over the step beyond the credit: only compression is corrected
+        return np.maximum(dfsph_source(f, vel) * dt - credit, 0.0)
+
+    kappa_v = np.zeros(len(v)) if kappa_v is None else np.where(excess(v) > 0, 0.5 * kappa_v, 0.0)
     v = dfsph_apply(f, v, kappa_v, dt)
 
     def residual(vel):
-        s = np.maximum(dfsph_source(f, vel), 0.0)  # only compression is corrected
-        return s * f.alpha / dt, float(np.mean(s)) * dt / rho0
+        s = excess(vel)
+        return s * f.alpha / dt**2, mean_error(s / rho0)
 
     k, error = residual(v)
     it = 0
@@ -372,7 +387,7 @@ def dfsph_density_solve(f: DFSPHFactors, v: np.ndarray, P: Params, kappa: np.nda
 
     def residual(vel):
         s = np.maximum(f.rho + dt * dfsph_source(f, vel) - rho0, 0.0)  # predicted compression only
-        return s * f.alpha / dt**2, float(np.mean(s)) / rho0
+        return s * f.alpha / dt**2, mean_error(s / rho0)
 
     k, error = residual(v)
     it = 0

@@ -253,6 +253,11 @@ def test_dfsph_scene_fields_are_validated():
         dfsph_scene(dfsph=dict(max_iterations=0))
     with pytest.raises(sphcore.SceneError, match="dfsph.divergence_free"):
         dfsph_scene(dfsph=dict(divergence_free="yes"))
+    for bad in (-0.1, 1.5):
+        with pytest.raises(sphcore.SceneError, match=r"dfsph.recompression.*\[0, 1\]"):
+            dfsph_scene(dfsph=dict(recompression=bad))
+    with pytest.raises(sphcore.SceneError, match="dfsph.recompression.*finite"):
+        dfsph_scene(dfsph=dict(recompression=float("nan")))
     with pytest.raises(sphcore.SceneError, match="unknown field 'dfsph.tolerance'"):
         dfsph_scene(dfsph=dict(tolerance=0.1))
     # a scene file round-trips its settings

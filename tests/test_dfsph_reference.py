@@ -30,8 +30,11 @@ def params(**changes):
 
 
 def mean_positive_divergence(f, vel, P):
-    """The divergence solve's error measure, mean_i(max(div_i, 0)) dt / rho0, computed here."""
-    return float(np.maximum(ref.dfsph_source(f, vel), 0.0).mean()) * P.time_step / P.rest_density
+    """The divergence solve's error measure, mean_i(max(div_i dt - c max(rho0 - rho_i, 0), 0)) / rho0
+    (c = dfsph_recompression), computed here."""
+    credit = P.dfsph_recompression * np.maximum(P.rest_density - f.rho, 0.0)
+    e = np.maximum(ref.dfsph_source(f, vel) * P.time_step - credit, 0.0) / P.rest_density
+    return float(np.floor(np.minimum(e, 1.0) * 2.0**32).sum()) / 2.0**32 / len(e)  # in the core's units
 
 
 def test_params_of_a_scene_take_dfsph_from_its_sub_table():
@@ -39,7 +42,9 @@ def test_params_of_a_scene_take_dfsph_from_its_sub_table():
     P = ref.Params.of(scene)  # a scene without a dfsph table: the defaults
     assert P.wall_boundary == "analytic" and P.rest_density == scene.rest_density
     assert (P.dfsph_density_tolerance, P.dfsph_divergence_tolerance, P.dfsph_max_iterations,
-            P.dfsph_divergence_free) == (1e-3, 1e-3, 100, True)
+            P.dfsph_divergence_free, P.dfsph_recompression) == (1e-3, 1e-3, 100, True, 0.03)
+    # the reference's defaults are the scene's
+    assert dataclasses.asdict(sphcore.scene.Dfsph()) == {f: getattr(P, "dfsph_" + f) for f in dataclasses.asdict(sphcore.scene.Dfsph())}
 
     class WithDfsph:  # the scene, with a dfsph sub-table
         def __init__(self, scene, dfsph):
@@ -48,11 +53,12 @@ def test_params_of_a_scene_take_dfsph_from_its_sub_table():
         def __getattr__(self, name):
             return getattr(self._scene, name)
 
-    table = dict(density_tolerance=1e-4, divergence_tolerance=2e-3, max_iterations=7, divergence_free=False)
+    table = dict(density_tolerance=1e-4, divergence_tolerance=2e-3, max_iterations=7, divergence_free=False,
+                 recompression=0.2)
     for dfsph in (types.SimpleNamespace(**table), table):
         P = ref.Params.of(WithDfsph(scene, dfsph))
         assert (P.dfsph_density_tolerance, P.dfsph_divergence_tolerance, P.dfsph_max_iterations,
-                P.dfsph_divergence_free) == (1e-4, 2e-3, 7, False)
+                P.dfsph_divergence_free, P.dfsph_recompression) == (1e-4, 2e-3, 7, False, 0.2)
         assert P.time_step == scene.time_step and P.wall_boundary == "analytic"
 
 
@@ -179,8 +185,9 @@ def test_density_solve_converges_on_a_compressed_block(compressed):
     # velocities (before the walls, which the solve's outward push makes particles hit here)
     v_solved, kappa, iterations, error = ref.dfsph_density_solve(f, v, P, np.zeros(len(x)))
     assert (iterations, error) == (stats["density_iterations"], stats["density_error"])
-    predicted = np.maximum(f.rho + P.time_step * ref.dfsph_source(f, v_solved) - RHO0, 0.0).mean() / RHO0
-    assert predicted == error
+    predicted = np.maximum(f.rho + P.time_step * ref.dfsph_source(f, v_solved) - RHO0, 0.0) / RHO0
+    assert error == float(np.floor(predicted * 2.0**32).sum()) / 2.0**32 / len(x)  # the core's units
+    assert error == pytest.approx(predicted.mean(), abs=2.0**-32)
     np.testing.assert_array_equal(p, rho**2 * kappa)
     assert p.max() > 0.0 and p.min() >= 0.0
     # with the tolerance 0, more iterations never leave a larger error (they stop early only at 0)
@@ -209,6 +216,26 @@ def test_divergence_solve_reduces_the_positive_divergence():
     # and off, it does nothing
     *_, stats = ref.dfsph_step(x, v, dataclasses.replace(P, dfsph_divergence_free=False))
     assert stats["divergence_iterations"] == 0 and stats["divergence_error"] == 0.0
+
+
+def test_the_divergence_solve_lets_a_particle_below_rest_density_regain_its_share():
+    """A block flowing together, its outer particles below rho0: with recompression c, a particle
+    whose density gain over the step, div_i dt, is within c (rho0 - rho_i) gets no k of the solve
+    (nothing of it is removed); c = 0 corrects every gain, as Bender & Koschier's solve does."""
+    rng = np.random.default_rng(3)
+    x = lattice(6, 0.5 * H, 0.0) + rng.uniform(-0.05 * H, 0.05 * H, (216, 3))
+    v = -0.2 * (x - x.mean(axis=0))
+    P = params(dfsph_divergence_tolerance=0.0, dfsph_max_iterations=1, dfsph_recompression=0.5)
+    f = ref.dfsph_factors(x, P)
+    gain = ref.dfsph_source(f, v) * P.time_step
+    deficit = np.maximum(RHO0 - f.rho, 0.0)
+    within = (gain > 0) & (gain <= 0.5 * deficit)
+    beyond = gain > 0.5 * deficit
+    assert within.sum() >= 10 and beyond.sum() >= 10, (within.sum(), beyond.sum())
+    *_, kappa_v = ref.dfsph_divergence_solve(f, v, P)
+    assert (kappa_v[within] == 0).all() and (kappa_v[beyond] > 0).all()
+    *_, kappa_v0 = ref.dfsph_divergence_solve(f, v, dataclasses.replace(P, dfsph_recompression=0.0))
+    assert (kappa_v0[gain > 0] > 0).all()
 
 
 def test_without_solves_the_step_is_steps_without_pressure():

@@ -153,6 +153,7 @@ PYBIND11_MODULE(_core, m) {
         .def_readwrite("dfsph_divergence_tolerance", &SceneConfig::dfsph_divergence_tolerance)
         .def_readwrite("dfsph_max_iterations", &SceneConfig::dfsph_max_iterations)
         .def_readwrite("dfsph_divergence_free", &SceneConfig::dfsph_divergence_free)
+        .def_readwrite("dfsph_recompression", &SceneConfig::dfsph_recompression)
         .def_property("gravity", [](const SceneConfig& c) { return get3(c.gravity); },
                       [](SceneConfig& c, const std::array<double, 3>& v) { set3(c.gravity, v); })
         .def_property("box_min", [](const SceneConfig& c) { return get3(c.box_min); },

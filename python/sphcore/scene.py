@@ -61,6 +61,11 @@ Schema (SI units). Top-level keys:
                                (default 100; the density solve takes at least 2, the divergence 1)
         divergence_free        true (default): the divergence solve at each step's start; false: the
                                density solve alone
+        recompression          the fraction of a particle's density deficit (rho0 - rho_i, where
+                               positive) the divergence solve lets it regain in a step, in [0, 1]
+                               (default 0.03; 0: none, as before 2026-12-20: a fluid the density
+                               solve expanded then stayed expanded, 12-20% deep at tolerance 0.0001;
+                               1, all of it, made a resting tank 40 deep erupt: bench/NOTES.md)
     box_min, box_max           box corners [m]; box_max > box_min on every axis
     clamp_negative_pressure    true: no negative pressure (p = max(k (rho - rho0), 0)), against the
                                tensile instability; default false (the seed's model)
@@ -299,6 +304,7 @@ class Dfsph:
     divergence_tolerance: float = 1e-3
     max_iterations: int = 100
     divergence_free: bool = True
+    recompression: float = 0.03
 
 
 MAX_DIFFUSE = 2**28
@@ -826,6 +832,10 @@ def _validate_dfsph(d: Dfsph) -> Dfsph:
             raise SceneError(f"field 'dfsph.{name}' must be in [0, 1) (a mean relative density error), "
                              f"got {getattr(d, name)!r}")
     out["max_iterations"] = _integer(d.max_iterations, "dfsph.max_iterations", 1, MAX_DFSPH_ITERATIONS)
+    out["recompression"] = _number(d.recompression, "dfsph.recompression")
+    if not 0.0 <= out["recompression"] <= 1.0:
+        raise SceneError(f"field 'dfsph.recompression' must be in [0, 1] (a fraction of the density deficit a step), "
+                         f"got {d.recompression!r}")
     if not isinstance(d.divergence_free, bool):
         raise SceneError(f"field 'dfsph.divergence_free' must be true or false, got {d.divergence_free!r}")
     return Dfsph(divergence_free=d.divergence_free, **out)

@@ -51,7 +51,7 @@ def _config(scene: Scene) -> "_core.SceneConfig":
     solids = scene.obstacles
     c.analytic_walls = scene.wall_boundary == "analytic"
     c.dfsph = scene.pressure_solver == "dfsph"
-    for name in ("density_tolerance", "divergence_tolerance", "max_iterations", "divergence_free"):
+    for name in ("density_tolerance", "divergence_tolerance", "max_iterations", "divergence_free", "recompression"):
         setattr(c, "dfsph_" + name, getattr(scene.dfsph, name))
     if scene.pressure_force == "monaghan":  # a form, not an effect, but compiled in by the same mask
         c.effects |= _core.EFFECT_BITS["monaghan_pressure"]

@@ -28,7 +28,8 @@
 // lose) alpha_i / dt solves it for i alone (a Jacobi step; the solves iterate it). (|g_i|^2 in place
 // of g_i . (g_i + gs_i), Bender & Koschier's form, undershoots it near walls by up to 2.4 times,
 // measured: a Jacobi step past twice its own correction.)
-//   divergence solve (step start, v): k_i = max(div_i, 0) alpha_i / dt,  error max(div_i, 0) dt / rho0
+//   divergence solve (step start, v): k_i = e_i alpha_i / dt^2,  error e_i / rho0,
+//            e_i = max(div_i dt - c max(rho0 - rho_i, 0), 0)  (c: dfsph_recompression, below)
 //   density solve (v* = v + dt a_nonpressure): rho*_i = rho_i + dt div_i,
 //            k_i = max(rho*_i - rho0, 0) alpha_i / dt^2,  error max(rho*_i - rho0, 0) / rho0
 // each until the mean error is at most its tolerance (at least 1 and 2 iterations, at most
@@ -159,13 +160,24 @@ SPH_HD inline bool dfsph_done(DfsphSolve solve, int iterations, std::uint64_t er
 // The mean error a sum of units stands for.
 inline double mean_error(std::uint64_t error_sum, std::uint64_t n) { return n ? double(error_sum) / kErrorScale / double(n) : 0.0; }
 
-// What a solve must remove from particle i (>= 0): the density gained over the step, or the
-// predicted compression. From its fluid sum div, velocity v_i, gs_i, density rho_i and dt.
+// What a solve must remove from particle i (>= 0): the density gained over the step beyond the
+// share c of its deficit below rho0 it may regain (c = dfsph_recompression), or the predicted
+// compression. From its fluid sum div, velocity v_i, gs_i, density rho_i and dt.
+// Why the share: the density solve only pushes, and where it pushed a particle below rho0, a
+// divergence solve that removes every density gain (c = 0) keeps it there, so the fluid stayed
+// expanded (a resting tank 12-20% too deep at tolerance 0.0001); the whole deficit (c = 1) let
+// particles that fall onto the bulk from below rho0 gain it unchecked, and a resting tank 40 deep
+// erupted from the lattice. c = 0.03 (measured, this 2-core Xeon, CPU, three starts: 10 deep at
+// 0.0001 depth +20% -> +6.1-7.0%, 20 deep +12.4% -> +2.5%; the 40-deep tank at 0.001 calm from the
+// lattice and a jittered start; bench/NOTES.md).
 template <class Real>
 SPH_HD inline Real dfsph_excess(DfsphSolve solve, Real div, Vec3<Real> v, Vec3<Real> gs, Real rho, Real dt,
                                 const SimParams<Real>& p) {
     div = sph_fma(v.x, gs.x, sph_fma(v.y, gs.y, sph_fma(v.z, gs.z, div)));
-    const Real excess = solve == DfsphSolve::Divergence ? div * dt : sph_fma(dt, div, rho) - p.rest_density;
+    const Real deficit = p.rest_density - rho;
+    const Real excess = solve == DfsphSolve::Divergence
+                            ? sph_fma(div, dt, deficit > Real(0) ? -p.dfsph_recompression * deficit : Real(0))
+                            : sph_fma(dt, div, rho) - p.rest_density;
     return excess > Real(0) ? excess : Real(0);
 }
 

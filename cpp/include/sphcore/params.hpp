@@ -72,6 +72,7 @@ struct SceneConfig {
     double dfsph_divergence_tolerance = 1e-3;  // mean density change over one step / rho0
     int dfsph_max_iterations = 100;            // per solve and step
     bool dfsph_divergence_free = true;         // the divergence solve at each step's start
+    double dfsph_recompression = 0.03;         // of the density deficit the divergence solve lets back a step
 };
 
 // The cell edge is h enlarged by 1/1024: the cell of x is computed as (x - origin) / cell with
@@ -155,6 +156,7 @@ struct SimParams {
     Real dfsph_density_tolerance, dfsph_divergence_tolerance;
     int dfsph_max_iterations;
     bool dfsph_divergence_free;
+    Real dfsph_recompression;
     // grid
     Vec3<Real> grid_origin;
     Real inv_cell, inv_column;  // 1 / cell edge, kSubCells / cell edge
@@ -221,6 +223,7 @@ SimParams<Real> make_params(const SceneConfig& s) {
     p.dfsph_divergence_tolerance = Real(s.dfsph_divergence_tolerance);
     p.dfsph_max_iterations = s.dfsph_max_iterations;
     p.dfsph_divergence_free = s.dfsph_divergence_free;
+    p.dfsph_recompression = Real(s.dfsph_recompression);
     p.cfl_factor = Real(s.cfl_factor);
     p.viscous_factor = Real(s.viscous_factor);
     p.force_factor = Real(s.force_factor);
