@@ -88,6 +88,11 @@ def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
         for tol in dfsph_tolerances:
             runs.append(("hydrostatic", "pressure solver", f"{n} deep, DFSPH, tolerance {tol:g}, analytic walls",
                          {"particles_per_depth": n, **dfsph_setting(tol)}))
+        # what the divergence solve's recompression (dfsph.recompression, 0.03) changes: none of it
+        tight = dfsph_setting(dfsph_tolerances[-1])
+        runs.append(("hydrostatic", "pressure solver",
+                     f"{n} deep, DFSPH, tolerance {dfsph_tolerances[-1]:g}, analytic walls, no recompression",
+                     {"particles_per_depth": n, **tight, "dfsph": {**tight["dfsph"], "recompression": 0.0}}))
         s = V.HYDROSTATIC_DEPTH / n
         runs.append(("hydrostatic", "walls", f"{n} deep, analytic walls", {"particles_per_depth": n, "wall_boundary": "analytic"}))
         runs.append(("hydrostatic", "walls", f"{n} deep, wall particles",
