@@ -158,6 +158,7 @@ def martin_moyce_errors(times, fronts, heights, a: float = MARTIN_MOYCE_A, t_max
     shifts = np.linspace(-max_shift, max_shift, 201)
     errors = [front_error(s) for s in shifts]
     best = int(np.argmin(errors))
+
     def height_error(shift: float) -> float:
         tau = height[:, 0] - shift
         inside = (tau >= T[0]) & (tau <= T[-1])
@@ -211,8 +212,8 @@ def run_martin_moyce(scene: Scene, backend: str = "auto", t_max: float = 3.2, sa
     errors (martin_moyce_errors), the wall time [s] and the steps taken of the collapse. With
     `settle`, it starts from the column settled behind the gate (settle_behind_gate; its wall time
     and the rms speed it left are `settle_wall_s` and `settled_speed`), else from the lattice.
-    Measured (this 2-core Xeon, CPU, float32, one start, analytic walls; from the lattice ->
-    settled): 16 across, residual height error 0.60 -> 0.10 a; 24 across, 0.36 -> 0.09 a."""
+    Measured (this 2-core Xeon, CPU, float32, analytic walls; from the lattice -> settled): 16
+    across, residual height error 0.59 -> 0.10 a (one start); 24 across, 0.47 -> 0.083 a (three)."""
     import time
 
     from .solver import Solver
