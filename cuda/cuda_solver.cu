@@ -269,26 +269,13 @@ struct ParticleThreads {
     static constexpr unsigned kMaskWords = (160 / Threads + 31) / 32;
     __device__ unsigned long long mask_thread() const { return 1ull * particle * Threads + lane; }
     // for_each_neighbour, fn(j, k) returning whether j lies within h; those answers go to `mask`.
-    // A group's kPartials answers are packed with constant shifts and placed once a group: candidate
-    // j = base + lane + Threads k is bit (base - base0) / Threads + k of `bits`, i.e. its visit's
-    // bit once the span's first visit is shifted to bit 0 (a shift by a variable per candidate
-    // cost the density kernel ~5 instructions a slot: bench/NOTES.md, log 14 and 16).
     template <class Fn>
     __device__ void for_each_neighbour_recording(unsigned begin, unsigned end, NeighbourMaskWriter& mask, Fn&& fn) const {
         for (unsigned b = begin; b < end; b += kMaskSpan) {
             const unsigned e = end - b > kMaskSpan ? b + kMaskSpan : end;
-            const unsigned base0 = b & ~(kSumLanes - 1);
-            unsigned long long bits = 0;  // up to kMaskSpan / Threads + 3 bits
-            for (unsigned base = base0; base < e; base += kSumLanes) {  // for_each_neighbour's walk
-                unsigned group = 0;
-#pragma unroll
-                for (unsigned k = 0; k < kPartials; ++k) {
-                    const unsigned j = base + lane + Threads * k;
-                    if (j >= b && j < e && fn(j, k)) group |= 1u << k;
-                }
-                bits |= static_cast<unsigned long long>(group) << ((base - base0) / Threads);
-            }
-            mask.append(static_cast<unsigned>(bits >> ((first_visit(b) - base0 - lane) / Threads)), visits(b, e));
+            unsigned bits = 0;
+            for_each_neighbour(b, e, [&](unsigned j, unsigned k) { bits |= unsigned(fn(j, k)) << ((j - b) / Threads); });
+            mask.append(bits, visits(b, e));
         }
     }
     // fn(j, k) for the candidates of [begin, end) whose bits in `mask` are set (those within h,
