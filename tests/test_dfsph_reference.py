@@ -29,12 +29,18 @@ def params(**changes):
     return dataclasses.replace(P, **changes)
 
 
+def in_core_units(errors):
+    """The mean of relative errors as the core sums them, computed here: each capped at 1 and
+    floored to units of 2^-32."""
+    return float(np.floor(np.minimum(errors, 1.0) * 2.0**32).sum()) / 2.0**32 / len(errors)
+
+
 def mean_positive_divergence(f, vel, P):
     """The divergence solve's error measure, mean_i(max(div_i dt - c max(rho0 - rho_i, 0), 0)) / rho0
     (c = dfsph_recompression), computed here."""
     credit = P.dfsph_recompression * np.maximum(P.rest_density - f.rho, 0.0)
     e = np.maximum(ref.dfsph_source(f, vel) * P.time_step - credit, 0.0) / P.rest_density
-    return float(np.floor(np.minimum(e, 1.0) * 2.0**32).sum()) / 2.0**32 / len(e)  # in the core's units
+    return in_core_units(e)
 
 
 def test_params_of_a_scene_take_dfsph_from_its_sub_table():
@@ -186,7 +192,7 @@ def test_density_solve_converges_on_a_compressed_block(compressed):
     v_solved, kappa, iterations, error = ref.dfsph_density_solve(f, v, P, np.zeros(len(x)))
     assert (iterations, error) == (stats["density_iterations"], stats["density_error"])
     predicted = np.maximum(f.rho + P.time_step * ref.dfsph_source(f, v_solved) - RHO0, 0.0) / RHO0
-    assert error == float(np.floor(predicted * 2.0**32).sum()) / 2.0**32 / len(x)  # the core's units
+    assert error == in_core_units(predicted)
     assert error == pytest.approx(predicted.mean(), abs=2.0**-32)
     np.testing.assert_array_equal(p, rho**2 * kappa)
     assert p.max() > 0.0 and p.min() >= 0.0
