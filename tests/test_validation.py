@@ -230,6 +230,23 @@ def test_the_built_in_validation_scenes_are_settings_of_the_quick_sweep():
     assert "pressure_solver" in _fields_match(sphcore.load_scene("hydrostatic_tank"), V.hydrostatic_scene(10), 1e-12)
 
 
+@pytest.mark.parametrize("quick", [True, False])
+def test_every_row_of_the_sweep_runs_the_walls_its_label_names(quick):
+    """A row's label names its walls ("seed walls", "analytic walls", "wall particles"); the others
+    run the case's own: analytic for the column (settled behind the gate), the seed's for the tank's
+    rows without a pressure solver. (The column's rows of seed walls once ran the scene file's
+    analytic walls: its own default had changed under them.)"""
+    from sphcore import accuracy
+
+    named = {"seed walls": "seed", "analytic walls": "analytic", "wall particles": "particles"}
+    default = {"martin_moyce": "analytic", "hydrostatic": "seed"}
+    for case, _, label, kwargs in accuracy.sweep(quick=quick):
+        scene = (V.martin_moyce_scene if case == "martin_moyce" else V.hydrostatic_scene)(**kwargs)
+        said = [walls for words, walls in named.items() if words in label]
+        assert len(said) <= 1, label
+        assert scene.wall_boundary == (said[0] if said else default[case]), (case, label)
+
+
 def test_the_study_writes_its_csv_tables_and_plots(tmp_path, monkeypatch, capsys):
     from sphcore import accuracy
     monkeypatch.setattr(accuracy, "sweep", lambda quick: [

@@ -63,7 +63,7 @@ def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
         runs.append(("martin_moyce", "stiffness", f"gas constant {k:g}",
                      {"particles_per_width": mm_base, "gas_constant": k, **analytic}))
     for n in mm_res:
-        runs.append(("martin_moyce", "walls", f"{n} across, seed walls", {"particles_per_width": n}))
+        runs.append(("martin_moyce", "walls", f"{n} across, seed walls", {"particles_per_width": n, "wall_boundary": "seed"}))
     # Tait: c0 = v_max / sqrt(eta) for a density error eta, v_max = sqrt(2 g a) (the column's fall)
     for eta in (0.01, 0.003):
         c0 = math.sqrt(2 * 9.81 * V.MARTIN_MOYCE_A) / math.sqrt(eta)
