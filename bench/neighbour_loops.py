@@ -1,21 +1,31 @@
 """A model of the GPU's neighbour loops (NumPy, no GPU): what a particle's pair loop costs in
-candidates, rows and pair slots, for the grid of grid.hpp and for finer rows along y and z.
+candidates, rows and pair slots, for the grid of grid.hpp and for finer rows along y and z, with the
+partials by index (as before log 17) and by row (grid.hpp now).
 
 The GPU walks, for each particle, the grid rows that come within h of it (grid.hpp,
-for_each_pruned_row), each cut to the columns of its x window. With one thread a particle, each
-row's candidates run as groups of kSumLanes slots aligned to the sorted index (partial j % 4), and a
-warp of 32 consecutive particles runs each row until its longest lane is done (nested loops). The
-model counts, on a jittered lattice (the block scene's spacing h / 2):
+for_each_pruned_row), each cut to the columns of its x window. With the partials by index (partial
+j % 4) and one thread a particle, each row's candidates ran as groups of kSumLanes slots aligned to
+the sorted index, and a warp of 32 consecutive particles runs each row until its longest lane is
+done (nested loops). The model counts, on a jittered lattice (the block scene's spacing h / 2):
   candidates   the particles in a lane's pruned rows (most: the largest count)
   rows         its non-empty pruned rows
   lane slots   its aligned groups x 4
-  warp nested  slots a warp issues per lane with the rows in lockstep (today's loops)
+  warp nested  slots a warp issues per lane with the rows in lockstep (the loops before log 17)
   warp flat    the same if each lane ran its groups back to back (max over the warp's lanes)
 and, for the force pass on the density pass's neighbour masks (NOTES, log 14), which runs a row's
 neighbours (those within h) partial by partial:
   neighbours   a lane's candidates within h
   masked       iterations a warp runs per lane: for each row, the most neighbours of one partial
                that a lane of the warp has in it, summed over the rows and the partials
+  wide ...     the same with four threads a particle (8 particles a warp, thread q on partial q):
+               nested slots, masked slots, and the chain (a warp's iterations a particle)
+and with the partials by row (grid.hpp since log 17: row position r goes to partial r % 4), where a
+thread runs each of its rows' candidates back to back:
+  row nested   slots a warp issues per lane, one thread a particle (each row to its longest lane)
+  row masked   the force pass's iterations on the masks, one thread a particle
+  row wide chain   four threads a particle (thread q on rows q, q + 4, q + 8): a warp's iterations
+  row thread most  the most candidates one of those threads has
+  row wide masked  their force pass on the masks, slots a particle
 
     python bench/neighbour_loops.py [--side 30] [--splits 1,2]
 
@@ -56,6 +66,7 @@ def analyse(x: np.ndarray, h: float, split: int) -> dict:
     start = np.searchsorted(key[order], np.arange(rows * rows * cols + 1))
     n, span = len(x), 2 * split + 1
     groups = np.zeros((n, span * span), dtype=np.int64)  # aligned groups per row position
+    length = np.zeros((n, span * span), dtype=np.int64)  # candidates per row position
     near = np.zeros((n, span * span, SUM_LANES), dtype=np.int64)  # neighbours per row position and partial
     cand = np.zeros(n)
     xs = x[order] / cell  # positions in cell units, sorted
@@ -81,6 +92,7 @@ def analyse(x: np.ndarray, h: float, split: int) -> dict:
                 b, e = start[base + lo], start[base + hi + 1]
                 if e > b:
                     cand[t] += e - b
+                    length[t, pos] = e - b
                     groups[t, pos] = (e - 1) // SUM_LANES - b // SUM_LANES + 1
                     j = np.arange(b, e)[((xs[b:e] - xs[t]) ** 2).sum(axis=1) < h2]
                     near[t, pos] = np.bincount(j % SUM_LANES, minlength=SUM_LANES)
@@ -90,6 +102,21 @@ def analyse(x: np.ndarray, h: float, split: int) -> dict:
     w = w[: len(w) // 32 * 32]
     g = groups[w].reshape(-1, 32, groups.shape[1])
     m = near[w].reshape(-1, 32, *near.shape[1:])
+    # four threads a particle: a warp holds 32 / SUM_LANES particles, each row runs its aligned
+    # groups one a warp iteration (thread q on partial q); per particle SUM_LANES x the iterations
+    g4 = groups[w].reshape(-1, 32 // SUM_LANES, groups.shape[1])
+    m4 = near[w].reshape(-1, 32 // SUM_LANES, *near.shape[1:])
+    # partials by row (row position % SUM_LANES) instead of by index: a row's candidates and its
+    # neighbours run back to back, unaligned; four threads a particle: thread q walks rows q, q + 4, ...
+    rl = length[w].reshape(-1, 32, length.shape[1])
+    rn = near[w].sum(axis=2).reshape(-1, 32, near.shape[1])
+    rl4 = length[w].reshape(-1, 32 // SUM_LANES, length.shape[1])
+    rn4 = near[w].sum(axis=2).reshape(-1, 32 // SUM_LANES, near.shape[1])
+    def by_slot(a):  # a warp's iterations for each row slot s (thread q on row position q + 4 s)
+        slots = -(-a.shape[-1] // SUM_LANES)
+        pad = np.zeros(a.shape[:-1] + (slots * SUM_LANES,), dtype=a.dtype)
+        pad[..., :a.shape[-1]] = a
+        return pad.reshape(*a.shape[:-1], slots, SUM_LANES).max(axis=(1, 3))
     return {
         "candidates": cand[inner].mean(),
         "most": cand[inner].max(),
@@ -99,6 +126,14 @@ def analyse(x: np.ndarray, h: float, split: int) -> dict:
         "warp flat": SUM_LANES * g.sum(axis=2).max(axis=1).mean(),
         "neighbours": near[inner].sum(axis=(1, 2)).mean(),
         "masked": m.max(axis=1).sum(axis=(1, 2)).mean(),
+        "wide nested": SUM_LANES * g4.max(axis=1).sum(axis=1).mean(),
+        "wide masked": SUM_LANES * m4.max(axis=(1, 3)).sum(axis=1).mean(),
+        "row nested": rl.max(axis=1).sum(axis=1).mean(),
+        "row masked": rn.max(axis=1).sum(axis=1).mean(),
+        "wide chain": g4.max(axis=1).sum(axis=1).mean(),
+        "row thread most": np.stack([length[:, q::SUM_LANES].sum(axis=1) for q in range(SUM_LANES)], 1)[inner].max(),
+        "row wide chain": by_slot(rl4).sum(axis=1).mean(),
+        "row wide masked": SUM_LANES * by_slot(rn4).sum(axis=1).mean(),
     }
 
 
@@ -111,7 +146,9 @@ def main() -> None:
     h, spacing = 0.02, 0.01
     x = lattice(args.side, spacing, args.jitter)
     print(f"block of {len(x):,} particles, spacing {spacing} m, h = {h} m, jitter {args.jitter} spacing")
-    columns = ("candidates", "most", "rows", "lane slots", "warp nested", "warp flat", "neighbours", "masked")
+    columns = ("candidates", "most", "rows", "lane slots", "warp nested", "warp flat", "neighbours", "masked",
+               "wide nested", "wide masked", "row nested", "row masked", "wide chain", "row wide chain", "row thread most",
+               "row wide masked")
     print("| rows a cell | " + " | ".join(columns) + " |")
     print("|---" * (len(columns) + 1) + "|")
     for split in (int(s) for s in args.splits.split(",")):
