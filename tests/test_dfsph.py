@@ -146,12 +146,15 @@ def test_dfsph_holds_a_tank_at_rest_density_where_wcsph_compresses_it():
         error = sim.densities / scene.rest_density - 1
         x = sim.positions
         interior = x[:, 1].max() - x[:, 1] > 2 * scene.smoothing_radius  # below the free surface's thin layer
-        results[solver] = (np.abs(error[interior]).mean(), error.max())
-    (mean_dfsph, peak_dfsph), (mean_wcsph, peak_wcsph) = results["dfsph"], results["wcsph"]
+        results[solver] = (np.abs(error[interior]).mean(), error.max(), np.quantile(error, 0.99))
+    (mean_dfsph, peak_dfsph, p99_dfsph), (mean_wcsph, _, p99_wcsph) = results["dfsph"], results["wcsph"]
     # DFSPH's mean tolerance is 0.1% of predicted compression; WCSPH at the seed's k = 200 compresses
-    # by about rho g d / k (1.2% at the bottom of 0.24 m) and more while it sloshes
+    # by about rho g d / k (1.2% at the bottom of 0.24 m) and more while it sloshes. The worst 1%,
+    # not the worst particle, for the comparison: one particle's peak is a chaotic draw (starts
+    # moved by 1e-8 m: DFSPH's 0.008-0.015, WCSPH's over it 2.6-7.9 times; the 99th percentiles'
+    # ratio 4.0-7.4)
     assert mean_dfsph < 0.005 and peak_dfsph < 0.02, results
-    assert mean_wcsph > 3 * mean_dfsph and peak_wcsph > 3 * peak_dfsph, results
+    assert mean_wcsph > 3 * mean_dfsph and p99_wcsph > 3 * p99_dfsph, results
 
 
 def test_dfsph_tank_pressure_is_hydrostatic_on_average():
@@ -160,17 +163,20 @@ def test_dfsph_tank_pressure_is_hydrostatic_on_average():
     snapshot ranges 0.1-2.6 rho g here; without the divergence solve's share the average ranged
     0.1-29). Measured on this 2-core Xeon: 1.28 here (before the walls pushed with the mirrored
     pressure, dfsph.hpp: 1.53), 0.99-1.38 over steps of 1, 2 and 4 ms and tolerances 0.01-0.0001
-    (larger steps, larger: the clamped solves' kicks leave a positive bias)."""
-    scene = tank("dfsph")
-    sim = sphcore.Solver(scene, backend="cpu")
-    sim.advance(1.0)
+    (larger steps, larger: the clamped solves' kicks leave a positive bias). One start's mean over
+    0.5 s is a chaotic draw (eight starts: 0.82-1.48, sd 0.19; the tank's slow sloshing), so four
+    starts are averaged (1.14 over the eight)."""
     slopes = []
-    for _ in range(10):
-        sim.advance(0.05)
-        x, p = sim.positions, sim.pressures
-        depth = x[:, 1].max() - x[:, 1]
-        inner = (x[:, 0] > 0.02) & (x[:, 0] < 0.06) & (x[:, 2] > 0.02) & (x[:, 2] < 0.06) & (depth > 0.04)
-        slopes.append(np.polyfit(depth[inner], p[inner], 1)[0] / (scene.rest_density * 9.81))
+    for seed in range(4):  # the lattice and three starts jittered by 5% of a spacing
+        scene = tank("dfsph", **({"jitter": 0.05, "seed": seed} if seed else {}))
+        sim = sphcore.Solver(scene, backend="cpu")
+        sim.advance(1.0)
+        for _ in range(10):
+            sim.advance(0.05)
+            x, p = sim.positions, sim.pressures
+            depth = x[:, 1].max() - x[:, 1]
+            inner = (x[:, 0] > 0.02) & (x[:, 0] < 0.06) & (x[:, 2] > 0.02) & (x[:, 2] < 0.06) & (depth > 0.04)
+            slopes.append(np.polyfit(depth[inner], p[inner], 1)[0] / (scene.rest_density * 9.81))
     assert 0.8 < np.mean(slopes) < 1.45, slopes
 
 

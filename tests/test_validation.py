@@ -80,6 +80,9 @@ def test_oscillation_frequency_of_a_damped_cosine_sampled_coarsely():
     assert np.isnan(V.oscillation_frequency(t[:with_three], q[:with_three], least=4))
     with pytest.raises(ValueError, match="least"):
         V.oscillation_frequency(t, q, least=2)
+    # an offset mean: the half periods alternate (0.19 and 0.33 s here: the median of the first
+    # five half periods would give 16.3 rad/s), the full ones do not
+    assert V.oscillation_frequency(t, np.cos(12.0 * t + 0.4) + 0.4) == pytest.approx(12.0, rel=2e-3)
 
 
 def test_martin_moyce_errors_of_the_measurements_themselves_and_of_a_delayed_copy():

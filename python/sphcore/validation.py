@@ -392,10 +392,12 @@ def run_spheric2(scene: Scene, backend: str = "auto", until: float = 6.0, sample
 
 
 def oscillation_frequency(times, signal, crossings: int = 6, least: int = 3) -> float:
-    """Angular frequency [rad/s] of a sampled oscillation about 0: pi over the median spacing of its
-    first `crossings` zero crossings (each placed by linear interpolation between the samples either
-    side), the early ones, before a damped oscillation sinks into noise. NaN with fewer than `least`
-    (at least 3: two spacings)."""
+    """Angular frequency [rad/s] of a sampled oscillation about 0: 2 pi over the median of its full
+    periods (zero crossing k to k + 2, each crossing placed by linear interpolation between the
+    samples either side) among its first `crossings` crossings, the early ones, before a damped
+    oscillation sinks into noise. Full periods, not half ones: an offset of the signal's mean
+    lengthens every other half period, and the median of those picks one kind. NaN with fewer than
+    `least` crossings (at least 3: one full period)."""
     if not 3 <= least <= crossings:
         raise ValueError(f"least must be from 3 to crossings ({crossings}), got {least!r}")
     t, q = np.asarray(times, dtype=np.float64), np.asarray(signal, dtype=np.float64)
@@ -403,7 +405,7 @@ def oscillation_frequency(times, signal, crossings: int = 6, least: int = 3) -> 
     if len(i) < least:
         return math.nan
     at = t[i] - q[i] * (t[i + 1] - t[i]) / (q[i + 1] - q[i])
-    return math.pi / float(np.median(np.diff(at)))
+    return 2 * math.pi / float(np.median(at[2:] - at[:-2]))
 
 
 # --- mechanical (virial) pressure --------------------------------------------------------------
