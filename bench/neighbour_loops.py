@@ -1,16 +1,16 @@
 """A model of the GPU's neighbour loops (NumPy, no GPU): what a particle's pair loop costs in
 candidates, rows and pair slots, for the grid of grid.hpp and for finer rows along y and z, with the
-partials by index (as before log 17) and by row (grid.hpp now).
+partials by index (grid.hpp) and by row (log 17: a5c8f15, reverted until measured on a GPU).
 
 The GPU walks, for each particle, the grid rows that come within h of it (grid.hpp,
 for_each_pruned_row), each cut to the columns of its x window. With the partials by index (partial
-j % 4) and one thread a particle, each row's candidates ran as groups of kSumLanes slots aligned to
+j % 4) and one thread a particle, each row's candidates run as groups of kSumLanes slots aligned to
 the sorted index, and a warp of 32 consecutive particles runs each row until its longest lane is
 done (nested loops). The model counts, on a jittered lattice (the block scene's spacing h / 2):
   candidates   the particles in a lane's pruned rows (most: the largest count)
   rows         its non-empty pruned rows
   lane slots   its aligned groups x 4
-  warp nested  slots a warp issues per lane with the rows in lockstep (the loops before log 17)
+  warp nested  slots a warp issues per lane with the rows in lockstep (today's loops)
   warp flat    the same if each lane ran its groups back to back (max over the warp's lanes)
 and, for the force pass on the density pass's neighbour masks (NOTES, log 14), which runs a row's
 neighbours (those within h) partial by partial:
@@ -19,7 +19,7 @@ neighbours (those within h) partial by partial:
                that a lane of the warp has in it, summed over the rows and the partials
   wide ...     the same with four threads a particle (8 particles a warp, thread q on partial q):
                nested slots, masked slots, and the chain (a warp's iterations a particle)
-and with the partials by row (grid.hpp since log 17: row position r goes to partial r % 4), where a
+and with the partials by row (log 17: row position r goes to partial r % 4), where a
 thread runs each of its rows' candidates back to back:
   row nested   slots a warp issues per lane, one thread a particle (each row to its longest lane)
   row masked   the force pass's iterations on the masks, one thread a particle
