@@ -58,46 +58,31 @@ def test_without_surface_tension_the_same_cube_spreads_out(backend):
     assert outer_spread(sim.positions) > 0.05  # and keeps the cube's corners
 
 
-def mode2_frequency(spacings: float, gamma: float, backend: str = "cpu") -> tuple[float, float]:
-    """(omega in rad/s, volume radius in m) of a zero-gravity droplet's mode-2 oscillation (bench/droplet.py's set-up,
-    shortened): a ball of `spacings` lattice spacings, jittered, relaxed at viscosity 1, set going
-    at about 10% deformation, run at viscosity 0.3."""
-    spacing, radius = 0.01, spacings * 0.01
-    g = np.arange(-radius, radius + 1e-9, spacing)
-    x = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
-    x = x[np.linalg.norm(x, axis=1) <= radius]
-    side = 4 * radius + 0.2
-    x = x + side / 2 + np.random.default_rng(1).uniform(-0.25 * spacing, 0.25 * spacing, x.shape)
-
-    def scene(viscosity):
-        return free_cube(gamma).replace(viscosity=viscosity, box_max=[side] * 3,
-                                        blocks=[dict(min=[0.05] * 3, count=[2, 2, 2], spacing=spacing)])
-
-    sim = sphcore.Solver(scene(1.0), backend=backend, positions=x, velocities=np.zeros_like(x))
-    sim.advance(0.6)
-    r = (len(x) * spacing**3 * 3 / (4 * np.pi)) ** (1 / 3)
-    d = sim.positions - sim.positions.mean(axis=0)
-    push = 0.1 * np.sqrt(64.0 * gamma / (1000 * r**3))  # ~10% of the expected omega (bench/NOTES.md)
-    run = sphcore.Solver(scene(0.3), backend=backend, positions=sim.positions,
-                         velocities=push * np.stack([-d[:, 0] / 2, -d[:, 1] / 2, d[:, 2]], axis=1))
-    t, q = [], []
-    while run.time < 1.2 - 1e-9:
-        run.advance(0.004)
-        d = run.positions - run.positions.mean(axis=0)
-        t.append(run.time)
-        q.append((d[:, 2] ** 2).mean() - 0.5 * ((d[:, 0] ** 2).mean() + (d[:, 1] ** 2).mean()))
-    q = np.array(q) - np.mean(q[len(q) // 2:])
-    omega = V.oscillation_frequency(t, q, least=4)
-    assert np.isfinite(omega), "no oscillation: fewer than 4 zero crossings"
-    return omega, r
+def mode2(spacings: float, gamma: float, push: float = 0.1) -> dict:
+    """A zero-gravity droplet's mode-2 oscillation (validation.relaxed_droplet, mode2_oscillation: the
+    CPU, float32, 1.2 s) with its volume radius."""
+    drop, radius = V.relaxed_droplet(spacings, gamma, backend="cpu")
+    out = V.mode2_oscillation(drop, radius, push=push)
+    assert np.isfinite(out["omega"]), "no oscillation: fewer than 4 zero crossings"
+    return {**out, "radius": radius}
 
 
 def test_a_droplet_oscillates_as_rayleigh_says_with_radius_and_strength():
     # Rayleigh's mode 2, omega^2 = 8 sigma / (rho R^3): at one gamma, omega^2 R^3 is the same for
     # two radii; at twice the gamma, omega^2 doubles (sigma is linear in gamma). Within 15%.
-    # (The absolute sigma at this resolution, h = 2 spacings, is in bench/NOTES.md: ~7-9 N/m per
-    # unit gamma; no independent static sigma could be measured to hold it against.)
-    (w_small, r_small), (w_large, r_large) = mode2_frequency(4.5, 1.0), mode2_frequency(6.0, 1.0)
-    assert w_small**2 * r_small**3 == pytest.approx(w_large**2 * r_large**3, rel=0.15)
-    w_strong, _ = mode2_frequency(4.5, 2.0)
-    assert w_strong**2 == pytest.approx(2 * w_small**2, rel=0.15)
+    small, large = mode2(4.5, 1.0), mode2(6.0, 1.0)
+    assert small["omega"] ** 2 * small["radius"] ** 3 == pytest.approx(large["omega"] ** 2 * large["radius"] ** 3, rel=0.15)
+    strong = mode2(4.5, 2.0)
+    assert strong["omega"] ** 2 == pytest.approx(2 * small["omega"] ** 2, rel=0.15)
+
+
+def test_a_droplets_frequency_is_rayleighs_for_the_sigma_of_its_surface_energy():
+    # Issue 6's check at h = 2 spacings, R = 6 spacings (3 h, 904 particles), gamma = 1: sigma is the
+    # model's surface energy per unit area, from the droplet's own energy balance (kinetic energy
+    # traded for area), not from its frequency; Rayleigh's omega = sqrt(8 sigma / (rho R^3)) for it
+    # is within 15% of the measured one. A push of 0.2 (about 20% deformation) gives the energy fit
+    # ~1.2% of area to work with (0.3% at 0.1). Measured (this 2-core Xeon, three jittered starts):
+    # omega / Rayleigh's 1.01, 0.92, 0.97 (bench/NOTES.md).
+    drop = mode2(6.0, 1.0, push=0.2)
+    rayleigh = np.sqrt(8 * drop["sigma_energy"] / (1000.0 * drop["radius"] ** 3))
+    assert drop["omega"] == pytest.approx(rayleigh, rel=0.15), (drop["omega"], drop["sigma_energy"], rayleigh)

@@ -67,6 +67,49 @@ def test_hydrostatic_errors_of_exact_and_offset_pressures():
     assert e["profile_pressure_error"] == pytest.approx(e["bottom_pressure_error"], rel=1e-9)  # deepest is worst
 
 
+def test_spheroid_area_against_its_surface_integrated_numerically():
+    assert V.spheroid_area(0.3, 0.3) == pytest.approx(4 * math.pi * 0.09, rel=1e-12)
+    for a, c in [(0.3, 0.5), (0.5, 0.3), (0.2, 0.2 * 1.001)]:  # prolate, oblate, nearly round
+        # the spheroid of revolution (a sin t, c cos t): area = 2 pi int a sin t sqrt(a^2 cos^2 t + c^2 sin^2 t) dt
+        t = np.linspace(0.0, math.pi, 200001)
+        f = 2 * math.pi * a * np.sin(t) * np.sqrt((a * np.cos(t)) ** 2 + (c * np.sin(t)) ** 2)
+        assert V.spheroid_area(a, c) == pytest.approx(float(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(t))), rel=1e-9)
+    with pytest.raises(ValueError, match="positive"):
+        V.spheroid_area(0.0, 1.0)
+
+
+def test_mode2_area_of_a_ball_stretched_into_a_spheroid():
+    rng = np.random.default_rng(3)
+    ball = rng.uniform(-1.0, 1.0, (60000, 3))
+    ball = 0.05 * ball[np.linalg.norm(ball, axis=1) <= 1.0]
+    assert V.mode2_area(ball, ball, 0.05) == pytest.approx(4 * math.pi * 0.05**2, rel=1e-12)
+    for stretch in (1.2, 0.8):  # along z, the volume kept: a spheroid of semi-axes 0.05 / sqrt(s), 0.05 s
+        squeezed = ball * np.array([stretch**-0.5, stretch**-0.5, stretch])
+        exact = V.spheroid_area(0.05 * stretch**-0.5, 0.05 * stretch)
+        assert V.mode2_area(squeezed, ball, 0.05) == pytest.approx(exact, rel=1e-9)
+        # about another axis, and moved: the same
+        moved = squeezed[:, [2, 0, 1]] + 0.3
+        assert V.mode2_area(moved, ball[:, [2, 0, 1]], 0.05, axis=0) == pytest.approx(exact, rel=1e-9)
+
+
+def test_surface_energy_sigma_of_a_damped_oscillator_with_known_tension():
+    # dK/dt = -sigma dA/dt - lam K: kinetic energy traded for area, and lost in proportion to itself
+    sigma, lam, dt = 7.0, 3.0, 1e-5
+    t = np.arange(0.0, 0.4, dt)
+    area = 1e-3 * np.sin(15.0 * t) ** 2 * np.exp(-0.5 * t) + 0.05
+    k = np.empty_like(t)
+    k[0] = 8e-3
+    for n in range(len(t) - 1):  # trapezoidal in K, matching what the fit integrates
+        k[n + 1] = (k[n] * (1 - 0.5 * lam * dt) - sigma * (area[n + 1] - area[n])) / (1 + 0.5 * lam * dt)
+    every = slice(None, None, 400)  # sampled as a run is, every 4 ms
+    s, l = V.surface_energy_sigma(t[every], k[every], area[every])
+    assert s == pytest.approx(sigma, rel=2e-3) and l == pytest.approx(lam, rel=2e-2)
+    s, _ = V.surface_energy_sigma(t, k + 2e-5 * np.random.default_rng(0).standard_normal(t.size), area)
+    assert s == pytest.approx(sigma, rel=1e-2)  # noise in K
+    with pytest.raises(ValueError, match="one length"):
+        V.surface_energy_sigma(t[:3], k[:3], area[:3])
+
+
 def test_oscillation_frequency_of_a_damped_cosine_sampled_coarsely():
     t = np.arange(0.0, 3.0, 0.013)  # ~37 samples a period, not aligned with the crossings
     q = np.exp(-0.8 * t) * np.cos(12.0 * t + 0.4)

@@ -18,6 +18,9 @@ Cases:
   time shift for the front (the gate's opening); `settle_behind_gate` gives the column the
   experiment's start, water at rest behind the gate.
 - the hydrostatic tank: `hydrostatic_scene`.
+- droplets in zero gravity (surface tension): `relaxed_droplet`, `mode2_oscillation` (Rayleigh's
+  mode 2: its frequency, and the surface's energy per unit area from the kinetic energy it trades
+  for area, `surface_energy_sigma`, with `mode2_area` and `spheroid_area`), `virial_pressure`.
 - SPHERIC test 2 (Kleefsman et al. 2005; sphcore/data/spheric_test2_heights.csv, its source in its
   header): the scene obstacle_dam_break, `gauge_heights` (the water height at the four gauges: the
   highest particle within a spacing of each, plus half a spacing), `run_spheric2` and
@@ -406,6 +409,132 @@ def oscillation_frequency(times, signal, crossings: int = 6, least: int = 3) -> 
         return math.nan
     at = t[i] - q[i] * (t[i + 1] - t[i]) / (q[i + 1] - q[i])
     return 2 * math.pi / float(np.median(at[2:] - at[:-2]))
+
+
+# --- droplets: what surface tension's gamma gives ---------------------------------------------
+
+
+def spheroid_area(equatorial: float, polar: float) -> float:
+    """Surface area [m^2] of the spheroid with semi-axes (equatorial, equatorial, polar)."""
+    a, c = float(equatorial), float(polar)
+    if not (a > 0 and c > 0 and math.isfinite(a) and math.isfinite(c)):
+        raise ValueError(f"spheroid_area: semi-axes must be positive and finite, got {equatorial!r}, {polar!r}")
+    if abs(c - a) <= 1e-9 * a:
+        return 4 * math.pi * a * a
+    if c > a:  # prolate
+        e = math.sqrt(1 - (a / c) ** 2)
+        return 2 * math.pi * a * a * (1 + c / (a * e) * math.asin(e))
+    e = math.sqrt(1 - (c / a) ** 2)  # oblate
+    return 2 * math.pi * a * a * (1 + (1 - e * e) / e * math.atanh(e))
+
+
+def mode2_area(positions, rest_positions, radius: float, axis: int = 2) -> float:
+    """Surface area [m^2] of a droplet deformed in mode 2 about `axis`: the spheroid of the volume of
+    a ball of `radius` (the droplet's volume radius) whose polar and equatorial semi-axes stretch from
+    `radius` as the particles' second moments along and across `axis` do from those of
+    `rest_positions` (the same droplet round). For an affine deformation (mode 2's flow, a uniform
+    strain) this is the deformed surface's area, whatever the particles' arrangement."""
+    def moments(x):
+        d = np.asarray(x, dtype=np.float64)
+        d = d - d.mean(axis=0)
+        across = [k for k in range(3) if k != axis]
+        return (d[:, axis] ** 2).mean(), 0.5 * ((d[:, across[0]] ** 2).mean() + (d[:, across[1]] ** 2).mean())
+    (along, across), (along0, across0) = moments(positions), moments(rest_positions)
+    c, a = math.sqrt(along / along0), math.sqrt(across / across0)
+    keep = (a * a * c) ** (-1 / 3)  # the volume stays the ball's
+    return spheroid_area(radius * a * keep, radius * c * keep)
+
+
+def surface_energy_sigma(times, kinetic, areas) -> tuple[float, float]:
+    """The surface tension [N/m] of a freely oscillating droplet from its energy balance, with no use
+    of its frequency: the kinetic energy K(t) it trades for surface area A(t) is sigma (A - A(0)), the
+    surface's energy per unit area (the thermodynamic sigma), less a viscous loss in proportion to
+    K (exact for mode 2, whose flow is a uniform strain): the least-squares fit of
+    K(t) = K0 - sigma (A(t) - A(0)) - lam int_0^t K dt' (K0 fitted too). Returns (sigma, lam [1/s]: the rate at which
+    the oscillation's energy decays)."""
+    t, k, a = (np.asarray(v, dtype=np.float64) for v in (times, kinetic, areas))
+    if not (t.shape == k.shape == a.shape and t.ndim == 1 and len(t) >= 4):
+        raise ValueError(f"surface_energy_sigma: need times, kinetic and areas of one length >= 4, got "
+                         f"shapes {t.shape}, {k.shape}, {a.shape}")
+    spent = np.concatenate([[0.0], np.cumsum(0.5 * (k[1:] + k[:-1]) * np.diff(t))])
+    design = np.stack([np.ones_like(t), -(a - a[0]), -spent], axis=1)
+    k0, sigma, lam = np.linalg.lstsq(design, k, rcond=None)[0]
+    return float(sigma), float(lam)
+
+
+DROPLET_SPACING = 0.01  # the seed's lattice: h = 2 spacings
+
+
+def droplet_scene(radius: float, gamma: float, viscosity: float, pressure_force: str = "seed",
+                  precision: str = "float32") -> Scene:
+    """The seed's fluid in zero gravity, with surface tension gamma and the given viscosity, in a box
+    that leaves a droplet of `radius` [m] at its centre far from the walls (its particles are given
+    to the solver: the scene's block is a placeholder)."""
+    side = 4 * radius + 0.2
+    return load_scene("seed_cube").replace(
+        pressure_force=pressure_force, gravity=[0.0, 0.0, 0.0], effects=["viscosity", "surface_tension"],
+        viscosity=viscosity, surface_tension=gamma, clamp_negative_pressure=True, box_min=[0.0] * 3,
+        box_max=[side] * 3, time_step=4e-4, precision=precision,
+        block=[dict(min=[0.05] * 3, count=[2, 2, 2], spacing=DROPLET_SPACING)])
+
+
+def relaxed_droplet(spacings: float, gamma: float = 1.0, backend: str = "auto", seed: int = 1, relax: float = 0.6,
+                    pressure_force: str = "seed", precision: str = "float32"):
+    """A droplet at rest: the seed's lattice cut to a ball of `spacings` spacings at the box's centre,
+    jittered by up to a quarter spacing (random `seed`), relaxed `relax` seconds at viscosity 1.
+    Returns (the Solver, the volume radius [m]: of the particles' lattice cells)."""
+    from .solver import Solver
+
+    if not spacings >= 2:
+        raise ValueError(f"relaxed_droplet: spacings must be >= 2, got {spacings!r}")
+    radius = spacings * DROPLET_SPACING
+    scene = droplet_scene(radius, gamma, 1.0, pressure_force, precision)
+    g = np.arange(-radius, radius + 1e-9, DROPLET_SPACING)
+    x = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
+    x = x[np.linalg.norm(x, axis=1) <= radius] + 0.5 * scene.box_max[0]
+    x = x + np.random.default_rng(seed).uniform(-0.25, 0.25, x.shape) * DROPLET_SPACING
+    sim = Solver(scene, backend=backend, positions=x, velocities=np.zeros_like(x))
+    sim.advance(relax)
+    return sim, (len(x) * DROPLET_SPACING**3 * 3 / (4 * math.pi)) ** (1 / 3)
+
+
+def mode2_oscillation(relaxed, radius: float, push: float = 0.1, duration: float = 1.2, sample: float = 0.004,
+                      viscosity: float = 0.3, crossings: int = 6) -> dict:
+    """A droplet's mode-2 oscillation from the state of `relaxed` (a Solver of droplet_scene, e.g.
+    relaxed_droplet's): given the mode-2 flow v = A (-x/2, -y/2, z), A `push` times the frequency
+    that 8 N/m per unit gamma would give (0.1: about 10% deformation), and run `duration` seconds at
+    `viscosity`, sampled every `sample` seconds. Returns omega [rad/s] (oscillation_frequency of
+    <z^2> - (<x^2> + <y^2>) / 2 about its late mean; NaN with fewer than 4 crossings), sigma_rayleigh
+    (Rayleigh's sigma for that omega, omega^2 rho R^3 / 8), sigma_energy (the surface's energy per
+    unit area, from the energy balance over the first period, surface_energy_sigma, which uses no
+    frequency: NaN with omega), the fit's loss rate [1/s], and the sampled series."""
+    from .solver import Solver
+
+    scene = relaxed.scene.replace(viscosity=viscosity)
+    rho0 = scene.rest_density
+    rest = relaxed.positions.astype(np.float64)
+    d = rest - rest.mean(axis=0)
+    speed = push * math.sqrt(8 * 8.0 * scene.surface_tension / (rho0 * radius**3))
+    v = speed * np.stack([-d[:, 0] / 2, -d[:, 1] / 2, d[:, 2]], axis=1)
+    run = Solver(scene, backend=relaxed.backend, positions=rest, velocities=v)
+    m = scene.particle_mass
+    t, q, kinetic, area = [0.0], [0.0], [0.5 * m * float((v * v).sum())], [4 * math.pi * radius**2]
+    while run.time < duration - 1e-9:
+        run.advance(sample)
+        x, u = run.positions.astype(np.float64), run.velocities.astype(np.float64)
+        d = x - x.mean(axis=0)
+        t.append(run.time)
+        q.append(float((d[:, 2] ** 2).mean() - 0.5 * ((d[:, 0] ** 2).mean() + (d[:, 1] ** 2).mean())))
+        kinetic.append(0.5 * m * float(((u - u.mean(axis=0)) ** 2).sum()))
+        area.append(mode2_area(x, rest, radius))
+    t, q, kinetic, area = (np.array(a) for a in (t, q, kinetic, area))
+    omega = oscillation_frequency(t[1:], q[1:] - q[len(q) // 2:].mean(), crossings=crossings, least=4)
+    sigma, loss = math.nan, math.nan
+    if math.isfinite(omega):
+        first = t <= 2 * math.pi / omega  # the fit's window: its sigma moves by < 3% from 0.5 to 2.5 periods
+        sigma, loss = surface_energy_sigma(t[first], kinetic[first], area[first])
+    return {"omega": omega, "sigma_rayleigh": omega**2 * rho0 * radius**3 / 8, "sigma_energy": sigma,
+            "loss_rate": loss, "times": t, "deformation": q, "kinetic": kinetic, "area": area}
 
 
 # --- mechanical (virial) pressure --------------------------------------------------------------
