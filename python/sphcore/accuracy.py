@@ -85,14 +85,18 @@ def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
                      {"particles_per_depth": n, "pressure_force": "monaghan", "wall_boundary": "analytic",
                       "equation_of_state": "tait", "sound_speed": c0}))
         runs.append(("hydrostatic", "resolution", f"{n} deep", {"particles_per_depth": n}))
-        for tol in dfsph_tolerances:
+        # the quick sweep's deeper tank leaves the tightest tolerance out: its two rows were 195 of
+        # the sweep's 660 s on 2 cores (2026-12-20); the shallow tank and the full sweep keep it
+        tolerances = dfsph_tolerances[:-1] if quick and n != hs_res[0] else dfsph_tolerances
+        for tol in tolerances:
             runs.append(("hydrostatic", "pressure solver", f"{n} deep, DFSPH, tolerance {tol:g}, analytic walls",
                          {"particles_per_depth": n, **dfsph_setting(tol)}))
-        # what the divergence solve's recompression (dfsph.recompression, 0.03) changes: none of it
-        tight = dfsph_setting(dfsph_tolerances[-1])
-        runs.append(("hydrostatic", "pressure solver",
-                     f"{n} deep, DFSPH, tolerance {dfsph_tolerances[-1]:g}, analytic walls, no recompression",
-                     {"particles_per_depth": n, **tight, "dfsph": {**tight["dfsph"], "recompression": 0.0}}))
+        if tolerances[-1] == dfsph_tolerances[-1]:
+            # what the divergence solve's recompression (dfsph.recompression, 0.03) changes: none of it
+            tight = dfsph_setting(dfsph_tolerances[-1])
+            runs.append(("hydrostatic", "pressure solver",
+                         f"{n} deep, DFSPH, tolerance {dfsph_tolerances[-1]:g}, analytic walls, no recompression",
+                         {"particles_per_depth": n, **tight, "dfsph": {**tight["dfsph"], "recompression": 0.0}}))
         s = V.HYDROSTATIC_DEPTH / n
         runs.append(("hydrostatic", "walls", f"{n} deep, analytic walls", {"particles_per_depth": n, "wall_boundary": "analytic"}))
         runs.append(("hydrostatic", "walls", f"{n} deep, wall particles",
