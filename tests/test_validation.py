@@ -90,6 +90,8 @@ def test_mode2_area_of_a_ball_stretched_into_a_spheroid():
         # about another axis, and moved: the same
         moved = squeezed[:, [2, 0, 1]] + 0.3
         assert V.mode2_area(moved, ball[:, [2, 0, 1]], 0.05, axis=0) == pytest.approx(exact, rel=1e-9)
+    with pytest.raises(ValueError, match="axis"):
+        V.mode2_area(ball, ball, 0.05, axis=3)
 
 
 def test_surface_energy_sigma_of_a_damped_oscillator_with_known_tension():

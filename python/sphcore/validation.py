@@ -434,6 +434,9 @@ def mode2_area(positions, rest_positions, radius: float, axis: int = 2) -> float
     `radius` as the particles' second moments along and across `axis` do from those of
     `rest_positions` (the same droplet round). For an affine deformation (mode 2's flow, a uniform
     strain) this is the deformed surface's area, whatever the particles' arrangement."""
+    if axis not in (0, 1, 2):
+        raise ValueError(f"mode2_area: axis must be 0, 1 or 2, got {axis!r}")
+
     def moments(x):
         d = np.asarray(x, dtype=np.float64)
         d = d - d.mean(axis=0)
@@ -450,15 +453,15 @@ def surface_energy_sigma(times, kinetic, areas) -> tuple[float, float]:
     of its frequency: the kinetic energy K(t) it trades for surface area A(t) is sigma (A - A(0)), the
     surface's energy per unit area (the thermodynamic sigma), less a viscous loss in proportion to
     K (exact for mode 2, whose flow is a uniform strain): the least-squares fit of
-    K(t) = K0 - sigma (A(t) - A(0)) - lam int_0^t K dt' (K0 fitted too). Returns (sigma, lam [1/s]: the rate at which
-    the oscillation's energy decays)."""
+    K(t) = K0 - sigma (A(t) - A(0)) - lam int_0^t K dt' (K0 fitted too). Returns (sigma, lam [1/s]:
+    the rate at which the oscillation's energy decays)."""
     t, k, a = (np.asarray(v, dtype=np.float64) for v in (times, kinetic, areas))
     if not (t.shape == k.shape == a.shape and t.ndim == 1 and len(t) >= 4):
         raise ValueError(f"surface_energy_sigma: need times, kinetic and areas of one length >= 4, got "
                          f"shapes {t.shape}, {k.shape}, {a.shape}")
     spent = np.concatenate([[0.0], np.cumsum(0.5 * (k[1:] + k[:-1]) * np.diff(t))])
     design = np.stack([np.ones_like(t), -(a - a[0]), -spent], axis=1)
-    k0, sigma, lam = np.linalg.lstsq(design, k, rcond=None)[0]
+    _, sigma, lam = np.linalg.lstsq(design, k, rcond=None)[0]
     return float(sigma), float(lam)
 
 
