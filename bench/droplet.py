@@ -21,7 +21,6 @@ about its late mean.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
@@ -51,10 +50,9 @@ def measure(backend: str, spacings: float, gamma: float, pressure_force: str, pu
     sigma_laplace = p_in * r_vol / 2
     sigma_virial = p_virial * r_vol / 2
     omega, sigma_energy = wave["omega"], wave["sigma_energy"]
-    omega_energy = math.sqrt(8 * sigma_energy / (1000 * r_vol**3)) if sigma_energy > 0 else math.nan
     return [sim.backend, pressure_force, f"{spacings:g}", f"{n:,}", f"{gamma:g}", f"{p_in:.0f}", f"{sigma_laplace:.2f}",
             f"{p_virial:.1f}", f"{sigma_virial:.2f}", f"{sigma_energy:.2f}", f"{omega:.2f}", f"{wave['sigma_rayleigh']:.2f}",
-            f"{omega / omega_energy:.3f}", f"{time.perf_counter() - t0:.1f}"]
+            f"{omega / wave['omega_rayleigh']:.3f}", f"{time.perf_counter() - t0:.1f}"]
 
 
 def main(argv=None) -> int:

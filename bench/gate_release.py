@@ -1,10 +1,10 @@
 """Martin & Moyce's column released by a gate that lifts at a finite speed (issue 7: is the early
 collapse's lead over the measurements the release?). The column is settled behind a gate of
 boundary particles (an obstacle box at x = a .. a + 3 spacings, the full height; velocities zeroed
-every 5 ms for 0.2 s, as validation.settle_behind_gate does behind its cut box), then the gate's
-bottom rises at --speeds m/s: the solver is remade every 0.5 ms with the gate moved (a static
-obstacle each interval: the fluid sees a gate that steps up, not one that moves), until the gate
-clears 1.2 a. Speed 0: the gate removed at once. Errors as the accuracy study's
+every 5 ms for 0.2 s: validation.damp_to_rest, as settle_behind_gate does behind its cut box),
+then the gate's bottom rises at --speeds m/s: the solver is remade every 0.5 ms with the gate
+moved (a static obstacle each interval: the fluid sees a gate that steps up, not one that moves),
+until the gate clears 1.2 a. Speed 0: the gate removed at once. Errors as the accuracy study's
 (validation.martin_moyce_errors), three starts (the lattice, two jittered by 5%) per speed.
 
     python bench/gate_release.py [--across 24] [--speeds 0,100,4,2,1] [--no-append]
@@ -43,9 +43,7 @@ def run(across: int, speed: float, seed: int, backend: str = "cpu", t_max: float
     scene = V.martin_moyce_scene(across, wall_boundary="analytic", **({"jitter": 0.05, "seed": seed} if seed else {}))
     s = float(scene.blocks[0].spacing)
     sim = sphcore.Solver(gated(scene, 0.0), backend=backend)
-    for _ in range(round(V.SETTLE / V.SETTLE_DAMP_EVERY)):
-        sim.advance(V.SETTLE_DAMP_EVERY)
-        sim.set_state(sim.positions, np.zeros_like(sim.velocities))
+    V.damp_to_rest(sim)
     times = np.linspace(0.0, t_max / math.sqrt(9.81 / A), samples)
     x, v, t = sim.positions, sim.velocities, 0.0
     fronts, heights = [V.surge_front(x, s)], [V.residual_height(x, s)]

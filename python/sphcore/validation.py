@@ -200,13 +200,20 @@ def settle_behind_gate(scene: Scene, backend: str = "auto", seconds: float = SET
     box_max[0] = scene.box_min[0] + MARTIN_MOYCE_A
     sim = Solver(scene.replace(box_max=box_max), backend=backend)
     start = time.perf_counter()
+    speed = damp_to_rest(sim, seconds, damp_every)
+    return {"positions": sim.positions, "settled_speed": speed, "wall_s": time.perf_counter() - start}
+
+
+def damp_to_rest(sim, seconds: float = SETTLE, damp_every: float = SETTLE_DAMP_EVERY) -> float:
+    """Kinetic damping: steps `sim` for `damp_every` seconds and zeroes its velocities, `seconds` in
+    all. Returns the rms speed [m/s] the last interval left."""
     speed = 0.0
     for _ in range(max(1, round(seconds / damp_every))):
         sim.advance(damp_every)
         v = sim.velocities.astype(np.float64)
         speed = float(np.sqrt((v * v).sum(axis=1).mean()))
         sim.set_state(sim.positions, np.zeros_like(v))
-    return {"positions": sim.positions, "settled_speed": speed, "wall_s": time.perf_counter() - start}
+    return speed
 
 
 def run_martin_moyce(scene: Scene, backend: str = "auto", t_max: float = 3.2, samples: int = 65,
@@ -465,6 +472,11 @@ def surface_energy_sigma(times, kinetic, areas) -> tuple[float, float]:
     return float(sigma), float(lam)
 
 
+def rayleigh_mode2_omega(sigma: float, rho: float, radius: float) -> float:
+    """Rayleigh's mode-2 angular frequency [rad/s] of a droplet: omega^2 = 8 sigma / (rho R^3)."""
+    return math.sqrt(8 * sigma / (rho * radius**3)) if sigma > 0 else math.nan
+
+
 DROPLET_SPACING = 0.01  # the seed's lattice: h = 2 spacings
 
 
@@ -510,14 +522,15 @@ def mode2_oscillation(relaxed, radius: float, push: float = 0.1, duration: float
     <z^2> - (<x^2> + <y^2>) / 2 about its late mean; NaN with fewer than 4 crossings), sigma_rayleigh
     (Rayleigh's sigma for that omega, omega^2 rho R^3 / 8), sigma_energy (the surface's energy per
     unit area, from the energy balance over the first period, surface_energy_sigma, which uses no
-    frequency: NaN with omega), the fit's loss rate [1/s], and the sampled series."""
+    frequency: NaN with omega), omega_rayleigh (Rayleigh's omega for sigma_energy: issue 6's check
+    holds omega against it), the fit's loss rate [1/s], and the sampled series."""
     from .solver import Solver
 
     scene = relaxed.scene.replace(viscosity=viscosity)
     rho0 = scene.rest_density
     rest = relaxed.positions.astype(np.float64)
     d = rest - rest.mean(axis=0)
-    speed = push * math.sqrt(8 * 8.0 * scene.surface_tension / (rho0 * radius**3))
+    speed = push * rayleigh_mode2_omega(8.0 * scene.surface_tension, rho0, radius)
     v = speed * np.stack([-d[:, 0] / 2, -d[:, 1] / 2, d[:, 2]], axis=1)
     run = Solver(scene, backend=relaxed.backend, positions=rest, velocities=v)
     m = scene.particle_mass
@@ -537,6 +550,7 @@ def mode2_oscillation(relaxed, radius: float, push: float = 0.1, duration: float
         first = t <= 2 * math.pi / omega  # the fit's window: its sigma moves by < 3% from 0.5 to 2.5 periods
         sigma, loss = surface_energy_sigma(t[first], kinetic[first], area[first])
     return {"omega": omega, "sigma_rayleigh": omega**2 * rho0 * radius**3 / 8, "sigma_energy": sigma,
+            "omega_rayleigh": rayleigh_mode2_omega(sigma, rho0, radius),
             "loss_rate": loss, "times": t, "deformation": q, "kinetic": kinetic, "area": area}
 
 
