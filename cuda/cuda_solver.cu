@@ -10,8 +10,8 @@
 //   (5. with foam, its pass on the step's start state (foam.hpp): potentials and emission counts,
 //      the diffuse particles moved, the survivors compacted and the new ones appended, by scans)
 // In 3 and 4 each particle has kSumLanes threads, one per partial sum of grid.hpp's order, when the
-// scene's threads fit on the device at once: they walk its neighbour rows together (adjacent
-// threads load adjacent particles) and combine their partials with warp shuffles in that order.
+// scene's threads fit on the device at once: each walks the neighbour rows of its partial (grid.hpp:
+// the partials are by row) and they combine their partials with warp shuffles in that order.
 // Larger scenes have one thread per particle, holding all its partials (ParticleThreads). The
 // density kernel tests every candidate against h and records the answers (neighbour_masks.hpp);
 // the normals, forces and DFSPH's kernels then run their pair terms on the neighbours alone.
@@ -218,10 +218,11 @@ __device__ void start_step(DeviceClock<Real>* c, const SimParams<Real>& p, bool 
 
 // The Threads threads of one particle (a power of two up to kSumLanes): thread g serves sorted
 // particle g / Threads, and of grid.hpp's kSumLanes partial sums those q = lane + Threads k, one
-// per k < kPartials, in registers. A particle's threads are adjacent lanes of one warp, so `mask`
-// names them. Threads = kSumLanes (one partial each) shortens each thread's chain for scenes
-// smaller than the device; Threads = 1 (all partials in one thread) does each neighbour row's
-// set-up once for larger ones. Either way every sum runs in grid.hpp's order: same bits.
+// per k < kPartials, in registers; partial q sums the rows at positions q, q + kSumLanes, ... A
+// particle's threads are adjacent lanes of one warp, so `mask` names them. Threads = kSumLanes
+// (one partial each, and so its own rows alone) shortens each thread's chain for scenes smaller
+// than the device; Threads = 1 (all partials in one thread) suits larger ones. Either way every
+// sum runs in grid.hpp's order: same bits.
 template <unsigned Threads>
 struct ParticleThreads {
     static_assert(Threads >= 1 && Threads <= kSumLanes && (Threads & (Threads - 1)) == 0, "threads per particle");
@@ -234,90 +235,128 @@ struct ParticleThreads {
         const unsigned group = Threads == 32 ? 0xffffffffu : (1u << (Threads % 32)) - 1;  // no 1 << 32
         mask = group << ((threadIdx.x % 32) & ~(Threads - 1));
     }
-    // Calls fn(j, k) for the neighbours j of [begin, end) in this thread's partials k, each
-    // partial's in increasing j (grid.hpp: partial q takes the j with j % kSumLanes == q).
-    template <class Fn>
-    __device__ void for_each_neighbour(unsigned begin, unsigned end, Fn&& fn) const {
-        for (unsigned base = begin & ~(kSumLanes - 1); base < end; base += kSumLanes) {
+    // Calls row(begin, end, k) for this thread's pruned rows around (x, y, z) (grid.hpp,
+    // pruned_row): those of each of its partials k in turn, in increasing position. (Finding all
+    // rows before walking any, for the 4-thread layout's latency, measured slower: NOTES, log 12.)
+    template <class Real, class RowFn>
+    __device__ void for_each_own_row(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start,
+                                     RowFn&& row) const {
+        const RowFrame<Real> f = row_frame(x, y, z, p);
 #pragma unroll
-            for (unsigned k = 0; k < kPartials; ++k) {
-                const unsigned j = base + lane + Threads * k;
-                if (j >= begin && j < end) fn(j, k);
+        for (unsigned k = 0; k < kPartials; ++k)
+#pragma unroll
+            for (int s = 0; s < kRowsPerPartial; ++s) {
+                const int position = partial_row(lane + Threads * k, s);
+                unsigned begin, end;
+                if (position >= 0 && pruned_row(f, position, p, cell_start, begin, end)) row(begin, end, k);
+            }
+    }
+    // With one partial a thread (Threads = kSumLanes), its rows are found first and their
+    // candidates walked as one run, in the same order: a warp then runs until its longest run is
+    // done, not each row until that row's longest is (NOTES, log 18). Each row has a fixed slot
+    // (its place among the partial's rows), so the run's rows sit in registers (log 12's indexed
+    // array went to local memory).
+    struct OwnRun {
+        unsigned first[kRowsPerPartial];  // the place in the run of slot s's first candidate (~0u: no row)
+        unsigned shift[kRowsPerPartial];  // its sorted index less that place
+        unsigned length = 0;
+        __device__ unsigned candidate(unsigned c) const {  // the sorted index at place c < length
+            unsigned shift_c = shift[0];
+#pragma unroll
+            for (int s = 1; s < kRowsPerPartial; ++s)
+                if (c >= first[s]) shift_c = shift[s];
+            return c + shift_c;
+        }
+    };
+    template <class Real>
+    __device__ OwnRun own_run(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start) const {
+        static_assert(kPartials == 1, "one partial a thread");
+        const RowFrame<Real> f = row_frame(x, y, z, p);
+        OwnRun run;
+#pragma unroll
+        for (int s = 0; s < kRowsPerPartial; ++s) {
+            run.first[s] = ~0u;
+            run.shift[s] = 0;
+            const int position = partial_row(lane, s);
+            unsigned begin, end;
+            if (position >= 0 && pruned_row(f, position, p, cell_start, begin, end)) {
+                run.first[s] = run.length;
+                run.shift[s] = begin - run.length;  // modulo 2^32: candidate() adds it back
+                run.length += end - begin;
             }
         }
+        return run;
     }
-    // for_each_neighbour over the rows of for_each_pruned_row around (x, y, z), row by row. (Finding
-    // all rows before walking any, for the 4-thread layout's latency, measured slower: NOTES, log 12.)
+    // fn(j, k) for the candidates j of this thread's pruned rows, partial k's in grid.hpp's order.
     template <class Real, class Fn>
     __device__ void for_each_pruned_neighbour(Real x, Real y, Real z, const SimParams<Real>& p,
                                               const unsigned* cell_start, Fn&& fn) const {
-        for_each_pruned_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e) { for_each_neighbour(b, e, fn); });
+        if constexpr (kPartials == 1) {
+            const OwnRun run = own_run(x, y, z, p, cell_start);
+            for (unsigned c = 0; c < run.length; ++c) fn(run.candidate(c), 0u);
+        } else {
+            for_each_own_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e, unsigned k) {
+                for (unsigned j = b; j < e; ++j) fn(j, k);
+            });
+        }
     }
-    // The candidates of [begin, end) that this thread visits in for_each_neighbour: the j = lane
-    // (mod Threads), the first of them at first_visit(begin).
-    __device__ unsigned first_visit(unsigned begin) const { return begin + ((lane - begin) & (Threads - 1)); }
-    __device__ unsigned visits(unsigned begin, unsigned end) const {
-        const unsigned first = first_visit(begin);
-        return first < end ? (end - first + Threads - 1) / Threads : 0;
-    }
-    // Neighbour masks (neighbour_masks.hpp): a row is walked in spans of kMaskSpan candidates, so
-    // that a thread's visits of one span are one mask word's bits at most, bit c for its visit c.
-    // kMaskWords a thread: room for 160 candidates a particle (at rest, a jittered block's particles
-    // have up to 151: bench/neighbour_loops.py); candidates past it are evaluated unrecorded.
-    // Thread g of the n Threads has its words at masks[w * n Threads + g].
-    static constexpr unsigned kMaskSpan = 32 * Threads;
-    static constexpr unsigned kMaskWords = (160 / Threads + 31) / 32;
+    // Neighbour masks (neighbour_masks.hpp): candidates are recorded in spans of kMaskSpan, one
+    // mask word's bits at most, bit c for the span's candidate c: spans of a row, or of the run
+    // with one partial a thread. kMaskWords a thread: room for 160 candidates a particle with one
+    // thread (at rest, a jittered block's particles have up to 151: bench/neighbour_loops.py), 96
+    // for each of kSumLanes threads (its own rows: up to 60); candidates past it are evaluated
+    // unrecorded. Thread g of the n Threads has its words at masks[w * n Threads + g].
+    static constexpr unsigned kMaskSpan = 32;
+    static constexpr unsigned kMaskWords = Threads == 1 ? 5 : 3;
     __device__ unsigned long long mask_thread() const { return 1ull * particle * Threads + lane; }
-    // for_each_neighbour, fn(j, k) returning whether j lies within h; those answers go to `mask`.
-    template <class Fn>
-    __device__ void for_each_neighbour_recording(unsigned begin, unsigned end, NeighbourMaskWriter& mask, Fn&& fn) const {
-        for (unsigned b = begin; b < end; b += kMaskSpan) {
-            const unsigned e = end - b > kMaskSpan ? b + kMaskSpan : end;
-            unsigned bits = 0;
-            for_each_neighbour(b, e, [&](unsigned j, unsigned k) { bits |= unsigned(fn(j, k)) << ((j - b) / Threads); });
-            mask.append(bits, visits(b, e));
-        }
-    }
-    // fn(j, k) for the candidates of [begin, end) whose bits in `mask` are set (those within h,
-    // as recorded by for_each_neighbour_recording over the same rows): each partial k's in
-    // increasing j, the partials one after another (they are separate sums: the same bits as
-    // for_each_neighbour), so that k is known at compile time and a thread's loop runs over its
-    // own neighbours only.
-    template <class Fn>
-    __device__ void for_each_marked_neighbour(unsigned begin, unsigned end, NeighbourMaskReader& mask, Fn&& fn) const {
-        // visit c falls in partial (partial_of(first) + c) % kPartials: every kPartials-th bit
-        constexpr unsigned kEveryPartial = ~0u / unsigned((1ull << kPartials) - 1);
-        for (unsigned b = begin; b < end; b += kMaskSpan) {
-            const unsigned e = end - b > kMaskSpan ? b + kMaskSpan : end;
-            const unsigned first = first_visit(b);
-            const unsigned bits = mask.take(visits(b, e)), q0 = partial_of(first);
-#pragma unroll
-            for (unsigned k = 0; k < kPartials; ++k) {
-                for (unsigned mine = bits & (kEveryPartial << ((k - q0) & (kPartials - 1))); mine; mine &= mine - 1)
-                    fn(first + Threads * unsigned(__ffs(int(mine)) - 1), k);
-            }
-        }
-    }
+    // The end of the span of [b, end) that starts at b.
+    __device__ static unsigned span_end(unsigned b, unsigned end) { return end - b > kMaskSpan ? b + kMaskSpan : end; }
     // for_each_pruned_neighbour of a particle of the n, fn(j, k) returning whether j lies within h:
     // the answers recorded into masks.
     template <class Real, class Fn>
     __device__ void record_pruned_neighbours(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start,
                                              unsigned* masks, unsigned n, Fn&& fn) const {
         NeighbourMaskWriter mask(masks + mask_thread(), 1ull * n * Threads, kMaskWords);
-        for_each_pruned_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e) { for_each_neighbour_recording(b, e, mask, fn); });
+        if constexpr (kPartials == 1) {
+            const OwnRun run = own_run(x, y, z, p, cell_start);
+            for (unsigned s = 0; s < run.length; s += kMaskSpan) {
+                const unsigned se = span_end(s, run.length);
+                unsigned bits = 0;
+                for (unsigned c = s; c < se; ++c) bits |= unsigned(fn(run.candidate(c), 0u)) << (c - s);
+                mask.append(bits, se - s);
+            }
+        } else {
+            for_each_own_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e, unsigned k) {
+                for (unsigned s = b; s < e; s += kMaskSpan) {
+                    const unsigned se = span_end(s, e);
+                    unsigned bits = 0;
+                    for (unsigned j = s; j < se; ++j) bits |= unsigned(fn(j, k)) << (j - s);
+                    mask.append(bits, se - s);
+                }
+            });
+        }
         mask.finish();
     }
     // for_each_pruned_neighbour on the neighbours that record_pruned_neighbours marked (the same
-    // rows: the same position and grid), each partial's in increasing j: the same sums.
+    // rows: the same position and grid), in the same order: the same sums.
     template <class Real, class Fn>
     __device__ void for_each_marked_pruned_neighbour(Real x, Real y, Real z, const SimParams<Real>& p,
                                                      const unsigned* cell_start, const unsigned* masks, unsigned n,
                                                      Fn&& fn) const {
         NeighbourMaskReader mask(masks + mask_thread(), 1ull * n * Threads, kMaskWords);
-        for_each_pruned_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e) { for_each_marked_neighbour(b, e, mask, fn); });
+        if constexpr (kPartials == 1) {
+            const OwnRun run = own_run(x, y, z, p, cell_start);
+            for (unsigned s = 0; s < run.length; s += kMaskSpan)
+                for (unsigned bits = mask.take(span_end(s, run.length) - s); bits; bits &= bits - 1)
+                    fn(run.candidate(s + unsigned(__ffs(int(bits)) - 1)), 0u);
+        } else {
+            for_each_own_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e, unsigned k) {
+                for (unsigned s = b; s < e; s += kMaskSpan)
+                    for (unsigned bits = mask.take(span_end(s, e) - s); bits; bits &= bits - 1)
+                        fn(s + unsigned(__ffs(int(bits)) - 1), k);
+            });
+        }
     }
-    // The partial that neighbour j falls in, of this thread's kPartials (for_each_neighbour's k).
-    __device__ static unsigned partial_of(unsigned j) { return (j & (kSumLanes - 1)) / Threads; }
     // The particle's sum of its partials, in grid.hpp's order (for_each_fold: s[q] += s[q + o]),
     // in each of its threads: rounds of o >= Threads within the thread, the rest by warp shuffles.
     template <class Real>

@@ -1,7 +1,7 @@
 // CPU backend. State in particle-id order (Eigen columns); each step a stable sort by grid column
 // (grid.hpp; the same order as the GPU's), a gather into that order, and two passes over the
 // cells (three with surface tension or foam: the normals between them), then foam's pass if any. Each pass takes a cell's particles kLanes at a time and vectorises across them (OpenMP
-// SIMD), visiting neighbours j one by one and summing them in grid.hpp's kSumLanes partial sums:
+// SIMD), visiting neighbours j one by one and summing them in grid.hpp's kSumLanes partial sums (by row):
 // every particle's sum runs in the same order as the CUDA backend's, so the two agree bit for bit.
 // Physics: stages.hpp (DFSPH's solves: dfsph.hpp, three more passes a step and two an iteration).
 #include <Eigen/Core>
@@ -321,7 +321,7 @@ private:
         for (unsigned q = 0; q < kSumLanes; ++q) {
             Real wq[kLanes] = {};
             for (int r = 0; r < rows.count; ++r)
-                for (unsigned j = first_in_lane(rows.begin[r], q); j < rows.end[r]; j += kSumLanes) {
+                for (unsigned j = rows.begin[r]; j < rows.partial_end(r, q); ++j) {
                     const Real xj = X[j], yj = Y[j], zj = Z[j];
 #pragma omp simd
                     for (int k = 0; k < kLanes; ++k)
@@ -330,7 +330,7 @@ private:
             // the boundary particles after the fluid, in the same partials (as the GPU's)
             if constexpr (has(Effects, kObstacles))
             for (int r = 0; r < boundary_rows.count; ++r)
-                for (unsigned j = first_in_lane(boundary_rows.begin[r], q); j < boundary_rows.end[r]; j += kSumLanes) {
+                for (unsigned j = boundary_rows.begin[r]; j < boundary_rows.partial_end(r, q); ++j) {
                     const Real xj = BX[j], yj = BY[j], zj = BZ[j], psi_j = BPSI[j];
 #pragma omp simd
                     for (int k = 0; k < kLanes; ++k)
@@ -360,7 +360,7 @@ private:
         for (unsigned q = 0; q < kSumLanes; ++q) {
             Real nxq[kLanes] = {}, nyq[kLanes] = {}, nzq[kLanes] = {};
             for (int r = 0; r < rows.count; ++r)
-                for (unsigned j = first_in_lane(rows.begin[r], q); j < rows.end[r]; j += kSumLanes) {
+                for (unsigned j = rows.begin[r]; j < rows.partial_end(r, q); ++j) {
                     const Real xj = X[j], yj = Y[j], zj = Z[j], inv_rho_j = INV[j];
 #pragma omp simd
                     for (int k = 0; k < kLanes; ++k)
@@ -396,7 +396,7 @@ private:
         for (unsigned q = 0; q < kSumLanes; ++q) {
             Real tq[kLanes] = {}, cq[kLanes] = {}, nq[kLanes] = {};
             for (int r = 0; r < rows.count; ++r)
-                for (unsigned j = first_in_lane(rows.begin[r], q); j < rows.end[r]; j += kSumLanes) {
+                for (unsigned j = rows.begin[r]; j < rows.partial_end(r, q); ++j) {
                     const Real xj = X[j], yj = Y[j], zj = Z[j], vxj = VX[j], vyj = VY[j], vzj = VZ[j];
                     const Vec3<Real> nj{NX[j], NY[j], NZ[j]};
 #pragma omp simd
@@ -449,7 +449,7 @@ private:
         for (unsigned q = 0; q < kSumLanes; ++q) {
             Real fxq[kLanes] = {}, fyq[kLanes] = {}, fzq[kLanes] = {}, uxq[kLanes] = {}, uyq[kLanes] = {}, uzq[kLanes] = {};
             for (int r = 0; r < rows.count; ++r)
-                for (unsigned j = first_in_lane(rows.begin[r], q); j < rows.end[r]; j += kSumLanes) {
+                for (unsigned j = rows.begin[r]; j < rows.partial_end(r, q); ++j) {
                     const Real xj = X[j], yj = Y[j], zj = Z[j], vxj = VX[j], vyj = VY[j], vzj = VZ[j];
                     const Real pj = P[j], inv_rho_j = INV[j];
                     const Real nxj = kNormals ? NX[j] : Real(0), nyj = kNormals ? NY[j] : Real(0),
@@ -463,7 +463,7 @@ private:
                 }
             if constexpr (has(Effects, kObstacles))
             for (int r = 0; r < boundary_rows.count; ++r)
-                for (unsigned j = first_in_lane(boundary_rows.begin[r], q); j < boundary_rows.end[r]; j += kSumLanes) {
+                for (unsigned j = boundary_rows.begin[r]; j < boundary_rows.partial_end(r, q); ++j) {
                     const Real xj = BX[j], yj = BY[j], zj = BZ[j], psi_j = BPSI[j];
 #pragma omp simd
                     for (int k = 0; k < kLanes; ++k)
@@ -551,7 +551,7 @@ private:
             Real gxq[kLanes] = {}, gyq[kLanes] = {}, gzq[kLanes] = {}, g2q[kLanes] = {};
             Real bxq[kLanes] = {}, byq[kLanes] = {}, bzq[kLanes] = {};
             for (int r = 0; r < rows.count; ++r)
-                for (unsigned j = first_in_lane(rows.begin[r], q); j < rows.end[r]; j += kSumLanes) {
+                for (unsigned j = rows.begin[r]; j < rows.partial_end(r, q); ++j) {
                     const Real xj = X[j], yj = Y[j], zj = Z[j];
 #pragma omp simd
                     for (int k = 0; k < kLanes; ++k)
@@ -559,7 +559,7 @@ private:
                 }
             if constexpr (has(Effects, kObstacles))
             for (int r = 0; r < boundary_rows.count; ++r)
-                for (unsigned j = first_in_lane(boundary_rows.begin[r], q); j < boundary_rows.end[r]; j += kSumLanes) {
+                for (unsigned j = boundary_rows.begin[r]; j < boundary_rows.partial_end(r, q); ++j) {
                     const Real xj = BX[j], yj = BY[j], zj = BZ[j], psi_j = BPSI[j];
 #pragma omp simd
                     for (int k = 0; k < kLanes; ++k)
@@ -633,7 +633,7 @@ private:
         for (unsigned q = 0; q < kSumLanes; ++q) {
             Real dq[kLanes] = {};
             for (int r = 0; r < rows.count; ++r)
-                for (unsigned j = first_in_lane(rows.begin[r], q); j < rows.end[r]; j += kSumLanes) {
+                for (unsigned j = rows.begin[r]; j < rows.partial_end(r, q); ++j) {
                     const Real xj = X[j], yj = Y[j], zj = Z[j], vxj = VX[j], vyj = VY[j], vzj = VZ[j];
 #pragma omp simd
                     for (int k = 0; k < kLanes; ++k)
@@ -677,7 +677,7 @@ private:
         for (unsigned q = 0; q < kSumLanes; ++q) {
             Real axq[kLanes] = {}, ayq[kLanes] = {}, azq[kLanes] = {};
             for (int r = 0; r < rows.count; ++r)
-                for (unsigned j = first_in_lane(rows.begin[r], q); j < rows.end[r]; j += kSumLanes) {
+                for (unsigned j = rows.begin[r]; j < rows.partial_end(r, q); ++j) {
                     const Real xj = X[j], yj = Y[j], zj = Z[j], kj = KK[j];
 #pragma omp simd
                     for (int k = 0; k < kLanes; ++k)

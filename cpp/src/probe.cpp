@@ -38,7 +38,7 @@ std::vector<std::uint32_t> probe_grid_pairs(const SceneConfig& scene, const doub
     std::vector<std::uint32_t> pairs;
     for (std::size_t s = 0; s < n; ++s) {
         const unsigned i = order[s];
-        auto visit = [&](unsigned b, unsigned e) {
+        auto visit = [&](unsigned b, unsigned e, int) {
             for (unsigned t = b; t < e; ++t) {
                 const unsigned j = order[t];
                 if (i < j && norm2(x[i] - x[j], y[i] - y[j], z[i] - z[j]) < p.kernel.h2) {

@@ -53,7 +53,7 @@ BoundaryParticles<Real> make_boundary(const SceneConfig& s, const SimParams<Real
         int cx, cy, cz;
         cell_of(out.x[b], out.y[b], out.z[b], p, cx, cy, cz);
         double w = 0.0;
-        for_each_neighbour_row(cx, cy, cz, p, out.cell_start.data(), [&](unsigned begin, unsigned end) {
+        for_each_neighbour_row(cx, cy, cz, p, out.cell_start.data(), [&](unsigned begin, unsigned end, int) {
             for (unsigned j = begin; j < end; ++j) {
                 const double dx = double(out.x[b]) - double(out.x[j]), dy = double(out.y[b]) - double(out.y[j]),
                              dz = double(out.z[b]) - double(out.z[j]);

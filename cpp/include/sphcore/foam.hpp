@@ -10,7 +10,7 @@
 //   3. the new ones appended in parent id order, k-th of parent i from emit_diffuse (up to the
 //      scene's capacity; the rest are counted as dropped).
 // Random numbers come from a hash of (step, parent id, k, draw), and every sum runs in grid.hpp's
-// order (the partial of neighbour j is j % kSumLanes): the two backends emit and move the same
+// order (the partials by row): the two backends emit and move the same
 // particles, bit for bit.
 #pragma once
 
@@ -228,7 +228,8 @@ SPH_HD inline bool advect_diffuse(DiffuseParticle<Real>& d, Real dt, const Fluid
     if (!(dt > Real(0))) return true;  // a step past advance()'s end changes nothing
     Real sx[kSumLanes] = {}, sy[kSumLanes] = {}, sz[kSumLanes] = {}, sw[kSumLanes] = {};
     int neighbours = 0;
-    for_each_pruned_row(d.x.x, d.x.y, d.x.z, p, cell_start, [&](unsigned b, unsigned e) {
+    for_each_pruned_row(d.x.x, d.x.y, d.x.z, p, cell_start, [&](unsigned b, unsigned e, int position) {
+        const unsigned q = row_partial(position);
         for (unsigned j = b; j < e; ++j) {
             const Vec3<Real> xj = fluid.position(j);
             const Real r2 = norm2(d.x.x - xj.x, d.x.y - xj.y, d.x.z - xj.z);
@@ -236,7 +237,6 @@ SPH_HD inline bool advect_diffuse(DiffuseParticle<Real>& d, Real dt, const Fluid
             ++neighbours;
             const Real w = foam_weight(r2, sph_sqrt(r2), p, f);
             const Vec3<Real> vj = fluid.velocity(j);
-            const unsigned q = j & (kSumLanes - 1);
             sx[q] = sph_fma(w, vj.x, sx[q]);
             sy[q] = sph_fma(w, vj.y, sy[q]);
             sz[q] = sph_fma(w, vj.z, sz[q]);

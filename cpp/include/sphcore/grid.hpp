@@ -1,6 +1,6 @@
 // Uniform-grid neighbour search shared by both backends: the cell and column of a position, its
 // sort key, the iteration over the 3x3x3 neighbourhood as 9 contiguous rows of the sorted arrays,
-// and the order in which every neighbour sum runs (kSumLanes partial sums).
+// and the order in which every neighbour sum runs (kSumLanes partial sums, by row: below).
 // cell_start has columns()+1 entries: the particles of column k (the sort key) are
 // [cell_start[k], cell_start[k+1]); those of cell (cx, cy, cz) are the run of its kSubCells columns.
 #pragma once
@@ -45,7 +45,12 @@ SPH_HD inline unsigned sort_key(Real x, Real y, Real z, const SimParams<Real>& p
 template <class Real>
 SPH_HD inline unsigned row_base(int y, int z, const SimParams<Real>& p) { return unsigned((z * p.ny + y) * p.columns); }
 
-// Calls row(begin, end) for each of the (up to) 9 rows of cells around (cx, cy, cz).
+// The 9 rows around a cell are numbered by their place: position (dz + 1) * 3 + (dy + 1) for the row
+// of cells at (cy + dy, cz + dz). Positions ascend as the rows' sorted indices do.
+constexpr int kRowPositions = 9;
+SPH_HD constexpr int row_position(int dy, int dz) { return (dz + 1) * 3 + (dy + 1); }
+
+// Calls row(begin, end, position) for each of the (up to) 9 rows of cells around (cx, cy, cz).
 // (Under nvcc the row functor is a device lambda; the host instantiation is never emitted.)
 #if defined(__CUDACC__)
 #pragma nv_exec_check_disable
@@ -60,66 +65,89 @@ SPH_HD inline void for_each_neighbour_row(int cx, int cy, int cz, const SimParam
     for (int z = z0; z <= z1; ++z)
         for (int y = y0; y <= y1; ++y) {
             const unsigned base = row_base(y, z, p);
-            row(cell_start[base + x0 * kSubCells], cell_start[base + (x1 + 1) * kSubCells]);
+            row(cell_start[base + x0 * kSubCells], cell_start[base + (x1 + 1) * kSubCells], row_position(y - cy, z - cz));
         }
 }
 
-// Like for_each_neighbour_row, but each row cut to the particles that can lie within h of
-// (x, y, z): rows whose cells are h or more away across y and z are skipped, and the rest are
-// cut to the columns that overlap the x window |x_j - x| < sqrt(h^2 - d_yz^2).
+// A particle's place in the grid, for its pruned rows: its cell, its x in cell units and its y and
+// z past the cell's lower faces. Along y and z unclamped: for a particle beyond a border face the
+// gaps below only shrink (more is kept). Along x clamped to the grid, as the columns are: a
+// particle beyond an x face then searches from that face, where its neighbours' columns sit.
+template <class Real>
+struct RowFrame {
+    int cx, cy, cz;
+    Real ux, fy, fz;
+};
+template <class Real>
+SPH_HD inline RowFrame<Real> row_frame(Real x, Real y, Real z, const SimParams<Real>& p) {
+    RowFrame<Real> f;
+    cell_of(x, y, z, p, f.cx, f.cy, f.cz);
+    const Real ux_raw = (x - p.grid_origin.x) * p.inv_cell;
+    f.ux = !(ux_raw >= Real(0)) ? Real(0) : (ux_raw > Real(p.nx) ? Real(p.nx) : ux_raw);
+    f.fy = (y - p.grid_origin.y) * p.inv_cell - Real(f.cy);
+    f.fz = (z - p.grid_origin.z) * p.inv_cell - Real(f.cz);
+    return f;
+}
+
+// The neighbour row at `position` of the particle at frame f, cut to the particles that can lie
+// within h of it: false if the row is off the grid or its cells are h or more away across y and
+// z, else true with [begin, end) the row cut to the columns that overlap the x window
+// |x_j - x| < sqrt(h^2 - d_yz^2).
 // A margin of kPruneMargin cells keeps every cut conservative under rounding: a pair it drops is
 // at least (1 + margin) h apart, so W, grad W and lap W of it are exactly 0 and dropping it
 // changes no sum by a single bit. (The CPU backend visits the full rows: same results.)
 constexpr double kPruneMargin = 1e-3;
 
+template <class Real>
+SPH_HD inline bool pruned_row(const RowFrame<Real>& f, int position, const SimParams<Real>& p,
+                              const unsigned* cell_start, unsigned& begin, unsigned& end) {
+    const int zz = f.cz + position / 3 - 1, yy = f.cy + position % 3 - 1;
+    if (zz < 0 || zz >= p.nz || yy < 0 || yy >= p.ny) return false;
+    const Real gz = zz < f.cz ? f.fz : (zz > f.cz ? Real(1) - f.fz : Real(0));
+    const Real gy = yy < f.cy ? f.fy : (yy > f.cy ? Real(1) - f.fy : Real(0));
+    const Real d2 = (gz > Real(0) ? gz * gz : Real(0)) + (gy > Real(0) ? gy * gy : Real(0));
+    const Real reach = Real(1 + kPruneMargin), reach2 = reach * reach;
+    if (d2 >= reach2) return false;
+    const int x0 = f.cx > 0 ? f.cx - 1 : 0;
+    const int x1 = f.cx < p.nx - 1 ? f.cx + 1 : p.nx - 1;
+    // the row's first and last column, as reals: the window is clipped to them before the
+    // (flooring) conversion; a window starting at lo_col reaches into column floor(lo_col)
+    const Real row_lo = Real(x0 * kSubCells), row_hi = Real((x1 + 1) * kSubCells - 1);
+    const Real w = sph_sqrt(reach2 - d2) + Real(kPruneMargin);
+    const Real lo_col = (f.ux - w) * Real(kSubCells), hi_col = (f.ux + w) * Real(kSubCells);
+    if (lo_col >= row_hi + Real(1) || hi_col < row_lo) return false;
+    const unsigned lo = unsigned(lo_col > row_lo ? lo_col : row_lo);  // floor: both >= 0
+    const unsigned hi = unsigned(hi_col < row_hi ? hi_col : row_hi);
+    const unsigned base = row_base(yy, zz, p);
+    begin = cell_start[base + lo];
+    end = cell_start[base + hi + 1];
+    return true;
+}
+
+// Like for_each_neighbour_row, but each row pruned to the particles that can lie within h of
+// (x, y, z) (pruned_row): row(begin, end, position) for each row kept.
 #if defined(__CUDACC__)
 #pragma nv_exec_check_disable
 #endif
 template <class Real, class RowFn>
 SPH_HD inline void for_each_pruned_row(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start,
                                        RowFn&& row) {
-    int cx, cy, cz;
-    cell_of(x, y, z, p, cx, cy, cz);
-    // Position in cell units. Along y and z unclamped: for a particle beyond a border face the
-    // gaps below only shrink (more is kept). Along x clamped to the grid, as the columns are: a
-    // particle beyond an x face then searches from that face, where its neighbours' columns sit.
-    const Real ux_raw = (x - p.grid_origin.x) * p.inv_cell;
-    const Real ux = !(ux_raw >= Real(0)) ? Real(0) : (ux_raw > Real(p.nx) ? Real(p.nx) : ux_raw);
-    const Real uy = (y - p.grid_origin.y) * p.inv_cell, uz = (z - p.grid_origin.z) * p.inv_cell;
-    const Real fy = uy - Real(cy), fz = uz - Real(cz);
-    const Real reach = Real(1 + kPruneMargin), reach2 = reach * reach;
-    const int x0 = cx > 0 ? cx - 1 : 0;
-    const int x1 = cx < p.nx - 1 ? cx + 1 : p.nx - 1;
-    const int z0 = cz > 0 ? cz - 1 : 0, z1 = cz < p.nz - 1 ? cz + 1 : p.nz - 1;
-    const int y0 = cy > 0 ? cy - 1 : 0, y1 = cy < p.ny - 1 ? cy + 1 : p.ny - 1;
-    // the row's first and last column, as reals: the window is clipped to them before the
-    // (flooring) conversion; a window starting at lo_col reaches into column floor(lo_col)
-    const Real row_lo = Real(x0 * kSubCells), row_hi = Real((x1 + 1) * kSubCells - 1);
-    for (int zz = z0; zz <= z1; ++zz) {
-        const Real gz = zz < cz ? fz : (zz > cz ? Real(1) - fz : Real(0));
-        const Real gz2 = gz > Real(0) ? gz * gz : Real(0);
-        for (int yy = y0; yy <= y1; ++yy) {
-            const Real gy = yy < cy ? fy : (yy > cy ? Real(1) - fy : Real(0));
-            const Real d2 = gz2 + (gy > Real(0) ? gy * gy : Real(0));
-            if (d2 >= reach2) continue;
-            const Real w = sph_sqrt(reach2 - d2) + Real(kPruneMargin);
-            const Real lo_col = (ux - w) * Real(kSubCells), hi_col = (ux + w) * Real(kSubCells);
-            if (lo_col >= row_hi + Real(1) || hi_col < row_lo) continue;
-            const unsigned lo = unsigned(lo_col > row_lo ? lo_col : row_lo);  // floor: both >= 0
-            const unsigned hi = unsigned(hi_col < row_hi ? hi_col : row_hi);
-            const unsigned base = row_base(yy, zz, p);
-            row(cell_start[base + lo], cell_start[base + hi + 1]);
-        }
+    const RowFrame<Real> f = row_frame(x, y, z, p);
+    for (int position = 0; position < kRowPositions; ++position) {
+        unsigned begin, end;
+        if (pruned_row(f, position, p, cell_start, begin, end)) row(begin, end, position);
     }
 }
 
-// Every neighbour sum (density, force) is split into kSumLanes partial sums: the neighbour at
-// sorted index j goes to partial j % kSumLanes, each partial adds its neighbours in increasing j,
-// and the partials are then combined by halving (for_each_fold). The GPU runs each partial in its
-// own thread and the CPU in its own register, and both round identically. (Pruned-away neighbours
-// add exactly zero, so they do not disturb this order either.) A build setting (CMake
-// SPHCORE_SUM_LANES): more lanes shorten each GPU thread's serial chain, fewer waste fewer
-// threads at the ends of short rows (bench/NOTES.md).
+// Every neighbour sum (density, force) is split into kSumLanes partial sums by row: the neighbours
+// in the row at position r go to partial r % kSumLanes (row_partial), each partial adds its rows in
+// increasing position and each row's neighbours in increasing sorted index j, and the partials are
+// then combined by halving (for_each_fold). The GPU runs each partial in its own thread, or all of
+// them in one, and the CPU in its own registers, and both round identically. (Pruned-away
+// neighbours add exactly zero, so they do not disturb this order either.) By row, not by j: a
+// thread then walks whole rows, so a warp's lanes run a row's candidates back to back, unaligned,
+// and a thread of four walks only its own rows (bench/NOTES.md, log 17). A build setting (CMake
+// SPHCORE_SUM_LANES).
 #ifndef SPHCORE_SUM_LANES
 #define SPHCORE_SUM_LANES 4
 #endif
@@ -127,8 +155,27 @@ constexpr unsigned kSumLanes = SPHCORE_SUM_LANES;
 static_assert(kSumLanes >= 1 && kSumLanes <= 32 && (kSumLanes & (kSumLanes - 1)) == 0,
               "SPHCORE_SUM_LANES must be a power of two from 1 to 32");
 
-// The first index >= begin that belongs to partial `lane`.
-SPH_HD inline unsigned first_in_lane(unsigned begin, unsigned lane) { return begin + ((lane - begin) & (kSumLanes - 1)); }
+// The partial that sums the row at `position`.
+SPH_HD constexpr unsigned row_partial(int position) { return unsigned(position) & (kSumLanes - 1); }
+
+// The position of partial q's s-th row (its rows in increasing position), or -1 if it has fewer.
+SPH_HD constexpr int partial_row(unsigned q, int s) {
+    for (int position = 0; position < kRowPositions; ++position)
+        if (row_partial(position) == q && s-- == 0) return position;
+    return -1;
+}
+
+// The most rows one partial sums.
+SPH_HD constexpr int rows_per_partial() {
+    int most = 0;
+    for (unsigned q = 0; q < kSumLanes; ++q) {
+        int rows = 0;
+        while (partial_row(q, rows) >= 0) ++rows;
+        most = rows > most ? rows : most;
+    }
+    return most;
+}
+constexpr int kRowsPerPartial = rows_per_partial();
 
 // The combination, partial sums s[0..kSumLanes): for o = kSumLanes/2, ..., 2, 1 in turn, s[q] += s[q + o]
 // for every q < o; the sum is then s[0]. fold(o) does one round.
@@ -137,18 +184,24 @@ SPH_HD inline void for_each_fold(FoldFn&& fold) {
     for (unsigned o = kSumLanes / 2; o > 0; o /= 2) fold(o);
 }
 
-// The row ranges of for_each_neighbour_row, collected (for loops that must not nest a functor).
+// The row ranges of for_each_neighbour_row, collected (for loops that must not nest a functor),
+// in increasing position.
 struct NeighbourRows {
-    unsigned begin[9], end[9];
+    unsigned begin[kRowPositions], end[kRowPositions];
+    unsigned partial[kRowPositions];  // row_partial of each row's position
     int count = 0;
+    // Row r's end if partial q sums it, else its begin: [begin[r], partial_end(r, q)) are the
+    // candidates of row r that partial q adds.
+    SPH_HD unsigned partial_end(int r, unsigned q) const { return partial[r] == q ? end[r] : begin[r]; }
 };
 
 template <class Real>
 SPH_HD inline NeighbourRows neighbour_rows(int cx, int cy, int cz, const SimParams<Real>& p, const unsigned* cell_start) {
     NeighbourRows rows;
-    for_each_neighbour_row(cx, cy, cz, p, cell_start, [&](unsigned b, unsigned e) {
+    for_each_neighbour_row(cx, cy, cz, p, cell_start, [&](unsigned b, unsigned e, int position) {
         rows.begin[rows.count] = b;
         rows.end[rows.count] = e;
+        rows.partial[rows.count] = row_partial(position);
         ++rows.count;
     });
     return rows;
