@@ -235,27 +235,12 @@ struct ParticleThreads {
         const unsigned group = Threads == 32 ? 0xffffffffu : (1u << (Threads % 32)) - 1;  // no 1 << 32
         mask = group << ((threadIdx.x % 32) & ~(Threads - 1));
     }
-    // Calls row(begin, end, k) for this thread's pruned rows around (x, y, z) (grid.hpp,
-    // pruned_row): those of each of its partials k in turn, in increasing position. (Finding all
-    // rows before walking any, for the 4-thread layout's latency, measured slower: NOTES, log 12.)
-    template <class Real, class RowFn>
-    __device__ void for_each_own_row(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start,
-                                     RowFn&& row) const {
-        const RowFrame<Real> f = row_frame(x, y, z, p);
-#pragma unroll
-        for (unsigned k = 0; k < kPartials; ++k)
-#pragma unroll
-            for (int s = 0; s < kRowsPerPartial; ++s) {
-                const int position = partial_row(lane + Threads * k, s);
-                unsigned begin, end;
-                if (position >= 0 && pruned_row(f, position, p, cell_start, begin, end)) row(begin, end, k);
-            }
-    }
-    // With one partial a thread (Threads = kSumLanes), its rows are found first and their
-    // candidates walked as one run, in the same order: a warp then runs until its longest run is
-    // done, not each row until that row's longest is (NOTES, log 18). Each row has a fixed slot
-    // (its place among the partial's rows), so the run's rows sit in registers (log 12's indexed
-    // array went to local memory).
+    // Each of a thread's partials q (grid.hpp) sums 2-3 rows: the thread finds them first and walks
+    // their candidates as one run, in the sum's order, so that a warp runs each partial until its
+    // longest run is done, not each row until that row's longest is (NOTES, logs 18 and 19). A row
+    // has a fixed slot (its place among its partial's rows), so the run sits in registers (log 12's
+    // indexed array went to local memory), and the set-ups come before the run, together (log 11's
+    // rows found mid-loop diverged).
     struct OwnRun {
         unsigned first[kRowsPerPartial];  // the place in the run of slot s's first candidate (~0u: no row)
         unsigned shift[kRowsPerPartial];  // its sorted index less that place
@@ -268,16 +253,16 @@ struct ParticleThreads {
             return c + shift_c;
         }
     };
+    // The run of this thread's partial k (partial lane + Threads k) around the particle at frame f.
     template <class Real>
-    __device__ OwnRun own_run(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start) const {
-        static_assert(kPartials == 1, "one partial a thread");
-        const RowFrame<Real> f = row_frame(x, y, z, p);
+    __device__ OwnRun own_run(const RowFrame<Real>& f, unsigned k, const SimParams<Real>& p,
+                              const unsigned* cell_start) const {
         OwnRun run;
 #pragma unroll
         for (int s = 0; s < kRowsPerPartial; ++s) {
             run.first[s] = ~0u;
             run.shift[s] = 0;
-            const int position = partial_row(lane, s);
+            const int position = partial_row(lane + Threads * k, s);
             unsigned begin, end;
             if (position >= 0 && pruned_row(f, position, p, cell_start, begin, end)) {
                 run.first[s] = run.length;
@@ -287,25 +272,24 @@ struct ParticleThreads {
         }
         return run;
     }
-    // fn(j, k) for the candidates j of this thread's pruned rows, partial k's in grid.hpp's order.
+    // fn(j, k) for the candidates j of this thread's pruned rows around (x, y, z), partial k's in
+    // grid.hpp's order.
     template <class Real, class Fn>
     __device__ void for_each_pruned_neighbour(Real x, Real y, Real z, const SimParams<Real>& p,
                                               const unsigned* cell_start, Fn&& fn) const {
-        if constexpr (kPartials == 1) {
-            const OwnRun run = own_run(x, y, z, p, cell_start);
-            for (unsigned c = 0; c < run.length; ++c) fn(run.candidate(c), 0u);
-        } else {
-            for_each_own_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e, unsigned k) {
-                for (unsigned j = b; j < e; ++j) fn(j, k);
-            });
+        const RowFrame<Real> f = row_frame(x, y, z, p);
+#pragma unroll
+        for (unsigned k = 0; k < kPartials; ++k) {
+            const OwnRun run = own_run(f, k, p, cell_start);
+            for (unsigned c = 0; c < run.length; ++c) fn(run.candidate(c), k);
         }
     }
-    // Neighbour masks (neighbour_masks.hpp): candidates are recorded in spans of kMaskSpan, one
-    // mask word's bits at most, bit c for the span's candidate c: spans of a row, or of the run
-    // with one partial a thread. kMaskWords a thread: room for 160 candidates a particle with one
-    // thread (at rest, a jittered block's particles have up to 151: bench/neighbour_loops.py), 96
-    // for each of kSumLanes threads (its own rows: up to 60); candidates past it are evaluated
-    // unrecorded. Thread g of the n Threads has its words at masks[w * n Threads + g].
+    // Neighbour masks (neighbour_masks.hpp): a run's candidates are recorded in spans of kMaskSpan,
+    // one mask word's bits at most, bit c for the span's candidate c. kMaskWords a thread: room for
+    // 160 candidates a particle with one thread (at rest, a jittered block's particles have up to
+    // 151: bench/neighbour_loops.py), 96 for each of kSumLanes threads (its own rows: up to 60);
+    // candidates past it are evaluated unrecorded. Thread g of the n Threads has its words at
+    // masks[w * n Threads + g].
     static constexpr unsigned kMaskSpan = 32;
     static constexpr unsigned kMaskWords = Threads == 1 ? 5 : 3;
     __device__ unsigned long long mask_thread() const { return 1ull * particle * Threads + lane; }
@@ -317,44 +301,33 @@ struct ParticleThreads {
     __device__ void record_pruned_neighbours(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start,
                                              unsigned* masks, unsigned n, Fn&& fn) const {
         NeighbourMaskWriter mask(masks + mask_thread(), 1ull * n * Threads, kMaskWords);
-        if constexpr (kPartials == 1) {
-            const OwnRun run = own_run(x, y, z, p, cell_start);
+        const RowFrame<Real> f = row_frame(x, y, z, p);
+#pragma unroll
+        for (unsigned k = 0; k < kPartials; ++k) {
+            const OwnRun run = own_run(f, k, p, cell_start);
             for (unsigned s = 0; s < run.length; s += kMaskSpan) {
                 const unsigned se = span_end(s, run.length);
                 unsigned bits = 0;
-                for (unsigned c = s; c < se; ++c) bits |= unsigned(fn(run.candidate(c), 0u)) << (c - s);
+                for (unsigned c = s; c < se; ++c) bits |= unsigned(fn(run.candidate(c), k)) << (c - s);
                 mask.append(bits, se - s);
             }
-        } else {
-            for_each_own_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e, unsigned k) {
-                for (unsigned s = b; s < e; s += kMaskSpan) {
-                    const unsigned se = span_end(s, e);
-                    unsigned bits = 0;
-                    for (unsigned j = s; j < se; ++j) bits |= unsigned(fn(j, k)) << (j - s);
-                    mask.append(bits, se - s);
-                }
-            });
         }
         mask.finish();
     }
     // for_each_pruned_neighbour on the neighbours that record_pruned_neighbours marked (the same
-    // rows: the same position and grid), in the same order: the same sums.
+    // runs: the same position and grid), in the same order: the same sums.
     template <class Real, class Fn>
     __device__ void for_each_marked_pruned_neighbour(Real x, Real y, Real z, const SimParams<Real>& p,
                                                      const unsigned* cell_start, const unsigned* masks, unsigned n,
                                                      Fn&& fn) const {
         NeighbourMaskReader mask(masks + mask_thread(), 1ull * n * Threads, kMaskWords);
-        if constexpr (kPartials == 1) {
-            const OwnRun run = own_run(x, y, z, p, cell_start);
+        const RowFrame<Real> f = row_frame(x, y, z, p);
+#pragma unroll
+        for (unsigned k = 0; k < kPartials; ++k) {
+            const OwnRun run = own_run(f, k, p, cell_start);
             for (unsigned s = 0; s < run.length; s += kMaskSpan)
                 for (unsigned bits = mask.take(span_end(s, run.length) - s); bits; bits &= bits - 1)
-                    fn(run.candidate(s + unsigned(__ffs(int(bits)) - 1)), 0u);
-        } else {
-            for_each_own_row(x, y, z, p, cell_start, [&](unsigned b, unsigned e, unsigned k) {
-                for (unsigned s = b; s < e; s += kMaskSpan)
-                    for (unsigned bits = mask.take(span_end(s, e) - s); bits; bits &= bits - 1)
-                        fn(s + unsigned(__ffs(int(bits)) - 1), k);
-            });
+                    fn(run.candidate(s + unsigned(__ffs(int(bits)) - 1)), k);
         }
     }
     // The particle's sum of its partials, in grid.hpp's order (for_each_fold: s[q] += s[q + o]),
