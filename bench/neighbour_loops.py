@@ -1,6 +1,7 @@
 """A model of the GPU's neighbour loops (NumPy, no GPU): what a particle's pair loop costs in
 candidates, rows and pair slots, for the grid of grid.hpp and for finer rows along y and z, with the
-partials by index (grid.hpp) and by row (log 17: a5c8f15, reverted until measured on a GPU).
+partials by index (before log 17) and by row (grid.hpp since log 17), with rows walked one by one
+or a partial's rows as one run (logs 18, 19: the CUDA kernels' walk since).
 
 The GPU walks, for each particle, the grid rows that come within h of it (grid.hpp,
 for_each_pruned_row), each cut to the columns of its x window. With the partials by index (partial
@@ -26,6 +27,11 @@ thread runs each of its rows' candidates back to back:
   row wide chain   four threads a particle (thread q on rows q, q + 4, q + 8): a warp's iterations
   row thread most  the most candidates one of those threads has
   row wide masked  their force pass on the masks, slots a particle
+and with a partial's rows walked as one run (logs 18, 19), a warp running each partial until its
+lanes' longest run is done:
+  run chain / run masked            one thread a particle: the density pass's iterations, and the
+                                    force pass's on the masks, summed over the four partials
+  run wide chain / run wide masked  four threads a particle: a warp's iterations a particle
 
     python bench/neighbour_loops.py [--side 30] [--splits 1,2]
 
@@ -117,7 +123,14 @@ def analyse(x: np.ndarray, h: float, split: int) -> dict:
         pad = np.zeros(a.shape[:-1] + (slots * SUM_LANES,), dtype=a.dtype)
         pad[..., :a.shape[-1]] = a
         return pad.reshape(*a.shape[:-1], slots, SUM_LANES).max(axis=(1, 3))
+    # runs: partial q's rows (positions q, q + 4, ...) back to back; a warp waits for its longest
+    runs = np.stack([length[w][:, q::SUM_LANES].sum(axis=1) for q in range(SUM_LANES)], 1)
+    runs_near = np.stack([near[w].sum(axis=2)[:, q::SUM_LANES].sum(axis=1) for q in range(SUM_LANES)], 1)
     return {
+        "run chain": runs.reshape(-1, 32, SUM_LANES).max(axis=1).sum(axis=1).mean(),
+        "run masked": runs_near.reshape(-1, 32, SUM_LANES).max(axis=1).sum(axis=1).mean(),
+        "run wide chain": runs.reshape(-1, 32).max(axis=1).mean(),
+        "run wide masked": runs_near.reshape(-1, 32).max(axis=1).mean(),
         "candidates": cand[inner].mean(),
         "most": cand[inner].max(),
         "rows": (groups[inner] > 0).sum(axis=1).mean(),
@@ -148,7 +161,7 @@ def main() -> None:
     print(f"block of {len(x):,} particles, spacing {spacing} m, h = {h} m, jitter {args.jitter} spacing")
     columns = ("candidates", "most", "rows", "lane slots", "warp nested", "warp flat", "neighbours", "masked",
                "wide nested", "wide masked", "row nested", "row masked", "wide chain", "row wide chain", "row thread most",
-               "row wide masked")
+               "row wide masked", "run chain", "run masked", "run wide chain", "run wide masked")
     print("| rows a cell | " + " | ".join(columns) + " |")
     print("|---" * (len(columns) + 1) + "|")
     for split in (int(s) for s in args.splits.split(",")):

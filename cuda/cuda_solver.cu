@@ -11,7 +11,7 @@
 //      the diffuse particles moved, the survivors compacted and the new ones appended, by scans)
 // In 3 and 4 each particle has kSumLanes threads, one per partial sum of grid.hpp's order, when the
 // scene's threads fit on the device at once: each walks the neighbour rows of its partial (grid.hpp:
-// the partials are by row) and they combine their partials with warp shuffles in that order.
+// the partials are by row) as one run, and they combine their partials with warp shuffles in that order.
 // Larger scenes have one thread per particle, holding all its partials (ParticleThreads). The
 // density kernel tests every candidate against h and records the answers (neighbour_masks.hpp);
 // the normals, forces and DFSPH's kernels then run their pair terms on the neighbours alone.
@@ -235,12 +235,12 @@ struct ParticleThreads {
         const unsigned group = Threads == 32 ? 0xffffffffu : (1u << (Threads % 32)) - 1;  // no 1 << 32
         mask = group << ((threadIdx.x % 32) & ~(Threads - 1));
     }
-    // Each of a thread's partials q (grid.hpp) sums 2-3 rows: the thread finds them first and walks
-    // their candidates as one run, in the sum's order, so that a warp runs each partial until its
-    // longest run is done, not each row until that row's longest is (NOTES, logs 18 and 19). A row
-    // has a fixed slot (its place among its partial's rows), so the run sits in registers (log 12's
-    // indexed array went to local memory), and the set-ups come before the run, together (log 11's
-    // rows found mid-loop diverged).
+    // Each of a thread's partials q (grid.hpp) sums a few rows (2-3 of four partials): the thread
+    // finds them first and walks their candidates as one run, in the sum's order, so that a warp
+    // runs each partial until its longest run is done, not each row until that row's longest is
+    // (NOTES, logs 18 and 19). A row has a fixed slot (its place among its partial's rows), so the
+    // run sits in registers (log 12's indexed array went to local memory), and the set-ups come
+    // before the run, together (log 11's rows found mid-loop diverged).
     struct OwnRun {
         unsigned first[kRowsPerPartial];  // the place in the run of slot s's first candidate (~0u: no row)
         unsigned shift[kRowsPerPartial];  // its sorted index less that place
