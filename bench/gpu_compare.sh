@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# Same-lease comparison of several builds on the GPU machine (device time is scarce: one call).
+# Each build is a source tree under .baseline_variants/<name> (ignored by git; make one with
+#   mkdir -p .baseline_variants/NAME && git archive COMMIT cpp cuda python shaders CMakeLists.txt \
+#     pyproject.toml README.md | tar -x -C .baseline_variants/NAME
+# then edit it). All are built on the device in parallel, then: the CUDA tests of TESTS, the
+# backend benchmark of every build twice (the second round in reverse order), the pressure
+# solvers of PRESSURE, and ncu's per-kernel durations of NCU at NCU_N particles. Nothing is
+# appended to RESULTS.md (the builds have no commit of their own); every log comes back in
+# $OUT/lease.tgz, re-packed after each phase, so a call cut short still returns what it did.
+#   run(command="BUILDS='a b' TESTS=b PRESSURE='a b' bash bench/gpu_compare.sh",
+#       carry=[".gpu", ".baseline_variants"])
+set -uo pipefail
+out="${OUT:-/tmp/sphcore_out}"; mkdir -p "$out/logs"
+pack() { tar -czf "$out/lease.tgz.tmp" -C "$out" logs && mv "$out/lease.tgz.tmp" "$out/lease.tgz"; }
+builds=${BUILDS:?BUILDS: names of trees under .baseline_variants}
+export SPHCORE_SKIP_BUILD=1  # .gpu/setup.sh: the wheels and EGL only; the trees are built below
+source .gpu/setup.sh > "$out/logs/setup.log" 2>&1 || { cat "$out/logs/setup.log"; exit 3; }
+tail -1 "$out/logs/setup.log"
+build() {
+  CMAKE_BUILD_PARALLEL_LEVEL=4 python3 -m pip install -q --no-build-isolation --no-deps --target "/tmp/$1" \
+    -Cbuild-dir="build/$1" -Ccmake.define.CMAKE_CUDA_ARCHITECTURES=90 ".baseline_variants/$1" > "$out/logs/build_$1.log" 2>&1
+  echo "build $1 rc=$? at ${SECONDS}s" | tee -a "$out/logs/build_$1.log"
+}
+for v in $builds; do build "$v" & done; wait
+pack
+with() { local b=$1; shift; PYTHONPATH="/tmp/$b:$PYTHONPATH" "$@"; }
+tests() {
+  with "$1" python -m pytest -q -rs -m cuda tests/ -W ignore::RuntimeWarning -p no:cacheprovider > "$out/logs/pytest_$1.log" 2>&1
+  local rc=$?
+  echo "pytest $1 rc=$rc: $(tail -1 "$out/logs/pytest_$1.log") at ${SECONDS}s"; pack
+  return $rc
+}
+backends() {  # the ms/step column of each size
+  with "$1" python bench/backends.py --backends cuda --seconds 0.3 --no-append > "$out/logs/backends_$1_$2.log" 2>&1
+  echo "backends $1 #$2 at ${SECONDS}s"
+  grep "^| cuda" "$out/logs/backends_$1_$2.log" | awk -F'|' '{printf "%s %s |", $6, $7} END {print ""}'; pack
+}
+pressure() {
+  with "$1" python bench/pressure_solver.py --backends cuda --no-append > "$out/logs/pressure_$1.log" 2>&1
+  echo "pressure $1 at ${SECONDS}s"
+  grep "^| cuda" "$out/logs/pressure_$1.log" | awk -F'|' '{printf "%s %s |", $4, $7} END {print ""}'; pack
+}
+profile() {  # each kernel's duration and registers, NCU_N particles
+  [ "$SECONDS" -lt "${NCU_BEFORE:-450}" ] || { echo "ncu $1 skipped (NCU_BEFORE)"; return 0; }
+  with "$1" timeout 100 ncu --launch-skip 150 --launch-count 12 --section SpeedOfLight --section LaunchStats \
+    python bench/profile_step.py "${NCU_N:-1000000}" > "$out/logs/ncu_$1.txt" 2>&1
+  echo "ncu $1 at ${SECONDS}s"
+  grep -E "^  [a-zA-Z_].*\(|^    Duration|Registers Per Thread" "$out/logs/ncu_$1.txt" | cut -c1-90 | head -40; pack
+}
+status=0
+for v in ${TESTS:-}; do tests "$v" || status=1; done
+for v in $builds; do backends "$v" 1; done
+for v in $(echo "$builds" | tr ' ' '\n' | tac); do backends "$v" 2; done
+for v in ${PRESSURE:-}; do pressure "$v"; done
+for v in ${NCU:-}; do profile "$v"; done
+echo "done at ${SECONDS}s"
+exit $status
