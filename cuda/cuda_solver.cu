@@ -825,7 +825,7 @@ public:
           adaptive_(scene.adaptive),
           effects_(scene.effects),
           foam_(has(scene.effects, kFoam)),
-          normals_(has(scene.effects, kSurfaceTension) || foam_),
+          normals_(needs_normals(scene.effects)),
           fp_(make_foam_params<Real>(scene)) {
         std::string why;
         if (!cuda_usable(why)) throw std::runtime_error("the CUDA backend cannot run here: " + why);

@@ -41,7 +41,7 @@ public:
         : adaptive_(scene.adaptive),
           effects_(scene.effects),
           foam_(has(scene.effects, kFoam)),
-          normals_(has(scene.effects, kSurfaceTension) || foam_),
+          normals_(needs_normals(scene.effects)),
           p_(make_params<Real>(scene)),
           fp_(make_foam_params<Real>(scene)),
           dt_(scene.time_step),

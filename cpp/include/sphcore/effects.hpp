@@ -33,6 +33,9 @@ constexpr unsigned kAllEffects = kViscosity | kArtificialViscosity | kXsph | kSu
 constexpr unsigned kPassEffects = kFoam;
 
 SPH_HD constexpr bool has(unsigned effects, Effect e) { return (effects & e) != 0; }
+// The effects that read the surface normals (a pass of their own before the forces): surface
+// tension's curvature, foam's potentials (its surface particles and their crests: foam.hpp).
+SPH_HD constexpr bool needs_normals(unsigned effects) { return has(effects, kSurfaceTension) || has(effects, kFoam); }
 
 // Calls fn(std::integral_constant<unsigned, effects & Reads>{}): the run-time mask as a compile-time
 // one, restricted to the bits a pass reads, so that the pass is instantiated once for each subset of
