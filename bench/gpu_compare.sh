@@ -43,7 +43,7 @@ pressure() {
 }
 profile() {  # each kernel's duration and registers, NCU_N particles
   [ "$SECONDS" -lt "${NCU_BEFORE:-450}" ] || { echo "ncu $1 skipped (NCU_BEFORE)"; return 0; }
-  with "$1" timeout 100 ncu --launch-skip 150 --launch-count 12 --section SpeedOfLight --section LaunchStats \
+  with "$1" timeout 100 ncu --clock-control none --launch-skip 150 --launch-count 12 --section SpeedOfLight --section LaunchStats \
     python bench/profile_step.py "${NCU_N:-1000000}" > "$out/logs/ncu_$1.txt" 2>&1
   echo "ncu $1 at ${SECONDS}s"
   grep -E "^  [a-zA-Z_].*\(|^    Duration|Registers Per Thread" "$out/logs/ncu_$1.txt" | cut -c1-90 | head -40; pack

@@ -1,7 +1,9 @@
 // CUDA backend. Per step (after the CUDA samples' `particles`, Green 2008):
-//   1. radix sort of (key, id) pairs (CUB); the key is the grid column of a particle
-//   2. column starts (binary search, a dense array) and the reorder of positions and velocities
-//      into sorted order (4-vectors: one 16-byte load each), in one launch
+//   1. a counting sort by the grid column of each particle (its key): the last step's force kernel
+//      counted each column's particles (an atomic a particle, which is also its rank there); a scan
+//      of the counts gives the column starts, and each particle goes to its column's start + rank
+//   2. the reorder of positions and velocities into sorted order (4-vectors: one 16-byte load
+//      each), each particle at its place in its column by id
 //   3. density and pressure of each sorted particle, over neighbour rows pruned to the columns
 //      that can hold neighbours (grid.hpp: the pruning drops only exact-zero terms)
 //   (3b. with surface tension or foam, the surface normals of each sorted particle: effects.hpp)
@@ -15,8 +17,8 @@
 // Larger scenes have one thread per particle, holding all its partials (ParticleThreads). The
 // density kernel tests every candidate against h and records the answers (neighbour_masks.hpp);
 // the normals, forces and DFSPH's kernels then run their pair terms on the neighbours alone.
-// The radix sort is stable and its input is in id order, so particles of equal key are in id
-// order, exactly as on the CPU backend: both sum each particle's neighbours in the same order.
+// Particles of equal key are in id order, exactly as on the CPU backend (a stable sort of the id
+// order): both sum each particle's neighbours in the same order.
 // Steps are captured in CUDA graphs (one of a single step, one of kStepsPerGraph steps) and
 // replayed; step(n) does no host round trip and synchronises once at the end.
 // The renderer can take the positions without a host round trip (write_positions_to_gl_buffer:
@@ -24,7 +26,6 @@
 // Physics: cpp/include/sphcore/stages.hpp, shared with the CPU backend.
 #include <cuda_runtime.h>
 
-#include <cub/device/device_radix_sort.cuh>
 #include <cub/device/device_scan.cuh>
 #include <cstdlib>
 #include <map>
@@ -143,50 +144,89 @@ __device__ inline void wait_for_previous_kernel(bool early_start) {
 #endif
 }
 
-// Sort keys of the state, and the identity permutation the sort carries along (load only: each
-// step's force kernel writes the keys of the next).
+// The counting sort by column (grid.hpp's sort_key): particles of one column in id order, as the
+// CPU's stable sort of the id order puts them.
+//  - bin_particle (in the step's last kernel, or compute_keys at load): a particle's next key, and
+//    its rank among its column's particles: the count of the column before its atomic increment
+//    (so the ranks of a column are in no particular order);
+//  - the scan of the counts (CUB): cell_start[c] = the particles in columns < c, so that empty
+//    columns get the start of the next occupied one and a row of cells is one contiguous range;
+//  - bin_by_column: each particle to its column's start + rank;
+//  - reorder_by_column: each particle's place is its column's start + the number of its column's
+//    particles of smaller id (a column holds a few: the density pass walks at least as many per
+//    particle), where it is gathered; it also zeroes the counts for the next step's increments.
+// (Pairs are stored as one 8-byte uint2: scattered, one store costs what one of its halves would.)
+__device__ inline void bin_particle(unsigned id, unsigned key, uint2* bins, unsigned* counts) {
+    bins[id] = make_uint2(key, atomicAdd(&counts[key], 1u));
+}
+
+// The keys and ranks of the state (at load: each step's last kernel bins the next).
 template <class Real>
-__global__ void compute_keys(const Real3<Real>* __restrict__ x, unsigned* __restrict__ keys,
-                             unsigned* __restrict__ ids, unsigned n, SimParams<Real> p) {
+__global__ void compute_keys(const Real3<Real>* __restrict__ x, uint2* __restrict__ bins, unsigned* __restrict__ counts,
+                             unsigned n, SimParams<Real> p) {
     const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     if (i >= n) return;
     const Real3<Real> xi = x[i];
-    keys[i] = sort_key(xi.x, xi.y, xi.z, p);
-    ids[i] = i;
+    bin_particle(i, sort_key(xi.x, xi.y, xi.z, p), bins, counts);
 }
 
-// Two jobs in one launch (both read only the sort's output):
-//  - thread c <= columns: cell_start[c] = number of particles in columns < c, so that empty
-//    columns get the start of the next occupied one and a row of cells is one contiguous range;
-//  - thread i < n: gather particle sorted_ids[i] into cell order (4-vectors, one 16-byte store each),
-//    and with DFSPH its pressures kappa and kappa_v.
+// What the sort reads and writes. bins: (key, rank) by id (bin_particle's); binned: (key, id) at
+// each particle's column start + rank; sorted_ids, sx, sv, kappa, kappa_v: cell order.
 template <class Real>
-__global__ void cell_starts_and_reorder(const unsigned* __restrict__ sorted_keys, const unsigned* __restrict__ sorted_ids,
-                                        const Real3<Real>* __restrict__ x, const Real3<Real>* __restrict__ v,
-                                        unsigned* __restrict__ cell_start, Real4<Real>* __restrict__ sx,
-                                        Real4<Real>* __restrict__ sv, const Real* __restrict__ kappa_id,
-                                        const Real* __restrict__ kappa_v_id, Real* __restrict__ kappa,
-                                        Real* __restrict__ kappa_v, unsigned n, unsigned columns, bool early_start) {
+struct SortBuffers {
+    const uint2* bins;
+    unsigned* counts;
+    unsigned* cell_start;
+    uint2* binned;
+    unsigned* sorted_ids;
+    const Real3<Real>* x;
+    const Real3<Real>* v;
+    Real4<Real>* sx;
+    Real4<Real>* sv;
+    const Real* kappa_id;  // DFSPH's warm starts, by id (null without DFSPH)
+    const Real* kappa_v_id;
+    Real* kappa;
+    Real* kappa_v;
+};
+
+template <class Real>
+__device__ inline void bin_by_column(unsigned id, const SortBuffers<Real>& b) {
+    const uint2 bin = b.bins[id];
+    b.binned[b.cell_start[bin.x] + bin.y] = make_uint2(bin.x, id);
+}
+
+// The binned particle at t to its place (above): its id into sorted_ids, its position and
+// velocity (4-vectors, one 16-byte store each) and with DFSPH its pressures into cell order.
+template <class Real>
+__device__ inline void reorder_by_column(unsigned t, const SortBuffers<Real>& b) {
+    const uint2 binned = b.binned[t];
+    const unsigned key = binned.x, id = binned.y;
+    const unsigned begin = b.cell_start[key], end = b.cell_start[key + 1];
+    unsigned place = begin;
+    for (unsigned u = begin; u < end; ++u) place += b.binned[u].y < id ? 1u : 0u;
+    if (t == begin) b.counts[key] = 0;
+    b.sorted_ids[place] = id;
+    const Real3<Real> xi = b.x[id], vi = b.v[id];
+    b.sx[place] = {xi.x, xi.y, xi.z, Real(0)};
+    b.sv[place] = {vi.x, vi.y, vi.z, Real(0)};
+    if (b.kappa) {  // DFSPH: the pressures its solves start warm from
+        b.kappa[place] = b.kappa_id[id];
+        b.kappa_v[place] = b.kappa_v_id[id];
+    }
+}
+
+template <class Real>
+__global__ void bin_kernel(SortBuffers<Real> b, unsigned n, bool early_start) {
+    wait_for_previous_kernel(early_start);
+    const unsigned id = blockIdx.x * blockDim.x + threadIdx.x;
+    if (id < n) bin_by_column(id, b);
+}
+
+template <class Real>
+__global__ void reorder_kernel(SortBuffers<Real> b, unsigned n, bool early_start) {
     wait_for_previous_kernel(early_start);
     const unsigned t = blockIdx.x * blockDim.x + threadIdx.x;
-    if (t <= columns) {
-        unsigned lo = 0, hi = n;
-        while (lo < hi) {
-            const unsigned mid = (lo + hi) / 2;
-            if (sorted_keys[mid] < t) lo = mid + 1; else hi = mid;
-        }
-        cell_start[t] = lo;
-    }
-    if (t < n) {
-        const unsigned id = sorted_ids[t];
-        const Real3<Real> xi = x[id], vi = v[id];
-        sx[t] = {xi.x, xi.y, xi.z, Real(0)};
-        sv[t] = {vi.x, vi.y, vi.z, Real(0)};
-        if (kappa) {  // DFSPH: the pressures its solves start warm from
-            kappa[t] = kappa_id[id];
-            kappa_v[t] = kappa_v_id[id];
-        }
-    }
+    if (t < n) reorder_by_column(t, b);
 }
 
 // Writes rho, p and, into sv[i].w, 1 / rho (this kernel reads only sx, so that is race-free).
@@ -415,16 +455,23 @@ __device__ void reduce_step_maxima(Real v2, Real a2, DeviceClock<Real>* clock) {
     }
 }
 
-// The end of particle s's step: the new state into id order with the next step's key, and the
-// non-finite check (pressure: prs_s).
+// Where the step's last kernel puts the next step's sort: (key, rank) by id, and the columns'
+// counts (bin_particle).
+struct NextBins {
+    uint2* bins;
+    unsigned* counts;
+};
+
+// The end of particle s's step: the new state into id order, binned for the next step's sort, and
+// the non-finite check (pressure: prs_s).
 template <class Real>
 __device__ void finish_particle(unsigned s, Vec3<Real> xn, Vec3<Real> vn, Real prs_s, const unsigned* sorted_ids,
-                                Real3<Real>* x, Real3<Real>* v, unsigned* next_keys, const DeviceClock<Real>* clock,
+                                Real3<Real>* x, Real3<Real>* v, NextBins next, const DeviceClock<Real>* clock,
                                 unsigned long long* first_bad, const SimParams<Real>& p) {
     const unsigned id = sorted_ids[s];
     x[id] = {xn.x, xn.y, xn.z};
     v[id] = {vn.x, vn.y, vn.z};
-    next_keys[id] = sort_key(xn.x, xn.y, xn.z, p);
+    bin_particle(id, sort_key(xn.x, xn.y, xn.z, p), next.bins, next.counts);
     const int bad = nonfinite_quantity(prs_s, vn, xn);
     if (bad >= 0) atomicMin(&first_bad[bad], (clock->steps << 32) | id);  // earliest step, then lowest id
 }
@@ -442,7 +489,7 @@ __global__ void __launch_bounds__(kBlock, kForceMinBlocks<Real, Effects, Threads
                                  const unsigned* __restrict__ cell_start, const Real4<Real>* __restrict__ bx,
                                  const unsigned* __restrict__ boundary_start,
                                  const unsigned* __restrict__ sorted_ids, Real3<Real>* __restrict__ x,
-                                 Real3<Real>* __restrict__ v, unsigned* __restrict__ next_keys,
+                                 Real3<Real>* __restrict__ v, NextBins next,
                                  Real4<Real>* __restrict__ sw, Real4<Real>* __restrict__ su,
                                  DeviceClock<Real>* __restrict__ clock, unsigned long long* __restrict__ first_bad,
                                  const unsigned* __restrict__ masks, unsigned n, bool adaptive, bool early_start,
@@ -486,7 +533,7 @@ __global__ void __launch_bounds__(kBlock, kForceMinBlocks<Real, Effects, Threads
                 su[i] = {u.x, u.y, u.z, Real(0)};
             } else {
                 integrate<Effects>(xn, vn, a, u, dt, p);
-                finish_particle(i, xn, vn, pi, sorted_ids, x, v, next_keys, clock, first_bad, p);
+                finish_particle(i, xn, vn, pi, sorted_ids, x, v, next, clock, first_bad, p);
                 v2 = norm2(vn.x, vn.y, vn.z);
             }
             a2 = norm2(a.x, a.y, a.z);  // with DFSPH without pressure (dfsph.hpp); its v2: the drift's
@@ -650,7 +697,7 @@ __global__ void dfsph_drift_kernel(const Real4<Real>* __restrict__ sx, const Rea
                                    Real* __restrict__ kappa_v_id, Real* __restrict__ prs,
                                    const unsigned* __restrict__ sorted_ids,
                                    Real3<Real>* __restrict__ x, Real3<Real>* __restrict__ v,
-                                   unsigned* __restrict__ next_keys, DeviceClock<Real>* __restrict__ clock,
+                                   NextBins next, DeviceClock<Real>* __restrict__ clock,
                                    unsigned long long* __restrict__ first_bad, unsigned n, bool adaptive,
                                    SimParams<Real> p) {
     const unsigned s = blockIdx.x * blockDim.x + threadIdx.x;
@@ -662,7 +709,7 @@ __global__ void dfsph_drift_kernel(const Real4<Real>* __restrict__ sx, const Rea
         const Real4<Real> xs = sx[s], w = sw[s], u = su[s];
         Vec3<Real> xn{xs.x, xs.y, xs.z}, vn{w.x, w.y, w.z};
         drift<Effects>(xn, vn, Vec3<Real>{u.x, u.y, u.z}, dt, p);
-        finish_particle(s, xn, vn, pressure, sorted_ids, x, v, next_keys, clock, first_bad, p);
+        finish_particle(s, xn, vn, pressure, sorted_ids, x, v, next, clock, first_bad, p);
         kappa_id[sorted_ids[s]] = kappa[s];  // the next step's warm starts
         kappa_v_id[sorted_ids[s]] = kappa_v[s];
         v2 = norm2(vn.x, vn.y, vn.z);
@@ -843,9 +890,10 @@ public:
         clock_.allocate(1);
         first_bad_.allocate(3);
         host_clock_ = DeviceClock<Real>{0, 0.0, 0.0, p_.dt, kLimitMax, Real(0), Real(0), p_.dt};
-        key_bits_ = 1;
-        while ((1ull << key_bits_) < columns_) ++key_bits_;
         cell_start_.allocate(columns_ + 1);
+        column_counts_.allocate(columns_ + 1);  // the last stays 0: cell_start[columns] = n
+        CUDA_CHECK(cub::DeviceScan::ExclusiveSum(nullptr, column_scan_bytes_, column_counts_.get(), cell_start_.get(),
+                                                 int(columns_ + 1), stream_));
         if (has(effects_, kObstacles)) upload_boundary(make_boundary<Real>(scene, p_));
         if (foam_) {
             for (DeviceBuffer<DiffuseSlot<Real>>* b : {&diffuse_, &diffuse_moved_}) b->allocate(fp_.capacity);
@@ -961,13 +1009,12 @@ public:
                                   (sx_.size() + sv_.size() + sn_.size() + sg_.size() + sw_.size() + su_.size()) * sizeof(Real4<Real>) +
                                   (rho_.size() + prs_.size() + k_.size() + kappa_.size() + kappa_v_.size() + kappa_id_.size() +
                                    kappa_v_id_.size()) * sizeof(Real);
-        const std::size_t sort = (keys_in_.size() + keys_out_.size() + ids_in_.size() + ids_out_.size()) * sizeof(unsigned) +
-                                 sort_temp_.size();
+        const std::size_t sort = bins_.size() * sizeof(uint2) + sorted_ids_.size() * sizeof(unsigned) + sort_scratch_.size();
         const std::size_t foam = (diffuse_.size() + diffuse_moved_.size()) * sizeof(DiffuseSlot<Real>) +
                                  (keep_.size() + keep_at_.size() + counts_.size() + emit_at_.size()) * sizeof(unsigned) +
                                  potentials_.size() * sizeof(FoamPotentials<Real>) + un_.size() * sizeof(Real4<Real>) +
                                  scan_temp_.size();
-        return {{"state", state}, {"sort", sort}, {"grid", cell_start_.size() * sizeof(unsigned)},
+        return {{"state", state}, {"sort", sort}, {"grid", (cell_start_.size() + column_counts_.size()) * sizeof(unsigned)},
                 {"obstacles", bx_.size() * sizeof(Real4<Real>) + boundary_start_.size() * sizeof(unsigned)},
                 {"foam", foam}};
     }
@@ -1074,33 +1121,46 @@ private:
             }
             rho_.allocate(n);
             prs_.allocate(n);
-            for (DeviceBuffer<unsigned>* b : {&keys_in_, &keys_out_, &ids_in_, &ids_out_}) b->allocate(n);
-            std::size_t temp_bytes = 0;
-            CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp_bytes, keys_in_.get(), keys_out_.get(),
-                                                       ids_in_.get(), ids_out_.get(), int(n), 0, key_bits_, stream_));
-            // the neighbour masks live in the sort's scratch: written after a sort, read before the next
+            bins_.allocate(n);
+            sorted_ids_.allocate(n);
+            // the sort's scratch (the binned particles, the scan's storage) also holds the neighbour
+            // masks: those are written after a sort's reorder and read before the next sort
             const std::size_t mask_bytes = n * sizeof(unsigned) *
                 (wide_ ? kSumLanes * ParticleThreads<kSumLanes>::kMaskWords : ParticleThreads<1>::kMaskWords);
-            sort_temp_.allocate(std::max(temp_bytes, mask_bytes));
+            sort_scratch_.allocate(std::max(column_scan_offset() + column_scan_bytes_, mask_bytes));
         }
         CUDA_CHECK(cudaMemcpy(x_.get(), positions, n * sizeof(Real3<Real>), cudaMemcpyHostToDevice));
         CUDA_CHECK(cudaMemcpy(v_.get(), velocities, n * sizeof(Real3<Real>), cudaMemcpyHostToDevice));
         if (p_.dfsph)  // no pressure to warm-start from
             for (DeviceBuffer<Real>* b : {&kappa_id_, &kappa_v_id_}) CUDA_CHECK(cudaMemsetAsync(b->get(), 0, n * sizeof(Real), stream_));
-        compute_keys<Real><<<blocks_for(n), kBlock, 0, stream_>>>(x_.get(), keys_in_.get(), ids_in_.get(), unsigned(n), p_);
-        CUDA_CHECK(cudaGetLastError());
+        // the counts of a step's binning are zeroed by the reorder; these may be a last step's
+        CUDA_CHECK(cudaMemsetAsync(column_counts_.get(), 0, column_counts_.size() * sizeof(unsigned), stream_));
+        bin_state();
         clear_nonfinite_flags();
         initial_step_maxima(velocities, n, p_, host_clock_.v2max, host_clock_.a2max);
         host_clock_.steps = static_cast<unsigned long long>(steps_);
         host_clock_.dt = adaptive_ ? step_limit(host_clock_.v2max, host_clock_.a2max, p_.dt, p_, host_clock_.limiter) : p_.dt;
         write_clock();
-        // densities and pressures of the new state, without advancing it
+        // densities and pressures of the new state, without advancing it; the sort takes up the
+        // bins, so the state is binned again for the first step's sort
         enqueue_sort_and_density(false);
+        bin_state();
         CUDA_CHECK(cudaStreamSynchronize(stream_));
     }
 
-    const unsigned* sorted_ids() const { return ids_out_.get(); }
-    unsigned* masks() const { return reinterpret_cast<unsigned*>(sort_temp_.get()); }
+    // The keys and ranks of the state as it is (a step's last kernel bins the next state).
+    void bin_state() {
+        compute_keys<Real><<<blocks_for(n_), kBlock, 0, stream_>>>(x_.get(), bins_.get(), column_counts_.get(),
+                                                                   unsigned(n_), p_);
+        CUDA_CHECK(cudaGetLastError());
+    }
+
+    const unsigned* sorted_ids() const { return sorted_ids_.get(); }
+    unsigned* masks() const { return reinterpret_cast<unsigned*>(sort_scratch_.get()); }
+    // The sort's scratch: the binned particles [0, n), then the scan's storage.
+    uint2* binned() const { return reinterpret_cast<uint2*>(sort_scratch_.get()); }
+    std::size_t column_scan_offset() const { return (n_ * sizeof(uint2) + 255) / 256 * 256; }
+    NextBins next_bins() const { return {bins_.get(), column_counts_.get()}; }
 
     FoamCounters read_foam_counters() const {
         FoamCounters c{};
@@ -1179,17 +1239,17 @@ private:
         throw NonFiniteError(std::int64_t(bad[q] >> 32), id, kNonFiniteQuantities[q], detail);
     }
 
-    // Sort (key, id) pairs (stable: ids ascend within a key), cell starts, reorder, density.
+    // The sort of the binned particles (ids ascend within a key), cell starts, reorder, density.
     void enqueue_sort_and_density(bool count_step) {
         const unsigned n = unsigned(n_);
-        std::size_t temp_bytes = sort_temp_.size();
-        CUDA_CHECK(cub::DeviceRadixSort::SortPairs(sort_temp_.get(), temp_bytes, keys_in_.get(), keys_out_.get(),
-                                                   ids_in_.get(), ids_out_.get(), int(n), 0, key_bits_, stream_));
-        const unsigned reorder_blocks = blocks_for(std::max<std::size_t>(n, std::size_t(columns_) + 1));
-        launch_after_previous(cell_starts_and_reorder<Real>, reorder_blocks, keys_out_.get(), ids_out_.get(), x_.get(),
-                              v_.get(), cell_start_.get(), sx_.get(), sv_.get(), kappa_id_.get(), kappa_v_id_.get(),
-                              kappa_.get(), kappa_v_.get(), n, columns_,
-                              fits_at_once(cell_starts_and_reorder<Real>, reorder_blocks));
+        const SortBuffers<Real> buffers{bins_.get(), column_counts_.get(), cell_start_.get(), binned(), sorted_ids_.get(),
+                                        x_.get(), v_.get(), sx_.get(), sv_.get(), kappa_id_.get(), kappa_v_id_.get(),
+                                        kappa_.get(), kappa_v_.get()};
+        std::size_t scan_bytes = column_scan_bytes_;
+        CUDA_CHECK(cub::DeviceScan::ExclusiveSum(sort_scratch_.get() + column_scan_offset(), scan_bytes,
+                                                 column_counts_.get(), cell_start_.get(), int(columns_ + 1), stream_));
+        launch_after_previous(bin_kernel<Real>, blocks_for(n), buffers, n, fits_at_once(bin_kernel<Real>, blocks_for(n)));
+        launch_after_previous(reorder_kernel<Real>, blocks_for(n), buffers, n, fits_at_once(reorder_kernel<Real>, blocks_for(n)));
         if (wide_) enqueue_density<kSumLanes>(count_step);
         else enqueue_density<1>(count_step);
     }
@@ -1236,7 +1296,7 @@ private:
         with_effects<kObstacles>(effects_, [&](auto effects) {
             launch_after_previous(dfsph_drift_kernel<Real, decltype(effects)::value>, blocks_for(n), sx_.get(), sw_.get(),
                                   su_.get(), rho_.get(), kappa_.get(), kappa_v_.get(), kappa_id_.get(), kappa_v_id_.get(),
-                                  prs_.get(), ids_out_.get(), x_.get(), v_.get(), keys_in_.get(), clock_.get(),
+                                  prs_.get(), sorted_ids_.get(), x_.get(), v_.get(), next_bins(), clock_.get(),
                                   first_bad_.get(), n, adaptive_, p_);
         });
     }
@@ -1295,7 +1355,7 @@ private:
         const DeviceFluid<Real> fluid{sx_.get(), sv_.get()};
         launch_after_previous(outward_normals<Real>, blocks_for(n), sn_.get(), un_.get(), n, fp_);
         launch_after_previous(foam_potentials_kernel<Real>, blocks_for(n), sx_.get(), sv_.get(), un_.get(),
-                              cell_start_.get(), ids_out_.get(), potentials_.get(), counts_.get(), clock_.get(), n, p_, fp_);
+                              cell_start_.get(), sorted_ids_.get(), potentials_.get(), counts_.get(), clock_.get(), n, p_, fp_);
         launch_after_previous(advect_diffuse_kernel<Real>, blocks_for(capacity), diffuse_.get(), diffuse_moved_.get(),
                               keep_.get(), fluid, cell_start_.get(), foam_counters_.get(), clock_.get(), capacity, p_, fp_);
         std::size_t bytes = scan_temp_.size();
@@ -1305,7 +1365,7 @@ private:
                                                  stream_));
         launch_after_previous(compact_diffuse<Real>, blocks_for(capacity), diffuse_moved_.get(), keep_.get(),
                               keep_at_.get(), diffuse_.get(), capacity);
-        launch_after_previous(emit_diffuse_kernel<Real>, blocks_for(n), fluid, ids_out_.get(), potentials_.get(),
+        launch_after_previous(emit_diffuse_kernel<Real>, blocks_for(n), fluid, sorted_ids_.get(), potentials_.get(),
                               counts_.get(), emit_at_.get(), keep_.get(), keep_at_.get(), diffuse_.get(),
                               foam_counters_.get(), clock_.get(), n, capacity, fp_);
     }
@@ -1317,11 +1377,11 @@ private:
         if (normals_)
             launch_after_previous(surface_normals<Real, Threads>, pair_blocks, sx_.get(), sv_.get(), cell_start_.get(),
                                   masks(), sn_.get(), n, fits_at_once(surface_normals<Real, Threads>, pair_blocks), p_);
-        // the next kernel is CUB's sort, launched plainly: no early start
+        // the next kernel is CUB's scan, launched plainly: no early start
         with_effects<kAllEffects>(effects_, [&](auto effects) {
             launch_after_previous(forces_integrate<Real, decltype(effects)::value, Threads>, pair_blocks, sx_.get(),
                                   sv_.get(), sn_.get(), prs_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(),
-                                  ids_out_.get(), x_.get(), v_.get(), keys_in_.get(), sw_.get(), su_.get(), clock_.get(),
+                                  sorted_ids_.get(), x_.get(), v_.get(), next_bins(), sw_.get(), su_.get(), clock_.get(),
                                   first_bad_.get(), masks(), n, adaptive_, false, p_);
         });
     }
@@ -1396,7 +1456,7 @@ private:
     SimParams<Real> p_;
     double dt_;
     unsigned columns_;
-    int key_bits_ = 1;
+    std::size_t column_scan_bytes_ = 0;  // the scan of the column counts: its storage
     int sm_count_ = 1, sm_threads_ = 2048;
     unsigned threads_per_particle_ = 0;  // 0: by the scene's size
     bool wide_ = true;                   // kSumLanes threads a particle, else 1
@@ -1409,9 +1469,9 @@ private:
     DeviceBuffer<Real4<Real>> sx_, sv_;  // cell order; sv_.w holds 1 / rho
     DeviceBuffer<Real4<Real>> sn_;       // cell order: surface normals (surface tension only)
     DeviceBuffer<Real> rho_, prs_;       // cell order
-    DeviceBuffer<unsigned> keys_in_, ids_in_;    // sort input: keys of the state (id order), identity
-    DeviceBuffer<unsigned> keys_out_, ids_out_;  // sort output: cell order
-    DeviceBuffer<unsigned> cell_start_;
+    DeviceBuffer<uint2> bins_;           // the next sort's: by id, each particle's column and rank in it
+    DeviceBuffer<unsigned> sorted_ids_;  // the id at each place of cell order
+    DeviceBuffer<unsigned> column_counts_, cell_start_;
     DeviceBuffer<Real4<Real>> bx_;            // obstacles' boundary particles: x, y, z, Psi_b / m (sorted)
     DeviceBuffer<unsigned> boundary_start_;   // and their column starts
     // device clock (steps taken) and, by quantity, the first (step << 32 | id) gone non-finite
@@ -1424,7 +1484,7 @@ private:
     unsigned effects_;  // the scene's mask (effects.hpp)
     std::int64_t clock_steps_ = 0;  // the clock: time = clock_time_ + (steps_ - clock_steps_) dt
     double clock_time_ = 0.0;
-    DeviceBuffer<unsigned char> sort_temp_;
+    DeviceBuffer<unsigned char> sort_scratch_;
     // foam (empty without it): the diffuse particles and their moved copies, whether each lives on
     // and its slot among the survivors; per fluid particle (id order) its potentials, emission
     // count and first slot among the new, and (cell order) its outward unit normal; the
