@@ -3,7 +3,8 @@
 # Each build is a source tree under .baseline_variants/<name> (ignored by git; make one with
 #   mkdir -p .baseline_variants/NAME && git archive COMMIT cpp cuda python shaders CMakeLists.txt \
 #     pyproject.toml README.md | tar -x -C .baseline_variants/NAME
-# then edit it). All are built on the device in parallel, then: the CUDA tests of TESTS, the
+# then edit it; DEFINES_NAME="SPHCORE_SUM_LANES=8 ..." adds CMake definitions to the build of
+# NAME). All are built on the device in parallel, then: the CUDA tests of TESTS, the
 # backend benchmark of every build twice (the second round in reverse order), the pressure
 # solvers of PRESSURE, and ncu's per-kernel durations of NCU at NCU_N particles. Nothing is
 # appended to RESULTS.md (the builds have no commit of their own); every log comes back in
@@ -18,8 +19,11 @@ export SPHCORE_SKIP_BUILD=1  # .gpu/setup.sh: the wheels and EGL only; the trees
 source .gpu/setup.sh > "$out/logs/setup.log" 2>&1 || { cat "$out/logs/setup.log"; exit 3; }
 tail -1 "$out/logs/setup.log"
 build() {
+  local defines="DEFINES_$1" d args=()
+  for d in ${!defines:-}; do args+=("-Ccmake.define.$d"); done
   CMAKE_BUILD_PARALLEL_LEVEL=4 python3 -m pip install -q --no-build-isolation --no-deps --target "/tmp/$1" \
-    -Cbuild-dir="build/$1" -Ccmake.define.CMAKE_CUDA_ARCHITECTURES=90 ".baseline_variants/$1" > "$out/logs/build_$1.log" 2>&1
+    -Cbuild-dir="build/$1" -Ccmake.define.CMAKE_CUDA_ARCHITECTURES=90 "${args[@]}" ".baseline_variants/$1" \
+    > "$out/logs/build_$1.log" 2>&1
   echo "build $1 rc=$? at ${SECONDS}s" | tee -a "$out/logs/build_$1.log"
 }
 for v in $builds; do build "$v" & done; wait

@@ -1,16 +1,14 @@
 #!/usr/bin/env bash
 # Everything a GPU lease should do, in one call (device time is scarce; a start costs minutes):
 # build (via .gpu/setup.sh), the CUDA tests, the backend benchmark, the stability benchmark, the
-# same-lease comparisons (baseline, thread layouts), the effects, rendering, SPHERIC, droplet and accuracy benchmarks
+# thread layouts compared, the effects, rendering, SPHERIC, droplet and accuracy benchmarks
 # (appended to bench/RESULTS.md, which comes back under $OUT after each), and ncu profiles of 1M-
 # and 1k-particle steps. Most valuable first: a call cut short still brings back what it did.
-#   run(command="bash bench/gpu_session.sh <commit> [<baseline tree>]", carry=[".gpu", ...])
-# The GPU machine has no git: pass the commit being measured as the first argument. A second
-# argument names the source tree of an earlier version (e.g. `git archive <commit> cpp cuda python
-# CMakeLists.txt pyproject.toml README.md | tar -x -C .baseline`, carried): it is built too and
-# its CUDA timings are printed from the same lease, for before/after comparisons.
-# SUM_LANES="8 16" also times builds with those SPHCORE_SUM_LANES; THREADS_PER_PARTICLE="1 4" times
-# the CUDA kernels with each thread layout forced (SPHCORE_THREADS_PER_PARTICLE). NCU=0 skips the profiles.
+#   run(command="bash bench/gpu_session.sh <commit>", carry=[".gpu", ...])
+# The GPU machine has no git: pass the commit being measured as the first argument. Builds
+# compared in one lease (an earlier commit, a variant, other SPHCORE_SUM_LANES): bench/gpu_compare.sh.
+# THREADS_PER_PARTICLE="1 4" times the CUDA kernels with each thread layout forced
+# (SPHCORE_THREADS_PER_PARTICLE). NCU=0 skips the profiles.
 # DEADLINE=<seconds>: steps after the tests start only while the run is younger than that.
 set -uo pipefail
 # SKIP="effects render ...": steps (in_time's names) left out of this call.
@@ -45,17 +43,6 @@ in_time pressure_solver && python bench/pressure_solver.py --backends cuda 2>&1 
 cp bench/RESULTS.md "$out/RESULTS.md"
 in_time stability && python bench/stability.py --backends cuda 2>&1 | tee "$out/stability.log" | tail -3
 cp bench/RESULTS.md "$out/RESULTS.md"
-timed_build() {  # timed_build <name> <source> [cmake defines...]: build into /tmp/<name>, time CUDA
-  local name=$1 src=$2 where="/tmp/$1"; shift 2
-  in_time "build $name" || return 1
-  if [ -d ".gpu_builds/$name" ]; then where="$PWD/.gpu_builds/$name"
-  else python3 -m pip install -q --no-build-isolation --no-deps --target "$where" -Cbuild-dir="build/$name" \
-    -Ccmake.define.CMAKE_CUDA_ARCHITECTURES=90 "$@" "$src" >/dev/null || return 1; fi
-  PYTHONPATH="$where:$PYTHONPATH" python bench/backends.py --backends cuda --seconds 0.5 --no-append \
-    2>&1 | tee "$out/$name.log" | tail -7
-}
-[ -n "${2:-}" ] && timed_build baseline "$2"
-for name in ${BUILDS:-}; do timed_build "$name" ".$name"; done  # BUILDS="nopdl": .gpu_builds/nopdl
 for tpp in ${THREADS_PER_PARTICLE:-}; do  # THREADS_PER_PARTICLE="1 4": each layout forced, same lease
   in_time "threads $tpp" && SPHCORE_THREADS_PER_PARTICLE=$tpp python bench/backends.py --backends cuda --seconds 0.5 \
     --no-append 2>&1 | tee "$out/threads$tpp.log" | tail -7
@@ -73,11 +60,10 @@ in_time droplet_monaghan && python bench/droplet.py --backend cuda --radii 6,10,
 cp bench/RESULTS.md "$out/RESULTS.md"
 in_time accuracy && python bench/accuracy.py --backend cuda --out "$out/accuracy" 2>&1 | tail -30
 cp bench/RESULTS.md "$out/RESULTS.md"
-for lanes in ${SUM_LANES:-}; do timed_build "lanes$lanes" . -Ccmake.define.SPHCORE_SUM_LANES="$lanes"; done
 if [ "${NCU:-1}" != 0 ] && command -v ncu >/dev/null; then
-  in_time ncu && timeout 120 ncu --launch-skip 150 --launch-count 12 --section SpeedOfLight --section Occupancy \
+  in_time ncu && timeout 120 ncu --clock-control none --launch-skip 150 --launch-count 12 --section SpeedOfLight --section Occupancy \
     --section WarpStateStats python bench/profile_step.py > "$out/ncu.txt" 2>&1
-  in_time ncu_1k && timeout 60 ncu --launch-skip 150 --launch-count 12 --section SpeedOfLight python bench/profile_step.py 1000 \
+  in_time ncu_1k && timeout 60 ncu --clock-control none --launch-skip 150 --launch-count 12 --section SpeedOfLight python bench/profile_step.py 1000 \
     > "$out/ncu_1k.txt" 2>&1
   for f in ncu ncu_1k; do
     grep -E "^  [a-zA-Z_].*\(|Duration|Throughput|Achieved Occupancy|Registers Per|Stall" "$out/$f.txt" | cut -c1-100 | head -60

@@ -49,6 +49,12 @@ SPH_HD inline unsigned row_base(int y, int z, const SimParams<Real>& p) { return
 // of cells at (cy + dy, cz + dz). Positions ascend as the rows' sorted indices do.
 constexpr int kRowPositions = 9;
 SPH_HD constexpr int row_position(int dy, int dz) { return (dz + 1) * 3 + (dy + 1); }
+// Its inverse: the row at `position` is that of cells (cy + row_dy(position), cz + row_dz(position)).
+SPH_HD constexpr int row_dy(int position) { return position % 3 - 1; }
+SPH_HD constexpr int row_dz(int position) { return position / 3 - 1; }
+static_assert(row_dy(row_position(1, -1)) == 1 && row_dz(row_position(1, -1)) == -1 &&
+                  row_dy(row_position(-1, 1)) == -1 && row_dz(row_position(-1, 1)) == 1,
+              "row_dy and row_dz invert row_position");
 
 // Calls row(begin, end, position) for each of the (up to) 9 rows of cells around (cx, cy, cz).
 // (Under nvcc the row functor is a device lambda; the host instantiation is never emitted.)
@@ -101,7 +107,7 @@ constexpr double kPruneMargin = 1e-3;
 template <class Real>
 SPH_HD inline bool pruned_row(const RowFrame<Real>& f, int position, const SimParams<Real>& p,
                               const unsigned* cell_start, unsigned& begin, unsigned& end) {
-    const int zz = f.cz + position / 3 - 1, yy = f.cy + position % 3 - 1;
+    const int zz = f.cz + row_dz(position), yy = f.cy + row_dy(position);
     if (zz < 0 || zz >= p.nz || yy < 0 || yy >= p.ny) return false;
     const Real gz = zz < f.cz ? f.fz : (zz > f.cz ? Real(1) - f.fz : Real(0));
     const Real gy = yy < f.cy ? f.fy : (yy > f.cy ? Real(1) - f.fy : Real(0));
