@@ -3,6 +3,8 @@ and a coarse Martin & Moyce dam break held to a bound."""
 
 import dataclasses
 import math
+import sys
+from xml.etree import ElementTree
 
 import numpy as np
 import pytest
@@ -303,13 +305,94 @@ def test_the_study_writes_its_csv_tables_and_plots(tmp_path, monkeypatch, capsys
         ("hydrostatic", "resolution", "8 deep", {"particles_per_depth": 8})])
     assert accuracy.main(["--quick", "--backend", "cpu", "--out", str(tmp_path), "--target", "10", "--repeats", "2"]) == 0
     rows = (tmp_path / "accuracy.csv").read_text().splitlines()
-    assert rows[0].startswith("case,knob,setting,error,error_spread,repeats,wall_s,steps,particles") and len(rows) == 4
+    assert rows[0].startswith("case,knob,setting,error,error_spread,repeats,wall_s,steps,particles,backend") and len(rows) == 4
     table = (tmp_path / "accuracy.md").read_text()
     assert "| resolution | 12 across | 576 |" in table and "### hydrostatic" in table and "depth_error" in table
+    drawn = {}
     for case in ("martin_moyce", "hydrostatic"):
-        svg = (tmp_path / f"{case}.svg").read_text()
-        assert svg.startswith("<svg") and svg.count("<circle") == (2 if case == "martin_moyce" else 1)
-    assert "cheapest setting with front_error_shifted <= 10.0" in capsys.readouterr().out
+        drawn[case] = (tmp_path / f"{case}.svg").read_bytes()
+        root = ElementTree.fromstring(drawn[case])
+        assert root.tag == "{http://www.w3.org/2000/svg}svg"
+        assert f"{case}: error against wall time (cpu)" in drawn[case].decode()
+        (tmp_path / f"{case}.svg").unlink()
+    assert "cheapest setting with front_error_shifted <= 10: resolution: 8 across" in capsys.readouterr().out
+    # the plots again from the CSV alone: the same files, byte for byte
+    assert accuracy.main(["--plot", str(tmp_path), "--target", "10"]) == 0
+    for case in ("martin_moyce", "hydrostatic"):
+        assert (tmp_path / f"{case}.svg").read_bytes() == drawn[case]
+
+
+def _plot_rows(settings):
+    return [{"case": "hydrostatic", "knob": "k", "setting": name, "error": error, "error_spread": sd, "wall_s": wall}
+            for name, wall, error, sd in settings]
+
+
+def test_the_plot_draws_every_setting_the_pareto_front_and_the_cheapest_within_the_target():
+    from sphcore import accuracy
+    rows = _plot_rows([("slow, exact", 4.0, 0.002, 0.001), ("quick, rough", 0.1, 0.5, 0.1),
+                       ("dominated", 2.0, 0.3, 0.05), ("middle", 0.5, 0.008, 0.004), ("tie in time", 0.5, 0.02, 0.0),
+                       ("blows up", math.nan, math.inf, 0.0), ("mid-rough", 0.2, 0.1, 0.2)])
+    # the front by brute force: no other finite row as quick and as accurate, and better in one
+    finite = [i for i, r in enumerate(rows) if math.isfinite(r["error"])]
+    front = {i for i in finite if not any(
+        rows[j]["wall_s"] <= rows[i]["wall_s"] and rows[j]["error"] <= rows[i]["error"]
+        and (rows[j]["wall_s"] < rows[i]["wall_s"] or rows[j]["error"] < rows[i]["error"]) for j in finite)}
+    assert accuracy.pareto(rows) == front == {0, 1, 3, 6}
+    fig = accuracy.plot_figure("hydrostatic", rows, front, 0.01, "cpu")
+    ax = fig.axes[0]
+    assert ax.get_xscale() == ax.get_yscale() == "log"
+    points = ax.containers[0].lines[0]  # the errorbar's markers: every finite setting
+    assert list(zip(points.get_xdata(), points.get_ydata())) == [(rows[i]["wall_s"], rows[i]["error"]) for i in finite]
+    lines = {line.get_label(): line for line in ax.lines}
+    chain = sorted(front, key=lambda i: rows[i]["wall_s"])
+    assert list(lines["Pareto front"].get_xdata()) == [rows[i]["wall_s"] for i in chain]
+    assert list(lines["Pareto front"].get_ydata()) == [rows[i]["error"] for i in chain]
+    assert [t.get_text() for t in ax.texts] == [rows[i]["setting"] for i in chain]
+    assert list(lines["target 0.01"].get_ydata()) == [0.01, 0.01]
+    star = lines["cheapest within the target: middle"]  # 0.008 in 0.5 s; "slow, exact" is dearer
+    assert (list(star.get_xdata()), list(star.get_ydata())) == ([0.5], [0.008])
+    # the spread's bars: +sd above, and below at most 90% of the error (a log axis has no zero)
+    bars = ax.containers[0].lines[2][0].get_segments()
+    assert [tuple(b[:, 1]) for b in bars] == [(r["error"] - min(r["error_spread"], 0.9 * r["error"]),
+                                               r["error"] + r["error_spread"]) for r in (rows[i] for i in finite)]
+    # no setting within the target: no star
+    none = accuracy.plot_figure("hydrostatic", rows, front, 0.001)
+    assert not any(line.get_label().startswith("cheapest") for line in none.axes[0].lines)
+
+
+def test_the_study_keeps_its_csv_and_tables_without_matplotlib(tmp_path, monkeypatch, capsys):
+    from sphcore import accuracy
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib raises ImportError
+    monkeypatch.setattr(accuracy, "sweep", lambda quick: [("hydrostatic", "resolution", "8 deep", {})])
+    monkeypatch.setattr(accuracy, "run", lambda case, kwargs, backend, repeats: {
+        "error": 0.02, "error_spread": 0.01, "repeats": repeats, "wall_s": 0.3, "steps": 10, "particles": 64,
+        "depth_error": 0.01, "profile_pressure_error": 0.1})
+    assert accuracy.main(["--backend", "cpu", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "matplotlib is not installed" in out and f"python -m sphcore.accuracy --plot {tmp_path}" in out
+    assert "no setting meets bottom_pressure_error <= 0.01" in out  # the tank's own target
+    assert (tmp_path / "accuracy.csv").is_file() and "| resolution | 8 deep |" in (tmp_path / "accuracy.md").read_text()
+    assert not list(tmp_path.glob("*.svg"))
+    assert accuracy.main(["--plot", str(tmp_path)]) == 1
+
+
+def test_the_plots_csv_reader_names_a_bad_line_and_column(tmp_path):
+    from sphcore import accuracy
+    good = "case,knob,setting,error,error_spread,wall_s,backend,non_finite\n" \
+           "hydrostatic,k,a,0.1,0.01,0.5,cpu,\nhydrostatic,k,b,inf,0,nan,cpu,1 of 3 starts: step 7\n"
+    (tmp_path / "accuracy.csv").write_text(good)
+    rows = accuracy.read_rows(tmp_path / "accuracy.csv")["hydrostatic"]
+    assert rows[0] == {"case": "hydrostatic", "knob": "k", "setting": "a", "error": 0.1, "error_spread": 0.01,
+                       "wall_s": 0.5, "backend": "cpu"}
+    assert rows[1]["error"] == math.inf and rows[1]["non_finite"] == "1 of 3 starts: step 7"
+    (tmp_path / "accuracy.csv").write_text(good.replace("0.5,cpu", "half,cpu"))
+    with pytest.raises(ValueError, match=r"line 2: column 'wall_s' must be a number, got 'half'"):
+        accuracy.read_rows(tmp_path / "accuracy.csv")
+    (tmp_path / "accuracy.csv").write_text("case,setting\nhydrostatic,a\n")
+    with pytest.raises(ValueError, match="line 2: missing error, error_spread, wall_s"):
+        accuracy.read_rows(tmp_path / "accuracy.csv")
+    with pytest.raises(SystemExit):
+        accuracy.main(["--plot", str(tmp_path / "nowhere")])
 
 
 def test_wall_boundary_particles_put_the_walls_boundary_particles_in_the_density():
@@ -528,4 +611,5 @@ def test_a_setting_that_goes_non_finite_is_a_result_of_the_sweep(monkeypatch):
     assert accuracy.pareto(rows) == {0}
     table = accuracy.markdown("martin_moyce", rows, {0}, "front_error_shifted", "cpu")
     assert "| blows up |" in table and "non-finite (1 of 2 starts" in table
-    assert "blows up" not in accuracy.svg_plot("martin_moyce", rows, {0}, "front_error_shifted")
+    ax = accuracy.plot_figure("martin_moyce", rows, {0}, 0.05).axes[0]
+    assert len(ax.containers[0].lines[0].get_xdata()) == 1 and "blows up" not in [t.get_text() for t in ax.texts]

@@ -3,9 +3,13 @@ validation cases (sphcore.validation) on one backend and writes, into --out:
 
     accuracy.csv      one row per run: case, knob, setting, error(s), wall time, steps, particles
     accuracy.md       the same as markdown tables, Pareto-optimal rows marked
-    <case>.svg        error against wall time, log-log, the Pareto front drawn
+    <case>.svg        error against wall time, log-log (matplotlib), the Pareto front drawn, the
+                      target and the cheapest setting within it marked
 
-and prints the cheapest setting that meets --target (the case's error measure) for each case.
+and prints the cheapest setting that meets the target (issue 7's: 0.05 a for the front, 0.01 rho g H
+for the bottom pressure; --target sets one for every case) for each case. The
+CSV and tables are written first, so a machine without matplotlib loses nothing:
+`python -m sphcore.accuracy --plot DIR` draws the plots of DIR/accuracy.csv later, elsewhere.
 
 Cases and their error measure: "martin_moyce", the surge front's largest error after the fitted
 time shift over T <= 3, in column widths a; "hydrostatic", the bottom layer's pressure error,
@@ -14,7 +18,8 @@ stiffness (gas constant, or Tait's equation of state with c0 from a target densi
 force (the seed's, or Monaghan's full gradient), pressure solver (DFSPH, by its tolerance). `--quick` is a
 small sweep for a 2-core machine (minutes); the full one is for the GPU machine.
 
-    python -m sphcore.accuracy [--quick] [--backend auto|cpu|cuda] [--out accuracy] [--target 0.05] [--repeats 3]
+    python -m sphcore.accuracy [--quick] [--backend auto|cpu|cuda] [--out accuracy] [--target E] [--repeats 3]
+    python -m sphcore.accuracy --plot accuracy [--target E]
 
 Each setting runs --repeats times (the lattice, then starts jittered by 5% of a spacing): the error
 is their mean, with its spread, and the wall time one run's.
@@ -34,6 +39,9 @@ from .errors import SimulationError
 from .export import atomic_write
 
 MEASURE = {"martin_moyce": "front_error_shifted", "hydrostatic": "bottom_pressure_error"}
+# The error each case's measure should meet, unless --target says otherwise: issue 7's targets
+# (the front within 5% of the column width, the bottom pressure within 1% of rho g H).
+TARGET = {"martin_moyce": 0.05, "hydrostatic": 0.01}
 # further measures shown beside it in the tables
 ALSO = {"martin_moyce": ("front_error", "height_error", "height_error_shifted"), "hydrostatic": ("depth_error", "profile_pressure_error")}
 
@@ -165,38 +173,102 @@ def pareto(rows: list[dict]) -> set[int]:
     return front
 
 
-def svg_plot(case: str, rows: list[dict], front: set[int], measure: str) -> str:
-    """Error against wall time, log-log, each run a labelled point, the Pareto front a line (runs
-    that went non-finite have no point: the tables list them)."""
-    keep = [i for i, r in enumerate(rows) if math.isfinite(r["error"])]
-    rows, front = [rows[i] for i in keep], {keep.index(i) for i in front}
-    width, height, m = 720, 440, 70
-    xs = [math.log10(max(r["wall_s"], 1e-6)) for r in rows]
-    ys = [math.log10(max(r["error"], 1e-6)) for r in rows]
-    x0, x1 = math.floor(min(xs)), math.ceil(max(xs) + 1e-9)
-    y0, y1 = math.floor(min(ys)), math.ceil(max(ys) + 1e-9)
-    x1, y1 = max(x1, x0 + 1), max(y1, y0 + 1)
-    px = lambda v: m + (v - x0) / (x1 - x0) * (width - 2 * m)
-    py = lambda v: height - m - (v - y0) / (y1 - y0) * (height - 2 * m)
-    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" font-family="sans-serif" '
-           f'font-size="11"><rect width="100%" height="100%" fill="white"/>',
-           f'<text x="{width / 2}" y="20" text-anchor="middle" font-size="14">{case}: {measure} against wall time</text>']
-    for d in range(x0, x1 + 1):
-        out.append(f'<line x1="{px(d)}" y1="{m}" x2="{px(d)}" y2="{height - m}" stroke="#ddd"/>'
-                   f'<text x="{px(d)}" y="{height - m + 16}" text-anchor="middle">1e{d} s</text>')
-    for d in range(y0, y1 + 1):
-        out.append(f'<line x1="{m}" y1="{py(d)}" x2="{width - m}" y2="{py(d)}" stroke="#ddd"/>'
-                   f'<text x="{m - 6}" y="{py(d) + 4}" text-anchor="end">1e{d}</text>')
-    chain = sorted(front, key=lambda i: xs[i])
-    out.append('<polyline fill="none" stroke="#c33" stroke-width="1.5" points="'
-               + " ".join(f"{px(xs[i]):.1f},{py(ys[i]):.1f}" for i in chain) + '"/>')
-    for i, r in enumerate(rows):
-        colour = "#c33" if i in front else "#369"
-        out.append(f'<circle cx="{px(xs[i]):.1f}" cy="{py(ys[i]):.1f}" r="4" fill="{colour}"/>'
-                   f'<text x="{px(xs[i]) + 6:.1f}" y="{py(ys[i]) - 6:.1f}" fill="{colour}">{r["setting"]}</text>')
-    out.append(f'<text x="{width / 2}" y="{height - 20}" text-anchor="middle">wall time of the run (log)</text>')
-    out.append("</svg>")
-    return "\n".join(out) + "\n"
+# What each case's error measure is, for the plots' axes.
+MEASURE_LABEL = {"martin_moyce": "front error after the time shift [column widths a]",
+                 "hydrostatic": "bottom pressure error [rho g H]"}
+
+
+def cheapest_within(rows: list[dict], target: float) -> int | None:
+    """Index of the quickest row whose error is at most `target` (None if none is)."""
+    meets = [i for i, r in enumerate(rows) if r["error"] <= target and math.isfinite(r["wall_s"])]
+    return min(meets, key=lambda i: rows[i]["wall_s"]) if meets else None
+
+
+def plot_figure(case: str, rows: list[dict], front: set[int], target: float, backend: str | None = None):
+    """Error against wall time (matplotlib, log-log): every setting a point with its spread (one
+    standard deviation over its starts), the Pareto front a red line through its settings (each
+    labelled), the target a dashed line and the cheapest setting that meets it a star. Settings
+    that went non-finite have no point (the tables list them). Returns the matplotlib Figure."""
+    from matplotlib.figure import Figure  # no pyplot: no GUI backend, no global state
+
+    keep = [i for i, r in enumerate(rows) if math.isfinite(r["error"]) and math.isfinite(r["wall_s"])]
+    fig = Figure(figsize=(9, 5.5), layout="constrained")
+    ax = fig.subplots()
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    wall = [rows[i]["wall_s"] for i in keep]
+    error = [rows[i]["error"] for i in keep]
+    # the spread's lower bar stops short of zero, which a log axis cannot show
+    below = [min(rows[i]["error_spread"], 0.9 * rows[i]["error"]) for i in keep]
+    above = [rows[i]["error_spread"] for i in keep]
+    ax.errorbar(wall, error, yerr=[below, above], fmt="o", color="#369", ecolor="#9ab", ms=4, capsize=2,
+                label="settings (mean of the starts, +- sd)", zorder=2)
+    chain = sorted((i for i in front if i in keep), key=lambda i: rows[i]["wall_s"])
+    ax.plot([rows[i]["wall_s"] for i in chain], [rows[i]["error"] for i in chain], "-o", color="#c33", ms=5,
+            label="Pareto front", zorder=3)
+    ax.axhline(target, ls="--", color="#777", lw=1, label=f"target {target:g}")
+    best = cheapest_within(rows, target)
+    if best is not None:
+        ax.plot([rows[best]["wall_s"]], [rows[best]["error"]], "*", color="#e90", ms=14, zorder=4,
+                label=f"cheapest within the target: {rows[best]['setting']}")
+    lo, hi = (math.log10(v) for v in ax.get_xlim())
+    for i in chain:  # labels to the right of their points, or to the left in the right third
+        right = (math.log10(rows[i]["wall_s"]) - lo) / (hi - lo) > 2 / 3
+        ax.annotate(rows[i]["setting"], (rows[i]["wall_s"], rows[i]["error"]), xytext=(-5 if right else 5, 4),
+                    textcoords="offset points", ha="right" if right else "left", fontsize=7, color="#c33")
+    ax.set_xlabel("wall time of one run [s]")
+    ax.set_ylabel(MEASURE_LABEL.get(case, MEASURE.get(case, "error")))
+    ax.set_title(f"{case}: error against wall time" + (f" ({backend})" if backend else ""))
+    ax.grid(True, which="both", color="#eee", lw=0.6)
+    fig.legend(fontsize=8, loc="outside lower center", ncols=2)
+    return fig
+
+
+def write_plots(out: Path, by_case: dict[str, list[dict]], target: float | None, backend: str | None) -> list[str]:
+    """<case>.svg in `out` for each case (atomically), the target `target` or the case's own
+    (TARGET). Returns the names written; none, with the way to draw them later, if matplotlib is
+    not installed."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        print(f"matplotlib is not installed, so the plots were not drawn; the CSV and tables are written. "
+              f"To draw them: pip install matplotlib && python -m sphcore.accuracy --plot {out}")
+        return []
+    import matplotlib as mpl
+
+    names = []
+    with mpl.rc_context({"svg.hashsalt": "sphcore", "svg.fonttype": "none"}):  # the same file for the same rows
+        for case, rows in by_case.items():
+            fig = plot_figure(case, rows, pareto(rows), target or TARGET[case], backend)
+            atomic_write(out / f"{case}.svg", lambda f, fig=fig: fig.savefig(f, format="svg", metadata={"Date": None}))
+            names.append(f"{case}.svg")
+    return names
+
+
+# The CSV's text columns; every other column is a number (empty where a row has no such measure).
+TEXT_FIELDS = ("case", "knob", "setting", "backend", "non_finite")
+
+
+def read_rows(path: Path) -> dict[str, list[dict]]:
+    """The rows of an accuracy.csv this module wrote, by case, with their numbers as floats."""
+    by_case: dict[str, list[dict]] = {}
+    with open(path, newline="") as f:
+        for line, row in enumerate(csv.DictReader(f), start=2):
+            parsed = {}
+            for key, value in row.items():
+                if key in TEXT_FIELDS or value == "":
+                    if value != "":
+                        parsed[key] = value
+                    continue
+                try:
+                    parsed[key] = float(value)
+                except ValueError:
+                    raise ValueError(f"{path}, line {line}: column {key!r} must be a number, got {value!r}") from None
+            missing = [k for k in ("case", "setting", "error", "error_spread", "wall_s") if k not in parsed]
+            if missing:
+                raise ValueError(f"{path}, line {line}: missing {', '.join(missing)} (is it an accuracy.csv?)")
+            by_case.setdefault(parsed["case"], []).append(parsed)
+    return by_case
 
 
 def markdown(case: str, rows: list[dict], front: set[int], measure: str, backend: str) -> str:
@@ -221,13 +293,25 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="the small sweep (2-core machine, minutes)")
     ap.add_argument("--backend", default="auto", choices=("auto", "cpu", "cuda"))
     ap.add_argument("--out", default="accuracy", help="folder for accuracy.csv, accuracy.md and the plots")
-    ap.add_argument("--target", type=float, default=0.05, help="error to meet (the case's measure)")
+    ap.add_argument("--target", type=float, help="error every case should meet (its own measure); default: "
+                    + ", ".join(f"{case} {t:g}" for case, t in TARGET.items()))
     ap.add_argument("--repeats", type=int, default=3, help="starts per setting (the lattice, then jittered)")
+    ap.add_argument("--plot", metavar="DIR", help="run nothing: draw the plots of DIR/accuracy.csv (a sweep's) again")
     args = ap.parse_args(argv)
-    if not (args.target > 0):
+    if args.target is not None and not (args.target > 0):
         ap.error(f"--target must be > 0, got {args.target}")
     if args.repeats < 1:
         ap.error(f"--repeats must be >= 1, got {args.repeats}")
+    if args.plot is not None:
+        folder = Path(args.plot)
+        if not (folder / "accuracy.csv").is_file():
+            ap.error(f"--plot: {folder / 'accuracy.csv'} does not exist")
+        by_case = read_rows(folder / "accuracy.csv")
+        backends_seen = {r.get("backend") for rows in by_case.values() for r in rows}
+        names = write_plots(folder, by_case, args.target, backends_seen.pop() if len(backends_seen) == 1 else None)
+        if names:
+            print(f"wrote {folder}/" + ", ".join(names))
+        return 0 if names else 1
     from .solver import backends
 
     backend = args.backend
@@ -239,13 +323,13 @@ def main(argv=None) -> int:
     for case, knob, setting, kwargs in sweep(args.quick):
         r = run(case, kwargs, backend, args.repeats)
         error = r["error"]
-        row = {"case": case, "knob": knob, "setting": setting, **r}
+        row = {"case": case, "knob": knob, "setting": setting, "backend": backend, **r}
         by_case.setdefault(case, []).append(row)
         print(f"{case:13s} {setting:34s} error {error:8.4f}  wall {r['wall_s']:7.3f} s  steps {r['steps']}"
               + (f"  NON-FINITE: {r['non_finite']}" if "non_finite" in r else ""), flush=True)
     text = io.StringIO()
     fields = sorted({k for rows in by_case.values() for r in rows for k in r})
-    first = ["case", "knob", "setting", "error", "error_spread", "repeats", "wall_s", "steps", "particles"]
+    first = ["case", "knob", "setting", "error", "error_spread", "repeats", "wall_s", "steps", "particles", "backend"]
     writer = csv.DictWriter(text, fieldnames=first + [f for f in fields if f not in first])
     writer.writeheader()
     for rows in by_case.values():
@@ -255,19 +339,20 @@ def main(argv=None) -> int:
     for case, rows in by_case.items():
         front = pareto(rows)
         tables.append(markdown(case, rows, front, MEASURE[case], backend))
-        atomic_write(out / f"{case}.svg", lambda f, c=case, r=rows, p=front: f.write(svg_plot(c, r, p, MEASURE[c]).encode()))
-        meets = [r for r in rows if r["error"] <= args.target]
-        if meets:
-            best = min(meets, key=lambda r: r["wall_s"])
-            print(f"{case}: cheapest setting with {MEASURE[case]} <= {args.target}: {best['knob']}: {best['setting']} "
+        target = args.target or TARGET[case]
+        cheapest = cheapest_within(rows, target)
+        if cheapest is not None:
+            best = rows[cheapest]
+            print(f"{case}: cheapest setting with {MEASURE[case]} <= {target:g}: {best['knob']}: {best['setting']} "
                   f"({best['error']:.4f} in {best['wall_s']:.3f} s)")
         else:
             best = min(rows, key=lambda r: r["error"])
-            print(f"{case}: no setting meets {MEASURE[case]} <= {args.target}; the best: {best['knob']}: "
+            print(f"{case}: no setting meets {MEASURE[case]} <= {target:g}; the best: {best['knob']}: "
                   f"{best['setting']} ({best['error']:.4f})")
     atomic_write(out / "accuracy.md", lambda f: f.write("\n".join(tables).encode()))
     print("\n".join(tables))
-    print(f"wrote {out}/accuracy.csv, accuracy.md, " + ", ".join(f"{c}.svg" for c in by_case))
+    plots = write_plots(out, by_case, args.target, backend)
+    print(f"wrote {out}/" + ", ".join(["accuracy.csv", "accuracy.md", *plots]))
     return 0
 
 
