@@ -6,7 +6,9 @@
 # then edit it; DEFINES_NAME="SPHCORE_SUM_LANES=8 ..." adds CMake definitions to the build of
 # NAME). All are built on the device in parallel, then: the CUDA tests of TESTS, the
 # backend benchmark of every build twice (the second round in reverse order), the pressure
-# solvers of PRESSURE, and ncu's per-kernel durations of NCU at NCU_N particles. Nothing is
+# solvers of PRESSURE, the SM clock and power nvidia-smi reads while the 1M block of each build in
+# CLOCKS runs for ~10 s (bench/NOTES.md, "Next for 1M": does the sustained step run at the clocks
+# of ncu's short replays?), and ncu's per-kernel durations of NCU at NCU_N particles. Nothing is
 # appended to RESULTS.md (the builds have no commit of their own); every log comes back in
 # $OUT/lease.tgz, re-packed after each phase, so a call cut short still returns what it did.
 #   run(command="BUILDS='a b' TESTS=b PRESSURE='a b' bash bench/gpu_compare.sh",
@@ -45,6 +47,19 @@ pressure() {
   echo "pressure $1 at ${SECONDS}s"
   grep "^| cuda" "$out/logs/pressure_$1.log" | awk -F'|' '{printf "%s %s |", $4, $7} END {print ""}'; pack
 }
+clocks() {  # nvidia-smi every 100 ms while the 1M block runs ~10 s; the busy samples' SM clock
+  nvidia-smi --query-gpu=timestamp,clocks.sm,clocks.mem,power.draw,temperature.gpu,utilization.gpu \
+    --format=csv,noheader,nounits -lms 100 > "$out/logs/clocks_$1.csv" 2>&1 &
+  local smi=$!
+  with "$1" python bench/backends.py --backends cuda --sizes 1000000 --seconds 10 --no-append > "$out/logs/clocks_bench_$1.log" 2>&1
+  nvidia-smi -q -d PERFORMANCE > "$out/logs/clocks_reasons_$1.txt" 2>&1
+  kill "$smi"
+  echo "clocks $1 at ${SECONDS}s: $(awk -F'|' '/^\| cuda/ && $6 ~ /1,000,000/ {print $7}' "$out/logs/clocks_bench_$1.log") ms/step;" \
+    "SM MHz min/median/max and most W while busy:" \
+    "$(awk -F', ' '$6 > 50 {print $2, $4}' "$out/logs/clocks_$1.csv" | sort -n |
+       awk '{c[NR] = $1; if ($2 > w) w = $2} END {print c[1], c[int((NR + 1) / 2)], c[NR], w}')"
+  pack
+}
 profile() {  # each kernel's duration and registers, NCU_N particles
   [ "$SECONDS" -lt "${NCU_BEFORE:-450}" ] || { echo "ncu $1 skipped (NCU_BEFORE)"; return 0; }
   with "$1" timeout 100 ncu --clock-control none --launch-skip 150 --launch-count 12 --section SpeedOfLight --section LaunchStats \
@@ -57,6 +72,7 @@ for v in ${TESTS:-}; do tests "$v" || status=1; done
 for v in $builds; do backends "$v" 1; done
 for v in $(echo "$builds" | tr ' ' '\n' | tac); do backends "$v" 2; done
 for v in ${PRESSURE:-}; do pressure "$v"; done
+for v in ${CLOCKS:-}; do clocks "$v"; done
 for v in ${NCU:-}; do profile "$v"; done
 echo "done at ${SECONDS}s"
 exit $status

@@ -7,8 +7,8 @@
 //   3. density and pressure of each sorted particle, over neighbour rows pruned to the columns
 //      that can hold neighbours (grid.hpp: the pruning drops only exact-zero terms)
 //   (3b. with surface tension or foam, the surface normals of each sorted particle: effects.hpp)
-//   4. forces, integration and walls; the result is scattered back to particle-id order, with
-//      the sort keys of the next step
+//   4. forces, integration and walls; the result is scattered back to particle-id order, each
+//      particle binned for the next step's sort (its key and rank, 1)
 //   (5. with foam, its pass on the step's start state (foam.hpp): potentials and emission counts,
 //      the diffuse particles moved, the survivors compacted and the new ones appended, by scans)
 // In 3 and 4 each particle has kSumLanes threads, one per partial sum of grid.hpp's order, when the
@@ -155,7 +155,7 @@ __device__ inline void wait_for_previous_kernel(bool early_start) {
 //  - reorder_by_column: each particle's place is its column's start + the number of its column's
 //    particles of smaller id (a column holds a few: the density pass walks at least as many per
 //    particle), where it is gathered; it also zeroes the counts for the next step's increments.
-// (Pairs are stored as one 8-byte uint2: scattered, one store costs what one of its halves would.)
+// (Each pair is one 8-byte uint2: one scattered store, not two (bench/NOTES.md, log 22b).)
 __device__ inline void bin_particle(unsigned id, unsigned key, uint2* bins, unsigned* counts) {
     bins[id] = make_uint2(key, atomicAdd(&counts[key], 1u));
 }
