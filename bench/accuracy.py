@@ -1,7 +1,10 @@
 """The accuracy study (sphcore.accuracy) as a benchmark: runs it and appends its tables, with the
 date, commit and device, to bench/RESULTS.md.
 
-    python bench/accuracy.py [--quick] [--backend auto|cpu|cuda] [--out accuracy] [--target 0.05]
+    python bench/accuracy.py [--quick] [--backend auto|cpu|cuda] [--out accuracy] [--target E]
+
+The plots need matplotlib; where it is missing, `python -m sphcore.accuracy --plot OUT` draws them
+later from the CSV.
 """
 
 from __future__ import annotations
