@@ -391,6 +391,9 @@ def test_the_plots_csv_reader_names_a_bad_line_and_column(tmp_path):
     (tmp_path / "accuracy.csv").write_text("case,setting\nhydrostatic,a\n")
     with pytest.raises(ValueError, match="line 2: missing error, error_spread, wall_s"):
         accuracy.read_rows(tmp_path / "accuracy.csv")
+    (tmp_path / "accuracy.csv").write_text(good.replace("hydrostatic,k,b", "tank,k,b"))
+    with pytest.raises(ValueError, match="line 3: case 'tank' is none of martin_moyce, hydrostatic"):
+        accuracy.read_rows(tmp_path / "accuracy.csv")
     with pytest.raises(SystemExit):
         accuracy.main(["--plot", str(tmp_path / "nowhere")])
 

@@ -217,7 +217,7 @@ def plot_figure(case: str, rows: list[dict], front: set[int], target: float, bac
         ax.annotate(rows[i]["setting"], (rows[i]["wall_s"], rows[i]["error"]), xytext=(-5 if right else 5, 4),
                     textcoords="offset points", ha="right" if right else "left", fontsize=7, color="#c33")
     ax.set_xlabel("wall time of one run [s]")
-    ax.set_ylabel(MEASURE_LABEL.get(case, MEASURE.get(case, "error")))
+    ax.set_ylabel(MEASURE_LABEL[case])
     ax.set_title(f"{case}: error against wall time" + (f" ({backend})" if backend else ""))
     ax.grid(True, which="both", color="#eee", lw=0.6)
     fig.legend(fontsize=8, loc="outside lower center", ncols=2)
@@ -229,17 +229,15 @@ def write_plots(out: Path, by_case: dict[str, list[dict]], target: float | None,
     (TARGET). Returns the names written; none, with the way to draw them later, if matplotlib is
     not installed."""
     try:
-        import matplotlib  # noqa: F401
+        import matplotlib as mpl
     except ImportError:
         print(f"matplotlib is not installed, so the plots were not drawn; the CSV and tables are written. "
               f"To draw them: pip install matplotlib && python -m sphcore.accuracy --plot {out}")
         return []
-    import matplotlib as mpl
-
     names = []
     with mpl.rc_context({"svg.hashsalt": "sphcore", "svg.fonttype": "none"}):  # the same file for the same rows
         for case, rows in by_case.items():
-            fig = plot_figure(case, rows, pareto(rows), target or TARGET[case], backend)
+            fig = plot_figure(case, rows, pareto(rows), TARGET[case] if target is None else target, backend)
             atomic_write(out / f"{case}.svg", lambda f, fig=fig: fig.savefig(f, format="svg", metadata={"Date": None}))
             names.append(f"{case}.svg")
     return names
@@ -267,6 +265,8 @@ def read_rows(path: Path) -> dict[str, list[dict]]:
             missing = [k for k in ("case", "setting", "error", "error_spread", "wall_s") if k not in parsed]
             if missing:
                 raise ValueError(f"{path}, line {line}: missing {', '.join(missing)} (is it an accuracy.csv?)")
+            if parsed["case"] not in MEASURE:
+                raise ValueError(f"{path}, line {line}: case {parsed['case']!r} is none of {', '.join(MEASURE)}")
             by_case.setdefault(parsed["case"], []).append(parsed)
     return by_case
 
@@ -339,7 +339,7 @@ def main(argv=None) -> int:
     for case, rows in by_case.items():
         front = pareto(rows)
         tables.append(markdown(case, rows, front, MEASURE[case], backend))
-        target = args.target or TARGET[case]
+        target = TARGET[case] if args.target is None else args.target
         cheapest = cheapest_within(rows, target)
         if cheapest is not None:
             best = rows[cheapest]
