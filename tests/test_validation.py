@@ -355,9 +355,17 @@ def test_the_plot_draws_every_setting_the_pareto_front_and_the_cheapest_within_t
     bars = ax.containers[0].lines[2][0].get_segments()
     assert [tuple(b[:, 1]) for b in bars] == [(r["error"] - min(r["error_spread"], 0.9 * r["error"]),
                                                r["error"] + r["error_spread"]) for r in (rows[i] for i in finite)]
+    # the axes hold every point, its bars and the target, with room around them
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    assert x0 < 0.1 and x1 > 4.0 and y0 < 0.002 - 0.001 and y1 > 0.5 + 0.1
     # no setting within the target: no star
     none = accuracy.plot_figure("hydrostatic", rows, front, 0.001)
     assert not any(line.get_label().startswith("cheapest") for line in none.axes[0].lines)
+    # one setting: axes of a width, not a point (matplotlib's autoscale of one point on log axes)
+    one = accuracy.plot_figure("hydrostatic", _plot_rows([("only", 0.243, 0.678, 0.1)]), {0}, 10.0).axes[0]
+    (x0, x1), (y0, y1) = one.get_xlim(), one.get_ylim()
+    assert x0 == pytest.approx(0.243 / 1.5) and x1 == pytest.approx(0.243 * 1.5)
+    assert y0 == pytest.approx(0.578 / 1.5) and y1 == pytest.approx(10.0 * 1.5)
 
 
 def test_the_study_keeps_its_csv_and_tables_without_matplotlib(tmp_path, monkeypatch, capsys):

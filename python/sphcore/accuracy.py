@@ -211,6 +211,10 @@ def plot_figure(case: str, rows: list[dict], front: set[int], target: float, bac
     if best is not None:
         ax.plot([rows[best]["wall_s"]], [rows[best]["error"]], "*", color="#e90", ms=14, zorder=4,
                 label=f"cheapest within the target: {rows[best]['setting']}")
+    if keep:  # the limits from the data, padded by 1.5 times each way (autoscaling one point gives none)
+        ax.set_xlim(min(wall) / 1.5, max(wall) * 1.5)
+        ax.set_ylim(min(min(e - b for e, b in zip(error, below)), target) / 1.5,
+                    max(max(e + a for e, a in zip(error, above)), target) * 1.5)
     lo, hi = (math.log10(v) for v in ax.get_xlim())
     for i in chain:  # labels to the right of their points, or to the left in the right third
         right = (math.log10(rows[i]["wall_s"]) - lo) / (hi - lo) > 2 / 3
