@@ -42,6 +42,11 @@ MEASURE = {"martin_moyce": "front_error_shifted", "hydrostatic": "bottom_pressur
 # The error each case's measure should meet, unless --target says otherwise: issue 7's targets
 # (the front within 5% of the column width, the bottom pressure within 1% of rho g H).
 TARGET = {"martin_moyce": 0.05, "hydrostatic": 0.01}
+
+
+def target_for(case: str, chosen: float | None) -> float:
+    """The error `case` is held to: --target's value if given, else the case's own (TARGET)."""
+    return TARGET[case] if chosen is None else chosen
 # further measures shown beside it in the tables
 ALSO = {"martin_moyce": ("front_error", "height_error", "height_error_shifted"), "hydrostatic": ("depth_error", "profile_pressure_error")}
 
@@ -241,7 +246,7 @@ def write_plots(out: Path, by_case: dict[str, list[dict]], target: float | None,
     names = []
     with mpl.rc_context({"svg.hashsalt": "sphcore", "svg.fonttype": "none"}):  # the same file for the same rows
         for case, rows in by_case.items():
-            fig = plot_figure(case, rows, pareto(rows), TARGET[case] if target is None else target, backend)
+            fig = plot_figure(case, rows, pareto(rows), target_for(case, target), backend)
             atomic_write(out / f"{case}.svg", lambda f, fig=fig: fig.savefig(f, format="svg", metadata={"Date": None}))
             names.append(f"{case}.svg")
     return names
@@ -343,7 +348,7 @@ def main(argv=None) -> int:
     for case, rows in by_case.items():
         front = pareto(rows)
         tables.append(markdown(case, rows, front, MEASURE[case], backend))
-        target = TARGET[case] if args.target is None else args.target
+        target = target_for(case, args.target)
         cheapest = cheapest_within(rows, target)
         if cheapest is not None:
             best = rows[cheapest]
