@@ -1,6 +1,9 @@
 """A fixed workload for profilers (ncu): the 1M-particle block of bench/backends.py, 40 steps.
 
-    ncu --launch-skip 150 --launch-count 16 python bench/profile_step.py [n_particles] [backend]
+    ncu --launch-skip 150 --launch-count 16 python bench/profile_step.py [n_particles] [backend] [steps]
+
+The block collapses as it runs, and the step's cost changes with it: to profile a later state, give
+more steps and skip to them (ncu's --launch-skip counts only the kernels its -k filter matches).
 """
 
 import sys
@@ -13,5 +16,5 @@ import sphcore  # noqa: E402
 
 n = int(sys.argv[1]) if len(sys.argv) > 1 else 1_000_000
 sim = sphcore.Solver(block_scene(n), backend=sys.argv[2] if len(sys.argv) > 2 else "cuda")
-sim.step(40)
+sim.step(int(sys.argv[3]) if len(sys.argv) > 3 else 40)
 print(sim.stats())

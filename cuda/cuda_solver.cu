@@ -332,6 +332,15 @@ struct ParticleThreads {
     // masks[w * n Threads + g].
     static constexpr unsigned kMaskSpan = 32;
     static constexpr unsigned kMaskWords = Threads == 1 ? 5 : 3;
+    // The order of a thread's runs in its mask stream: r-th the partial stream_partial(r). With
+    // several partials a thread, each k < kPartials / 2 is followed by k + kPartials / 2, the partial
+    // the fold's first round adds to it, so that the pair's marks are one stretch of the stream that
+    // for_each_marked_pair walks as one loop. (The order of the partials changes no sum: each keeps
+    // its own rows' order.)
+    static constexpr unsigned kPairs = kPartials > 1 ? kPartials / 2 : 1;
+    __device__ static constexpr unsigned stream_partial(unsigned r) {
+        return kPartials > 1 ? r / 2 + (r % 2) * kPairs : r;
+    }
     __device__ unsigned long long mask_thread() const { return 1ull * particle * Threads + lane; }
     // The end of the span of [b, end) that starts at b.
     __device__ static unsigned span_end(unsigned b, unsigned end) { return end - b > kMaskSpan ? b + kMaskSpan : end; }
@@ -343,7 +352,8 @@ struct ParticleThreads {
         NeighbourMaskWriter mask(masks + mask_thread(), 1ull * n * Threads, kMaskWords);
         const RowFrame<Real> f = row_frame(x, y, z, p);
 #pragma unroll
-        for (unsigned k = 0; k < kPartials; ++k) {
+        for (unsigned r = 0; r < kPartials; ++r) {
+            const unsigned k = stream_partial(r);
             const OwnRun run = own_run(f, k, p, cell_start);
             for (unsigned s = 0; s < run.length; s += kMaskSpan) {
                 const unsigned se = span_end(s, run.length);
@@ -363,11 +373,93 @@ struct ParticleThreads {
         NeighbourMaskReader mask(masks + mask_thread(), 1ull * n * Threads, kMaskWords);
         const RowFrame<Real> f = row_frame(x, y, z, p);
 #pragma unroll
-        for (unsigned k = 0; k < kPartials; ++k) {
+        for (unsigned r = 0; r < kPartials; ++r) {
+            const unsigned k = stream_partial(r);
             const OwnRun run = own_run(f, k, p, cell_start);
             for (unsigned s = 0; s < run.length; s += kMaskSpan)
                 for (unsigned bits = mask.take(span_end(s, run.length) - s); bits; bits &= bits - 1)
                     fn(run.candidate(s + unsigned(__ffs(int(bits)) - 1)), k);
+        }
+    }
+    // The run of pair k (stream_partial): the rows of partials k and k + kPairs back to back (with one
+    // partial a thread, its own alone), the first's candidates at places [0, second), the other's at
+    // [second, length). With one thread a particle which rows each partial has is known when
+    // compiled (used), and candidate() tests only those.
+    struct PairRun {
+        static constexpr int kSlots = 2 * kRowsPerPartial;
+        bool used[kSlots];
+        unsigned first[kSlots], shift[kSlots];
+        unsigned second = 0, length = 0;
+        __device__ unsigned candidate(unsigned c) const {
+            unsigned shift_c = shift[0];
+#pragma unroll
+            for (int s = 1; s < kSlots; ++s)
+                if ((Threads > 1 || used[s]) && c >= first[s]) shift_c = shift[s];
+            return c + shift_c;
+        }
+    };
+    template <class Real>
+    __device__ PairRun pair_run(const RowFrame<Real>& f, unsigned k, const SimParams<Real>& p,
+                                const unsigned* cell_start) const {
+        PairRun run;
+#pragma unroll
+        for (int half = 0; half < 2; ++half) {
+            if (half == 1) run.second = run.length;
+#pragma unroll
+            for (int s = 0; s < kRowsPerPartial; ++s) {
+                const int slot = half * kRowsPerPartial + s;
+                const int position = half == 1 && kPartials == 1 ? -1 : partial_row(lane + Threads * (k + half * kPairs), s);
+                unsigned begin, end;
+                run.used[slot] = position >= 0;
+                run.first[slot] = ~0u;
+                run.shift[slot] = 0;
+                if (position >= 0 && pruned_row(f, position, p, cell_start, begin, end)) {
+                    run.first[slot] = run.length;
+                    run.shift[slot] = begin - run.length;  // modulo 2^32: candidate() adds it back
+                    run.length += end - begin;
+                }
+            }
+        }
+        return run;
+    }
+    // for_each_marked_pruned_neighbour with sums kept by the walk: fn(j, sum) adds neighbour j's terms
+    // to sum, and s[k] ends as partial k's sum, in grid.hpp's order. Each pair's run is one loop over its
+    // marks, so a warp runs it until its lane with the most marks is done; a loop for each partial and
+    // each span of it ran every span until the lane with the most marks in that span was (bench/NOTES.md,
+    // log 24). The walk moves on to the pair's second partial at its first mark there.
+    template <class Sums, class Real, class Fn>
+    __device__ void for_each_marked_pair(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start,
+                                         const unsigned* masks, unsigned n, Sums (&s)[kPartials], Fn&& fn) const {
+        NeighbourMaskReader mask(masks + mask_thread(), 1ull * n * Threads, kMaskWords);
+        const RowFrame<Real> f = row_frame(x, y, z, p);
+#pragma unroll
+        for (unsigned k = 0; k < kPairs; ++k) {
+            const PairRun run = pair_run(f, k, p, cell_start);
+            Sums sum{}, first_sum{};
+            bool in_second = false;
+            unsigned bits = 0, base = 0, read = 0;
+            for (;;) {
+                while (bits == 0 && read < run.length) {  // this lane's next word of marks
+                    base = read;
+                    read = span_end(read, run.length);
+                    bits = mask.take(read - base);
+                }
+                if (bits == 0) break;
+                const unsigned c = base + unsigned(__ffs(int(bits)) - 1);
+                bits &= bits - 1;
+                if (kPartials > 1 && !in_second && c >= run.second) {
+                    first_sum = sum;
+                    sum = Sums{};
+                    in_second = true;
+                }
+                fn(run.candidate(c), sum);
+            }
+            if constexpr (kPartials > 1) {
+                s[k] = in_second ? first_sum : sum;
+                s[k + kPairs] = in_second ? sum : Sums{};
+            } else {
+                s[k] = sum;
+            }
         }
     }
     // The particle's sum of its partials, in grid.hpp's order (for_each_fold: s[q] += s[q + o]),
@@ -383,6 +475,12 @@ struct ParticleThreads {
         for (unsigned o = Threads / 2; o > 0; o /= 2) s[0] = s[0] + __shfl_xor_sync(mask, s[0], o);
         return s[0];
     }
+};
+
+// A neighbour walk's running sums (ParticleThreads::for_each_marked_pair), zero when made with {}.
+template <class Real, int N>
+struct PartialSums {
+    Real v[N];
 };
 
 // Boundary: the obstacles' boundary particles bx (x, y, z, Psi_b / m; boundary.hpp) count too.
@@ -505,14 +603,20 @@ __global__ void __launch_bounds__(kBlock, kForceMinBlocks<Real, Effects, Threads
         constexpr bool normals = has(Effects, kSurfaceTension);
         const Real4<Real> ni = normals ? sn[i] : Real4<Real>{};
         // force density, XSPH's correction: partial sums
-        Real fx[P] = {}, fy[P] = {}, fz[P] = {}, ux[P] = {}, uy[P] = {}, uz[P] = {};
-        t.for_each_marked_pruned_neighbour(xi.x, xi.y, xi.z, p, cell_start, masks, n, [&](unsigned j, unsigned k) {
+        PartialSums<Real, 6> s[P];
+        t.for_each_marked_pair(xi.x, xi.y, xi.z, p, cell_start, masks, n, s, [&](unsigned j, PartialSums<Real, 6>& a) {
             const Real4<Real> xj = sx[j], vj = sv[j];
             const Real4<Real> nj = normals ? sn[j] : Real4<Real>{};
-            accumulate_force<Effects>(fx[k], fy[k], fz[k], ux[k], uy[k], uz[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z,
-                                      vj.x - vi.x, vj.y - vi.y, vj.z - vi.z, ni.x - nj.x, ni.y - nj.y, ni.z - nj.z,
-                                      pi, prs[j], vi.w, vj.w, p);
+            accumulate_force<Effects>(a.v[0], a.v[1], a.v[2], a.v[3], a.v[4], a.v[5], xi.x - xj.x, xi.y - xj.y,
+                                      xi.z - xj.z, vj.x - vi.x, vj.y - vi.y, vj.z - vi.z, ni.x - nj.x, ni.y - nj.y,
+                                      ni.z - nj.z, pi, prs[j], vi.w, vj.w, p);
         });
+        Real fx[P], fy[P], fz[P], ux[P], uy[P], uz[P];
+#pragma unroll
+        for (unsigned k = 0; k < P; ++k) {
+            fx[k] = s[k].v[0], fy[k] = s[k].v[1], fz[k] = s[k].v[2];
+            ux[k] = s[k].v[3], uy[k] = s[k].v[4], uz[k] = s[k].v[5];
+        }
         if constexpr (has(Effects, kObstacles)) {
             const Real push = pi > Real(0) ? pi : Real(0);
             t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
