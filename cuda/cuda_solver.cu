@@ -385,8 +385,9 @@ struct ParticleThreads {
     // partial a thread, its own alone), the first's candidates at places [0, second), the other's at
     // [second, length). With one thread a particle which rows each partial has is known when
     // compiled (used), and candidate() tests only those.
+    static constexpr int kPairHalves = kPartials > 1 ? 2 : 1;
     struct PairRun {
-        static constexpr int kSlots = 2 * kRowsPerPartial;
+        static constexpr int kSlots = kPairHalves * kRowsPerPartial;
         bool used[kSlots];
         unsigned first[kSlots], shift[kSlots];
         unsigned second = 0, length = 0;
@@ -403,12 +404,12 @@ struct ParticleThreads {
                                 const unsigned* cell_start) const {
         PairRun run;
 #pragma unroll
-        for (int half = 0; half < 2; ++half) {
+        for (int half = 0; half < kPairHalves; ++half) {
             if (half == 1) run.second = run.length;
 #pragma unroll
             for (int s = 0; s < kRowsPerPartial; ++s) {
                 const int slot = half * kRowsPerPartial + s;
-                const int position = half == 1 && kPartials == 1 ? -1 : partial_row(lane + Threads * (k + half * kPairs), s);
+                const int position = partial_row(lane + Threads * (k + half * kPairs), s);
                 unsigned begin, end;
                 run.used[slot] = position >= 0;
                 run.first[slot] = ~0u;
@@ -420,6 +421,7 @@ struct ParticleThreads {
                 }
             }
         }
+        if (kPairHalves == 1) run.second = run.length;
         return run;
     }
     // for_each_marked_pruned_neighbour with sums kept by the walk: fn(j, sum) adds neighbour j's terms
