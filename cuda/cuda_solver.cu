@@ -425,10 +425,12 @@ struct ParticleThreads {
         return run;
     }
     // for_each_marked_pruned_neighbour with sums kept by the walk: fn(j, sum) adds neighbour j's terms
-    // to sum, and s[k] ends as partial k's sum, in grid.hpp's order. Each pair's run is one loop over its
-    // marks, so a warp runs it until its lane with the most marks is done; a loop for each partial and
-    // each span of it ran every span until the lane with the most marks in that span was (bench/NOTES.md,
-    // log 24). The walk moves on to the pair's second partial at its first mark there.
+    // to sum, and s[k] ends as partial k's sum, in grid.hpp's order. With several partials a thread,
+    // each pair's run is one loop over its marks, which moves on to the pair's second partial at its
+    // first mark there: a warp runs it until its lane with the most marks is done, where a loop for
+    // each partial and each span of it ran every span until the lane with the most marks in that
+    // span was (bench/NOTES.md, log 24). A thread of one partial (four threads a particle) keeps the
+    // loop a span: measured, it was the faster there.
     template <class Sums, class Real, class Fn>
     __device__ void for_each_marked_pair(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start,
                                          const unsigned* masks, unsigned n, Sums (&s)[kPartials], Fn&& fn) const {
@@ -437,30 +439,34 @@ struct ParticleThreads {
 #pragma unroll
         for (unsigned k = 0; k < kPairs; ++k) {
             const PairRun run = pair_run(f, k, p, cell_start);
-            Sums sum{}, first_sum{};
-            bool in_second = false;
-            unsigned bits = 0, base = 0, read = 0;
-            for (;;) {
-                while (bits == 0 && read < run.length) {  // this lane's next word of marks
-                    base = read;
-                    read = span_end(read, run.length);
-                    bits = mask.take(read - base);
+            Sums sum{};
+            if constexpr (kPartials == 1) {
+                for (unsigned b = 0; b < run.length; b += kMaskSpan)
+                    for (unsigned bits = mask.take(span_end(b, run.length) - b); bits; bits &= bits - 1)
+                        fn(run.candidate(b + unsigned(__ffs(int(bits)) - 1)), sum);
+                s[k] = sum;
+            } else {
+                Sums first_sum{};
+                bool in_second = false;
+                unsigned bits = 0, base = 0, read = 0;
+                for (;;) {
+                    while (bits == 0 && read < run.length) {  // this lane's next word of marks
+                        base = read;
+                        read = span_end(read, run.length);
+                        bits = mask.take(read - base);
+                    }
+                    if (bits == 0) break;
+                    const unsigned c = base + unsigned(__ffs(int(bits)) - 1);
+                    bits &= bits - 1;
+                    if (!in_second && c >= run.second) {
+                        first_sum = sum;
+                        sum = Sums{};
+                        in_second = true;
+                    }
+                    fn(run.candidate(c), sum);
                 }
-                if (bits == 0) break;
-                const unsigned c = base + unsigned(__ffs(int(bits)) - 1);
-                bits &= bits - 1;
-                if (kPartials > 1 && !in_second && c >= run.second) {
-                    first_sum = sum;
-                    sum = Sums{};
-                    in_second = true;
-                }
-                fn(run.candidate(c), sum);
-            }
-            if constexpr (kPartials > 1) {
                 s[k] = in_second ? first_sum : sum;
                 s[k + kPairs] = in_second ? sum : Sums{};
-            } else {
-                s[k] = sum;
             }
         }
     }
