@@ -32,6 +32,11 @@ lanes' longest run is done:
   run chain / run masked            one thread a particle: the density pass's iterations, and the
                                     force pass's on the masks, summed over the four partials
   run wide chain / run wide masked  four threads a particle: a warp's iterations a particle
+and the force pass's walks of the masks as the kernels run them, one thread a particle:
+  span masked   a loop a partial and, inside it, a loop a 32-bit word of its marks, each word run
+                until the lane with the most marks in it is done (the kernels before log 24)
+  pair masked   partials q and q + 2 (the fold's first round) walked as one loop over their marks,
+                a warp running each pair until its lane with the most is done (log 24)
 
     python bench/neighbour_loops.py [--side 30] [--splits 1,2]
 
@@ -74,6 +79,7 @@ def analyse(x: np.ndarray, h: float, split: int) -> dict:
     groups = np.zeros((n, span * span), dtype=np.int64)  # aligned groups per row position
     length = np.zeros((n, span * span), dtype=np.int64)  # candidates per row position
     near = np.zeros((n, span * span, SUM_LANES), dtype=np.int64)  # neighbours per row position and partial
+    marks = [[np.zeros(0, dtype=bool)] * (span * span) for _ in range(n)]  # each row's candidates: within h?
     cand = np.zeros(n)
     xs = x[order] / cell  # positions in cell units, sorted
     h2 = (h / cell) ** 2
@@ -100,7 +106,9 @@ def analyse(x: np.ndarray, h: float, split: int) -> dict:
                     cand[t] += e - b
                     length[t, pos] = e - b
                     groups[t, pos] = (e - 1) // SUM_LANES - b // SUM_LANES + 1
-                    j = np.arange(b, e)[((xs[b:e] - xs[t]) ** 2).sum(axis=1) < h2]
+                    within = ((xs[b:e] - xs[t]) ** 2).sum(axis=1) < h2
+                    marks[t][pos] = within
+                    j = np.arange(b, e)[within]
                     near[t, pos] = np.bincount(j % SUM_LANES, minlength=SUM_LANES)
     # lanes away from the block's faces, and whole warps of them
     inner = np.all((us > us.min(axis=0) + 2.5) & (us < us.max(axis=0) - 2.5), axis=1)
@@ -126,7 +134,25 @@ def analyse(x: np.ndarray, h: float, split: int) -> dict:
     # runs: partial q's rows (positions q, q + 4, ...) back to back; a warp waits for its longest
     runs = np.stack([length[w][:, q::SUM_LANES].sum(axis=1) for q in range(SUM_LANES)], 1)
     runs_near = np.stack([near[w].sum(axis=2)[:, q::SUM_LANES].sum(axis=1) for q in range(SUM_LANES)], 1)
+    def run_marks(t, partials):  # the marks of lane t's runs of these partials, back to back
+        return np.concatenate([marks[t][pos] for q in partials for pos in range(q, span * span, SUM_LANES)])
+    def words(t, q):  # marks in each 32-bit word of lane t's run q
+        m = run_marks(t, [q])
+        return np.add.reduceat(m, np.arange(0, len(m), 32)) if len(m) else np.zeros(0, dtype=np.int64)
+    span_masked = pair_masked = 0.0
+    for lanes in w.reshape(-1, 32):
+        for q in range(SUM_LANES):
+            per_lane = [words(t, q) for t in lanes]
+            most = max(len(c) for c in per_lane)
+            span_masked += sum(max((c[i] if i < len(c) else 0) for c in per_lane) for i in range(most))
+        half = SUM_LANES // 2
+        for q in range(max(half, 1)):
+            pair = [q, q + half] if half else [q]
+            pair_masked += max(int(run_marks(t, pair).sum()) for t in lanes)
+    warps = len(w) // 32
     return {
+        "span masked": span_masked / warps,
+        "pair masked": pair_masked / warps,
         "run chain": runs.reshape(-1, 32, SUM_LANES).max(axis=1).sum(axis=1).mean(),
         "run masked": runs_near.reshape(-1, 32, SUM_LANES).max(axis=1).sum(axis=1).mean(),
         "run wide chain": runs.reshape(-1, 32).max(axis=1).mean(),
@@ -151,17 +177,23 @@ def analyse(x: np.ndarray, h: float, split: int) -> dict:
 
 
 def main() -> None:
+    global SUM_LANES
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--side", type=int, default=30, help="particles along each edge of the block")
     ap.add_argument("--splits", default="1,2", help="rows a cell along y and z, comma-separated")
     ap.add_argument("--jitter", type=float, default=0.05, help="position jitter, in spacings")
+    ap.add_argument("--sum-lanes", type=int, default=SUM_LANES, choices=(1, 2, 4, 8),
+                    help="partial sums (the build setting SPHCORE_SUM_LANES)")
     args = ap.parse_args()
+    SUM_LANES = args.sum_lanes
     h, spacing = 0.02, 0.01
     x = lattice(args.side, spacing, args.jitter)
-    print(f"block of {len(x):,} particles, spacing {spacing} m, h = {h} m, jitter {args.jitter} spacing")
+    print(f"block of {len(x):,} particles, spacing {spacing} m, h = {h} m, jitter {args.jitter} spacing, "
+          f"{SUM_LANES} sum lanes")
     columns = ("candidates", "most", "rows", "lane slots", "warp nested", "warp flat", "neighbours", "masked",
                "wide nested", "wide masked", "row nested", "row masked", "wide chain", "row wide chain", "row thread most",
-               "row wide masked", "run chain", "run masked", "run wide chain", "run wide masked")
+               "row wide masked", "run chain", "run masked", "run wide chain", "run wide masked", "span masked",
+               "pair masked")
     print("| rows a cell | " + " | ".join(columns) + " |")
     print("|---" * (len(columns) + 1) + "|")
     for split in (int(s) for s in args.splits.split(",")):
