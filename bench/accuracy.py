@@ -16,7 +16,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 import report  # noqa: E402
 
 import sphcore  # noqa: E402
-from sphcore import _core, accuracy  # noqa: E402
+from sphcore import accuracy  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -26,9 +26,7 @@ def main(argv=None) -> int:
     backend = argv[argv.index("--backend") + 1] if "--backend" in argv else "auto"
     if backend == "auto":
         backend = "cuda" if sphcore.backends()["cuda"]["usable"] else "cpu"
-    info = sphcore.build_info()
-    device = (f"CPU: {report.cpu_name()}, {info['openmp_threads']} OpenMP threads" if backend == "cpu"
-              else f"GPU: {_core.cuda_device_name()} ({info['cuda']})")
+    device = report.device_name(backend)
     tables = (Path(out) / "accuracy.md").read_text()
     report.append_results("Accuracy against wall time (bench/accuracy.py" + (" --quick" if "--quick" in argv else "") + ")",
                           device, tables, notes="sphcore.accuracy: errors in column widths (front) and of rho g H (pressure).")

@@ -20,7 +20,6 @@ import report  # noqa: E402
 from backends import block_scene  # noqa: E402
 
 import sphcore  # noqa: E402
-from sphcore import _core  # noqa: E402
 
 
 def positive(text: str) -> int:
@@ -60,9 +59,7 @@ def main(argv=None) -> int:
         rows.append([f"{first:,}-{last:,}", f"{sim.time:.4f}", f"{ms:.4f}", f"{scene.n_particles / ms * 1e3:.3e}"])
         print(f"steps {first:>7,}-{last:>7,}: {ms:.4f} ms/step", flush=True)
         first = last + 1
-    info = sphcore.build_info()
-    device = (f"GPU: {_core.cuda_device_name()} ({info['cuda']})" if args.backend == "cuda"
-              else f"CPU: {report.cpu_name()}, {info['openmp_threads']} OpenMP threads")
+    device = report.device_name(args.backend)
     table = report.markdown_table(["steps", "simulated time at the end (s)", "ms/step", "particle-steps/s"], rows)
     print(device)
     print(table)

@@ -22,7 +22,6 @@ import report  # noqa: E402
 from backends import block_scene, time_steps  # noqa: E402
 
 import sphcore  # noqa: E402
-from sphcore import _core  # noqa: E402
 from sphcore.scene import EFFECTS, Foam  # noqa: E402
 
 # each effect's parameter as priced (the scene's parameters of the others are off); obstacles: a
@@ -76,7 +75,6 @@ def main(argv=None) -> int:
     ap.add_argument("--no-append", action="store_true", help="print only; do not append to RESULTS.md")
     args = ap.parse_args(argv)
     usable = sphcore.backends()
-    info = sphcore.build_info()
     rows, devices = [], []
     for backend in args.backends.split(","):
         if not usable[backend]["usable"]:
@@ -84,8 +82,7 @@ def main(argv=None) -> int:
             continue
         n = args.cpu_size if backend == "cpu" else args.cuda_size
         rows += measure(backend, n, args.seconds)
-        devices.append(f"CPU: {report.cpu_name()}, {info['openmp_threads']} OpenMP threads" if backend == "cpu"
-                       else f"GPU: {_core.cuda_device_name()} ({info['cuda']})")
+        devices.append(report.device_name(backend))
     table = report.markdown_table(
         ["backend", "particles", "effects (with gravity)", "ms/step", "vs none", "particle-steps/s"], rows)
     print(table)

@@ -36,6 +36,17 @@ def cpu_name() -> str:
     return platform.processor() or "unknown CPU"
 
 
+def device_name(backend: str) -> str:
+    """What a backend runs on, for a RESULTS.md entry: the CPU and its threads, or the GPU and its build."""
+    import sphcore
+    from sphcore import _core
+
+    info = sphcore.build_info()
+    if backend == "cpu":
+        return f"CPU: {cpu_name()}, {info['openmp_threads']} OpenMP threads"
+    return f"GPU: {_core.cuda_device_name()} ({info['cuda']})"
+
+
 def markdown_table(header: list[str], rows: list[list]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
