@@ -299,21 +299,18 @@ struct ParticleThreads {
                               const unsigned* cell_start) const {
         OwnRun run;
 #pragma unroll
-        for (int s = 0; s < kRowsPerPartial; ++s) add_row(run, s, partial_row(lane + Threads * k, s), f, p, cell_start);
-        return run;
-    }
-    // Slot `slot` of a run: the row at `position` (none if negative or pruned away) after the run so far.
-    template <class Run, class Real>
-    __device__ static void add_row(Run& run, int slot, int position, const RowFrame<Real>& f, const SimParams<Real>& p,
-                                   const unsigned* cell_start) {
-        run.first[slot] = ~0u;
-        run.shift[slot] = 0;
-        unsigned begin, end;
-        if (position >= 0 && pruned_row(f, position, p, cell_start, begin, end)) {
-            run.first[slot] = run.length;
-            run.shift[slot] = begin - run.length;  // modulo 2^32: candidate() adds it back
-            run.length += end - begin;
+        for (int s = 0; s < kRowsPerPartial; ++s) {
+            run.first[s] = ~0u;
+            run.shift[s] = 0;
+            const int position = partial_row(lane + Threads * k, s);
+            unsigned begin, end;
+            if (position >= 0 && pruned_row(f, position, p, cell_start, begin, end)) {
+                run.first[s] = run.length;
+                run.shift[s] = begin - run.length;  // modulo 2^32: candidate() adds it back
+                run.length += end - begin;
+            }
         }
+        return run;
     }
     // fn(j, k) for the candidates j of this thread's pruned rows around (x, y, z), partial k's in
     // grid.hpp's order.
@@ -413,8 +410,15 @@ struct ParticleThreads {
             for (int s = 0; s < kRowsPerPartial; ++s) {
                 const int slot = half * kRowsPerPartial + s;
                 const int position = partial_row(lane + Threads * (k + half * kPairs), s);
+                unsigned begin, end;
                 run.used[slot] = position >= 0;
-                add_row(run, slot, position, f, p, cell_start);
+                run.first[slot] = ~0u;
+                run.shift[slot] = 0;
+                if (position >= 0 && pruned_row(f, position, p, cell_start, begin, end)) {
+                    run.first[slot] = run.length;
+                    run.shift[slot] = begin - run.length;  // modulo 2^32: candidate() adds it back
+                    run.length += end - begin;
+                }
             }
         }
         if (kPairHalves == 1) run.second = run.length;
