@@ -8,7 +8,8 @@
 # backend benchmark of every build twice (the second round in reverse order), the pressure
 # solvers of PRESSURE, the SM clock and power nvidia-smi reads while the 1M block of each build in
 # CLOCKS runs for ~10 s (bench/NOTES.md, "Next for 1M": does the sustained step run at the clocks
-# of ncu's short replays?), and ncu's per-kernel durations of NCU at NCU_N particles. Nothing is
+# of ncu's short replays?), each layout of LAYOUTS ("build:threads ...", SPHCORE_THREADS_PER_PARTICLE
+# forced) at LAYOUT_SIZES, and ncu's per-kernel durations of NCU at NCU_N particles. Nothing is
 # appended to RESULTS.md (the builds have no commit of their own); every log comes back in
 # $OUT/lease.tgz, re-packed after each phase, so a call cut short still returns what it did.
 #   run(command="BUILDS='a b' TESTS=b PRESSURE='a b' bash bench/gpu_compare.sh",
@@ -60,6 +61,13 @@ clocks() {  # nvidia-smi every 100 ms while the 1M block runs ~10 s; the busy sa
        awk '{c[NR] = $1; if ($2 > w) w = $2} END {print c[1], c[int((NR + 1) / 2)], c[NR], w}')"
   pack
 }
+layout() {  # the ms/step column of each size, with build:threads's layout forced
+  local b=${1%%:*} tpp=${1##*:}
+  SPHCORE_THREADS_PER_PARTICLE=$tpp with "$b" python bench/backends.py --backends cuda --seconds 0.3 --no-append \
+    --sizes "${LAYOUT_SIZES:-1000,10000,40000,100000}" > "$out/logs/layout_${b}_$tpp.log" 2>&1
+  echo "layout $b threads $tpp at ${SECONDS}s"
+  grep "^| cuda" "$out/logs/layout_${b}_$tpp.log" | awk -F'|' '{printf "%s %s |", $6, $7} END {print ""}'; pack
+}
 profile() {  # each kernel's duration and registers, NCU_N particles
   [ "$SECONDS" -lt "${NCU_BEFORE:-450}" ] || { echo "ncu $1 skipped (NCU_BEFORE)"; return 0; }
   with "$1" timeout 100 ncu --clock-control none --launch-skip 150 --launch-count 12 --section SpeedOfLight --section LaunchStats \
@@ -71,6 +79,7 @@ status=0
 for v in ${TESTS:-}; do tests "$v" || status=1; done
 for v in $builds; do backends "$v" 1; done
 for v in $(echo "$builds" | tr ' ' '\n' | tac); do backends "$v" 2; done
+for v in ${LAYOUTS:-}; do layout "$v"; done
 for v in ${PRESSURE:-}; do pressure "$v"; done
 for v in ${CLOCKS:-}; do clocks "$v"; done
 for v in ${NCU:-}; do profile "$v"; done

@@ -14,7 +14,9 @@
 // In 3 and 4 each particle has kSumLanes threads, one per partial sum of grid.hpp's order, when the
 // scene's threads fit on the device at once: each walks the neighbour rows of its partial (grid.hpp:
 // the partials are by row) as one run, and they combine their partials with warp shuffles in that order.
-// Larger scenes have one thread per particle, holding all its partials (ParticleThreads). The
+// Larger scenes have one thread per particle, holding all its partials (ParticleThreads). Scenes
+// whose warps fit on the device at once run the density and force kernels a warp a particle, its
+// lanes sharing the candidates (WarpParticle). The
 // density kernel tests every candidate against h and records the answers (neighbour_masks.hpp);
 // the normals, forces and DFSPH's kernels then run their pair terms on the neighbours alone.
 // Particles of equal key are in id order, exactly as on the CPU backend (a stable sort of the id
@@ -134,13 +136,14 @@ __device__ inline void atomic_max_nonnegative(double* a, double v) {
 
 // Programmatic dependent launch (Hopper; launch_after_previous below): a kernel launched that way
 // may start while the one before it drains, and waits here before it reads anything that one
-// wrote. When the whole grid fits on the device at once (early_start), it also lets the next
-// kernel's blocks come in now, to wait at the same point: for small scenes the launch latency
-// then overlaps the work instead of following it.
+// wrote. When the whole grid fits on the device at once (early_start), it then lets the next
+// kernel's blocks come in, to wait at the same point: for small scenes the launch latency then
+// overlaps the work instead of following it. Since a kernel lets the next in only after its own
+// wait, what a kernel does before its wait may read what the kernels before its predecessor wrote.
 __device__ inline void wait_for_previous_kernel(bool early_start) {
 #if defined(__CUDA_ARCH__) && __CUDA_ARCH__ >= 900
-    if (early_start) cudaTriggerProgrammaticLaunchCompletion();
     cudaGridDependencySynchronize();
+    if (early_start) cudaTriggerProgrammaticLaunchCompletion();
 #endif
 }
 
@@ -275,6 +278,9 @@ struct ParticleThreads {
         const unsigned group = Threads == 32 ? 0xffffffffu : (1u << (Threads % 32)) - 1;  // no 1 << 32
         mask = group << ((threadIdx.x % 32) & ~(Threads - 1));
     }
+    // Given threads: those of a particle in a warp of another layout (the warp layout's lanes < kSumLanes).
+    __device__ ParticleThreads(unsigned particle_, unsigned lane_, unsigned mask_)
+        : particle(particle_), lane(lane_), mask(mask_) {}
     // Each of a thread's partials q (grid.hpp) sums a few rows (2-3 of four partials): the thread
     // finds them first and walks their candidates as one run, in the sum's order, so that a warp
     // runs each partial until its longest run is done, not each row until that row's longest is
@@ -582,6 +588,39 @@ __device__ void finish_particle(unsigned s, Vec3<Real> xn, Vec3<Real> vn, Real p
     if (bad >= 0) atomicMin(&first_bad[bad], (clock->steps << 32) | id);  // earliest step, then lowest id
 }
 
+// Where the force pass puts a particle's result: integrated, the new state in id order and its
+// next bins (finish_particle); with DFSPH, v* and XSPH's u (cell order) for the solves.
+template <class Real>
+struct ForcePassOut {
+    const unsigned* sorted_ids;
+    Real3<Real>* x;
+    Real3<Real>* v;
+    NextBins next;
+    Real4<Real>* sw;
+    Real4<Real>* su;
+    unsigned long long* first_bad;
+};
+
+// The end of sorted particle i's force pass (one thread of it), from its summed force density f and
+// XSPH's u: its acceleration, then the integration, or with DFSPH v*; v2 and a2 for the step's maxima.
+template <unsigned Effects, class Real>
+__device__ void end_force_pass(unsigned i, Real4<Real> xi, Real4<Real> vi, Real pi, Vec3<Real> f, Vec3<Real> u,
+                               const ForcePassOut<Real>& out, const DeviceClock<Real>* clock, const SimParams<Real>& p,
+                               Real& v2, Real& a2) {
+    Vec3<Real> xn{xi.x, xi.y, xi.z}, vn{vi.x, vi.y, vi.z};
+    const Vec3<Real> a = acceleration<Effects>(f, xn, pi, vi.w, p);
+    const Real dt = clock->step_dt;
+    if (p.dfsph) {  // v* = v + dt a_nonpressure, for the density solve; the drift kernel moves
+        out.sw[i] = {sph_fma(dt, a.x, vn.x), sph_fma(dt, a.y, vn.y), sph_fma(dt, a.z, vn.z), Real(0)};
+        out.su[i] = {u.x, u.y, u.z, Real(0)};
+    } else {
+        integrate<Effects>(xn, vn, a, u, dt, p);
+        finish_particle(i, xn, vn, pi, out.sorted_ids, out.x, out.v, out.next, clock, out.first_bad, p);
+        v2 = norm2(vn.x, vn.y, vn.z);
+    }
+    a2 = norm2(a.x, a.y, a.z);  // with DFSPH without pressure (dfsph.hpp); its v2: the drift's
+}
+
 // sn: the surface normals, read only with surface tension; bx, boundary_start: the obstacles'
 // boundary particles, read only with obstacles; masks: the density kernel's.
 // The seed's force kernel (pressure and viscosity) in float at one thread a particle: registers
@@ -603,6 +642,7 @@ __global__ void __launch_bounds__(kBlock, kForceMinBlocks<Real, Effects, Threads
     wait_for_previous_kernel(early_start);
     const ParticleThreads<Threads> t;
     constexpr unsigned P = ParticleThreads<Threads>::kPartials;
+    const ForcePassOut<Real> out{sorted_ids, x, v, next, sw, su, first_bad};
     Real v2 = 0, a2 = 0;
     if (t.particle < n) {  // a particle's threads are all in or all out
         const unsigned i = t.particle;
@@ -636,19 +676,279 @@ __global__ void __launch_bounds__(kBlock, kForceMinBlocks<Real, Effects, Threads
         const Vec3<Real> f{t.fold(fx), t.fold(fy), t.fold(fz)};
         Vec3<Real> u{0, 0, 0};
         if constexpr (has(Effects, kXsph)) u = {t.fold(ux), t.fold(uy), t.fold(uz)};
-        if (t.lane == 0) {
-            Vec3<Real> xn{xi.x, xi.y, xi.z}, vn{vi.x, vi.y, vi.z};
-            const Vec3<Real> a = acceleration<Effects>(f, xn, pi, vi.w, p);
-            const Real dt = clock->step_dt;
-            if (p.dfsph) {  // v* = v + dt a_nonpressure, for the density solve; the drift kernel moves
-                sw[i] = {sph_fma(dt, a.x, vn.x), sph_fma(dt, a.y, vn.y), sph_fma(dt, a.z, vn.z), Real(0)};
-                su[i] = {u.x, u.y, u.z, Real(0)};
-            } else {
-                integrate<Effects>(xn, vn, a, u, dt, p);
-                finish_particle(i, xn, vn, pi, sorted_ids, x, v, next, clock, first_bad, p);
-                v2 = norm2(vn.x, vn.y, vn.z);
+        if (t.lane == 0) end_force_pass<Effects>(i, xi, vi, pi, f, u, out, clock, p, v2, a2);
+    }
+    // the maxima only set adaptive steps; a step past t_end keeps those of the last one taken
+    if (!adaptive || clock->step_dt == Real(0)) return;
+    reduce_step_maxima(v2, a2, clock);
+}
+
+// --- A warp a particle: the density and force kernels of small scenes (bench/NOTES.md, log 27) ---
+// With kSumLanes threads a particle, a scene of a few thousand particles runs each pair kernel as
+// one thread's chain of dependent steps a partial, at about one warp a scheduler: the kernel takes
+// as long as that chain, not as long as the device takes to issue the work (NOTES, logs 13 and 21).
+// Here the 32 lanes of a warp share one particle's candidates. Its stream is its partials' runs one
+// after another (partial q's rows in increasing position, each in increasing sorted index: the run a
+// thread of kSumLanes walks, ParticleThreads::own_run); lane l takes the stream's candidates l, l +
+// 32, ..., a round of 32 at a time, each round's terms go to shared memory, and lane q < kSumLanes
+// adds partial q's of them in order, with the operations every other loop runs (stages.hpp: the
+// terms and their additions apart): the same bits. The costly part of a term (for the forces a
+// square root and a division) runs on all lanes at once; a partial's chain keeps its additions. The
+// density kernel records the masks as kSumLanes threads a particle do (lane q partial q's), so the
+// step's other pair kernels (normals, DFSPH's) run in that layout, unchanged.
+constexpr unsigned kWarp = 32;
+
+// A particle's stream of candidates: its rows in stream order (partial 0's, partial 1's, ...).
+struct WarpStream {
+    unsigned first[kRowPositions];  // row r's first place in the stream
+    unsigned shift[kRowPositions];  // its sorted index less that place (modulo 2^32, as OwnRun's)
+    unsigned start[kSumLanes + 1];  // partial q's places are [start[q], start[q + 1])
+    __device__ unsigned length() const { return start[kSumLanes]; }
+    __device__ unsigned candidate(unsigned c) const {  // the sorted index at place c < length()
+        unsigned shift_c = shift[0];
+#pragma unroll
+        for (int r = 1; r < kRowPositions; ++r)  // an empty row's first is the next row's: it is passed over
+            if (c >= first[r]) shift_c = shift[r];
+        return c + shift_c;
+    }
+    // start[q] and start[q + 1] for a q known only at run time (no indexed register array: local memory)
+    __device__ void partial_places(unsigned q, unsigned& begin, unsigned& end) const {
+        begin = start[0];
+        end = start[1];
+#pragma unroll
+        for (unsigned k = 1; k < kSumLanes; ++k)
+            if (q == k) begin = start[k], end = start[k + 1];
+    }
+};
+
+struct WarpParticle {
+    unsigned particle, lane;
+    __device__ WarpParticle()
+        : particle(unsigned((1ull * blockIdx.x * blockDim.x + threadIdx.x) / kWarp)), lane(threadIdx.x % kWarp) {}
+    // Lane q < kSumLanes adds partial q; with these it is that partial's thread of kSumLanes a particle.
+    __device__ bool adds() const { return lane < kSumLanes; }
+    __device__ ParticleThreads<kSumLanes> partial_thread() const {
+        return ParticleThreads<kSumLanes>(particle, lane, low_bits(kSumLanes));
+    }
+    // The stream around (x, y, z): lane r < kRowPositions finds the pruned row at position r (grid.hpp),
+    // and every lane gathers all of them.
+    template <class Real>
+    __device__ WarpStream stream(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start) const {
+        const RowFrame<Real> f = row_frame(x, y, z, p);
+        unsigned begin = 0, end = 0;
+        if (lane < kRowPositions && !pruned_row(f, int(lane), p, cell_start, begin, end)) begin = end = 0;
+        WarpStream s;
+        unsigned place = 0;
+        int r = 0;
+#pragma unroll
+        for (unsigned q = 0; q < kSumLanes; ++q) {
+            s.start[q] = place;
+#pragma unroll
+            for (int k = 0; k < kRowsPerPartial; ++k) {
+                const int position = partial_row(q, k);
+                if (position < 0) continue;
+                const unsigned b = __shfl_sync(~0u, begin, position), e = __shfl_sync(~0u, end, position);
+                s.first[r] = place;
+                s.shift[r] = b - place;
+                place += e - b;
+                ++r;
             }
-            a2 = norm2(a.x, a.y, a.z);  // with DFSPH without pressure (dfsph.hpp); its v2: the drift's
+        }
+        s.start[kSumLanes] = place;
+        return s;
+    }
+    // The marked candidates of the stream (the masks as kSumLanes threads a particle read them), a round
+    // of up to 32 at a time: lane l stores term_of(j) of the round's l-th into terms (this warp's 32),
+    // then lane q < kSumLanes calls add(term) for partial q's, in order.
+    template <class Term, class TermFn, class AddFn>
+    __device__ void for_each_marked_round(const WarpStream& s, const unsigned* masks, unsigned n, Term* terms,
+                                          TermFn&& term_of, AddFn&& add) const {
+        constexpr unsigned kWords = ParticleThreads<kSumLanes>::kMaskWords;
+        // the marks as words: partial q's ceil(run / 32) words, one after another; words_before[q]
+        // of them before partial q's
+        unsigned words_before[kSumLanes + 1];
+        words_before[0] = 0;
+#pragma unroll
+        for (unsigned q = 0; q < kSumLanes; ++q)
+            words_before[q + 1] = words_before[q] + (s.start[q + 1] - s.start[q] + 31) / 32;
+        const unsigned words = words_before[kSumLanes];
+        for (unsigned batch = 0; batch < words; batch += kWarp) {
+            // this lane's word: its marks and the place of its first bit; past the masks' capacity, all
+            // candidates are marked (NeighbourMaskReader)
+            const unsigned k = batch + lane;
+            unsigned bits = 0, place = 0;
+            if (k < words) {
+                unsigned q = 0;
+#pragma unroll
+                for (unsigned qq = 1; qq < kSumLanes; ++qq)
+                    if (k >= words_before[qq]) q = qq;
+                unsigned q_before = 0;
+#pragma unroll
+                for (unsigned qq = 1; qq < kSumLanes; ++qq)
+                    if (q == qq) q_before = words_before[qq];
+                unsigned begin, end;
+                s.partial_places(q, begin, end);
+                const unsigned w = k - q_before;
+                place = begin + 32 * w;
+                bits = w < kWords ? masks[w * (1ull * n * kSumLanes) + 1ull * particle * kSumLanes + q] : ~0u;
+                bits &= low_bits(end - place < 32 ? end - place : 32);
+            }
+            // the marks before this lane's word, of the batch's
+            const unsigned count = __popc(bits);
+            unsigned inclusive = count;
+#pragma unroll
+            for (unsigned o = 1; o < kWarp; o *= 2) {
+                const unsigned below = __shfl_up_sync(~0u, inclusive, o);
+                if (lane >= o) inclusive += below;
+            }
+            const unsigned before = inclusive - count;
+            const unsigned marks = __shfl_sync(~0u, inclusive, kWarp - 1);
+            const unsigned batch_words = words - batch < kWarp ? words - batch : kWarp;
+            for (unsigned round = 0; round < marks; round += kWarp) {
+                // this lane's mark: the rank-th of the batch, in the last word with fewer marks before it
+                const unsigned rank = round + lane;
+                unsigned word = 0;
+                for (unsigned w = 1; w < batch_words; ++w)
+                    if (__shfl_sync(~0u, before, w) <= rank) word = w;
+                const unsigned word_bits = __shfl_sync(~0u, bits, word), word_before = __shfl_sync(~0u, before, word);
+                const unsigned word_place = __shfl_sync(~0u, place, word);
+                const bool live = rank < marks;
+                const unsigned c = live ? word_place + __fns(word_bits, 0, int(rank - word_before) + 1) : 0;
+                if (live) terms[lane] = term_of(s.candidate(c));
+                // partial q's marks of the round are the lanes [lo, hi): the ranks follow the places
+                unsigned lo = 0, hi = 0;
+#pragma unroll
+                for (unsigned q = 0; q <= kSumLanes; ++q) {
+                    const unsigned below = __popc(__ballot_sync(~0u, live && c < s.start[q]));
+                    if (lane == q) lo = below;
+                    if (lane + 1 == q) hi = below;
+                }
+                __syncwarp();
+                if (adds())
+                    for (unsigned m = lo; m < hi; ++m) add(terms[m]);
+                __syncwarp();
+            }
+        }
+    }
+};
+
+// density_pressure's work, a warp a particle (its parameters too: the launch picks either).
+template <class Real, bool Boundary>
+__global__ void __launch_bounds__(kBlock) density_pressure_warp(
+    const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start, const Real4<Real>* __restrict__ bx,
+    const unsigned* __restrict__ boundary_start, Real4<Real>* __restrict__ sv, Real* __restrict__ rho_out,
+    Real* __restrict__ prs_out, unsigned* __restrict__ masks, unsigned n, DeviceClock<Real>* __restrict__ clock,
+    bool start, bool adaptive, bool early_start, SimParams<Real> p) {
+    wait_for_previous_kernel(early_start);
+    const WarpParticle t;
+    if (start && t.particle == 0 && t.lane == 0) start_step(clock, p, adaptive);
+    if (t.particle >= n) return;  // a particle's warp leaves together
+    const unsigned i = t.particle;
+    const Real4<Real> xi = sx[i];
+    const WarpStream s = t.stream(xi.x, xi.y, xi.z, p, cell_start);
+    __shared__ Real block_terms[kBlock];
+    Real* terms = block_terms + (threadIdx.x & ~(kWarp - 1));
+    unsigned own_begin, own_end;
+    s.partial_places(t.lane, own_begin, own_end);
+    NeighbourMaskWriter mask(masks + (1ull * i * kSumLanes + (t.adds() ? t.lane : 0)), 1ull * n * kSumLanes,
+                             ParticleThreads<kSumLanes>::kMaskWords);
+    Real w = 0;
+    // each round's candidate is loaded a round ahead: the load overlaps the round before it
+    Real4<Real> xj_next = t.lane < s.length() ? sx[s.candidate(t.lane)] : Real4<Real>{};
+    for (unsigned base = 0; base < s.length(); base += kWarp) {
+        const unsigned c = base + t.lane;
+        const Real4<Real> xj = xj_next;
+        if (c + kWarp < s.length()) xj_next = sx[s.candidate(c + kWarp)];
+        Real term = 0;
+        bool near = false;
+        if (c < s.length()) {
+            const Real r2 = norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z);
+            term = density_term(r2, p);
+            near = in_support(r2, p.kernel);
+        }
+        const unsigned near_lanes = __ballot_sync(~0u, near);
+        terms[t.lane] = term;
+        __syncwarp();
+        const unsigned lo = own_begin > base ? own_begin : base, hi = own_end < base + kWarp ? own_end : base + kWarp;
+        if (t.adds() && lo < hi) {
+            const unsigned bits = (near_lanes >> (lo - base)) & low_bits(hi - lo);
+            mask.append(bits, hi - lo);
+            for (unsigned b = bits; b; b &= b - 1) add_density_term(w, terms[lo - base + unsigned(__ffs(int(b)) - 1)]);
+        }
+        __syncwarp();
+    }
+    if (!t.adds()) return;
+    mask.finish();
+    const ParticleThreads<kSumLanes> partial = t.partial_thread();
+    if constexpr (Boundary)
+        partial.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned) {
+            const Real4<Real> xj = bx[j];
+            accumulate_boundary_density(w, norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), xj.w, p);
+        });
+    Real partial_sum[1] = {w};
+    const Real w_sum = partial.fold(partial_sum);
+    if (t.lane != 0) return;
+    const Real rho = density_of(w_sum, Vec3<Real>{xi.x, xi.y, xi.z}, p);
+    rho_out[i] = rho;
+    prs_out[i] = pressure_of(rho, p);
+    sv[i].w = Real(1) / rho;
+}
+
+// forces_integrate's work, a warp a particle (its parameters too: the launch picks either).
+template <class Real, unsigned Effects>
+__global__ void __launch_bounds__(kBlock) forces_integrate_warp(
+    const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv, const Real4<Real>* __restrict__ sn,
+    const Real* __restrict__ prs, const unsigned* __restrict__ cell_start, const Real4<Real>* __restrict__ bx,
+    const unsigned* __restrict__ boundary_start, const unsigned* __restrict__ sorted_ids, Real3<Real>* __restrict__ x,
+    Real3<Real>* __restrict__ v, NextBins next, Real4<Real>* __restrict__ sw, Real4<Real>* __restrict__ su,
+    DeviceClock<Real>* __restrict__ clock, unsigned long long* __restrict__ first_bad,
+    const unsigned* __restrict__ masks, unsigned n, bool adaptive, bool early_start, SimParams<Real> p) {
+    const WarpParticle t;
+    // before the wait, the particle's rows: the sorted positions and the grid come from the sort,
+    // before the kernel this one follows (wait_for_previous_kernel)
+    Real4<Real> xi{};
+    WarpStream s{};
+    if (t.particle < n) {
+        xi = sx[t.particle];
+        s = t.stream(xi.x, xi.y, xi.z, p, cell_start);
+    }
+    wait_for_previous_kernel(early_start);
+    const ForcePassOut<Real> out{sorted_ids, x, v, next, sw, su, first_bad};
+    __shared__ ForceTerm<Real> block_terms[kBlock];
+    Real v2 = 0, a2 = 0;
+    if (t.particle < n) {  // a particle's warp is all in or all out
+        const unsigned i = t.particle;
+        const Real4<Real> vi = sv[i];
+        const Real pi = prs[i];
+        constexpr bool normals = has(Effects, kSurfaceTension);
+        const Real4<Real> ni = normals ? sn[i] : Real4<Real>{};
+        // partial lane's force density and XSPH's correction (lanes < kSumLanes)
+        Real fx = 0, fy = 0, fz = 0, ux = 0, uy = 0, uz = 0;
+        t.for_each_marked_round(
+            s, masks, n, block_terms + (threadIdx.x & ~(kWarp - 1)),
+            [&](unsigned j) {
+                const Real4<Real> xj = sx[j], vj = sv[j];
+                const Real4<Real> nj = normals ? sn[j] : Real4<Real>{};
+                return force_term<Effects>(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vj.x - vi.x, vj.y - vi.y,
+                                           vj.z - vi.z, ni.x - nj.x, ni.y - nj.y, ni.z - nj.z, pi, prs[j], vi.w,
+                                           vj.w, p);
+            },
+            [&](const ForceTerm<Real>& term) { add_force_term<Effects>(fx, fy, fz, ux, uy, uz, term); });
+        if (t.adds()) {
+            const ParticleThreads<kSumLanes> partial = t.partial_thread();
+            if constexpr (has(Effects, kObstacles)) {
+                const Real push = pi > Real(0) ? pi : Real(0);
+                partial.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned) {
+                    const Real4<Real> xj = bx[j];
+                    accumulate_boundary_force<Effects>(fx, fy, fz, xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vi.x, vi.y,
+                                                       vi.z, xj.w, push, vi.w, p);
+                });
+            }
+            Real sums[6][1] = {{fx}, {fy}, {fz}, {ux}, {uy}, {uz}};
+            const Vec3<Real> f{partial.fold(sums[0]), partial.fold(sums[1]), partial.fold(sums[2])};
+            Vec3<Real> u{0, 0, 0};
+            if constexpr (has(Effects, kXsph)) u = {partial.fold(sums[3]), partial.fold(sums[4]), partial.fold(sums[5])};
+            if (t.lane == 0) end_force_pass<Effects>(i, xi, vi, pi, f, u, out, clock, p, v2, a2);
         }
     }
     // the maxima only set adaptive steps; a step past t_end keeps those of the last one taken
@@ -1102,8 +1402,9 @@ public:
     Precision precision() const override { return sizeof(Real) == 4 ? Precision::Float32 : Precision::Float64; }
     std::string backend() const override { return "cuda"; }
     std::string step_layout() const override {
-        return "graph of kernels: " + std::to_string(wide_ ? kSumLanes : 1u) + (wide_ ? " threads" : " thread") +
-               " a particle";
+        const std::string threads = std::to_string(wide_ ? kSumLanes : 1u) + (wide_ ? " threads" : " thread") + " a particle";
+        return warp_ ? "graph of kernels: a warp a particle (density, forces), " + threads + " (the other pair kernels)"
+                     : "graph of kernels: " + threads;
     }
     double time() const override {
         return adaptive_ ? host_clock_.time : clock_time_ + double(steps_ - clock_steps_) * dt_;
@@ -1209,9 +1510,11 @@ private:
         if (n != n_) {
             drop_graphs();
             n_ = n;
-            // kSumLanes threads a particle while they fit on the device at once (ParticleThreads)
-            wide_ = threads_per_particle_ ? threads_per_particle_ > 1
-                                          : n * kSumLanes <= std::size_t(sm_count_) * std::size_t(sm_threads_);
+            // kSumLanes threads a particle while they fit on the device at once (ParticleThreads), and
+            // the density and force kernels a warp a particle while those fit (WarpParticle)
+            const std::size_t resident = std::size_t(sm_count_) * std::size_t(sm_threads_);
+            warp_ = threads_per_particle_ ? threads_per_particle_ == kWarp : n * kWarp <= resident;
+            wide_ = threads_per_particle_ ? threads_per_particle_ > 1 : n * kSumLanes <= resident;
             x_.allocate(n);
             v_.allocate(n);
             sx_.allocate(n);
@@ -1371,9 +1674,10 @@ private:
     template <unsigned Threads>
     void enqueue_density(bool count_step) {
         const unsigned n = unsigned(n_);
-        const unsigned pair_blocks = blocks_for(std::size_t(n) * Threads);
         with_effects<kObstacles>(effects_, [&](auto effects) {
-            constexpr auto kernel = density_pressure<Real, Threads, has(decltype(effects)::value, kObstacles)>;
+            constexpr bool boundary = has(decltype(effects)::value, kObstacles);
+            const auto kernel = warp_ ? density_pressure_warp<Real, boundary> : density_pressure<Real, Threads, boundary>;
+            const unsigned pair_blocks = blocks_for(std::size_t(n) * (warp_ ? kWarp : Threads));
             launch_after_previous(kernel, pair_blocks, sx_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(),
                                   sv_.get(), rho_.get(), prs_.get(), masks(), n, clock_.get(), count_step, adaptive_,
                                   fits_at_once(kernel, pair_blocks), p_);
@@ -1491,7 +1795,9 @@ private:
                                   masks(), sn_.get(), n, fits_at_once(surface_normals<Real, Threads>, pair_blocks), p_);
         // the next kernel is CUB's scan, launched plainly: no early start
         with_effects<kAllEffects>(effects_, [&](auto effects) {
-            launch_after_previous(forces_integrate<Real, decltype(effects)::value, Threads>, pair_blocks, sx_.get(),
+            constexpr unsigned kEffects = decltype(effects)::value;
+            const auto kernel = warp_ ? forces_integrate_warp<Real, kEffects> : forces_integrate<Real, kEffects, Threads>;
+            launch_after_previous(kernel, blocks_for(std::size_t(n) * (warp_ ? kWarp : Threads)), sx_.get(),
                                   sv_.get(), sn_.get(), prs_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(),
                                   sorted_ids_.get(), x_.get(), v_.get(), next_bins(), sw_.get(), su_.get(), clock_.get(),
                                   first_bad_.get(), masks(), n, adaptive_, false, p_);
@@ -1554,15 +1860,16 @@ private:
             if (*g) { cudaGraphExecDestroy(*g); *g = nullptr; }
     }
 
-    // SPHCORE_THREADS_PER_PARTICLE (for benchmarks): 1 or kSumLanes forces that; unset, 0.
+    // SPHCORE_THREADS_PER_PARTICLE (for benchmarks and tests): 1, kSumLanes or kWarp forces that layout;
+    // unset, 0.
     static unsigned threads_per_particle_setting() {
         const char* v = std::getenv("SPHCORE_THREADS_PER_PARTICLE");
         if (!v || !*v) return 0;
         const std::string s(v);
-        if (s == "1") return 1;
-        if (s == std::to_string(kSumLanes)) return kSumLanes;
-        throw std::invalid_argument("SPHCORE_THREADS_PER_PARTICLE must be 1 or " + std::to_string(kSumLanes) +
-                                    " (this build's sum lanes), got '" + s + "'");
+        for (const unsigned threads : {1u, kSumLanes, kWarp})
+            if (s == std::to_string(threads)) return threads;
+        throw std::invalid_argument("SPHCORE_THREADS_PER_PARTICLE must be 1, " + std::to_string(kSumLanes) +
+                                    " (this build's sum lanes) or " + std::to_string(kWarp) + " (a warp), got '" + s + "'");
     }
 
     SimParams<Real> p_;
@@ -1572,6 +1879,7 @@ private:
     int sm_count_ = 1, sm_threads_ = 2048;
     unsigned threads_per_particle_ = 0;  // 0: by the scene's size
     bool wide_ = true;                   // kSumLanes threads a particle, else 1
+    bool warp_ = false;                  // the density and force kernels a warp a particle (and wide_)
     std::size_t n_ = 0;
     std::int64_t steps_ = 0;
     cudaStream_t stream_ = nullptr;

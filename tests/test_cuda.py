@@ -22,12 +22,25 @@ def test_step0_densities_match_cpu(name, precision):
     np.testing.assert_allclose(gpu.pressures, cpu.pressures, rtol=1e-4, atol=1e-5 * 200 * 1000)
 
 
-@pytest.mark.parametrize("threads", ["auto", "1"])
+def sum_lanes():
+    return str(sphcore.build_info()["sum_lanes"])
+
+
+# the kernels' layouts (SPHCORE_THREADS_PER_PARTICLE): one thread a particle (large scenes), a thread
+# a partial sum (the build's sum lanes), and the density and force kernels a warp a particle
+LAYOUTS = ["1", "sum_lanes", "32"]
+
+
+def set_layout(monkeypatch, threads):
+    monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", sum_lanes() if threads == "sum_lanes" else threads)
+
+
+@pytest.mark.parametrize("threads", ["auto"] + LAYOUTS)
 @pytest.mark.parametrize("precision, tol", [("float32", 1e-5), ("float64", 1e-9)])
 def test_seed_cube_100_steps_positions_match_cpu(monkeypatch, precision, tol, threads):
-    # "1": the large scenes' layout, one thread a particle, forced on the seed cube
+    # each layout forced on the seed cube (auto: a warp a particle)
     if threads != "auto":
-        monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", threads)
+        set_layout(monkeypatch, threads)
     cpu, gpu = pair(sphcore.load_scene("seed_cube").replace(precision=precision))
     cpu.step(100)
     gpu.step(100)
@@ -108,46 +121,48 @@ def test_four_million_particles_1000_steps_finite():
 
 @pytest.mark.parametrize("effects", [("gravity", "viscosity"), ("gravity", "viscosity", "artificial_viscosity", "xsph",
                                                                  "surface_tension")])
-def test_one_or_many_threads_per_particle_give_the_same_bits(monkeypatch, effects):
-    # the kernels' two layouts of grid.hpp's partial sums (ParticleThreads): same order, same bits
+def test_every_layout_gives_the_same_bits(monkeypatch, effects):
+    # the kernels' layouts of grid.hpp's partial sums (ParticleThreads, WarpParticle): same order, same bits
     params = {"artificial_viscosity": 0.05, "xsph": 0.2, "surface_tension": 0.5}
     scene = sphcore.load_scene("dam_break").replace(effects=effects, viscosity=3.5,
                                                     **{k: v for k, v in params.items() if k in effects})
     runs = []
-    for threads in ("1", str(sphcore.build_info()["sum_lanes"])):
-        monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", threads)
+    for threads in LAYOUTS:
+        set_layout(monkeypatch, threads)
         sim = sphcore.Solver(scene, backend="cuda")
         sim.step(200)
         runs.append((sim.positions, sim.velocities, sim.densities))
-    for a, b in zip(*runs):
-        np.testing.assert_array_equal(a, b)
+    for run in runs[1:]:
+        for a, b in zip(runs[0], run):
+            np.testing.assert_array_equal(a, b)
 
 
 def test_step_layout_says_how_the_step_runs(monkeypatch):
     seed = sphcore.load_scene("seed_cube")
-    assert sphcore.Solver(seed, backend="cuda").step_layout == "graph of kernels: %d threads a particle" % (
-        sphcore.build_info()["sum_lanes"])
-    monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", "1")
+    wide = "%s threads a particle" % sum_lanes()
+    assert sphcore.Solver(seed, backend="cuda").step_layout == (
+        "graph of kernels: a warp a particle (density, forces), %s (the other pair kernels)" % wide)
+    set_layout(monkeypatch, "sum_lanes")
+    assert sphcore.Solver(seed, backend="cuda").step_layout == "graph of kernels: " + wide
+    set_layout(monkeypatch, "1")
     assert sphcore.Solver(seed, backend="cuda").step_layout == "graph of kernels: 1 thread a particle"
     assert sphcore.Solver(seed, backend="cpu").step_layout == "cpu"
 
 
 def test_a_bad_threads_per_particle_setting_is_refused(monkeypatch):
     monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", "3")
-    with pytest.raises(ValueError, match="SPHCORE_THREADS_PER_PARTICLE must be 1 or"):
+    with pytest.raises(ValueError, match="SPHCORE_THREADS_PER_PARTICLE must be 1, %s .* or 32" % sum_lanes()):
         sphcore.Solver(sphcore.load_scene("seed_cube"), backend="cuda")
 
 
-@pytest.mark.parametrize("threads", ["1", "many"])
+@pytest.mark.parametrize("threads", LAYOUTS)
 @pytest.mark.parametrize("surface_tension", [False, True])
 def test_more_candidates_than_the_neighbour_masks_hold(monkeypatch, threads, surface_tension):
     """Crowded particles (~200 neighbours each, more candidates) overfill the density kernel's
     neighbour masks (160 candidates a particle), past which the later pair kernels evaluate the
     candidates unrecorded. The sums must still run in the CPU's order: the forces (with surface
     tension, its normals and cohesion too) and the foam potentials, which walk all candidates."""
-    if threads == "many":
-        threads = str(sphcore.build_info()["sum_lanes"])
-    monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", threads)
+    set_layout(monkeypatch, threads)
     effects = ("gravity", "viscosity", "artificial_viscosity", "xsph", "foam")
     scene = sphcore.load_scene("seed_cube").replace(
         precision="float64", effects=effects + (("surface_tension",) if surface_tension else ()),
@@ -194,15 +209,16 @@ def test_dfsph_adaptive_steps_match_cpu_and_both_layouts_agree(monkeypatch):
     cpu = sphcore.Solver(scene, backend="cpu")
     cpu.advance(0.05)
     runs = []
-    for threads in ("1", str(sphcore.build_info()["sum_lanes"])):
-        monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", threads)
+    for threads in LAYOUTS:
+        set_layout(monkeypatch, threads)
         gpu = sphcore.Solver(scene, backend="cuda")
         gpu.advance(0.05)
         assert gpu.steps == cpu.steps and gpu.time == pytest.approx(cpu.time, abs=1e-12)
         assert gpu.pressure_solve_stats == cpu.pressure_solve_stats
         runs.append((gpu.positions, gpu.velocities, gpu.pressures))
-    for a, b in zip(*runs):
-        np.testing.assert_array_equal(a, b)
+    for run in runs[1:]:
+        for a, b in zip(runs[0], run):
+            np.testing.assert_array_equal(a, b)
     assert np.abs(runs[0][0] - cpu.positions).max() < 1e-9
 
 

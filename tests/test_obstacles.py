@@ -111,7 +111,11 @@ def test_no_fluid_particle_ever_enters_an_obstacle_and_the_flow_goes_around(back
 
 
 @pytest.mark.cuda
-def test_cuda_matches_cpu_with_obstacles():
+@pytest.mark.parametrize("threads", ["auto", "32"])
+def test_cuda_matches_cpu_with_obstacles(monkeypatch, threads):
+    # auto: 12,000 particles, a thread a partial sum; 32: the density and force kernels a warp a particle
+    if threads != "auto":
+        monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", threads)
     scene = dam_break_onto_a_box()
     cpu, gpu = sphcore.Solver(scene, backend="cpu"), sphcore.Solver(scene, backend="cuda")
     cpu.step(100)

@@ -111,16 +111,18 @@ SPH_HD inline void accumulate_normal(Real& nx, Real& ny, Real& nz, Real dx, Real
     nz = sph_fma(s, dz, nz);
 }
 
-// The force density rho_i a_i of the pair (i, j): (dx, dy, dz) = x_i - x_j, (dnx, dny, dnz) = n_i - n_j.
+// The force density rho_i a_i of the pair (i, j), as the factor k of the vector (tx, ty, tz) (the
+// force pass adds k t): (dx, dy, dz) = x_i - x_j, (dnx, dny, dnz) = n_i - n_j.
 template <class Real>
-SPH_HD inline void surface_tension(Real& fx, Real& fy, Real& fz, Real dx, Real dy, Real dz, Real dnx, Real dny,
-                                   Real dnz, Real r2, Real r, Real inv_rho_i, Real inv_rho_j, const SimParams<Real>& p) {
+SPH_HD inline void surface_tension_term(Real& k, Real& tx, Real& ty, Real& tz, Real dx, Real dy, Real dz, Real dnx,
+                                        Real dny, Real dnz, Real r2, Real r, Real inv_rho_i, Real inv_rho_j,
+                                        const SimParams<Real>& p) {
     // rho_i K_ij = 2 rho0 inv_rho_j / (inv_rho_i + inv_rho_j); the curvature term only within h
-    const Real k = r2 < p.kernel.h2 ? p.minus_2_gamma_rho0 * inv_rho_j / (inv_rho_i + inv_rho_j) : Real(0);
+    k = r2 < p.kernel.h2 ? p.minus_2_gamma_rho0 * inv_rho_j / (inv_rho_i + inv_rho_j) : Real(0);
     const Real cohesion = p.mass * cohesion_over_r(r2, r, p.kernel);
-    fx = sph_fma(k, sph_fma(cohesion, dx, dnx), fx);
-    fy = sph_fma(k, sph_fma(cohesion, dy, dny), fy);
-    fz = sph_fma(k, sph_fma(cohesion, dz, dnz), fz);
+    tx = sph_fma(cohesion, dx, dnx);
+    ty = sph_fma(cohesion, dy, dny);
+    tz = sph_fma(cohesion, dz, dnz);
 }
 
 // Obstacles (Akinci, Ihmsen, Akinci, Solenthaler & Teschner 2012, "Versatile rigid-fluid coupling

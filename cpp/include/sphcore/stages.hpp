@@ -23,10 +23,21 @@
 
 namespace sphcore {
 
-// Density sum: accumulate W_poly6 over neighbours, then scale by the (uniform) mass once.
+// Density sum: accumulate W_poly6 over neighbours, then scale by the (uniform) mass once. The term
+// and its addition apart (here and for the forces below), for loops that compute a particle's terms
+// on many threads at once and add them up in order on one (CUDA's warp layout): the same operations,
+// the same bits.
+template <class Real>
+SPH_HD inline Real density_term(Real r2, const SimParams<Real>& p) {
+    return w_poly6(r2, p.kernel);
+}
+template <class Real>
+SPH_HD inline void add_density_term(Real& w_sum, Real term) {
+    w_sum += term;
+}
 template <class Real>
 SPH_HD inline void accumulate_density(Real& w_sum, Real r2, const SimParams<Real>& p) {
-    w_sum += w_poly6(r2, p.kernel);
+    add_density_term(w_sum, density_term(r2, p));
 }
 
 // Walls as a continuum (scene wall_boundary = "analytic"; a semi-analytic wall after Kulasegaram et
@@ -126,39 +137,72 @@ SPH_HD inline Real pressure_of(Real rho, const SimParams<Real>& p) {
     return (p.clamp_negative_pressure && pressure < Real(0)) ? Real(0) : pressure;
 }
 
-// Adds to (fx, fy, fz) the force density on particle i from neighbour j: pressure, and the pair
-// terms of the effects in the mask (effects.hpp); with XSPH, its velocity correction to (ux, uy, uz).
+// The force density on particle i from neighbour j, as the factors and the vectors they scale, which
+// add_force_term adds in this order: viscosity's factor of (v_j - v_i); the pressure's of x_i - x_j
+// (with artificial viscosity's pressure-like term); surface tension's of its own vector; and with
+// XSPH its factor of (v_j - v_i), into the velocity correction u.
 //   (dx, dy, dz) = x_i - x_j, (dvx, dvy, dvz) = v_j - v_i, (dnx, dny, dnz) = n_i - n_j (surface
 //   tension's normals; ignored without it), p_i, p_j the pressures, inv_rho_i = 1 / rho_i, inv_rho_j = 1 / rho_j.
 // j = i (or a coincident j) adds nothing: dx = 0 gives no pressure term and dv = 0 no viscous
 // one, so the loops need no j != i test. (Scalars, not Vec3: GCC's SIMD loops vectorise these.)
+template <class Real>
+struct ForceTerm {
+    Real viscous, dvx, dvy, dvz;
+    Real pressure, dx, dy, dz;
+    Real tension, tx, ty, tz;
+    Real xsph;
+};
+
 template <unsigned Effects, class Real>
-SPH_HD inline void accumulate_force(Real& fx, Real& fy, Real& fz, Real& ux, Real& uy, Real& uz, Real dx, Real dy,
-                                    Real dz, Real dvx, Real dvy, Real dvz, Real dnx, Real dny, Real dnz, Real p_i,
-                                    Real p_j, Real inv_rho_i, Real inv_rho_j, const SimParams<Real>& p) {
+SPH_HD inline ForceTerm<Real> force_term(Real dx, Real dy, Real dz, Real dvx, Real dvy, Real dvz, Real dnx, Real dny,
+                                         Real dnz, Real p_i, Real p_j, Real inv_rho_i, Real inv_rho_j,
+                                         const SimParams<Real>& p) {
+    ForceTerm<Real> t{};  // the effects' unused parts stay 0
     const Real r2 = norm2(dx, dy, dz);
     const Real r = sph_sqrt(r2);
     Real pressure_like = pressure_factor<Effects>(p_i, p_j, inv_rho_i, inv_rho_j);
     if constexpr (has(Effects, kArtificialViscosity))
         pressure_like += artificial_viscosity(dot3(dx, dy, dz, dvx, dvy, dvz), r2, inv_rho_i, inv_rho_j, p);
-    const Real pressure = -p.mass * pressure_like * grad_spiky_over_r(r2, r, p.kernel);
-    if constexpr (has(Effects, kViscosity)) {
-        const Real viscous = viscous_factor(r2, r, inv_rho_j, p);
-        fx = sph_fma(viscous, dvx, fx);
-        fy = sph_fma(viscous, dvy, fy);
-        fz = sph_fma(viscous, dvz, fz);
-    }
-    fx = sph_fma(pressure, dx, fx);
-    fy = sph_fma(pressure, dy, fy);
-    fz = sph_fma(pressure, dz, fz);
+    t.pressure = -p.mass * pressure_like * grad_spiky_over_r(r2, r, p.kernel);
+    t.dx = dx, t.dy = dy, t.dz = dz;
+    t.dvx = dvx, t.dvy = dvy, t.dvz = dvz;
+    if constexpr (has(Effects, kViscosity)) t.viscous = viscous_factor(r2, r, inv_rho_j, p);
     if constexpr (has(Effects, kSurfaceTension))
-        surface_tension(fx, fy, fz, dx, dy, dz, dnx, dny, dnz, r2, r, inv_rho_i, inv_rho_j, p);
-    if constexpr (has(Effects, kXsph)) {
-        const Real xsph = xsph_factor(r2, inv_rho_i, inv_rho_j, p);
-        ux = sph_fma(xsph, dvx, ux);
-        uy = sph_fma(xsph, dvy, uy);
-        uz = sph_fma(xsph, dvz, uz);
+        surface_tension_term(t.tension, t.tx, t.ty, t.tz, dx, dy, dz, dnx, dny, dnz, r2, r, inv_rho_i, inv_rho_j, p);
+    if constexpr (has(Effects, kXsph)) t.xsph = xsph_factor(r2, inv_rho_i, inv_rho_j, p);
+    return t;
+}
+
+template <unsigned Effects, class Real>
+SPH_HD inline void add_force_term(Real& fx, Real& fy, Real& fz, Real& ux, Real& uy, Real& uz, const ForceTerm<Real>& t) {
+    if constexpr (has(Effects, kViscosity)) {
+        fx = sph_fma(t.viscous, t.dvx, fx);
+        fy = sph_fma(t.viscous, t.dvy, fy);
+        fz = sph_fma(t.viscous, t.dvz, fz);
     }
+    fx = sph_fma(t.pressure, t.dx, fx);
+    fy = sph_fma(t.pressure, t.dy, fy);
+    fz = sph_fma(t.pressure, t.dz, fz);
+    if constexpr (has(Effects, kSurfaceTension)) {
+        fx = sph_fma(t.tension, t.tx, fx);
+        fy = sph_fma(t.tension, t.ty, fy);
+        fz = sph_fma(t.tension, t.tz, fz);
+    }
+    if constexpr (has(Effects, kXsph)) {
+        ux = sph_fma(t.xsph, t.dvx, ux);
+        uy = sph_fma(t.xsph, t.dvy, uy);
+        uz = sph_fma(t.xsph, t.dvz, uz);
+    }
+}
+
+// Adds to (fx, fy, fz) the force density on particle i from neighbour j (force_term's), and with
+// XSPH its velocity correction to (ux, uy, uz).
+template <unsigned Effects, class Real>
+SPH_HD inline void accumulate_force(Real& fx, Real& fy, Real& fz, Real& ux, Real& uy, Real& uz, Real dx, Real dy,
+                                    Real dz, Real dvx, Real dvy, Real dvz, Real dnx, Real dny, Real dnz, Real p_i,
+                                    Real p_j, Real inv_rho_i, Real inv_rho_j, const SimParams<Real>& p) {
+    add_force_term<Effects>(fx, fy, fz, ux, uy, uz,
+                            force_term<Effects>(dx, dy, dz, dvx, dvy, dvz, dnx, dny, dnz, p_i, p_j, inv_rho_i, inv_rho_j, p));
 }
 
 // Acceleration from the summed force density (gravity's force rho_i g gives a = g), with analytic
