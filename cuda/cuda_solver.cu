@@ -15,8 +15,8 @@
 // scene's threads fit on the device at once: each walks the neighbour rows of its partial (grid.hpp:
 // the partials are by row) as one run, and they combine their partials with warp shuffles in that order.
 // Larger scenes have one thread per particle, holding all its partials (ParticleThreads). Scenes
-// whose warps fit on the device at once run the density and force kernels a warp a particle, its
-// lanes sharing the candidates (WarpParticle). The
+// whose warps fill at most 4/5 of the device run the density and force kernels a warp a particle,
+// its lanes sharing the candidates (WarpParticle). The
 // density kernel tests every candidate against h and records the answers (neighbour_masks.hpp);
 // the normals, forces and DFSPH's kernels then run their pair terms on the neighbours alone.
 // Particles of equal key are in id order, exactly as on the CPU backend (a stable sort of the id
@@ -1511,9 +1511,11 @@ private:
             drop_graphs();
             n_ = n;
             // kSumLanes threads a particle while they fit on the device at once (ParticleThreads), and
-            // the density and force kernels a warp a particle while those fit (WarpParticle)
+            // the density and force kernels a warp a particle while those warps fill at most 4/5 of it
+            // (WarpParticle; measured on an H100, it ties the four threads at 6,859 particles, 81% of
+            // the device, and wins below, loses above: bench/NOTES.md, log 27)
             const std::size_t resident = std::size_t(sm_count_) * std::size_t(sm_threads_);
-            warp_ = threads_per_particle_ ? threads_per_particle_ == kWarp : n * kWarp <= resident;
+            warp_ = threads_per_particle_ ? threads_per_particle_ == kWarp : n * kWarp * 5 <= resident * 4;
             wide_ = threads_per_particle_ ? threads_per_particle_ > 1 : n * kSumLanes <= resident;
             x_.allocate(n);
             v_.allocate(n);
