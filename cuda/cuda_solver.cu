@@ -497,7 +497,28 @@ struct PartialSums {
     Real v[N];
 };
 
-// Boundary: the obstacles' boundary particles bx (x, y, z, Psi_b / m; boundary.hpp) count too.
+// The end of a density pass in the threads t of sorted particle t.particle, from its partial sums w
+// of the fluid's weights: with obstacles their boundary particles bx (x, y, z, Psi_b / m;
+// boundary.hpp) added, the partials folded, and rho, p and, into sv[i].w, 1 / rho written.
+template <bool Boundary, unsigned Threads, class Real>
+__device__ void end_density_pass(const ParticleThreads<Threads>& t, Real (&w)[ParticleThreads<Threads>::kPartials],
+                                 Real4<Real> xi, const Real4<Real>* bx, const unsigned* boundary_start,
+                                 Real4<Real>* sv, Real* rho_out, Real* prs_out, const SimParams<Real>& p) {
+    if constexpr (Boundary)
+        t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
+            const Real4<Real> xj = bx[j];
+            accumulate_boundary_density(w[k], norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), xj.w, p);
+        });
+    const Real w_sum = t.fold(w);
+    if (t.lane != 0) return;
+    const unsigned i = t.particle;
+    const Real rho = density_of(w_sum, Vec3<Real>{xi.x, xi.y, xi.z}, p);
+    rho_out[i] = rho;
+    prs_out[i] = pressure_of(rho, p);
+    sv[i].w = Real(1) / rho;
+}
+
+// Boundary: the obstacles' boundary particles bx count too (end_density_pass).
 // Which fluid candidates lie within h goes to masks, for the step's later pair kernels.
 template <class Real, unsigned Threads, bool Boundary>
 __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start,
@@ -518,17 +539,7 @@ __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsig
         accumulate_density(w[k], r2, p);
         return in_support(r2, p.kernel);
     });
-    if constexpr (Boundary)
-        t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
-            const Real4<Real> xj = bx[j];
-            accumulate_boundary_density(w[k], norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), xj.w, p);
-        });
-    const Real w_sum = t.fold(w);
-    if (t.lane != 0) return;
-    const Real rho = density_of(w_sum, Vec3<Real>{xi.x, xi.y, xi.z}, p);
-    rho_out[i] = rho;
-    prs_out[i] = pressure_of(rho, p);
-    sv[i].w = Real(1) / rho;
+    end_density_pass<Boundary>(t, w, xi, bx, boundary_start, sv, rho_out, prs_out, p);
 }
 
 // Surface tension's normals (effects.hpp), into sn (w unused: one 16-byte load per neighbour).
@@ -879,19 +890,8 @@ __global__ void __launch_bounds__(kBlock) density_pressure_warp(
     }
     if (!t.adds()) return;
     mask.finish();
-    const ParticleThreads<kSumLanes> partial = t.partial_thread();
-    if constexpr (Boundary)
-        partial.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned) {
-            const Real4<Real> xj = bx[j];
-            accumulate_boundary_density(w, norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), xj.w, p);
-        });
     Real partial_sum[1] = {w};
-    const Real w_sum = partial.fold(partial_sum);
-    if (t.lane != 0) return;
-    const Real rho = density_of(w_sum, Vec3<Real>{xi.x, xi.y, xi.z}, p);
-    rho_out[i] = rho;
-    prs_out[i] = pressure_of(rho, p);
-    sv[i].w = Real(1) / rho;
+    end_density_pass<Boundary>(t.partial_thread(), partial_sum, xi, bx, boundary_start, sv, rho_out, prs_out, p);
 }
 
 // forces_integrate's work, a warp a particle (its parameters too: the launch picks either).
