@@ -42,13 +42,13 @@ MEASURE = {"martin_moyce": "front_error_shifted", "hydrostatic": "bottom_pressur
 # The error each case's measure should meet, unless --target says otherwise: issue 7's targets
 # (the front within 5% of the column width, the bottom pressure within 1% of rho g H).
 TARGET = {"martin_moyce": 0.05, "hydrostatic": 0.01}
+# further measures shown beside it in the tables
+ALSO = {"martin_moyce": ("front_error", "height_error", "height_error_shifted"), "hydrostatic": ("depth_error", "profile_pressure_error")}
 
 
 def target_for(case: str, chosen: float | None) -> float:
     """The error `case` is held to: --target's value if given, else the case's own (TARGET)."""
     return TARGET[case] if chosen is None else chosen
-# further measures shown beside it in the tables
-ALSO = {"martin_moyce": ("front_error", "height_error", "height_error_shifted"), "hydrostatic": ("depth_error", "profile_pressure_error")}
 
 
 def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
