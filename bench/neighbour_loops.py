@@ -63,7 +63,7 @@ def lattice(side: int, spacing: float, jitter: float, seed: int = 1) -> np.ndarr
     return x + rng.uniform(-jitter, jitter, x.shape) * spacing
 
 
-def analyse(x: np.ndarray, h: float, split: int) -> dict:
+def analyse(x: np.ndarray, h: float, split: int, sum_lanes: int = SUM_LANES) -> dict:
     """Per-lane and per-warp counts for grid rows 1/split of a cell high and deep."""
     cell = h * CELL_OVERSIZE
     origin = x.min(axis=0) - 2 * h
@@ -78,7 +78,7 @@ def analyse(x: np.ndarray, h: float, split: int) -> dict:
     n, span = len(x), 2 * split + 1
     groups = np.zeros((n, span * span), dtype=np.int64)  # aligned groups per row position
     length = np.zeros((n, span * span), dtype=np.int64)  # candidates per row position
-    near = np.zeros((n, span * span, SUM_LANES), dtype=np.int64)  # neighbours per row position and partial
+    near = np.zeros((n, span * span, sum_lanes), dtype=np.int64)  # neighbours per row position and partial
     marks = [[np.zeros(0, dtype=bool)] * (span * span) for _ in range(n)]  # each row's candidates: within h?
     cand = np.zeros(n)
     xs = x[order] / cell  # positions in cell units, sorted
@@ -105,47 +105,50 @@ def analyse(x: np.ndarray, h: float, split: int) -> dict:
                 if e > b:
                     cand[t] += e - b
                     length[t, pos] = e - b
-                    groups[t, pos] = (e - 1) // SUM_LANES - b // SUM_LANES + 1
+                    groups[t, pos] = (e - 1) // sum_lanes - b // sum_lanes + 1
                     within = ((xs[b:e] - xs[t]) ** 2).sum(axis=1) < h2
                     marks[t][pos] = within
                     j = np.arange(b, e)[within]
-                    near[t, pos] = np.bincount(j % SUM_LANES, minlength=SUM_LANES)
+                    near[t, pos] = np.bincount(j % sum_lanes, minlength=sum_lanes)
     # lanes away from the block's faces, and whole warps of them
     inner = np.all((us > us.min(axis=0) + 2.5) & (us < us.max(axis=0) - 2.5), axis=1)
     w = np.flatnonzero(inner)
     w = w[: len(w) // 32 * 32]
+    if len(w) == 0:
+        raise SystemExit(f"--side {round(len(x) ** (1 / 3))}: no whole warp of particles away from the faces; "
+                         "take a larger block (16 or more)")
     g = groups[w].reshape(-1, 32, groups.shape[1])
     m = near[w].reshape(-1, 32, *near.shape[1:])
-    # four threads a particle: a warp holds 32 / SUM_LANES particles, each row runs its aligned
-    # groups one a warp iteration (thread q on partial q); per particle SUM_LANES x the iterations
-    g4 = groups[w].reshape(-1, 32 // SUM_LANES, groups.shape[1])
-    m4 = near[w].reshape(-1, 32 // SUM_LANES, *near.shape[1:])
-    # partials by row (row position % SUM_LANES) instead of by index: a row's candidates and its
+    # four threads a particle: a warp holds 32 / sum_lanes particles, each row runs its aligned
+    # groups one a warp iteration (thread q on partial q); per particle sum_lanes x the iterations
+    g4 = groups[w].reshape(-1, 32 // sum_lanes, groups.shape[1])
+    m4 = near[w].reshape(-1, 32 // sum_lanes, *near.shape[1:])
+    # partials by row (row position % sum_lanes) instead of by index: a row's candidates and its
     # neighbours run back to back, unaligned; four threads a particle: thread q walks rows q, q + 4, ...
     rl = length[w].reshape(-1, 32, length.shape[1])
     rn = near[w].sum(axis=2).reshape(-1, 32, near.shape[1])
-    rl4 = length[w].reshape(-1, 32 // SUM_LANES, length.shape[1])
-    rn4 = near[w].sum(axis=2).reshape(-1, 32 // SUM_LANES, near.shape[1])
+    rl4 = length[w].reshape(-1, 32 // sum_lanes, length.shape[1])
+    rn4 = near[w].sum(axis=2).reshape(-1, 32 // sum_lanes, near.shape[1])
     def by_slot(a):  # a warp's iterations for each row slot s (thread q on row position q + 4 s)
-        slots = -(-a.shape[-1] // SUM_LANES)
-        pad = np.zeros(a.shape[:-1] + (slots * SUM_LANES,), dtype=a.dtype)
+        slots = -(-a.shape[-1] // sum_lanes)
+        pad = np.zeros(a.shape[:-1] + (slots * sum_lanes,), dtype=a.dtype)
         pad[..., :a.shape[-1]] = a
-        return pad.reshape(*a.shape[:-1], slots, SUM_LANES).max(axis=(1, 3))
+        return pad.reshape(*a.shape[:-1], slots, sum_lanes).max(axis=(1, 3))
     # runs: partial q's rows (positions q, q + 4, ...) back to back; a warp waits for its longest
-    runs = np.stack([length[w][:, q::SUM_LANES].sum(axis=1) for q in range(SUM_LANES)], 1)
-    runs_near = np.stack([near[w].sum(axis=2)[:, q::SUM_LANES].sum(axis=1) for q in range(SUM_LANES)], 1)
+    runs = np.stack([length[w][:, q::sum_lanes].sum(axis=1) for q in range(sum_lanes)], 1)
+    runs_near = np.stack([near[w].sum(axis=2)[:, q::sum_lanes].sum(axis=1) for q in range(sum_lanes)], 1)
     def run_marks(t, partials):  # the marks of lane t's runs of these partials, back to back
-        return np.concatenate([marks[t][pos] for q in partials for pos in range(q, span * span, SUM_LANES)])
+        return np.concatenate([marks[t][pos] for q in partials for pos in range(q, span * span, sum_lanes)])
     def words(t, q):  # marks in each 32-bit word of lane t's run q
         m = run_marks(t, [q])
         return np.add.reduceat(m, np.arange(0, len(m), 32)) if len(m) else np.zeros(0, dtype=np.int64)
     span_masked = pair_masked = 0.0
     for lanes in w.reshape(-1, 32):
-        for q in range(SUM_LANES):
+        for q in range(sum_lanes):
             per_lane = [words(t, q) for t in lanes]
             most = max(len(c) for c in per_lane)
             span_masked += sum(max((c[i] if i < len(c) else 0) for c in per_lane) for i in range(most))
-        half = SUM_LANES // 2
+        half = sum_lanes // 2
         for q in range(max(half, 1)):
             pair = [q, q + half] if half else [q]
             pair_masked += max(int(run_marks(t, pair).sum()) for t in lanes)
@@ -153,31 +156,30 @@ def analyse(x: np.ndarray, h: float, split: int) -> dict:
     return {
         "span masked": span_masked / warps,
         "pair masked": pair_masked / warps,
-        "run chain": runs.reshape(-1, 32, SUM_LANES).max(axis=1).sum(axis=1).mean(),
-        "run masked": runs_near.reshape(-1, 32, SUM_LANES).max(axis=1).sum(axis=1).mean(),
+        "run chain": runs.reshape(-1, 32, sum_lanes).max(axis=1).sum(axis=1).mean(),
+        "run masked": runs_near.reshape(-1, 32, sum_lanes).max(axis=1).sum(axis=1).mean(),
         "run wide chain": runs.reshape(-1, 32).max(axis=1).mean(),
         "run wide masked": runs_near.reshape(-1, 32).max(axis=1).mean(),
         "candidates": cand[inner].mean(),
         "most": cand[inner].max(),
         "rows": (groups[inner] > 0).sum(axis=1).mean(),
-        "lane slots": SUM_LANES * groups[inner].sum(axis=1).mean(),
-        "warp nested": SUM_LANES * g.max(axis=1).sum(axis=1).mean(),
-        "warp flat": SUM_LANES * g.sum(axis=2).max(axis=1).mean(),
+        "lane slots": sum_lanes * groups[inner].sum(axis=1).mean(),
+        "warp nested": sum_lanes * g.max(axis=1).sum(axis=1).mean(),
+        "warp flat": sum_lanes * g.sum(axis=2).max(axis=1).mean(),
         "neighbours": near[inner].sum(axis=(1, 2)).mean(),
         "masked": m.max(axis=1).sum(axis=(1, 2)).mean(),
-        "wide nested": SUM_LANES * g4.max(axis=1).sum(axis=1).mean(),
-        "wide masked": SUM_LANES * m4.max(axis=(1, 3)).sum(axis=1).mean(),
+        "wide nested": sum_lanes * g4.max(axis=1).sum(axis=1).mean(),
+        "wide masked": sum_lanes * m4.max(axis=(1, 3)).sum(axis=1).mean(),
         "row nested": rl.max(axis=1).sum(axis=1).mean(),
         "row masked": rn.max(axis=1).sum(axis=1).mean(),
         "wide chain": g4.max(axis=1).sum(axis=1).mean(),
-        "row thread most": np.stack([length[:, q::SUM_LANES].sum(axis=1) for q in range(SUM_LANES)], 1)[inner].max(),
+        "row thread most": np.stack([length[:, q::sum_lanes].sum(axis=1) for q in range(sum_lanes)], 1)[inner].max(),
         "row wide chain": by_slot(rl4).sum(axis=1).mean(),
-        "row wide masked": SUM_LANES * by_slot(rn4).sum(axis=1).mean(),
+        "row wide masked": sum_lanes * by_slot(rn4).sum(axis=1).mean(),
     }
 
 
 def main() -> None:
-    global SUM_LANES
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--side", type=int, default=30, help="particles along each edge of the block")
     ap.add_argument("--splits", default="1,2", help="rows a cell along y and z, comma-separated")
@@ -185,11 +187,10 @@ def main() -> None:
     ap.add_argument("--sum-lanes", type=int, default=SUM_LANES, choices=(1, 2, 4, 8),
                     help="partial sums (the build setting SPHCORE_SUM_LANES)")
     args = ap.parse_args()
-    SUM_LANES = args.sum_lanes
     h, spacing = 0.02, 0.01
     x = lattice(args.side, spacing, args.jitter)
     print(f"block of {len(x):,} particles, spacing {spacing} m, h = {h} m, jitter {args.jitter} spacing, "
-          f"{SUM_LANES} sum lanes")
+          f"{args.sum_lanes} sum lanes")
     columns = ("candidates", "most", "rows", "lane slots", "warp nested", "warp flat", "neighbours", "masked",
                "wide nested", "wide masked", "row nested", "row masked", "wide chain", "row wide chain", "row thread most",
                "row wide masked", "run chain", "run masked", "run wide chain", "run wide masked", "span masked",
@@ -197,7 +198,7 @@ def main() -> None:
     print("| rows a cell | " + " | ".join(columns) + " |")
     print("|---" * (len(columns) + 1) + "|")
     for split in (int(s) for s in args.splits.split(",")):
-        r = analyse(x, h, split)
+        r = analyse(x, h, split, args.sum_lanes)
         print(f"| {split} | " + " | ".join(f"{r[k]:.1f}" for k in columns) + " |")
 
 
