@@ -9,7 +9,8 @@
 # solvers of PRESSURE, the SM clock and power nvidia-smi reads while the 1M block of each build in
 # CLOCKS runs for ~10 s (bench/NOTES.md, "Next for 1M": does the sustained step run at the clocks
 # of ncu's short replays?), each layout of LAYOUTS ("build:threads ...", SPHCORE_THREADS_PER_PARTICLE
-# forced) at LAYOUT_SIZES, and ncu's per-kernel durations of NCU at NCU_N particles. Nothing is
+# forced) at LAYOUT_SIZES, and ncu's per-kernel durations of NCU at NCU_N particles (NCU_SKIP
+# launches skipped, 150 unless set). Nothing is
 # appended to RESULTS.md (the builds have no commit of their own); every log comes back in
 # $OUT/lease.tgz, re-packed after each phase, so a call cut short still returns what it did.
 #   run(command="BUILDS='a b' TESTS=b PRESSURE='a b' bash bench/gpu_compare.sh",
@@ -70,7 +71,7 @@ layout() {  # the ms/step column of each size, with build:threads's layout force
 }
 profile() {  # each kernel's duration and registers, NCU_N particles
   [ "$SECONDS" -lt "${NCU_BEFORE:-450}" ] || { echo "ncu $1 skipped (NCU_BEFORE)"; return 0; }
-  with "$1" timeout 100 ncu --clock-control none --launch-skip 150 --launch-count 12 --section SpeedOfLight --section LaunchStats \
+  with "$1" timeout 100 ncu --clock-control none --launch-skip "${NCU_SKIP:-150}" --launch-count 12 --section SpeedOfLight --section LaunchStats \
     python bench/profile_step.py "${NCU_N:-1000000}" > "$out/logs/ncu_$1.txt" 2>&1
   echo "ncu $1 at ${SECONDS}s"
   grep -E "^  [a-zA-Z_].*\(|^    Duration|Registers Per Thread" "$out/logs/ncu_$1.txt" | cut -c1-90 | head -40; pack

@@ -3,7 +3,8 @@
 //      counted each column's particles (an atomic a particle, which is also its rank there); a scan
 //      of the counts gives the column starts, and each particle goes to its column's start + rank
 //   2. the reorder of positions and velocities into sorted order (4-vectors: one 16-byte load
-//      each), each particle at its place in its column by id
+//      each), each particle at its place in its column by id (small scenes in small grids: 1 and 2
+//      in one kernel, from each column's list of its particles, sort_listed_columns)
 //   3. density and pressure of each sorted particle, over neighbour rows pruned to the columns
 //      that can hold neighbours (grid.hpp: the pruning drops only exact-zero terms)
 //   (3b. with surface tension or foam, the surface normals of each sorted particle: effects.hpp)
@@ -28,7 +29,9 @@
 // Physics: cpp/include/sphcore/stages.hpp, shared with the CPU backend.
 #include <cuda_runtime.h>
 
+#include <cub/block/block_scan.cuh>
 #include <cub/device/device_scan.cuh>
+#include <cuda/atomic>
 #include <cstdlib>
 #include <map>
 #include <sstream>
@@ -159,18 +162,34 @@ __device__ inline void wait_for_previous_kernel(bool early_start) {
 //    particles of smaller id (a column holds a few: the density pass walks at least as many per
 //    particle), where it is gathered; it also zeroes the counts for the next step's increments.
 // (Each pair is one 8-byte uint2: one scattered store, not two (bench/NOTES.md, log 22b).)
-__device__ inline void bin_particle(unsigned id, unsigned key, uint2* bins, unsigned* counts) {
-    bins[id] = make_uint2(key, atomicAdd(&counts[key], 1u));
+// Small grids sort in one kernel instead (sort_listed_columns, below), from lists of each column's
+// particles that bin_particle also writes.
+// A column's list: its first ids by rank. A column holds ~2 particles in water at rest and up to 4
+// in a lattice; with 8 slots the collapsing blocks of bench/backends.py overfilled a few a step, and
+// each such column cost a search of all bins (10,648 particles: 0.032 -> 0.144 ms a step, H100).
+constexpr unsigned kColumnSlots = 16;
+
+// Where a particle's binning goes: (key, rank) by id, the columns' counts, and with the one-kernel
+// sort the columns' lists (kColumnSlots ids a column; null without).
+struct NextBins {
+    uint2* bins;
+    unsigned* counts;
+    unsigned* column_ids;
+};
+
+__device__ inline void bin_particle(unsigned id, unsigned key, const NextBins& next) {
+    const unsigned rank = atomicAdd(&next.counts[key], 1u);
+    next.bins[id] = make_uint2(key, rank);
+    if (next.column_ids && rank < kColumnSlots) next.column_ids[key * kColumnSlots + rank] = id;
 }
 
 // The keys and ranks of the state (at load: each step's last kernel bins the next).
 template <class Real>
-__global__ void compute_keys(const Real3<Real>* __restrict__ x, uint2* __restrict__ bins, unsigned* __restrict__ counts,
-                             unsigned n, SimParams<Real> p) {
+__global__ void compute_keys(const Real3<Real>* __restrict__ x, NextBins next, unsigned n, SimParams<Real> p) {
     const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     if (i >= n) return;
     const Real3<Real> xi = x[i];
-    bin_particle(i, sort_key(xi.x, xi.y, xi.z, p), bins, counts);
+    bin_particle(i, sort_key(xi.x, xi.y, xi.z, p), next);
 }
 
 // What the sort reads and writes. bins: (key, rank) by id (bin_particle's); binned: (key, id) at
@@ -198,8 +217,44 @@ __device__ inline void bin_by_column(unsigned id, const SortBuffers<Real>& b) {
     b.binned[b.cell_start[bin.x] + bin.y] = make_uint2(bin.x, id);
 }
 
-// The binned particle at t to its place (above): its id into sorted_ids, its position and
-// velocity (4-vectors, one 16-byte store each) and with DFSPH its pressures into cell order.
+// A particle's state as the sort moves it (id order to cell order): its id, position and velocity,
+// and with DFSPH the pressures its solves start warm from.
+template <class Real>
+struct MovedParticle {
+    unsigned id;
+    Real3<Real> x, v;
+    Real kappa, kappa_v;
+};
+
+template <class Real>
+__device__ inline MovedParticle<Real> gather_particle(unsigned id, const SortBuffers<Real>& b) {
+    MovedParticle<Real> m{id, b.x[id], b.v[id], Real(0), Real(0)};
+    if (b.kappa) {
+        m.kappa = b.kappa_id[id];
+        m.kappa_v = b.kappa_v_id[id];
+    }
+    return m;
+}
+
+// Into sorted place `place`: the id into sorted_ids, position and velocity as 4-vectors (one
+// 16-byte store each), the pressures.
+template <class Real>
+__device__ inline void store_particle(unsigned place, const MovedParticle<Real>& m, const SortBuffers<Real>& b) {
+    b.sorted_ids[place] = m.id;
+    b.sx[place] = {m.x.x, m.x.y, m.x.z, Real(0)};
+    b.sv[place] = {m.v.x, m.v.y, m.v.z, Real(0)};
+    if (b.kappa) {
+        b.kappa[place] = m.kappa;
+        b.kappa_v[place] = m.kappa_v;
+    }
+}
+
+template <class Real>
+__device__ inline void place_particle(unsigned place, unsigned id, const SortBuffers<Real>& b) {
+    store_particle(place, gather_particle(id, b), b);
+}
+
+// The binned particle at t to its place (above).
 template <class Real>
 __device__ inline void reorder_by_column(unsigned t, const SortBuffers<Real>& b) {
     const uint2 binned = b.binned[t];
@@ -208,14 +263,7 @@ __device__ inline void reorder_by_column(unsigned t, const SortBuffers<Real>& b)
     unsigned place = begin;
     for (unsigned u = begin; u < end; ++u) place += b.binned[u].y < id ? 1u : 0u;
     if (t == begin) b.counts[key] = 0;
-    b.sorted_ids[place] = id;
-    const Real3<Real> xi = b.x[id], vi = b.v[id];
-    b.sx[place] = {xi.x, xi.y, xi.z, Real(0)};
-    b.sv[place] = {vi.x, vi.y, vi.z, Real(0)};
-    if (b.kappa) {  // DFSPH: the pressures its solves start warm from
-        b.kappa[place] = b.kappa_id[id];
-        b.kappa_v[place] = b.kappa_v_id[id];
-    }
+    place_particle(place, id, b);
 }
 
 template <class Real>
@@ -230,6 +278,141 @@ __global__ void reorder_kernel(SortBuffers<Real> b, unsigned n, bool early_start
     wait_for_previous_kernel(early_start);
     const unsigned t = blockIdx.x * blockDim.x + threadIdx.x;
     if (t < n) reorder_by_column(t, b);
+}
+
+// --- The sort of small grids in one kernel (bench/NOTES.md, log 28) ---
+// The general sort is three dependent launches (the scan, binning, reorder) and CUB's scan two of
+// them; in a small scene each is a short chain of round trips to memory plus its launch. Here a
+// block of threads takes a slice of columns, a thread a column: its block's scan of the counts
+// gives each column's start within the block, and the totals of the blocks before give the block's
+// (each block publishes its own as soon as its scan has it, so the blocks wait on each other's
+// first phase only). Meanwhile a thread a particle of the slice finds its column (a binary search
+// of the block's starts) and its place there: the number of listed ids below its own, which is the
+// general path's place. Each column thread writes its start and zeroes its count. A column of more
+// than kColumnSlots particles (crowding) is placed by a warp that finds its particles among all
+// bins, in id order. The grid must be resident at once (a block waits for those before it): at
+// most kListSortBlocksMax blocks, and only where the device holds them all (listed_sort_fits_).
+constexpr unsigned kListSortBlock = 512;
+constexpr unsigned kListSortBlocksMax = 128;  // so a lane of the first warp reads at most 4 totals
+constexpr std::size_t kListedEntriesMax = std::size_t(kListSortBlock) * kListSortBlocksMax;  // columns + 1
+
+// The listed particle at place r among the particles of a block's columns, whose block-local starts
+// are local_start (kListSortBlock + 1 of them, the last the block's total): its id and block-local
+// place; none if its column is crowded (no list).
+struct ListedParticle {
+    bool listed;
+    unsigned id, place;
+};
+__device__ inline ListedParticle listed_particle(unsigned r, const unsigned* local_start, const unsigned* block_ids) {
+    unsigned lo = 0, hi = kListSortBlock;  // the last column starting at or before r: local_start[lo] <= r < local_start[hi]
+    while (hi - lo > 1) {
+        const unsigned mid = (lo + hi) / 2;
+        if (local_start[mid] <= r) lo = mid;
+        else hi = mid;
+    }
+    const unsigned begin = local_start[lo], count = local_start[lo + 1] - begin;
+    if (count > kColumnSlots) return {false, 0, 0};
+    const unsigned* ids = block_ids + lo * kColumnSlots;
+    const unsigned id = ids[r - begin];
+    unsigned place = begin;
+#pragma unroll
+    for (unsigned e = 0; e < kColumnSlots; ++e)
+        if (e < count) place += ids[e] < id ? 1u : 0u;
+    return {true, id, place};
+}
+
+// Each block's total of a launch, tagged with the launch (a tag its last block moves on).
+struct ListSortSync {
+    unsigned long long totals[kListSortBlocksMax];  // block b's: tag << 32 | its columns' particles
+    unsigned launches;                              // this launch's tag is launches + 1
+    unsigned finished;                              // blocks done with this launch
+};
+
+template <class Real>
+__global__ void __launch_bounds__(kListSortBlock) sort_listed_columns(SortBuffers<Real> b, const unsigned* __restrict__ column_ids,
+                                                                      ListSortSync* sync, unsigned entries, unsigned n,
+                                                                      bool early_start) {
+    wait_for_previous_kernel(early_start);
+    using BlockScan = cub::BlockScan<unsigned, kListSortBlock>;
+    __shared__ typename BlockScan::TempStorage scan;
+    __shared__ unsigned local_start[kListSortBlock + 1], block_start;
+    const unsigned first_column = blockIdx.x * kListSortBlock, c = first_column + threadIdx.x, lane = threadIdx.x % 32;
+    const unsigned count = c < entries ? b.counts[c] : 0u;
+    unsigned local = 0, total = 0;
+    BlockScan(scan).ExclusiveSum(count, local, total);
+    local_start[threadIdx.x] = local;
+    if (threadIdx.x == 0) local_start[kListSortBlock] = total;
+    __syncthreads();
+    using Word = cuda::atomic_ref<unsigned long long, cuda::thread_scope_device>;
+    unsigned long long tag = 0;  // the first warp's
+    if (threadIdx.x < 32) {
+        tag = cuda::atomic_ref<unsigned, cuda::thread_scope_device>(sync->launches).load(cuda::memory_order_relaxed) + 1u;
+        if (lane == 0) Word(sync->totals[blockIdx.x]).store(tag << 32 | total, cuda::memory_order_relaxed);
+    }
+    // this thread's first particle, gathered while the first warp waits for the blocks before
+    const unsigned* block_ids = column_ids + std::size_t(first_column) * kColumnSlots;
+    ListedParticle first{false, 0, 0};
+    MovedParticle<Real> moved{};
+    if (threadIdx.x < total) {
+        first = listed_particle(threadIdx.x, local_start, block_ids);
+        if (first.listed) moved = gather_particle(first.id, b);
+    }
+    if (threadIdx.x < 32) {
+        constexpr unsigned kReads = kListSortBlocksMax / 32;
+        unsigned long long w[kReads];
+#pragma unroll
+        for (unsigned m = 0; m < kReads; ++m) {  // all loads first, so that they overlap
+            const unsigned k = lane + 32 * m;
+            w[m] = k < blockIdx.x ? Word(sync->totals[k]).load(cuda::memory_order_relaxed) : tag << 32;
+        }
+        unsigned before = 0;
+#pragma unroll
+        for (unsigned m = 0; m < kReads; ++m) {
+            while ((w[m] >> 32) != tag) w[m] = Word(sync->totals[lane + 32 * m]).load(cuda::memory_order_relaxed);
+            before += unsigned(w[m]);
+        }
+        for (unsigned o = 16; o > 0; o /= 2) before += __shfl_xor_sync(~0u, before, o);
+        if (lane == 0) block_start = before;
+    }
+    __syncthreads();
+    if (first.listed) store_particle(block_start + first.place, moved, b);
+    for (unsigned r = threadIdx.x + kListSortBlock; r < total; r += kListSortBlock) {
+        const ListedParticle more = listed_particle(r, local_start, block_ids);
+        if (more.listed) place_particle(block_start + more.place, more.id, b);
+    }
+    const unsigned start = block_start + local;
+    if (c < entries) {
+        b.cell_start[c] = start;
+        if (count > 0) b.counts[c] = 0;
+    }
+    const bool crowded = count > kColumnSlots;
+    for (unsigned lanes = __ballot_sync(~0u, crowded); lanes; lanes &= lanes - 1) {
+        const int leader = __ffs(int(lanes)) - 1;
+        const unsigned column = __shfl_sync(~0u, c, leader);
+        unsigned place = __shfl_sync(~0u, start, leader);
+        constexpr unsigned kLoads = 4;  // a lane's loads in flight at once
+        for (unsigned base = 0; base < n; base += 32 * kLoads) {  // ids in order, kLoads warps' worth at a time
+            bool in[kLoads];
+#pragma unroll
+            for (unsigned m = 0; m < kLoads; ++m) {
+                const unsigned id = base + 32 * m + lane;
+                in[m] = id < n && b.bins[id].x == column;
+            }
+#pragma unroll
+            for (unsigned m = 0; m < kLoads; ++m) {
+                const unsigned in_lanes = __ballot_sync(~0u, in[m]);
+                if (in[m]) place_particle(place + unsigned(__popc(in_lanes & ((1u << lane) - 1u))), base + 32 * m + lane, b);
+                place += unsigned(__popc(in_lanes));
+            }
+        }
+    }
+    if (threadIdx.x == 0) {  // the last block done moves the tag on for the next launch
+        __threadfence();
+        if (atomicAdd(&sync->finished, 1u) == gridDim.x - 1) {
+            sync->finished = 0;
+            sync->launches = unsigned(tag);
+        }
+    }
 }
 
 // Writes rho, p and, into sv[i].w, 1 / rho (this kernel reads only sx, so that is race-free).
@@ -578,13 +761,6 @@ __device__ void reduce_step_maxima(Real v2, Real a2, DeviceClock<Real>* clock) {
     }
 }
 
-// Where the step's last kernel puts the next step's sort: (key, rank) by id, and the columns'
-// counts (bin_particle).
-struct NextBins {
-    uint2* bins;
-    unsigned* counts;
-};
-
 // The end of particle s's step: the new state into id order, binned for the next step's sort, and
 // the non-finite check (pressure: prs_s).
 template <class Real>
@@ -594,7 +770,7 @@ __device__ void finish_particle(unsigned s, Vec3<Real> xn, Vec3<Real> vn, Real p
     const unsigned id = sorted_ids[s];
     x[id] = {xn.x, xn.y, xn.z};
     v[id] = {vn.x, vn.y, vn.z};
-    bin_particle(id, sort_key(xn.x, xn.y, xn.z, p), next.bins, next.counts);
+    bin_particle(id, sort_key(xn.x, xn.y, xn.z, p), next);
     const int bad = nonfinite_quantity(prs_s, vn, xn);
     if (bad >= 0) atomicMin(&first_bad[bad], (clock->steps << 32) | id);  // earliest step, then lowest id
 }
@@ -1299,6 +1475,17 @@ public:
         CUDA_CHECK(cudaDeviceGetAttribute(&sm_count_, cudaDevAttrMultiProcessorCount, device));
         CUDA_CHECK(cudaDeviceGetAttribute(&sm_threads_, cudaDevAttrMaxThreadsPerMultiProcessor, device));
         threads_per_particle_ = threads_per_particle_setting();
+        sort_setting_ = sort_setting();
+        const unsigned list_blocks = unsigned((columns_ + std::size_t(kListSortBlock)) / kListSortBlock);
+        listed_sort_fits_ = columns_ + std::size_t(1) <= kListedEntriesMax &&
+                            list_blocks <= resident_blocks(sort_listed_columns<Real>, kListSortBlock);
+        if (sort_setting_ == SortSetting::Lists && !listed_sort_fits_)
+            throw std::invalid_argument(
+                columns_ + std::size_t(1) > kListedEntriesMax
+                    ? "SPHCORE_SORT=lists takes grids of at most " + std::to_string(kListedEntriesMax - 1) +
+                          " columns; this scene's has " + std::to_string(columns_)
+                    : "SPHCORE_SORT=lists needs its " + std::to_string(list_blocks) +
+                          " blocks on the device at once, and this device holds fewer");
         clock_.allocate(1);
         first_bad_.allocate(3);
         host_clock_ = DeviceClock<Real>{0, 0.0, 0.0, p_.dt, kLimitMax, Real(0), Real(0), p_.dt};
@@ -1403,8 +1590,9 @@ public:
     std::string backend() const override { return "cuda"; }
     std::string step_layout() const override {
         const std::string threads = std::to_string(wide_ ? kSumLanes : 1u) + (wide_ ? " threads" : " thread") + " a particle";
-        return warp_ ? "graph of kernels: a warp a particle (density, forces), " + threads + " (the other pair kernels)"
-                     : "graph of kernels: " + threads;
+        return (warp_ ? "graph of kernels: a warp a particle (density, forces), " + threads + " (the other pair kernels)"
+                      : "graph of kernels: " + threads) +
+               (listed_sort_ ? "; sort in one kernel" : "; sort: scan, binning, reorder");
     }
     double time() const override {
         return adaptive_ ? host_clock_.time : clock_time_ + double(steps_ - clock_steps_) * dt_;
@@ -1422,7 +1610,8 @@ public:
                                   (sx_.size() + sv_.size() + sn_.size() + sg_.size() + sw_.size() + su_.size()) * sizeof(Real4<Real>) +
                                   (rho_.size() + prs_.size() + k_.size() + kappa_.size() + kappa_v_.size() + kappa_id_.size() +
                                    kappa_v_id_.size()) * sizeof(Real);
-        const std::size_t sort = bins_.size() * sizeof(uint2) + sorted_ids_.size() * sizeof(unsigned) + sort_scratch_.size();
+        const std::size_t sort = bins_.size() * sizeof(uint2) + (sorted_ids_.size() + column_ids_.size()) * sizeof(unsigned) +
+                                 sort_scratch_.size() + list_sync_.size() * sizeof(ListSortSync);
         const std::size_t foam = (diffuse_.size() + diffuse_moved_.size()) * sizeof(DiffuseSlot<Real>) +
                                  (keep_.size() + keep_at_.size() + counts_.size() + emit_at_.size()) * sizeof(unsigned) +
                                  potentials_.size() * sizeof(FoamPotentials<Real>) + un_.size() * sizeof(Real4<Real>) +
@@ -1511,12 +1700,22 @@ private:
             drop_graphs();
             n_ = n;
             // kSumLanes threads a particle while they fit on the device at once (ParticleThreads), and
-            // the density and force kernels a warp a particle while those warps fill at most 4/5 of it
-            // (WarpParticle; measured on an H100, it ties the four threads at 6,859 particles, 81% of
-            // the device, and wins below, loses above: bench/NOTES.md, log 27)
+            // in small scenes, whose warps a particle fill at most 4/5 of it, the density and force
+            // kernels a warp a particle (WarpParticle; measured on an H100, it ties the four threads
+            // at 6,859 particles, 81% of the device, and wins below, loses above: bench/NOTES.md, log
+            // 27) and, where the grid is small too, the sort in one kernel (sort_listed_columns; on
+            // an H100 it wins at 1,000 and 4,096 particles, ties at 10,648 and loses at 19,683: log 28)
             const std::size_t resident = std::size_t(sm_count_) * std::size_t(sm_threads_);
-            warp_ = threads_per_particle_ ? threads_per_particle_ == kWarp : n * kWarp * 5 <= resident * 4;
+            const bool small = n * kWarp * 5 <= resident * 4;
+            warp_ = threads_per_particle_ ? threads_per_particle_ == kWarp : small;
             wide_ = threads_per_particle_ ? threads_per_particle_ > 1 : n * kSumLanes <= resident;
+            listed_sort_ = sort_setting_ == SortSetting::BySize ? small && listed_sort_fits_
+                                                                : sort_setting_ == SortSetting::Lists;
+            column_ids_.allocate(listed_sort_ ? std::size_t(columns_) * kColumnSlots : 0);
+            if (listed_sort_ && list_sync_.size() == 0) {
+                list_sync_.allocate(1);
+                CUDA_CHECK(cudaMemset(list_sync_.get(), 0, sizeof(ListSortSync)));
+            }
             x_.allocate(n);
             v_.allocate(n);
             sx_.allocate(n);
@@ -1567,8 +1766,7 @@ private:
 
     // The keys and ranks of the state as it is (a step's last kernel bins the next state).
     void bin_state() {
-        compute_keys<Real><<<blocks_for(n_), kBlock, 0, stream_>>>(x_.get(), bins_.get(), column_counts_.get(),
-                                                                   unsigned(n_), p_);
+        compute_keys<Real><<<blocks_for(n_), kBlock, 0, stream_>>>(x_.get(), next_bins(), unsigned(n_), p_);
         CUDA_CHECK(cudaGetLastError());
     }
 
@@ -1577,7 +1775,7 @@ private:
     // The sort's scratch: the binned particles [0, n), then the scan's storage.
     uint2* binned() const { return reinterpret_cast<uint2*>(sort_scratch_.get()); }
     std::size_t column_scan_offset() const { return (n_ * sizeof(uint2) + 255) / 256 * 256; }
-    NextBins next_bins() const { return {bins_.get(), column_counts_.get()}; }
+    NextBins next_bins() const { return {bins_.get(), column_counts_.get(), listed_sort_ ? column_ids_.get() : nullptr}; }
 
     FoamCounters read_foam_counters() const {
         FoamCounters c{};
@@ -1662,11 +1860,18 @@ private:
         const SortBuffers<Real> buffers{bins_.get(), column_counts_.get(), cell_start_.get(), binned(), sorted_ids_.get(),
                                         x_.get(), v_.get(), sx_.get(), sv_.get(), kappa_id_.get(), kappa_v_id_.get(),
                                         kappa_.get(), kappa_v_.get()};
-        std::size_t scan_bytes = column_scan_bytes_;
-        CUDA_CHECK(cub::DeviceScan::ExclusiveSum(sort_scratch_.get() + column_scan_offset(), scan_bytes,
-                                                 column_counts_.get(), cell_start_.get(), int(columns_ + 1), stream_));
-        launch_after_previous(bin_kernel<Real>, blocks_for(n), buffers, n, fits_at_once(bin_kernel<Real>, blocks_for(n)));
-        launch_after_previous(reorder_kernel<Real>, blocks_for(n), buffers, n, fits_at_once(reorder_kernel<Real>, blocks_for(n)));
+        if (listed_sort_) {
+            const unsigned entries = columns_ + 1, blocks = (entries + kListSortBlock - 1) / kListSortBlock;
+            launch(stream_, !p_.dfsph, sort_listed_columns<Real>, dim3(blocks), dim3(kListSortBlock), buffers,
+                   column_ids_.get(), list_sync_.get(), entries, n, fits_at_once(sort_listed_columns<Real>, blocks, kListSortBlock));
+        } else {
+            std::size_t scan_bytes = column_scan_bytes_;
+            CUDA_CHECK(cub::DeviceScan::ExclusiveSum(sort_scratch_.get() + column_scan_offset(), scan_bytes,
+                                                     column_counts_.get(), cell_start_.get(), int(columns_ + 1), stream_));
+            launch_after_previous(bin_kernel<Real>, blocks_for(n), buffers, n, fits_at_once(bin_kernel<Real>, blocks_for(n)));
+            launch_after_previous(reorder_kernel<Real>, blocks_for(n), buffers, n,
+                                  fits_at_once(reorder_kernel<Real>, blocks_for(n)));
+        }
         if (wide_) enqueue_density<kSumLanes>(count_step);
         else enqueue_density<1>(count_step);
     }
@@ -1816,9 +2021,14 @@ private:
 
     template <class... Params, class... Args>
     static void launch(cudaStream_t stream, bool programmatic, void (*kernel)(Params...), unsigned blocks, Args... args) {
+        launch(stream, programmatic, kernel, dim3(blocks), dim3(kBlock), args...);
+    }
+    template <class... Params, class... Args>
+    static void launch(cudaStream_t stream, bool programmatic, void (*kernel)(Params...), dim3 blocks, dim3 threads,
+                       Args... args) {
         cudaLaunchConfig_t config = {};
-        config.gridDim = dim3(blocks);
-        config.blockDim = dim3(kBlock);
+        config.gridDim = blocks;
+        config.blockDim = threads;
         config.stream = stream;
         cudaLaunchAttribute attribute = {};
         attribute.id = cudaLaunchAttributeProgrammaticStreamSerialization;
@@ -1828,15 +2038,19 @@ private:
         check_cuda(cudaLaunchKernelEx(&config, kernel, static_cast<Params>(args)...), "cudaLaunchKernelEx");
     }
 
-    // Whether `blocks` blocks of kBlock threads of `kernel` are all resident at once (its occupancy
+    // Whether `blocks` blocks of `threads` threads of `kernel` are all resident at once (its occupancy
     // on this device), so that an early start of the next kernel takes no slot from them (never
     // with DFSPH, which launches without programmatic dependencies).
     template <class... Params>
-    bool fits_at_once(void (*kernel)(Params...), unsigned blocks) const {
-        if (p_.dfsph) return false;
+    bool fits_at_once(void (*kernel)(Params...), unsigned blocks, unsigned threads = kBlock) const {
+        return !p_.dfsph && blocks <= resident_blocks(kernel, threads);
+    }
+    // How many blocks of `threads` threads of `kernel` the device holds at once.
+    template <class... Params>
+    unsigned resident_blocks(void (*kernel)(Params...), unsigned threads) const {
         int per_sm = 0;
-        CUDA_CHECK(cudaOccupancyMaxActiveBlocksPerMultiprocessor(&per_sm, kernel, kBlock, 0));
-        return blocks <= unsigned(per_sm) * unsigned(sm_count_);
+        CUDA_CHECK(cudaOccupancyMaxActiveBlocksPerMultiprocessor(&per_sm, kernel, int(threads), 0));
+        return unsigned(per_sm) * unsigned(sm_count_);
     }
 
     cudaGraphExec_t capture_steps(int steps) {
@@ -1864,6 +2078,19 @@ private:
 
     // SPHCORE_THREADS_PER_PARTICLE (for benchmarks and tests): 1, kSumLanes or kWarp forces that layout;
     // unset, 0.
+    // SPHCORE_SORT: "lists" or "scan" forces the one-kernel sort or the general one; unset, the
+    // scene's size picks (load).
+    enum class SortSetting { BySize, Lists, Scan };
+    static SortSetting sort_setting() {
+        const char* v = std::getenv("SPHCORE_SORT");
+        if (!v || !*v) return SortSetting::BySize;
+        const std::string s(v);
+        if (s == "lists") return SortSetting::Lists;
+        if (s == "scan") return SortSetting::Scan;
+        throw std::invalid_argument("SPHCORE_SORT must be 'lists' (the one-kernel sort) or 'scan' (the general one), got '" +
+                                    s + "'");
+    }
+
     static unsigned threads_per_particle_setting() {
         const char* v = std::getenv("SPHCORE_THREADS_PER_PARTICLE");
         if (!v || !*v) return 0;
@@ -1882,6 +2109,9 @@ private:
     unsigned threads_per_particle_ = 0;  // 0: by the scene's size
     bool wide_ = true;                   // kSumLanes threads a particle, else 1
     bool warp_ = false;                  // the density and force kernels a warp a particle (and wide_)
+    SortSetting sort_setting_ = SortSetting::BySize;
+    bool listed_sort_fits_ = false;      // the grid suits the sort in one kernel, and the device holds its blocks
+    bool listed_sort_ = false;           // the sort in one kernel (sort_listed_columns)
     std::size_t n_ = 0;
     std::int64_t steps_ = 0;
     cudaStream_t stream_ = nullptr;
@@ -1894,6 +2124,8 @@ private:
     DeviceBuffer<uint2> bins_;           // the next sort's: by id, each particle's column and rank in it
     DeviceBuffer<unsigned> sorted_ids_;  // the id at each place of cell order
     DeviceBuffer<unsigned> column_counts_, cell_start_;
+    DeviceBuffer<unsigned> column_ids_;       // the one-kernel sort's: kColumnSlots ids a column (bin_particle)
+    DeviceBuffer<ListSortSync> list_sync_;    // and its blocks' totals
     DeviceBuffer<Real4<Real>> bx_;            // obstacles' boundary particles: x, y, z, Psi_b / m (sorted)
     DeviceBuffer<unsigned> boundary_start_;   // and their column starts
     // device clock (steps taken) and, by quantity, the first (step << 32 | id) gone non-finite

@@ -141,11 +141,24 @@ def test_step_layout_says_how_the_step_runs(monkeypatch):
     seed = sphcore.load_scene("seed_cube")
     wide = "%s threads a particle" % sum_lanes()
     assert sphcore.Solver(seed, backend="cuda").step_layout == (
-        "graph of kernels: a warp a particle (density, forces), %s (the other pair kernels)" % wide)
+        "graph of kernels: a warp a particle (density, forces), %s (the other pair kernels); sort in one kernel" % wide)
     set_layout(monkeypatch, "sum_lanes")
-    assert sphcore.Solver(seed, backend="cuda").step_layout == "graph of kernels: " + wide
+    assert sphcore.Solver(seed, backend="cuda").step_layout == "graph of kernels: %s; sort in one kernel" % wide
     set_layout(monkeypatch, "1")
-    assert sphcore.Solver(seed, backend="cuda").step_layout == "graph of kernels: 1 thread a particle"
+    assert sphcore.Solver(seed, backend="cuda").step_layout == "graph of kernels: 1 thread a particle; sort in one kernel"
+    monkeypatch.setenv("SPHCORE_SORT", "scan")
+    assert sphcore.Solver(seed, backend="cuda").step_layout == (
+        "graph of kernels: 1 thread a particle; sort: scan, binning, reorder")
+    monkeypatch.delenv("SPHCORE_SORT")
+    monkeypatch.delenv("SPHCORE_THREADS_PER_PARTICLE")
+    # the dam break's grid (256,000 columns) is too large for the one-kernel sort
+    assert sphcore.Solver(sphcore.load_scene("dam_break"), backend="cuda").step_layout.endswith(
+        "; sort: scan, binning, reorder")
+    # in a small grid it is the sort of the scenes small enough for a warp a particle
+    for count in ([10, 20, 15], [20, 20, 20], [40, 20, 20]):
+        block = [{"min": [0.005, 0.005, 0.005], "count": count, "spacing": 0.01}]
+        layout = sphcore.Solver(small_dam_break().replace(block=block), backend="cuda").step_layout
+        assert ("a warp a particle" in layout) == layout.endswith("; sort in one kernel"), layout
     assert sphcore.Solver(seed, backend="cpu").step_layout == "cpu"
 
 
@@ -153,6 +166,71 @@ def test_a_bad_threads_per_particle_setting_is_refused(monkeypatch):
     monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", "3")
     with pytest.raises(ValueError, match="SPHCORE_THREADS_PER_PARTICLE must be 1, %s .* or 32" % sum_lanes()):
         sphcore.Solver(sphcore.load_scene("seed_cube"), backend="cuda")
+
+
+def test_a_bad_sort_setting_is_refused(monkeypatch):
+    monkeypatch.setenv("SPHCORE_SORT", "radix")
+    with pytest.raises(ValueError, match="SPHCORE_SORT must be 'lists' .* or 'scan' .*, got 'radix'"):
+        sphcore.Solver(sphcore.load_scene("seed_cube"), backend="cuda")
+    monkeypatch.setenv("SPHCORE_SORT", "lists")
+    with pytest.raises(ValueError, match="SPHCORE_SORT=lists takes grids of at most 65535 columns; this scene's has 256000"):
+        sphcore.Solver(sphcore.load_scene("dam_break"), backend="cuda")
+
+
+def small_dam_break(effects=("gravity", "viscosity"), **kw):
+    """A dam break in a box small enough for the one-kernel sort (12,000 columns), 3,000 particles."""
+    return sphcore.load_scene("dam_break").replace(
+        box_max=[0.4, 0.3, 0.2], block=[{"min": [0.005, 0.005, 0.005], "count": [10, 20, 15], "spacing": 0.01}],
+        effects=effects, **kw)
+
+
+@pytest.mark.parametrize("threads", ["auto", "1"])
+@pytest.mark.parametrize("effects", [("gravity", "viscosity"), ("gravity", "viscosity", "artificial_viscosity", "xsph",
+                                                                 "surface_tension")])
+def test_both_sorts_give_the_same_bits(monkeypatch, threads, effects):
+    # the one-kernel sort (column lists) places each particle where the general one (scan, binning,
+    # reorder) does: a stable sort of the id order, so the same sums
+    params = {"artificial_viscosity": 0.05, "xsph": 0.2, "surface_tension": 0.5}
+    scene = small_dam_break(effects, viscosity=3.5, **{k: v for k, v in params.items() if k in effects})
+    if threads != "auto":
+        set_layout(monkeypatch, threads)
+    runs = []
+    for sort in ["lists", "scan"]:
+        monkeypatch.setenv("SPHCORE_SORT", sort)
+        sim = sphcore.Solver(scene, backend="cuda")
+        assert sim.step_layout.endswith("sort in one kernel" if sort == "lists" else "sort: scan, binning, reorder")
+        sim.step(300)
+        runs.append((sim.positions, sim.velocities, sim.densities))
+    for a, b in zip(*runs):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_crowded_columns_sort_as_the_cpu(monkeypatch):
+    """Columns of more particles than the one-kernel sort lists (16) are placed by a search of all the
+    particles' bins: in the CPU's order, the same bits as the general sort."""
+    scene = small_dam_break(precision="float64")
+    h = scene.smoothing_radius
+    rng = np.random.default_rng(5)
+    block, _ = scene.initial_state()
+    crowd = np.array([0.2, 0.15, 0.1]) + rng.uniform(-0.6 * h, 0.6 * h, (400, 3))
+    x = np.concatenate([block, crowd])
+    v = rng.normal(0.0, 0.05, x.shape)
+    edge = h * (1 + 1 / 1024)  # the grid's columns: a quarter cell along x, a cell along y and z
+    columns = np.floor((x - np.array(scene.box_min)) / (edge / np.array([4, 1, 1]))).astype(int)
+    assert np.unique(columns, axis=0, return_counts=True)[1].max() > 2 * 16  # many more than a list holds
+    cpu = sphcore.Solver(scene, backend="cpu", positions=x, velocities=v)
+    runs = []
+    for sort in ["lists", "scan"]:
+        monkeypatch.setenv("SPHCORE_SORT", sort)
+        sim = sphcore.Solver(scene, backend="cuda", positions=x, velocities=v)
+        sim.step(3)
+        runs.append([sim.positions])
+        sim.step(17)
+        runs[-1] += [sim.positions, sim.velocities, sim.densities]
+    cpu.step(3)
+    np.testing.assert_allclose(runs[0][0], cpu.positions, rtol=0, atol=1e-12)
+    for a, b in zip(*runs):
+        np.testing.assert_array_equal(a, b)
 
 
 @pytest.mark.parametrize("threads", LAYOUTS)
