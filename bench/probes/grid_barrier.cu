@@ -15,7 +15,6 @@
     } while (0)
 
 __device__ unsigned g_arrived;
-__device__ unsigned g_sink;
 
 // The kernels of a PDL chain: wait for the previous kernel, then let the next one start.
 __global__ void empty_chained() {
