@@ -442,6 +442,39 @@ __device__ void start_step(DeviceClock<Real>* c, const SimParams<Real>& p, bool 
     }
 }
 
+// A run of candidates: rows of the sorted arrays back to back, each in a fixed slot, so that the run
+// sits in registers (log 12's indexed array went to local memory). Place c of the run is sorted
+// index c + shift[s] of the last slot s whose first place is at most c: a slot without a row has
+// first ~0u and is passed over, as is an empty row (the next row starts at its place).
+template <int Slots>
+struct RowRun {
+    unsigned first[Slots];  // the place in the run of slot s's first candidate (~0u: no row)
+    unsigned shift[Slots];  // its sorted index less that place (modulo 2^32: candidate() adds it back)
+    unsigned length = 0;
+    __device__ void skip_row(int s) {
+        first[s] = ~0u;
+        shift[s] = 0;
+    }
+    __device__ void add_row(int s, unsigned begin, unsigned end) {
+        first[s] = length;
+        shift[s] = begin - length;
+        length += end - begin;
+    }
+    // The sorted index at place c < length; used(s) says whether slot s may hold a row (where that is
+    // known when compiled, the compares of the others go).
+    template <class Used>
+    __device__ unsigned candidate(unsigned c, Used used) const {
+        unsigned shift_c = shift[0];
+#pragma unroll
+        for (int s = 1; s < Slots; ++s)
+            if (used(s) && c >= first[s]) shift_c = shift[s];
+        return c + shift_c;
+    }
+    __device__ unsigned candidate(unsigned c) const {
+        return candidate(c, [](int) { return true; });
+    }
+};
+
 // The Threads threads of one particle (a power of two up to kSumLanes): thread g serves sorted
 // particle g / Threads, and of grid.hpp's kSumLanes partial sums those q = lane + Threads k, one
 // per k < kPartials, in registers; partial q sums the rows at positions q, q + kSumLanes, ... A
@@ -467,21 +500,9 @@ struct ParticleThreads {
     // Each of a thread's partials q (grid.hpp) sums a few rows (2-3 of four partials): the thread
     // finds them first and walks their candidates as one run, in the sum's order, so that a warp
     // runs each partial until its longest run is done, not each row until that row's longest is
-    // (NOTES, logs 18 and 19). A row has a fixed slot (its place among its partial's rows), so the
-    // run sits in registers (log 12's indexed array went to local memory), and the set-ups come
-    // before the run, together (log 11's rows found mid-loop diverged).
-    struct OwnRun {
-        unsigned first[kRowsPerPartial];  // the place in the run of slot s's first candidate (~0u: no row)
-        unsigned shift[kRowsPerPartial];  // its sorted index less that place
-        unsigned length = 0;
-        __device__ unsigned candidate(unsigned c) const {  // the sorted index at place c < length
-            unsigned shift_c = shift[0];
-#pragma unroll
-            for (int s = 1; s < kRowsPerPartial; ++s)
-                if (c >= first[s]) shift_c = shift[s];
-            return c + shift_c;
-        }
-    };
+    // (NOTES, logs 18 and 19). A row's slot is its place among its partial's rows (RowRun), and the
+    // set-ups come before the run, together (log 11's rows found mid-loop diverged).
+    using OwnRun = RowRun<kRowsPerPartial>;
     // The run of this thread's partial k (partial lane + Threads k) around the particle at frame f.
     template <class Real>
     __device__ OwnRun own_run(const RowFrame<Real>& f, unsigned k, const SimParams<Real>& p,
@@ -489,15 +510,10 @@ struct ParticleThreads {
         OwnRun run;
 #pragma unroll
         for (int s = 0; s < kRowsPerPartial; ++s) {
-            run.first[s] = ~0u;
-            run.shift[s] = 0;
+            run.skip_row(s);
             const int position = partial_row(lane + Threads * k, s);
             unsigned begin, end;
-            if (position >= 0 && pruned_row(f, position, p, cell_start, begin, end)) {
-                run.first[s] = run.length;
-                run.shift[s] = begin - run.length;  // modulo 2^32: candidate() adds it back
-                run.length += end - begin;
-            }
+            if (position >= 0 && pruned_row(f, position, p, cell_start, begin, end)) run.add_row(s, begin, end);
         }
         return run;
     }
@@ -546,9 +562,9 @@ struct ParticleThreads {
             const OwnRun run = own_run(f, k, p, cell_start);
             for (unsigned s = 0; s < run.length; s += kMaskSpan) {
                 const unsigned se = span_end(s, run.length);
-                unsigned bits = 0;
-                for (unsigned c = s; c < se; ++c) bits |= unsigned(fn(run.candidate(c), k)) << (c - s);
-                mask.append(bits, se - s);
+                unsigned reversed = 0;  // candidate s in the top bit, as it came first
+                for (unsigned c = s; c < se; ++c) reversed = reversed << 1 | unsigned(fn(run.candidate(c), k));
+                mask.append(__brev(reversed) >> (32 - (se - s)), se - s);
             }
         }
         mask.finish();
@@ -575,17 +591,11 @@ struct ParticleThreads {
     // [second, length). With one thread a particle which rows each partial has is known when
     // compiled (used), and candidate() tests only those.
     static constexpr int kPairHalves = kPartials > 1 ? 2 : 1;
-    struct PairRun {
-        static constexpr int kSlots = kPairHalves * kRowsPerPartial;
-        bool used[kSlots];
-        unsigned first[kSlots], shift[kSlots];
-        unsigned second = 0, length = 0;
+    struct PairRun : RowRun<kPairHalves * kRowsPerPartial> {
+        bool used[kPairHalves * kRowsPerPartial];
+        unsigned second = 0;
         __device__ unsigned candidate(unsigned c) const {
-            unsigned shift_c = shift[0];
-#pragma unroll
-            for (int s = 1; s < kSlots; ++s)
-                if ((Threads > 1 || used[s]) && c >= first[s]) shift_c = shift[s];
-            return c + shift_c;
+            return RowRun<kPairHalves * kRowsPerPartial>::candidate(c, [this](int s) { return Threads > 1 || used[s]; });
         }
     };
     template <class Real>
@@ -601,13 +611,8 @@ struct ParticleThreads {
                 const int position = partial_row(lane + Threads * (k + half * kPairs), s);
                 unsigned begin, end;
                 run.used[slot] = position >= 0;
-                run.first[slot] = ~0u;
-                run.shift[slot] = 0;
-                if (position >= 0 && pruned_row(f, position, p, cell_start, begin, end)) {
-                    run.first[slot] = run.length;
-                    run.shift[slot] = begin - run.length;  // modulo 2^32: candidate() adds it back
-                    run.length += end - begin;
-                }
+                run.skip_row(slot);
+                if (position >= 0 && pruned_row(f, position, p, cell_start, begin, end)) run.add_row(slot, begin, end);
             }
         }
         if (kPairHalves == 1) run.second = run.length;
@@ -808,6 +813,28 @@ __device__ void end_force_pass(unsigned i, Real4<Real> xi, Real4<Real> vi, Real 
     a2 = norm2(a.x, a.y, a.z);  // with DFSPH without pressure (dfsph.hpp); its v2: the drift's
 }
 
+// The end of a force pass in the threads t of sorted particle t.particle, from their partial sums
+// s (force density x, y, z, then XSPH's u x, y, z): with obstacles their boundary particles' forces
+// added, the partials folded, then end_force_pass in the particle's first thread.
+template <unsigned Effects, unsigned Threads, class Real>
+__device__ void end_force_sums(const ParticleThreads<Threads>& t, Real (&s)[6][ParticleThreads<Threads>::kPartials],
+                               Real4<Real> xi, Real4<Real> vi, Real pi, const Real4<Real>* bx,
+                               const unsigned* boundary_start, const ForcePassOut<Real>& out,
+                               const DeviceClock<Real>* clock, const SimParams<Real>& p, Real& v2, Real& a2) {
+    if constexpr (has(Effects, kObstacles)) {
+        const Real push = pi > Real(0) ? pi : Real(0);
+        t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
+            const Real4<Real> xj = bx[j];
+            accumulate_boundary_force<Effects>(s[0][k], s[1][k], s[2][k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z,
+                                               vi.x, vi.y, vi.z, xj.w, push, vi.w, p);
+        });
+    }
+    const Vec3<Real> f{t.fold(s[0]), t.fold(s[1]), t.fold(s[2])};
+    Vec3<Real> u{0, 0, 0};
+    if constexpr (has(Effects, kXsph)) u = {t.fold(s[3]), t.fold(s[4]), t.fold(s[5])};
+    if (t.lane == 0) end_force_pass<Effects>(t.particle, xi, vi, pi, f, u, out, clock, p, v2, a2);
+}
+
 // sn: the surface normals, read only with surface tension; bx, boundary_start: the obstacles'
 // boundary particles, read only with obstacles; masks: the density kernel's.
 // The seed's force kernel (pressure and viscosity) in float at one thread a particle: registers
@@ -846,24 +873,12 @@ __global__ void __launch_bounds__(kBlock, kForceMinBlocks<Real, Effects, Threads
                                       xi.z - xj.z, vj.x - vi.x, vj.y - vi.y, vj.z - vi.z, ni.x - nj.x, ni.y - nj.y,
                                       ni.z - nj.z, pi, prs[j], vi.w, vj.w, p);
         });
-        Real fx[P], fy[P], fz[P], ux[P], uy[P], uz[P];
+        Real sums[6][P];
 #pragma unroll
-        for (unsigned k = 0; k < P; ++k) {
-            fx[k] = s[k].v[0], fy[k] = s[k].v[1], fz[k] = s[k].v[2];
-            ux[k] = s[k].v[3], uy[k] = s[k].v[4], uz[k] = s[k].v[5];
-        }
-        if constexpr (has(Effects, kObstacles)) {
-            const Real push = pi > Real(0) ? pi : Real(0);
-            t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
-                const Real4<Real> xj = bx[j];
-                accumulate_boundary_force<Effects>(fx[k], fy[k], fz[k], xi.x - xj.x, xi.y - xj.y, xi.z - xj.z,
-                                                   vi.x, vi.y, vi.z, xj.w, push, vi.w, p);
-            });
-        }
-        const Vec3<Real> f{t.fold(fx), t.fold(fy), t.fold(fz)};
-        Vec3<Real> u{0, 0, 0};
-        if constexpr (has(Effects, kXsph)) u = {t.fold(ux), t.fold(uy), t.fold(uz)};
-        if (t.lane == 0) end_force_pass<Effects>(i, xi, vi, pi, f, u, out, clock, p, v2, a2);
+        for (unsigned k = 0; k < P; ++k)
+#pragma unroll
+            for (int c = 0; c < 6; ++c) sums[c][k] = s[k].v[c];
+        end_force_sums<Effects>(t, sums, xi, vi, pi, bx, boundary_start, out, clock, p, v2, a2);
     }
     // the maxima only set adaptive steps; a step past t_end keeps those of the last one taken
     if (!adaptive || clock->step_dt == Real(0)) return;
@@ -885,19 +900,10 @@ __global__ void __launch_bounds__(kBlock, kForceMinBlocks<Real, Effects, Threads
 // step's other pair kernels (normals, DFSPH's) run in that layout, unchanged.
 constexpr unsigned kWarp = 32;
 
-// A particle's stream of candidates: its rows in stream order (partial 0's, partial 1's, ...).
-struct WarpStream {
-    unsigned first[kRowPositions];  // row r's first place in the stream
-    unsigned shift[kRowPositions];  // its sorted index less that place (modulo 2^32, as OwnRun's)
+// A particle's stream of candidates: its rows in stream order (partial 0's, partial 1's, ...), the
+// r-th row of that order in slot r (a pruned-away row is empty).
+struct WarpStream : RowRun<kRowPositions> {
     unsigned start[kSumLanes + 1];  // partial q's places are [start[q], start[q + 1])
-    __device__ unsigned length() const { return start[kSumLanes]; }
-    __device__ unsigned candidate(unsigned c) const {  // the sorted index at place c < length()
-        unsigned shift_c = shift[0];
-#pragma unroll
-        for (int r = 1; r < kRowPositions; ++r)  // an empty row's first is the next row's: it is passed over
-            if (c >= first[r]) shift_c = shift[r];
-        return c + shift_c;
-    }
     // start[q] and start[q + 1] for a q known only at run time (no indexed register array: local memory)
     __device__ void partial_places(unsigned q, unsigned& begin, unsigned& end) const {
         begin = start[0];
@@ -925,23 +931,18 @@ struct WarpParticle {
         unsigned begin = 0, end = 0;
         if (lane < kRowPositions && !pruned_row(f, int(lane), p, cell_start, begin, end)) begin = end = 0;
         WarpStream s;
-        unsigned place = 0;
         int r = 0;
 #pragma unroll
         for (unsigned q = 0; q < kSumLanes; ++q) {
-            s.start[q] = place;
+            s.start[q] = s.length;
 #pragma unroll
             for (int k = 0; k < kRowsPerPartial; ++k) {
                 const int position = partial_row(q, k);
                 if (position < 0) continue;
-                const unsigned b = __shfl_sync(~0u, begin, position), e = __shfl_sync(~0u, end, position);
-                s.first[r] = place;
-                s.shift[r] = b - place;
-                place += e - b;
-                ++r;
+                s.add_row(r++, __shfl_sync(~0u, begin, position), __shfl_sync(~0u, end, position));
             }
         }
-        s.start[kSumLanes] = place;
+        s.start[kSumLanes] = s.length;
         return s;
     }
     // The marked candidates of the stream (the masks as kSumLanes threads a particle read them), a round
@@ -1041,14 +1042,14 @@ __global__ void __launch_bounds__(kBlock) density_pressure_warp(
                              ParticleThreads<kSumLanes>::kMaskWords);
     Real w = 0;
     // each round's candidate is loaded a round ahead: the load overlaps the round before it
-    Real4<Real> xj_next = t.lane < s.length() ? sx[s.candidate(t.lane)] : Real4<Real>{};
-    for (unsigned base = 0; base < s.length(); base += kWarp) {
+    Real4<Real> xj_next = t.lane < s.length ? sx[s.candidate(t.lane)] : Real4<Real>{};
+    for (unsigned base = 0; base < s.length; base += kWarp) {
         const unsigned c = base + t.lane;
         const Real4<Real> xj = xj_next;
-        if (c + kWarp < s.length()) xj_next = sx[s.candidate(c + kWarp)];
+        if (c + kWarp < s.length) xj_next = sx[s.candidate(c + kWarp)];
         Real term = 0;
         bool near = false;
-        if (c < s.length()) {
+        if (c < s.length) {
             const Real r2 = norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z);
             term = density_term(r2, p);
             near = in_support(r2, p.kernel);
@@ -1111,20 +1112,8 @@ __global__ void __launch_bounds__(kBlock) forces_integrate_warp(
             },
             [&](const ForceTerm<Real>& term) { add_force_term<Effects>(fx, fy, fz, ux, uy, uz, term); });
         if (t.adds()) {
-            const ParticleThreads<kSumLanes> partial = t.partial_thread();
-            if constexpr (has(Effects, kObstacles)) {
-                const Real push = pi > Real(0) ? pi : Real(0);
-                partial.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned) {
-                    const Real4<Real> xj = bx[j];
-                    accumulate_boundary_force<Effects>(fx, fy, fz, xi.x - xj.x, xi.y - xj.y, xi.z - xj.z, vi.x, vi.y,
-                                                       vi.z, xj.w, push, vi.w, p);
-                });
-            }
             Real sums[6][1] = {{fx}, {fy}, {fz}, {ux}, {uy}, {uz}};
-            const Vec3<Real> f{partial.fold(sums[0]), partial.fold(sums[1]), partial.fold(sums[2])};
-            Vec3<Real> u{0, 0, 0};
-            if constexpr (has(Effects, kXsph)) u = {partial.fold(sums[3]), partial.fold(sums[4]), partial.fold(sums[5])};
-            if (t.lane == 0) end_force_pass<Effects>(i, xi, vi, pi, f, u, out, clock, p, v2, a2);
+            end_force_sums<Effects>(t.partial_thread(), sums, xi, vi, pi, bx, boundary_start, out, clock, p, v2, a2);
         }
     }
     // the maxima only set adaptive steps; a step past t_end keeps those of the last one taken

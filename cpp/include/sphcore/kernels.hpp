@@ -48,7 +48,7 @@ SPH_HD inline Real w_poly6(Real r2, const KernelCoeffs<Real>& k) {
 // a sum may skip those pairs without changing a bit.
 template <class Real>
 SPH_HD inline bool in_support(Real r2, const KernelCoeffs<Real>& k) {
-    return r2 < k.h2;
+    return k.h2 - r2 > Real(0);
 }
 
 // |grad W_spiky| factor: grad W_spiky(r_vec, h) = -45/(pi h^6) (h - r)^2 r_vec/r.   [eq. 21]
