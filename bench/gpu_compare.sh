@@ -10,7 +10,9 @@
 # CLOCKS runs for ~10 s (bench/NOTES.md, "Next for 1M": does the sustained step run at the clocks
 # of ncu's short replays?), each layout of LAYOUTS ("build:threads ...", SPHCORE_THREADS_PER_PARTICLE
 # forced) at LAYOUT_SIZES, and ncu's per-kernel durations of NCU at NCU_N particles (NCU_SKIP
-# launches skipped, 150 unless set). Nothing is
+# launches skipped, 150 unless set), and for each build of SOURCE ncu's warp-state samples of each
+# SASS instruction of the seed cube's kernels (1,000 particles; SOURCE_SKIP launches skipped, 60
+# unless set; logs/source_<build>.csv, and .txt for the stall reasons). Nothing is
 # appended to RESULTS.md (the builds have no commit of their own); every log comes back in
 # $OUT/lease.tgz, re-packed after each phase, so a call cut short still returns what it did.
 #   run(command="BUILDS='a b' TESTS=b PRESSURE='a b' bash bench/gpu_compare.sh",
@@ -76,6 +78,15 @@ profile() {  # each kernel's duration and registers, NCU_N particles
   echo "ncu $1 at ${SECONDS}s"
   grep -E "^  [a-zA-Z_].*\(|^    Duration|Registers Per Thread" "$out/logs/ncu_$1.txt" | cut -c1-90 | head -40; pack
 }
+source_profile() {  # where the seed cube's kernels spend their time, per SASS instruction
+  local rep="$out/logs/source_$1"
+  with "$1" timeout 150 ncu --clock-control none --cache-control none --launch-skip "${SOURCE_SKIP:-60}" --launch-count 9 \
+    --section WarpStateStats --section SourceCounters -o "$rep" python bench/profile_step.py 1000 cuda 100 seed_cube \
+    > "$rep.log" 2>&1
+  ncu -i "$rep.ncu-rep" --page source --csv --print-source sass > "$rep.csv" 2>&1
+  ncu -i "$rep.ncu-rep" --page details > "$rep.txt" 2>&1
+  echo "source $1 at ${SECONDS}s: $(wc -l < "$rep.csv") lines"; pack
+}
 status=0
 for v in ${TESTS:-}; do tests "$v" || status=1; done
 for v in $builds; do backends "$v" 1; done
@@ -84,5 +95,6 @@ for v in ${LAYOUTS:-}; do layout "$v"; done
 for v in ${PRESSURE:-}; do pressure "$v"; done
 for v in ${CLOCKS:-}; do clocks "$v"; done
 for v in ${NCU:-}; do profile "$v"; done
+for v in ${SOURCE:-}; do source_profile "$v"; done
 echo "done at ${SECONDS}s"
 exit $status
