@@ -201,6 +201,7 @@ struct SortBuffers {
     unsigned* cell_start;
     uint2* binned;
     unsigned* sorted_ids;
+    unsigned* sorted_of;  // each id's place in cell order, for the warp layout's density kernel (else null)
     const Real3<Real>* x;
     const Real3<Real>* v;
     Real4<Real>* sx;
@@ -241,6 +242,7 @@ __device__ inline MovedParticle<Real> gather_particle(unsigned id, const SortBuf
 template <class Real>
 __device__ inline void store_particle(unsigned place, const MovedParticle<Real>& m, const SortBuffers<Real>& b) {
     b.sorted_ids[place] = m.id;
+    if (b.sorted_of) b.sorted_of[m.id] = place;
     b.sx[place] = {m.x.x, m.x.y, m.x.z, Real(0)};
     b.sv[place] = {m.v.x, m.v.y, m.v.z, Real(0)};
     if (b.kappa) {
@@ -283,12 +285,12 @@ __global__ void reorder_kernel(SortBuffers<Real> b, unsigned n, bool early_start
 // --- The sort of small grids in one kernel (bench/NOTES.md, log 28) ---
 // The general sort is three dependent launches (the scan, binning, reorder) and CUB's scan two of
 // them; in a small scene each is a short chain of round trips to memory plus its launch. Here a
-// block of threads takes a slice of columns, a thread a column: its block's scan of the counts
-// gives each column's start within the block, and the totals of the blocks before give the block's
-// (each block publishes its own as soon as its scan has it, so the blocks wait on each other's
-// first phase only). Meanwhile a thread a particle of the slice finds its column (a binary search
-// of the block's starts) and its place there: the number of listed ids below its own, which is the
-// general path's place. Each column thread writes its start and zeroes its count. A column of more
+// block of threads takes a slice of columns, a thread a column: it loads its column's list into
+// shared memory while its block scans the counts, which gives each column's start within the block;
+// the totals of the blocks before give the block's (each block publishes its own as soon as its
+// scan has it, so the blocks wait on each other's first phase only). Meanwhile a thread a particle
+// of the slice finds its column (a binary search of the block's starts) and its place there: the
+// number of listed ids below its own, which is the general path's place. Each column thread writes its start and zeroes its count. A column of more
 // than kColumnSlots particles (crowding) is placed by a warp that finds its particles among all
 // bins, in id order. The grid must be resident at once (a block waits for those before it): at
 // most kListSortBlocksMax blocks, and only where the device holds them all (listed_sort_fits_).
@@ -321,11 +323,13 @@ __device__ inline ListedParticle listed_particle(unsigned r, const unsigned* loc
     return {true, id, place};
 }
 
-// Each block's total of a launch, tagged with the launch (a tag its last block moves on).
+// Each block's total of its last launch, tagged with the launch: block b's word is tag << 32 | its
+// columns' particles, the tag the number of launches so far. Every block writes its word every
+// launch, so between launches all words carry one tag, and a launch's is one more than the block's
+// own word's: no block has to move it on at the end (log 29: that was a fence and an atomic's round
+// trip on the kernel's tail).
 struct ListSortSync {
-    unsigned long long totals[kListSortBlocksMax];  // block b's: tag << 32 | its columns' particles
-    unsigned launches;                              // this launch's tag is launches + 1
-    unsigned finished;                              // blocks done with this launch
+    unsigned long long totals[kListSortBlocksMax];
 };
 
 template <class Real>
@@ -336,21 +340,28 @@ __global__ void __launch_bounds__(kListSortBlock) sort_listed_columns(SortBuffer
     using BlockScan = cub::BlockScan<unsigned, kListSortBlock>;
     __shared__ typename BlockScan::TempStorage scan;
     __shared__ unsigned local_start[kListSortBlock + 1], block_start;
+    constexpr unsigned kQuads = kColumnSlots / 4;  // a list as 16-byte loads
+    __shared__ uint4 lists[kListSortBlock * kQuads];
     const unsigned first_column = blockIdx.x * kListSortBlock, c = first_column + threadIdx.x, lane = threadIdx.x % 32;
+    using Word = cuda::atomic_ref<unsigned long long, cuda::thread_scope_device>;
+    const unsigned long long tag = threadIdx.x < 32 ? (Word(sync->totals[blockIdx.x]).load(cuda::memory_order_relaxed) >> 32) + 1 : 0;
     const unsigned count = c < entries ? b.counts[c] : 0u;
+    const bool listed = count <= kColumnSlots;
+    uint4 list[kQuads] = {};
+#pragma unroll
+    for (unsigned q = 0; q < kQuads; ++q)
+        if (listed && 4 * q < count) list[q] = reinterpret_cast<const uint4*>(column_ids)[std::size_t(c) * kQuads + q];
     unsigned local = 0, total = 0;
     BlockScan(scan).ExclusiveSum(count, local, total);
     local_start[threadIdx.x] = local;
+#pragma unroll
+    for (unsigned q = 0; q < kQuads; ++q)
+        if (listed && 4 * q < count) lists[threadIdx.x * kQuads + q] = list[q];
     if (threadIdx.x == 0) local_start[kListSortBlock] = total;
     __syncthreads();
-    using Word = cuda::atomic_ref<unsigned long long, cuda::thread_scope_device>;
-    unsigned long long tag = 0;  // the first warp's
-    if (threadIdx.x < 32) {
-        tag = cuda::atomic_ref<unsigned, cuda::thread_scope_device>(sync->launches).load(cuda::memory_order_relaxed) + 1u;
-        if (lane == 0) Word(sync->totals[blockIdx.x]).store(tag << 32 | total, cuda::memory_order_relaxed);
-    }
+    if (threadIdx.x == 0) Word(sync->totals[blockIdx.x]).store(tag << 32 | total, cuda::memory_order_relaxed);
     // this thread's first particle, gathered while the first warp waits for the blocks before
-    const unsigned* block_ids = column_ids + std::size_t(first_column) * kColumnSlots;
+    const unsigned* block_ids = reinterpret_cast<const unsigned*>(lists);
     ListedParticle first{false, 0, 0};
     MovedParticle<Real> moved{};
     if (threadIdx.x < total) {
@@ -385,8 +396,7 @@ __global__ void __launch_bounds__(kListSortBlock) sort_listed_columns(SortBuffer
         b.cell_start[c] = start;
         if (count > 0) b.counts[c] = 0;
     }
-    const bool crowded = count > kColumnSlots;
-    for (unsigned lanes = __ballot_sync(~0u, crowded); lanes; lanes &= lanes - 1) {
+    for (unsigned lanes = __ballot_sync(~0u, !listed); lanes; lanes &= lanes - 1) {
         const int leader = __ffs(int(lanes)) - 1;
         const unsigned column = __shfl_sync(~0u, c, leader);
         unsigned place = __shfl_sync(~0u, start, leader);
@@ -404,13 +414,6 @@ __global__ void __launch_bounds__(kListSortBlock) sort_listed_columns(SortBuffer
                 if (in[m]) place_particle(place + unsigned(__popc(in_lanes & ((1u << lane) - 1u))), base + 32 * m + lane, b);
                 place += unsigned(__popc(in_lanes));
             }
-        }
-    }
-    if (threadIdx.x == 0) {  // the last block done moves the tag on for the next launch
-        __threadfence();
-        if (atomicAdd(&sync->finished, 1u) == gridDim.x - 1) {
-            sync->finished = 0;
-            sync->launches = unsigned(tag);
         }
     }
 }
@@ -794,14 +797,15 @@ struct ForcePassOut {
 };
 
 // The end of sorted particle i's force pass (one thread of it), from its summed force density f and
-// XSPH's u: its acceleration, then the integration, or with DFSPH v*; v2 and a2 for the step's maxima.
+// XSPH's u: its acceleration, then the integration over the step's dt (clock->step_dt, which the
+// warp layout's kernel loads at its start: a round trip off the end of its chain, log 29), or with
+// DFSPH v*; v2 and a2 for the step's maxima.
 template <unsigned Effects, class Real>
 __device__ void end_force_pass(unsigned i, Real4<Real> xi, Real4<Real> vi, Real pi, Vec3<Real> f, Vec3<Real> u,
-                               const ForcePassOut<Real>& out, const DeviceClock<Real>* clock, const SimParams<Real>& p,
-                               Real& v2, Real& a2) {
+                               const ForcePassOut<Real>& out, const DeviceClock<Real>* clock, Real dt,
+                               const SimParams<Real>& p, Real& v2, Real& a2) {
     Vec3<Real> xn{xi.x, xi.y, xi.z}, vn{vi.x, vi.y, vi.z};
     const Vec3<Real> a = acceleration<Effects>(f, xn, pi, vi.w, p);
-    const Real dt = clock->step_dt;
     if (p.dfsph) {  // v* = v + dt a_nonpressure, for the density solve; the drift kernel moves
         out.sw[i] = {sph_fma(dt, a.x, vn.x), sph_fma(dt, a.y, vn.y), sph_fma(dt, a.z, vn.z), Real(0)};
         out.su[i] = {u.x, u.y, u.z, Real(0)};
@@ -820,7 +824,8 @@ template <unsigned Effects, unsigned Threads, class Real>
 __device__ void end_force_sums(const ParticleThreads<Threads>& t, Real (&s)[6][ParticleThreads<Threads>::kPartials],
                                Real4<Real> xi, Real4<Real> vi, Real pi, const Real4<Real>* bx,
                                const unsigned* boundary_start, const ForcePassOut<Real>& out,
-                               const DeviceClock<Real>* clock, const SimParams<Real>& p, Real& v2, Real& a2) {
+                               const DeviceClock<Real>* clock, Real dt, const SimParams<Real>& p, Real& v2,
+                               Real& a2) {
     if constexpr (has(Effects, kObstacles)) {
         const Real push = pi > Real(0) ? pi : Real(0);
         t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
@@ -832,7 +837,7 @@ __device__ void end_force_sums(const ParticleThreads<Threads>& t, Real (&s)[6][P
     const Vec3<Real> f{t.fold(s[0]), t.fold(s[1]), t.fold(s[2])};
     Vec3<Real> u{0, 0, 0};
     if constexpr (has(Effects, kXsph)) u = {t.fold(s[3]), t.fold(s[4]), t.fold(s[5])};
-    if (t.lane == 0) end_force_pass<Effects>(t.particle, xi, vi, pi, f, u, out, clock, p, v2, a2);
+    if (t.lane == 0) end_force_pass<Effects>(t.particle, xi, vi, pi, f, u, out, clock, dt, p, v2, a2);
 }
 
 // sn: the surface normals, read only with surface tension; bx, boundary_start: the obstacles'
@@ -878,7 +883,8 @@ __global__ void __launch_bounds__(kBlock, kForceMinBlocks<Real, Effects, Threads
         for (unsigned k = 0; k < P; ++k)
 #pragma unroll
             for (int c = 0; c < 6; ++c) sums[c][k] = s[k].v[c];
-        end_force_sums<Effects>(t, sums, xi, vi, pi, bx, boundary_start, out, clock, p, v2, a2);
+        // dt loaded here, not at the start: in the seed's kernel a register more across the loop spills
+        end_force_sums<Effects>(t, sums, xi, vi, pi, bx, boundary_start, out, clock, clock->step_dt, p, v2, a2);
     }
     // the maxima only set adaptive steps; a step past t_end keeps those of the last one taken
     if (!adaptive || clock->step_dt == Real(0)) return;
@@ -920,16 +926,21 @@ struct WarpParticle {
         : particle(unsigned((1ull * blockIdx.x * blockDim.x + threadIdx.x) / kWarp)), lane(threadIdx.x % kWarp) {}
     // Lane q < kSumLanes adds partial q; with these it is that partial's thread of kSumLanes a particle.
     __device__ bool adds() const { return lane < kSumLanes; }
-    __device__ ParticleThreads<kSumLanes> partial_thread() const {
-        return ParticleThreads<kSumLanes>(particle, lane, low_bits(kSumLanes));
+    // That thread for sorted particle i.
+    __device__ ParticleThreads<kSumLanes> partial_thread(unsigned i) const {
+        return ParticleThreads<kSumLanes>(i, lane, low_bits(kSumLanes));
     }
-    // The stream around (x, y, z): lane r < kRowPositions finds the pruned row at position r (grid.hpp),
-    // and every lane gathers all of them.
+    // The rows around (x, y, z) as grid entries: lane r < kRowPositions's the pruned row at position r
+    // (grid.hpp), its particles cell_start[first] to cell_start[last]; first = last where it has none.
     template <class Real>
-    __device__ WarpStream stream(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start) const {
-        const RowFrame<Real> f = row_frame(x, y, z, p);
-        unsigned begin = 0, end = 0;
-        if (lane < kRowPositions && !pruned_row(f, int(lane), p, cell_start, begin, end)) begin = end = 0;
+    __device__ void row_columns(Real x, Real y, Real z, const SimParams<Real>& p, unsigned& first, unsigned& last) const {
+        first = last = 0;
+        if (lane < kRowPositions && !pruned_row_columns(row_frame(x, y, z, p), int(lane), p, first, last)) first = last = 0;
+    }
+    // The stream of those rows, which every lane gathers.
+    __device__ WarpStream stream(unsigned first, unsigned last, const unsigned* cell_start) const {
+        const bool kept = first != last;
+        const unsigned begin = kept ? cell_start[first] : 0u, end = kept ? cell_start[last] : 0u;
         WarpStream s;
         int r = 0;
 #pragma unroll
@@ -945,42 +956,64 @@ struct WarpParticle {
         s.start[kSumLanes] = s.length;
         return s;
     }
-    // The marked candidates of the stream (the masks as kSumLanes threads a particle read them), a round
-    // of up to 32 at a time: lane l stores term_of(j) of the round's l-th into terms (this warp's 32),
-    // then lane q < kSumLanes calls add(term) for partial q's, in order.
+    template <class Real>
+    __device__ WarpStream stream(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start) const {
+        unsigned first, last;
+        row_columns(x, y, z, p, first, last);
+        return stream(first, last, cell_start);
+    }
+    // The marks as words (the masks as kSumLanes threads a particle read them): partial q's
+    // ceil(run / 32) words, one after another. A lane's word k: where it lies in masks (~0ull past
+    // their capacity, where all candidates are marked: NeighbourMaskReader), the stream place of its
+    // first bit, and which of its bits lie in its partial (none for k past the words).
+    struct MarkWord {
+        unsigned long long at;
+        unsigned place, valid;
+    };
+    struct MarkWords {
+        unsigned before[kSumLanes + 1];  // the words before partial q's (before[kSumLanes]: all)
+        MarkWord first;                  // this lane's word of the first batch of 32
+    };
+    __device__ __forceinline__ MarkWord mark_word(const WarpStream& s, const unsigned (&before)[kSumLanes + 1], unsigned k,
+                                  unsigned n) const {
+        if (k >= before[kSumLanes]) return {~0ull, 0, 0};
+        unsigned q = 0;
+#pragma unroll
+        for (unsigned qq = 1; qq < kSumLanes; ++qq)
+            if (k >= before[qq]) q = qq;
+        unsigned q_before = 0;
+#pragma unroll
+        for (unsigned qq = 1; qq < kSumLanes; ++qq)
+            if (q == qq) q_before = before[qq];
+        unsigned begin, end;
+        s.partial_places(q, begin, end);
+        const unsigned w = k - q_before, place = begin + 32 * w;
+        const unsigned long long at = w < ParticleThreads<kSumLanes>::kMaskWords
+                                          ? w * (1ull * n * kSumLanes) + 1ull * particle * kSumLanes + q
+                                          : ~0ull;
+        return {at, place, low_bits(end - place < 32 ? end - place : 32)};
+    }
+    // From the stream alone, so that the force kernel finds them before it waits for the masks.
+    __device__ __forceinline__ MarkWords mark_words(const WarpStream& s, unsigned n) const {
+        MarkWords m;
+        m.before[0] = 0;
+#pragma unroll
+        for (unsigned q = 0; q < kSumLanes; ++q) m.before[q + 1] = m.before[q] + (s.start[q + 1] - s.start[q] + 31) / 32;
+        m.first = mark_word(s, m.before, lane, n);
+        return m;
+    }
+    // The marked candidates of the stream, a round of up to 32 at a time: lane l stores term_of(j) of
+    // the round's l-th into terms (this warp's 32), then lane q < kSumLanes calls add(term) for
+    // partial q's, in order.
     template <class Term, class TermFn, class AddFn>
-    __device__ void for_each_marked_round(const WarpStream& s, const unsigned* masks, unsigned n, Term* terms,
-                                          TermFn&& term_of, AddFn&& add) const {
-        constexpr unsigned kWords = ParticleThreads<kSumLanes>::kMaskWords;
-        // the marks as words: partial q's ceil(run / 32) words, one after another; words_before[q]
-        // of them before partial q's
-        unsigned words_before[kSumLanes + 1];
-        words_before[0] = 0;
-#pragma unroll
-        for (unsigned q = 0; q < kSumLanes; ++q)
-            words_before[q + 1] = words_before[q] + (s.start[q + 1] - s.start[q] + 31) / 32;
-        const unsigned words = words_before[kSumLanes];
+    __device__ void for_each_marked_round(const WarpStream& s, const MarkWords& mark_words, const unsigned* masks,
+                                          unsigned n, Term* terms, TermFn&& term_of, AddFn&& add) const {
+        const unsigned words = mark_words.before[kSumLanes];
         for (unsigned batch = 0; batch < words; batch += kWarp) {
-            // this lane's word: its marks and the place of its first bit; past the masks' capacity, all
-            // candidates are marked (NeighbourMaskReader)
-            const unsigned k = batch + lane;
-            unsigned bits = 0, place = 0;
-            if (k < words) {
-                unsigned q = 0;
-#pragma unroll
-                for (unsigned qq = 1; qq < kSumLanes; ++qq)
-                    if (k >= words_before[qq]) q = qq;
-                unsigned q_before = 0;
-#pragma unroll
-                for (unsigned qq = 1; qq < kSumLanes; ++qq)
-                    if (q == qq) q_before = words_before[qq];
-                unsigned begin, end;
-                s.partial_places(q, begin, end);
-                const unsigned w = k - q_before;
-                place = begin + 32 * w;
-                bits = w < kWords ? masks[w * (1ull * n * kSumLanes) + 1ull * particle * kSumLanes + q] : ~0u;
-                bits &= low_bits(end - place < 32 ? end - place : 32);
-            }
+            // this lane's word: its marks and the place of its first bit
+            const MarkWord word = batch == 0 ? mark_words.first : mark_word(s, mark_words.before, batch + lane, n);
+            const unsigned bits = word.valid & (word.valid == 0 ? 0u : word.at == ~0ull ? ~0u : masks[word.at]);
+            const unsigned place = word.place;
             // the marks before this lane's word, of the batch's
             const unsigned count = __popc(bits);
             unsigned inclusive = count;
@@ -1020,20 +1053,30 @@ struct WarpParticle {
     }
 };
 
-// density_pressure's work, a warp a particle (its parameters too: the launch picks either).
+// density_pressure's work, a warp a particle, the warp of id t.particle: before its wait it reads
+// the particle's position in id order (x, which the sort reads too: the same bits as its sorted
+// copy) and finds its rows' places in the grid, so that after it only the grid's starts and the
+// particle's sorted index (sorted_of, the sort's) stand between it and the candidates (log 29).
 template <class Real, bool Boundary>
 __global__ void __launch_bounds__(kBlock) density_pressure_warp(
-    const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start, const Real4<Real>* __restrict__ bx,
+    const Real3<Real>* __restrict__ x, const unsigned* __restrict__ sorted_of, const Real4<Real>* __restrict__ sx,
+    const unsigned* __restrict__ cell_start, const Real4<Real>* __restrict__ bx,
     const unsigned* __restrict__ boundary_start, Real4<Real>* __restrict__ sv, Real* __restrict__ rho_out,
     Real* __restrict__ prs_out, unsigned* __restrict__ masks, unsigned n, DeviceClock<Real>* __restrict__ clock,
     bool start, bool adaptive, bool early_start, SimParams<Real> p) {
-    wait_for_previous_kernel(early_start);
     const WarpParticle t;
+    Real4<Real> xi{};
+    unsigned first = 0, last = 0;
+    if (t.particle < n) {
+        const Real3<Real> x_id = x[t.particle];
+        xi = {x_id.x, x_id.y, x_id.z, Real(0)};
+        t.row_columns(xi.x, xi.y, xi.z, p, first, last);
+    }
+    wait_for_previous_kernel(early_start);
     if (start && t.particle == 0 && t.lane == 0) start_step(clock, p, adaptive);
     if (t.particle >= n) return;  // a particle's warp leaves together
-    const unsigned i = t.particle;
-    const Real4<Real> xi = sx[i];
-    const WarpStream s = t.stream(xi.x, xi.y, xi.z, p, cell_start);
+    const unsigned i = sorted_of[t.particle];
+    const WarpStream s = t.stream(first, last, cell_start);
     __shared__ Real block_terms[kBlock];
     Real* terms = block_terms + (threadIdx.x & ~(kWarp - 1));
     unsigned own_begin, own_end;
@@ -1059,16 +1102,19 @@ __global__ void __launch_bounds__(kBlock) density_pressure_warp(
         __syncwarp();
         const unsigned lo = own_begin > base ? own_begin : base, hi = own_end < base + kWarp ? own_end : base + kWarp;
         if (t.adds() && lo < hi) {
-            const unsigned bits = (near_lanes >> (lo - base)) & low_bits(hi - lo);
-            mask.append(bits, hi - lo);
-            for (unsigned b = bits; b; b &= b - 1) add_density_term(w, terms[lo - base + unsigned(__ffs(int(b)) - 1)]);
+            mask.append((near_lanes >> (lo - base)) & low_bits(hi - lo), hi - lo);
+            // every candidate of the round's share, as the other density kernels add them: a term
+            // outside the support is exactly 0 (kernels.hpp), so the near ones alone give the same bits,
+            // but a fixed run of loads pipelines where a walk of the near bits was a chain (log 29)
+#pragma unroll 4
+            for (unsigned m = lo; m < hi; ++m) add_density_term(w, terms[m - base]);
         }
         __syncwarp();
     }
     if (!t.adds()) return;
     mask.finish();
     Real partial_sum[1] = {w};
-    end_density_pass<Boundary>(t.partial_thread(), partial_sum, xi, bx, boundary_start, sv, rho_out, prs_out, p);
+    end_density_pass<Boundary>(t.partial_thread(i), partial_sum, xi, bx, boundary_start, sv, rho_out, prs_out, p);
 }
 
 // forces_integrate's work, a warp a particle (its parameters too: the launch picks either).
@@ -1081,15 +1127,18 @@ __global__ void __launch_bounds__(kBlock) forces_integrate_warp(
     DeviceClock<Real>* __restrict__ clock, unsigned long long* __restrict__ first_bad,
     const unsigned* __restrict__ masks, unsigned n, bool adaptive, bool early_start, SimParams<Real> p) {
     const WarpParticle t;
-    // before the wait, the particle's rows: the sorted positions and the grid come from the sort,
-    // before the kernel this one follows (wait_for_previous_kernel)
+    // before the wait, the particle's rows and where its marks lie: the sorted positions and the grid
+    // come from the sort, before the kernel this one follows (wait_for_previous_kernel)
     Real4<Real> xi{};
     WarpStream s{};
+    WarpParticle::MarkWords mark_words{};
     if (t.particle < n) {
         xi = sx[t.particle];
         s = t.stream(xi.x, xi.y, xi.z, p, cell_start);
+        mark_words = t.mark_words(s, n);
     }
     wait_for_previous_kernel(early_start);
+    const Real dt = clock->step_dt;
     const ForcePassOut<Real> out{sorted_ids, x, v, next, sw, su, first_bad};
     __shared__ ForceTerm<Real> block_terms[kBlock];
     Real v2 = 0, a2 = 0;
@@ -1102,7 +1151,7 @@ __global__ void __launch_bounds__(kBlock) forces_integrate_warp(
         // partial lane's force density and XSPH's correction (lanes < kSumLanes)
         Real fx = 0, fy = 0, fz = 0, ux = 0, uy = 0, uz = 0;
         t.for_each_marked_round(
-            s, masks, n, block_terms + (threadIdx.x & ~(kWarp - 1)),
+            s, mark_words, masks, n, block_terms + (threadIdx.x & ~(kWarp - 1)),
             [&](unsigned j) {
                 const Real4<Real> xj = sx[j], vj = sv[j];
                 const Real4<Real> nj = normals ? sn[j] : Real4<Real>{};
@@ -1113,11 +1162,12 @@ __global__ void __launch_bounds__(kBlock) forces_integrate_warp(
             [&](const ForceTerm<Real>& term) { add_force_term<Effects>(fx, fy, fz, ux, uy, uz, term); });
         if (t.adds()) {
             Real sums[6][1] = {{fx}, {fy}, {fz}, {ux}, {uy}, {uz}};
-            end_force_sums<Effects>(t.partial_thread(), sums, xi, vi, pi, bx, boundary_start, out, clock, p, v2, a2);
+            end_force_sums<Effects>(t.partial_thread(t.particle), sums, xi, vi, pi, bx, boundary_start, out, clock, dt, p, v2,
+                                    a2);
         }
     }
     // the maxima only set adaptive steps; a step past t_end keeps those of the last one taken
-    if (!adaptive || clock->step_dt == Real(0)) return;
+    if (!adaptive || dt == Real(0)) return;
     reduce_step_maxima(v2, a2, clock);
 }
 
@@ -1465,15 +1515,15 @@ public:
         CUDA_CHECK(cudaDeviceGetAttribute(&sm_threads_, cudaDevAttrMaxThreadsPerMultiProcessor, device));
         threads_per_particle_ = threads_per_particle_setting();
         sort_setting_ = sort_setting();
-        const unsigned list_blocks = unsigned((columns_ + std::size_t(kListSortBlock)) / kListSortBlock);
+        list_sort_blocks_ = unsigned((columns_ + std::size_t(kListSortBlock)) / kListSortBlock);
         listed_sort_fits_ = columns_ + std::size_t(1) <= kListedEntriesMax &&
-                            list_blocks <= resident_blocks(sort_listed_columns<Real>, kListSortBlock);
+                            list_sort_blocks_ <= resident_blocks(sort_listed_columns<Real>, kListSortBlock);
         if (sort_setting_ == SortSetting::Lists && !listed_sort_fits_)
             throw std::invalid_argument(
                 columns_ + std::size_t(1) > kListedEntriesMax
                     ? "SPHCORE_SORT=lists takes grids of at most " + std::to_string(kListedEntriesMax - 1) +
                           " columns; this scene's has " + std::to_string(columns_)
-                    : "SPHCORE_SORT=lists needs its " + std::to_string(list_blocks) +
+                    : "SPHCORE_SORT=lists needs its " + std::to_string(list_sort_blocks_) +
                           " blocks on the device at once, and this device holds fewer");
         clock_.allocate(1);
         first_bad_.allocate(3);
@@ -1599,7 +1649,8 @@ public:
                                   (sx_.size() + sv_.size() + sn_.size() + sg_.size() + sw_.size() + su_.size()) * sizeof(Real4<Real>) +
                                   (rho_.size() + prs_.size() + k_.size() + kappa_.size() + kappa_v_.size() + kappa_id_.size() +
                                    kappa_v_id_.size()) * sizeof(Real);
-        const std::size_t sort = bins_.size() * sizeof(uint2) + (sorted_ids_.size() + column_ids_.size()) * sizeof(unsigned) +
+        const std::size_t sort = bins_.size() * sizeof(uint2) +
+                                 (sorted_ids_.size() + sorted_of_.size() + column_ids_.size()) * sizeof(unsigned) +
                                  sort_scratch_.size() + list_sync_.size() * sizeof(ListSortSync);
         const std::size_t foam = (diffuse_.size() + diffuse_moved_.size()) * sizeof(DiffuseSlot<Real>) +
                                  (keep_.size() + keep_at_.size() + counts_.size() + emit_at_.size()) * sizeof(unsigned) +
@@ -1701,6 +1752,8 @@ private:
             listed_sort_ = sort_setting_ == SortSetting::BySize ? small && listed_sort_fits_
                                                                 : sort_setting_ == SortSetting::Lists;
             column_ids_.allocate(listed_sort_ ? std::size_t(columns_) * kColumnSlots : 0);
+            // the sort loads a list's slots four at a time, a few past its count: never uninitialised
+            if (listed_sort_) CUDA_CHECK(cudaMemset(column_ids_.get(), 0, column_ids_.size() * sizeof(unsigned)));
             if (listed_sort_ && list_sync_.size() == 0) {
                 list_sync_.allocate(1);
                 CUDA_CHECK(cudaMemset(list_sync_.get(), 0, sizeof(ListSortSync)));
@@ -1728,6 +1781,7 @@ private:
             prs_.allocate(n);
             bins_.allocate(n);
             sorted_ids_.allocate(n);
+            sorted_of_.allocate(warp_ ? n : 0);
             // the sort's scratch (the binned particles, the scan's storage) also holds the neighbour
             // masks: those are written after a sort's reorder and read before the next sort
             const std::size_t mask_bytes = n * sizeof(unsigned) *
@@ -1847,12 +1901,12 @@ private:
     void enqueue_sort_and_density(bool count_step) {
         const unsigned n = unsigned(n_);
         const SortBuffers<Real> buffers{bins_.get(), column_counts_.get(), cell_start_.get(), binned(), sorted_ids_.get(),
-                                        x_.get(), v_.get(), sx_.get(), sv_.get(), kappa_id_.get(), kappa_v_id_.get(),
+                                        warp_ ? sorted_of_.get() : nullptr, x_.get(), v_.get(), sx_.get(), sv_.get(), kappa_id_.get(), kappa_v_id_.get(),
                                         kappa_.get(), kappa_v_.get()};
         if (listed_sort_) {
-            const unsigned entries = columns_ + 1, blocks = (entries + kListSortBlock - 1) / kListSortBlock;
-            launch(stream_, !p_.dfsph, sort_listed_columns<Real>, dim3(blocks), dim3(kListSortBlock), buffers,
-                   column_ids_.get(), list_sync_.get(), entries, n, fits_at_once(sort_listed_columns<Real>, blocks, kListSortBlock));
+            launch(stream_, !p_.dfsph, sort_listed_columns<Real>, dim3(list_sort_blocks_), dim3(kListSortBlock), buffers,
+                   column_ids_.get(), list_sync_.get(), columns_ + 1, n,
+                   fits_at_once(sort_listed_columns<Real>, list_sort_blocks_, kListSortBlock));
         } else {
             std::size_t scan_bytes = column_scan_bytes_;
             CUDA_CHECK(cub::DeviceScan::ExclusiveSum(sort_scratch_.get() + column_scan_offset(), scan_bytes,
@@ -1872,11 +1926,19 @@ private:
         const unsigned n = unsigned(n_);
         with_effects<kObstacles>(effects_, [&](auto effects) {
             constexpr bool boundary = has(decltype(effects)::value, kObstacles);
-            const auto kernel = warp_ ? density_pressure_warp<Real, boundary> : density_pressure<Real, Threads, boundary>;
-            const unsigned pair_blocks = blocks_for(std::size_t(n) * (warp_ ? kWarp : Threads));
-            launch_after_previous(kernel, pair_blocks, sx_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(),
-                                  sv_.get(), rho_.get(), prs_.get(), masks(), n, clock_.get(), count_step, adaptive_,
-                                  fits_at_once(kernel, pair_blocks), p_);
+            if (warp_) {
+                const auto kernel = density_pressure_warp<Real, boundary>;
+                const unsigned pair_blocks = blocks_for(std::size_t(n) * kWarp);
+                launch_after_previous(kernel, pair_blocks, x_.get(), sorted_of_.get(), sx_.get(), cell_start_.get(),
+                                      bx_.get(), boundary_start_.get(), sv_.get(), rho_.get(), prs_.get(), masks(), n,
+                                      clock_.get(), count_step, adaptive_, fits_at_once(kernel, pair_blocks), p_);
+            } else {
+                const auto kernel = density_pressure<Real, Threads, boundary>;
+                const unsigned pair_blocks = blocks_for(std::size_t(n) * Threads);
+                launch_after_previous(kernel, pair_blocks, sx_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(),
+                                      sv_.get(), rho_.get(), prs_.get(), masks(), n, clock_.get(), count_step, adaptive_,
+                                      fits_at_once(kernel, pair_blocks), p_);
+            }
         });
     }
 
@@ -2099,6 +2161,7 @@ private:
     bool wide_ = true;                   // kSumLanes threads a particle, else 1
     bool warp_ = false;                  // the density and force kernels a warp a particle (and wide_)
     SortSetting sort_setting_ = SortSetting::BySize;
+    unsigned list_sort_blocks_ = 0;      // the sort in one kernel's blocks (columns + 1 entries)
     bool listed_sort_fits_ = false;      // the grid suits the sort in one kernel, and the device holds its blocks
     bool listed_sort_ = false;           // the sort in one kernel (sort_listed_columns)
     std::size_t n_ = 0;
@@ -2112,6 +2175,7 @@ private:
     DeviceBuffer<Real> rho_, prs_;       // cell order
     DeviceBuffer<uint2> bins_;           // the next sort's: by id, each particle's column and rank in it
     DeviceBuffer<unsigned> sorted_ids_;  // the id at each place of cell order
+    DeviceBuffer<unsigned> sorted_of_;   // and each id's place, with the warp layout (density_pressure_warp)
     DeviceBuffer<unsigned> column_counts_, cell_start_;
     DeviceBuffer<unsigned> column_ids_;       // the one-kernel sort's: kColumnSlots ids a column (bin_particle)
     DeviceBuffer<ListSortSync> list_sync_;    // and its blocks' totals

@@ -104,9 +104,11 @@ SPH_HD inline RowFrame<Real> row_frame(Real x, Real y, Real z, const SimParams<R
 // changes no sum by a single bit. (The CPU backend visits the full rows: same results.)
 constexpr double kPruneMargin = 1e-3;
 
+// pruned_row's cut as grid entries: the row's particles are cell_start[first] to cell_start[last].
+// (Apart, so that a GPU kernel can find them before the sort's grid is there.)
 template <class Real>
-SPH_HD inline bool pruned_row(const RowFrame<Real>& f, int position, const SimParams<Real>& p,
-                              const unsigned* cell_start, unsigned& begin, unsigned& end) {
+SPH_HD inline bool pruned_row_columns(const RowFrame<Real>& f, int position, const SimParams<Real>& p,
+                                      unsigned& first, unsigned& last) {
     const int zz = f.cz + row_dz(position), yy = f.cy + row_dy(position);
     if (zz < 0 || zz >= p.nz || yy < 0 || yy >= p.ny) return false;
     const Real gz = zz < f.cz ? f.fz : (zz > f.cz ? Real(1) - f.fz : Real(0));
@@ -125,8 +127,18 @@ SPH_HD inline bool pruned_row(const RowFrame<Real>& f, int position, const SimPa
     const unsigned lo = unsigned(lo_col > row_lo ? lo_col : row_lo);  // floor: both >= 0
     const unsigned hi = unsigned(hi_col < row_hi ? hi_col : row_hi);
     const unsigned base = row_base(yy, zz, p);
-    begin = cell_start[base + lo];
-    end = cell_start[base + hi + 1];
+    first = base + lo;
+    last = base + hi + 1;
+    return true;
+}
+
+template <class Real>
+SPH_HD inline bool pruned_row(const RowFrame<Real>& f, int position, const SimParams<Real>& p,
+                              const unsigned* cell_start, unsigned& begin, unsigned& end) {
+    unsigned first, last;
+    if (!pruned_row_columns(f, position, p, first, last)) return false;
+    begin = cell_start[first];
+    end = cell_start[last];
     return true;
 }
 
