@@ -177,10 +177,15 @@ struct NextBins {
     unsigned* column_ids;
 };
 
-__device__ inline void bin_particle(unsigned id, unsigned key, const NextBins& next) {
-    const unsigned rank = atomicAdd(&next.counts[key], 1u);
+// A particle's rank in column `key` (the atomic increment of its count), then its bin and, with the
+// lists, its slot (record_bin): apart, so that the step's end can work while the atomic is away.
+__device__ inline unsigned take_rank(unsigned key, const NextBins& next) { return atomicAdd(&next.counts[key], 1u); }
+__device__ inline void record_bin(unsigned id, unsigned key, unsigned rank, const NextBins& next) {
     next.bins[id] = make_uint2(key, rank);
     if (next.column_ids && rank < kColumnSlots) next.column_ids[key * kColumnSlots + rank] = id;
+}
+__device__ inline void bin_particle(unsigned id, unsigned key, const NextBins& next) {
+    record_bin(id, key, take_rank(key, next), next);
 }
 
 // The keys and ranks of the state (at load: each step's last kernel bins the next).
@@ -347,10 +352,15 @@ __global__ void __launch_bounds__(kListSortBlock) sort_listed_columns(SortBuffer
     const unsigned long long tag = threadIdx.x < 32 ? (Word(sync->totals[blockIdx.x]).load(cuda::memory_order_relaxed) >> 32) + 1 : 0;
     const unsigned count = c < entries ? b.counts[c] : 0u;
     const bool listed = count <= kColumnSlots;
+    // a list's first four slots are loaded with the count, whatever it is (a column at rest holds a
+    // few particles: the load need not wait for the count), the others where the count has them
+    // (entry entries - 1 is the total's, not a column's)
+    const uint4* column_list = reinterpret_cast<const uint4*>(column_ids) + std::size_t(c) * kQuads;
     uint4 list[kQuads] = {};
+    if (c + 1 < entries) list[0] = column_list[0];
 #pragma unroll
-    for (unsigned q = 0; q < kQuads; ++q)
-        if (listed && 4 * q < count) list[q] = reinterpret_cast<const uint4*>(column_ids)[std::size_t(c) * kQuads + q];
+    for (unsigned q = 1; q < kQuads; ++q)
+        if (listed && 4 * q < count) list[q] = column_list[q];
     unsigned local = 0, total = 0;
     BlockScan(scan).ExclusiveSum(count, local, total);
     local_start[threadIdx.x] = local;
@@ -775,12 +785,14 @@ template <class Real>
 __device__ void finish_particle(unsigned s, Vec3<Real> xn, Vec3<Real> vn, Real prs_s, const unsigned* sorted_ids,
                                 Real3<Real>* x, Real3<Real>* v, NextBins next, const DeviceClock<Real>* clock,
                                 unsigned long long* first_bad, const SimParams<Real>& p) {
+    const unsigned key = sort_key(xn.x, xn.y, xn.z, p);
+    const unsigned rank = take_rank(key, next);  // first: the stores and the check below overlap its round trip
     const unsigned id = sorted_ids[s];
     x[id] = {xn.x, xn.y, xn.z};
     v[id] = {vn.x, vn.y, vn.z};
-    bin_particle(id, sort_key(xn.x, xn.y, xn.z, p), next);
     const int bad = nonfinite_quantity(prs_s, vn, xn);
     if (bad >= 0) atomicMin(&first_bad[bad], (clock->steps << 32) | id);  // earliest step, then lowest id
+    record_bin(id, key, rank, next);
 }
 
 // Where the force pass puts a particle's result: integrated, the new state in id order and its
