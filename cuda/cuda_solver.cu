@@ -352,15 +352,10 @@ __global__ void __launch_bounds__(kListSortBlock) sort_listed_columns(SortBuffer
     const unsigned long long tag = threadIdx.x < 32 ? (Word(sync->totals[blockIdx.x]).load(cuda::memory_order_relaxed) >> 32) + 1 : 0;
     const unsigned count = c < entries ? b.counts[c] : 0u;
     const bool listed = count <= kColumnSlots;
-    // a list's first four slots are loaded with the count, whatever it is (a column at rest holds a
-    // few particles: the load need not wait for the count), the others where the count has them
-    // (entry entries - 1 is the total's, not a column's)
-    const uint4* column_list = reinterpret_cast<const uint4*>(column_ids) + std::size_t(c) * kQuads;
     uint4 list[kQuads] = {};
-    if (c + 1 < entries) list[0] = column_list[0];
 #pragma unroll
-    for (unsigned q = 1; q < kQuads; ++q)
-        if (listed && 4 * q < count) list[q] = column_list[q];
+    for (unsigned q = 0; q < kQuads; ++q)
+        if (listed && 4 * q < count) list[q] = reinterpret_cast<const uint4*>(column_ids)[std::size_t(c) * kQuads + q];
     unsigned local = 0, total = 0;
     BlockScan(scan).ExclusiveSum(count, local, total);
     local_start[threadIdx.x] = local;
