@@ -295,9 +295,9 @@ __global__ void reorder_kernel(SortBuffers<Real> b, unsigned n, bool early_start
 // the totals of the blocks before give the block's (each block publishes its own as soon as its
 // scan has it, so the blocks wait on each other's first phase only). Meanwhile a thread a particle
 // of the slice finds its column (a binary search of the block's starts) and its place there: the
-// number of listed ids below its own, which is the general path's place. Each column thread writes its start and zeroes its count. A column of more
-// than kColumnSlots particles (crowding) is placed by a warp that finds its particles among all
-// bins, in id order. The grid must be resident at once (a block waits for those before it): at
+// number of listed ids below its own, which is the general path's place. Each column thread writes
+// its start and zeroes its count. A column of more than kColumnSlots particles (crowding) is placed
+// by a warp that finds its particles among all bins, in id order. The grid must be resident at once (a block waits for those before it): at
 // most kListSortBlocksMax blocks, and only where the device holds them all (listed_sort_fits_).
 constexpr unsigned kListSortBlock = 512;
 constexpr unsigned kListSortBlocksMax = 128;  // so a lane of the first warp reads at most 4 totals
@@ -349,7 +349,8 @@ __global__ void __launch_bounds__(kListSortBlock) sort_listed_columns(SortBuffer
     __shared__ uint4 lists[kListSortBlock * kQuads];
     const unsigned first_column = blockIdx.x * kListSortBlock, c = first_column + threadIdx.x, lane = threadIdx.x % 32;
     using Word = cuda::atomic_ref<unsigned long long, cuda::thread_scope_device>;
-    const unsigned long long tag = threadIdx.x < 32 ? (Word(sync->totals[blockIdx.x]).load(cuda::memory_order_relaxed) >> 32) + 1 : 0;
+    const unsigned long long tag =  // the first warp's: this launch's
+        threadIdx.x < 32 ? (Word(sync->totals[blockIdx.x]).load(cuda::memory_order_relaxed) >> 32) + 1 : 0;
     const unsigned count = c < entries ? b.counts[c] : 0u;
     const bool listed = count <= kColumnSlots;
     uint4 list[kQuads] = {};
