@@ -297,8 +297,9 @@ __global__ void reorder_kernel(SortBuffers<Real> b, unsigned n, bool early_start
 // of the slice finds its column (a binary search of the block's starts) and its place there: the
 // number of listed ids below its own, which is the general path's place. Each column thread writes
 // its start and zeroes its count. A column of more than kColumnSlots particles (crowding) is placed
-// by a warp that finds its particles among all bins, in id order. The grid must be resident at once (a block waits for those before it): at
-// most kListSortBlocksMax blocks, and only where the device holds them all (listed_sort_fits_).
+// by a warp that finds its particles among all bins, in id order. The grid must be resident at once
+// (a block waits for those before it): at most kListSortBlocksMax blocks, and only where the device
+// holds them all (listed_sort_fits_).
 constexpr unsigned kListSortBlock = 512;
 constexpr unsigned kListSortBlocksMax = 128;  // so a lane of the first warp reads at most 4 totals
 constexpr std::size_t kListedEntriesMax = std::size_t(kListSortBlock) * kListSortBlocksMax;  // columns + 1
