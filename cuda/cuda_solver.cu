@@ -983,8 +983,8 @@ struct WarpParticle {
         unsigned before[kSumLanes + 1];  // the words before partial q's (before[kSumLanes]: all)
         MarkWord first;                  // this lane's word of the first batch of 32
     };
-    __device__ __forceinline__ MarkWord mark_word(const WarpStream& s, const unsigned (&before)[kSumLanes + 1], unsigned k,
-                                  unsigned n) const {
+    __device__ __forceinline__ MarkWord mark_word(const WarpStream& s, const unsigned (&before)[kSumLanes + 1],
+                                                  unsigned k, unsigned n) const {
         if (k >= before[kSumLanes]) return {~0ull, 0, 0};
         unsigned q = 0;
 #pragma unroll
@@ -1171,8 +1171,8 @@ __global__ void __launch_bounds__(kBlock) forces_integrate_warp(
             [&](const ForceTerm<Real>& term) { add_force_term<Effects>(fx, fy, fz, ux, uy, uz, term); });
         if (t.adds()) {
             Real sums[6][1] = {{fx}, {fy}, {fz}, {ux}, {uy}, {uz}};
-            end_force_sums<Effects>(t.partial_thread(t.particle), sums, xi, vi, pi, bx, boundary_start, out, clock, dt, p, v2,
-                                    a2);
+            end_force_sums<Effects>(t.partial_thread(t.particle), sums, xi, vi, pi, bx, boundary_start, out, clock, dt,
+                                    p, v2, a2);
         }
     }
     // the maxima only set adaptive steps; a step past t_end keeps those of the last one taken
@@ -1910,8 +1910,8 @@ private:
     void enqueue_sort_and_density(bool count_step) {
         const unsigned n = unsigned(n_);
         const SortBuffers<Real> buffers{bins_.get(), column_counts_.get(), cell_start_.get(), binned(), sorted_ids_.get(),
-                                        warp_ ? sorted_of_.get() : nullptr, x_.get(), v_.get(), sx_.get(), sv_.get(), kappa_id_.get(), kappa_v_id_.get(),
-                                        kappa_.get(), kappa_v_.get()};
+                                        warp_ ? sorted_of_.get() : nullptr, x_.get(), v_.get(), sx_.get(), sv_.get(),
+                                        kappa_id_.get(), kappa_v_id_.get(), kappa_.get(), kappa_v_.get()};
         if (listed_sort_) {
             launch(stream_, !p_.dfsph, sort_listed_columns<Real>, dim3(list_sort_blocks_), dim3(kListSortBlock), buffers,
                    column_ids_.get(), list_sync_.get(), columns_ + 1, n,
