@@ -139,14 +139,17 @@ __device__ inline void atomic_max_nonnegative(double* a, double v) {
 
 // Programmatic dependent launch (Hopper; launch_after_previous below): a kernel launched that way
 // may start while the one before it drains, and waits here before it reads anything that one
-// wrote. When the whole grid fits on the device at once (early_start), it then lets the next
-// kernel's blocks come in, to wait at the same point: for small scenes the launch latency then
-// overlaps the work instead of following it. Since a kernel lets the next in only after its own
-// wait, what a kernel does before its wait may read what the kernels before its predecessor wrote.
-__device__ inline void wait_for_previous_kernel(bool early_start) {
+// wrote. It then lets the next kernel's blocks come in, to wait at the same point: the next
+// kernel is launched once every block of this one has passed here, so its early blocks take only
+// the slots that this one's last blocks free as they finish, and its launch and ramp-up overlap
+// this one's drain (at every size: bench/NOTES.md, log 30). Since a kernel lets the next in only
+// after its own wait, what a kernel does before its wait may read what the kernels before its
+// predecessor wrote. (A kernel launched plainly, as with DFSPH, has waited for its predecessor
+// already, and lets in no kernel early.)
+__device__ inline void wait_for_previous_kernel() {
 #if defined(__CUDA_ARCH__) && __CUDA_ARCH__ >= 900
     cudaGridDependencySynchronize();
-    if (early_start) cudaTriggerProgrammaticLaunchCompletion();
+    cudaTriggerProgrammaticLaunchCompletion();
 #endif
 }
 
@@ -274,15 +277,15 @@ __device__ inline void reorder_by_column(unsigned t, const SortBuffers<Real>& b)
 }
 
 template <class Real>
-__global__ void bin_kernel(SortBuffers<Real> b, unsigned n, bool early_start) {
-    wait_for_previous_kernel(early_start);
+__global__ void bin_kernel(SortBuffers<Real> b, unsigned n) {
+    wait_for_previous_kernel();
     const unsigned id = blockIdx.x * blockDim.x + threadIdx.x;
     if (id < n) bin_by_column(id, b);
 }
 
 template <class Real>
-__global__ void reorder_kernel(SortBuffers<Real> b, unsigned n, bool early_start) {
-    wait_for_previous_kernel(early_start);
+__global__ void reorder_kernel(SortBuffers<Real> b, unsigned n) {
+    wait_for_previous_kernel();
     const unsigned t = blockIdx.x * blockDim.x + threadIdx.x;
     if (t < n) reorder_by_column(t, b);
 }
@@ -340,9 +343,8 @@ struct ListSortSync {
 
 template <class Real>
 __global__ void __launch_bounds__(kListSortBlock) sort_listed_columns(SortBuffers<Real> b, const unsigned* __restrict__ column_ids,
-                                                                      ListSortSync* sync, unsigned entries, unsigned n,
-                                                                      bool early_start) {
-    wait_for_previous_kernel(early_start);
+                                                                      ListSortSync* sync, unsigned entries, unsigned n) {
+    wait_for_previous_kernel();
     using BlockScan = cub::BlockScan<unsigned, kListSortBlock>;
     __shared__ typename BlockScan::TempStorage scan;
     __shared__ unsigned local_start[kListSortBlock + 1], block_start;
@@ -512,7 +514,16 @@ struct ParticleThreads {
     // runs each partial until its longest run is done, not each row until that row's longest is
     // (NOTES, logs 18 and 19). A row's slot is its place among its partial's rows (RowRun), and the
     // set-ups come before the run, together (log 11's rows found mid-loop diverged).
-    using OwnRun = RowRun<kRowsPerPartial>;
+    // With one thread a particle which slots can hold a row is known when compiled (used), and
+    // candidate() compares only those (a partial of two rows: one compare a candidate, not two).
+    template <int Slots>
+    struct SlotRun : RowRun<Slots> {
+        bool used[Slots];
+        __device__ unsigned candidate(unsigned c) const {
+            return RowRun<Slots>::candidate(c, [this](int s) { return Threads > 1 || used[s]; });
+        }
+    };
+    using OwnRun = SlotRun<kRowsPerPartial>;
     // The run of this thread's partial k (partial lane + Threads k) around the particle at frame f.
     template <class Real>
     __device__ OwnRun own_run(const RowFrame<Real>& f, unsigned k, const SimParams<Real>& p,
@@ -522,6 +533,7 @@ struct ParticleThreads {
         for (int s = 0; s < kRowsPerPartial; ++s) {
             run.skip_row(s);
             const int position = partial_row(lane + Threads * k, s);
+            run.used[s] = position >= 0;
             unsigned begin, end;
             if (position >= 0 && pruned_row(f, position, p, cell_start, begin, end)) run.add_row(s, begin, end);
         }
@@ -598,14 +610,22 @@ struct ParticleThreads {
     }
     // The run of pair k (stream_partial): the rows of partials k and k + kPairs back to back (with one
     // partial a thread, its own alone), the first's candidates at places [0, second), the other's at
-    // [second, length). With one thread a particle which rows each partial has is known when
-    // compiled (used), and candidate() tests only those.
+    // [second, length). Each half is a partial's rows, in the same slots as its own run's.
     static constexpr int kPairHalves = kPartials > 1 ? 2 : 1;
     struct PairRun : RowRun<kPairHalves * kRowsPerPartial> {
         bool used[kPairHalves * kRowsPerPartial];
         unsigned second = 0;
-        __device__ unsigned candidate(unsigned c) const {
-            return RowRun<kPairHalves * kRowsPerPartial>::candidate(c, [this](int s) { return Threads > 1 || used[s]; });
+        // The candidates of half h's places: its slots alone, those that either half may use (so
+        // that one map serves both halves in turn).
+        __device__ SlotRun<kRowsPerPartial> half(int h) const {
+            SlotRun<kRowsPerPartial> map;
+#pragma unroll
+            for (int s = 0; s < kRowsPerPartial; ++s) {
+                map.first[s] = this->first[h * kRowsPerPartial + s];
+                map.shift[s] = this->shift[h * kRowsPerPartial + s];
+                map.used[s] = used[s] || used[(kPairHalves - 1) * kRowsPerPartial + s];
+            }
+            return map;
         }
     };
     template <class Real>
@@ -630,12 +650,17 @@ struct ParticleThreads {
     }
     // for_each_marked_pruned_neighbour with sums kept by the walk: fn(j, sum) adds neighbour j's terms
     // to sum, and s[k] ends as partial k's sum, in grid.hpp's order. With several partials a thread,
-    // each pair's run is one loop over its marks, which moves on to the pair's second partial at its
-    // first mark there: a warp runs it until its lane with the most marks is done, where a loop for
-    // each partial and each span of it ran every span until the lane with the most marks in that
-    // span was (bench/NOTES.md, log 24). A thread of one partial (four threads a particle) keeps the
-    // loop a span: measured, it was the faster there.
-    template <class Sums, class Real, class Fn>
+    // each pair's run is one loop over its marks: a warp runs it until its lane with the most marks
+    // is done, where a loop for each partial and each span of it ran every span until the lane with
+    // the most marks in that span was (bench/NOTES.md, log 24). The marks are taken in words cut at
+    // the second half's first place, so the loop moves on to the second partial between words and
+    // finds a mark's candidate among its half's slots alone (log 30). A thread of one partial (four
+    // threads a particle) keeps the loop a span: measured, it was the faster there.
+    // FoldPairs: s[k] ends as pair k's two partials added, the fold's first round (s[k] + s[k +
+    // kPairs]; fold<kFoldAfterPairs> does the rest), so that only half the sums stay live through the
+    // walk of the next pair (log 30).
+    static constexpr unsigned kFoldAfterPairs = kSumLanes / 4;
+    template <bool FoldPairs, class Sums, class Real, class Fn>
     __device__ void for_each_marked_pair(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start,
                                          const unsigned* masks, unsigned n, Sums (&s)[kPartials], Fn&& fn) const {
         NeighbourMaskReader mask(masks + mask_thread(), 1ull * n * Threads, kMaskWords);
@@ -643,11 +668,12 @@ struct ParticleThreads {
 #pragma unroll
         for (unsigned k = 0; k < kPairs; ++k) {
             const PairRun run = pair_run(f, k, p, cell_start);
+            SlotRun<kRowsPerPartial> map = run.half(0);
             Sums sum{};
             if constexpr (kPartials == 1) {
                 for (unsigned b = 0; b < run.length; b += kMaskSpan)
                     for (unsigned bits = mask.take(span_end(b, run.length) - b); bits; bits &= bits - 1)
-                        fn(run.candidate(b + unsigned(__ffs(int(bits)) - 1)), sum);
+                        fn(map.candidate(b + unsigned(__ffs(int(bits)) - 1)), sum);
                 s[k] = sum;
             } else {
                 Sums first_sum{};
@@ -656,30 +682,33 @@ struct ParticleThreads {
                 for (;;) {
                     while (bits == 0 && read < run.length) {  // this lane's next word of marks
                         base = read;
-                        read = span_end(read, run.length);
+                        if (!in_second && base == run.second) {
+                            first_sum = sum;
+                            sum = Sums{};
+                            in_second = true;
+                            map = run.half(1);
+                        }
+                        read = span_end(read, base < run.second ? run.second : run.length);
                         bits = mask.take(read - base);
                     }
                     if (bits == 0) break;
                     const unsigned c = base + unsigned(__ffs(int(bits)) - 1);
                     bits &= bits - 1;
-                    if (!in_second && c >= run.second) {
-                        first_sum = sum;
-                        sum = Sums{};
-                        in_second = true;
-                    }
-                    fn(run.candidate(c), sum);
+                    fn(map.candidate(c), sum);
                 }
                 s[k] = in_second ? first_sum : sum;
                 s[k + kPairs] = in_second ? sum : Sums{};
+                if constexpr (FoldPairs) s[k] = s[k] + s[k + kPairs];
             }
         }
     }
     // The particle's sum of its partials, in grid.hpp's order (for_each_fold: s[q] += s[q + o]),
     // in each of its threads: rounds of o >= Threads within the thread, the rest by warp shuffles.
-    template <class Real>
+    // From: the first round's o (less where the rounds before were done: kFoldAfterPairs).
+    template <unsigned From = kSumLanes / 2, class Real>
     __device__ Real fold(Real (&s)[kPartials]) const {
 #pragma unroll
-        for (unsigned o = kSumLanes / 2; o >= Threads && o > 0; o /= 2) {
+        for (unsigned o = From; o >= Threads && o > 0; o /= 2) {
 #pragma unroll
             for (unsigned k = 0; k < o / Threads; ++k) s[k] = s[k] + s[k + o / Threads];
         }
@@ -694,6 +723,14 @@ template <class Real, int N>
 struct PartialSums {
     Real v[N];
 };
+// Their sum, sum by sum, as the fold adds partials.
+template <class Real, int N>
+__device__ PartialSums<Real, N> operator+(const PartialSums<Real, N>& a, const PartialSums<Real, N>& b) {
+    PartialSums<Real, N> c;
+#pragma unroll
+    for (int i = 0; i < N; ++i) c.v[i] = a.v[i] + b.v[i];
+    return c;
+}
 
 // The end of a density pass in the threads t of sorted particle t.particle, from its partial sums w
 // of the fluid's weights: with obstacles their boundary particles bx (x, y, z, Psi_b / m;
@@ -723,8 +760,8 @@ __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsig
                                  const Real4<Real>* __restrict__ bx, const unsigned* __restrict__ boundary_start,
                                  Real4<Real>* __restrict__ sv, Real* __restrict__ rho_out, Real* __restrict__ prs_out,
                                  unsigned* __restrict__ masks, unsigned n, DeviceClock<Real>* __restrict__ clock,
-                                 bool start, bool adaptive, bool early_start, SimParams<Real> p) {
-    wait_for_previous_kernel(early_start);
+                                 bool start, bool adaptive, SimParams<Real> p) {
+    wait_for_previous_kernel();
     const ParticleThreads<Threads> t;
     if (start && t.particle == 0 && t.lane == 0) start_step(clock, p, adaptive);
     if (t.particle >= n) return;  // a particle's threads leave together
@@ -744,8 +781,8 @@ __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsig
 template <class Real, unsigned Threads>
 __global__ void surface_normals(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv,
                                 const unsigned* __restrict__ cell_start, const unsigned* __restrict__ masks,
-                                Real4<Real>* __restrict__ sn, unsigned n, bool early_start, SimParams<Real> p) {
-    wait_for_previous_kernel(early_start);
+                                Real4<Real>* __restrict__ sn, unsigned n, SimParams<Real> p) {
+    wait_for_previous_kernel();
     const ParticleThreads<Threads> t;
     if (t.particle >= n) return;
     const unsigned i = t.particle;
@@ -828,14 +865,16 @@ __device__ void end_force_pass(unsigned i, Real4<Real> xi, Real4<Real> vi, Real 
 
 // The end of a force pass in the threads t of sorted particle t.particle, from their partial sums
 // s (force density x, y, z, then XSPH's u x, y, z): with obstacles their boundary particles' forces
-// added, the partials folded, then end_force_pass in the particle's first thread.
-template <unsigned Effects, unsigned Threads, class Real>
+// added, the partials folded (from round From: fold), then end_force_pass in the particle's first
+// thread.
+template <unsigned Effects, unsigned From, unsigned Threads, class Real>
 __device__ void end_force_sums(const ParticleThreads<Threads>& t, Real (&s)[6][ParticleThreads<Threads>::kPartials],
                                Real4<Real> xi, Real4<Real> vi, Real pi, const Real4<Real>* bx,
                                const unsigned* boundary_start, const ForcePassOut<Real>& out,
                                const DeviceClock<Real>* clock, Real dt, const SimParams<Real>& p, Real& v2,
                                Real& a2) {
     if constexpr (has(Effects, kObstacles)) {
+        static_assert(From == kSumLanes / 2, "the boundary's terms go to each partial before any round");
         const Real push = pi > Real(0) ? pi : Real(0);
         t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
             const Real4<Real> xj = bx[j];
@@ -843,9 +882,10 @@ __device__ void end_force_sums(const ParticleThreads<Threads>& t, Real (&s)[6][P
                                                vi.x, vi.y, vi.z, xj.w, push, vi.w, p);
         });
     }
-    const Vec3<Real> f{t.fold(s[0]), t.fold(s[1]), t.fold(s[2])};
+    const Vec3<Real> f{t.template fold<From>(s[0]), t.template fold<From>(s[1]), t.template fold<From>(s[2])};
     Vec3<Real> u{0, 0, 0};
-    if constexpr (has(Effects, kXsph)) u = {t.fold(s[3]), t.fold(s[4]), t.fold(s[5])};
+    if constexpr (has(Effects, kXsph))
+        u = {t.template fold<From>(s[3]), t.template fold<From>(s[4]), t.template fold<From>(s[5])};
     if (t.lane == 0) end_force_pass<Effects>(t.particle, xi, vi, pi, f, u, out, clock, dt, p, v2, a2);
 }
 
@@ -865,9 +905,8 @@ __global__ void __launch_bounds__(kBlock, kForceMinBlocks<Real, Effects, Threads
                                  Real3<Real>* __restrict__ v, NextBins next,
                                  Real4<Real>* __restrict__ sw, Real4<Real>* __restrict__ su,
                                  DeviceClock<Real>* __restrict__ clock, unsigned long long* __restrict__ first_bad,
-                                 const unsigned* __restrict__ masks, unsigned n, bool adaptive, bool early_start,
-                                 SimParams<Real> p) {
-    wait_for_previous_kernel(early_start);
+                                 const unsigned* __restrict__ masks, unsigned n, bool adaptive, SimParams<Real> p) {
+    wait_for_previous_kernel();
     const ParticleThreads<Threads> t;
     constexpr unsigned P = ParticleThreads<Threads>::kPartials;
     const ForcePassOut<Real> out{sorted_ids, x, v, next, sw, su, first_bad};
@@ -878,22 +917,26 @@ __global__ void __launch_bounds__(kBlock, kForceMinBlocks<Real, Effects, Threads
         const Real pi = prs[i];
         constexpr bool normals = has(Effects, kSurfaceTension);
         const Real4<Real> ni = normals ? sn[i] : Real4<Real>{};
-        // force density, XSPH's correction: partial sums
+        // force density, XSPH's correction: partial sums, each pair's added as its walk ends (the
+        // boundary's terms, with obstacles, go to every partial first)
+        constexpr bool fold_pairs = P > 1 && !has(Effects, kObstacles);
         PartialSums<Real, 6> s[P];
-        t.for_each_marked_pair(xi.x, xi.y, xi.z, p, cell_start, masks, n, s, [&](unsigned j, PartialSums<Real, 6>& a) {
-            const Real4<Real> xj = sx[j], vj = sv[j];
-            const Real4<Real> nj = normals ? sn[j] : Real4<Real>{};
-            accumulate_force<Effects>(a.v[0], a.v[1], a.v[2], a.v[3], a.v[4], a.v[5], xi.x - xj.x, xi.y - xj.y,
-                                      xi.z - xj.z, vj.x - vi.x, vj.y - vi.y, vj.z - vi.z, ni.x - nj.x, ni.y - nj.y,
-                                      ni.z - nj.z, pi, prs[j], vi.w, vj.w, p);
-        });
+        t.template for_each_marked_pair<fold_pairs>(
+            xi.x, xi.y, xi.z, p, cell_start, masks, n, s, [&](unsigned j, PartialSums<Real, 6>& a) {
+                const Real4<Real> xj = sx[j], vj = sv[j];
+                const Real4<Real> nj = normals ? sn[j] : Real4<Real>{};
+                accumulate_force<Effects>(a.v[0], a.v[1], a.v[2], a.v[3], a.v[4], a.v[5], xi.x - xj.x, xi.y - xj.y,
+                                          xi.z - xj.z, vj.x - vi.x, vj.y - vi.y, vj.z - vi.z, ni.x - nj.x,
+                                          ni.y - nj.y, ni.z - nj.z, pi, prs[j], vi.w, vj.w, p);
+            });
         Real sums[6][P];
 #pragma unroll
         for (unsigned k = 0; k < P; ++k)
 #pragma unroll
             for (int c = 0; c < 6; ++c) sums[c][k] = s[k].v[c];
         // dt loaded here, not at the start: in the seed's kernel a register more across the loop spills
-        end_force_sums<Effects>(t, sums, xi, vi, pi, bx, boundary_start, out, clock, clock->step_dt, p, v2, a2);
+        constexpr unsigned from = fold_pairs ? ParticleThreads<Threads>::kFoldAfterPairs : kSumLanes / 2;
+        end_force_sums<Effects, from>(t, sums, xi, vi, pi, bx, boundary_start, out, clock, clock->step_dt, p, v2, a2);
     }
     // the maxima only set adaptive steps; a step past t_end keeps those of the last one taken
     if (!adaptive || clock->step_dt == Real(0)) return;
@@ -1072,7 +1115,7 @@ __global__ void __launch_bounds__(kBlock) density_pressure_warp(
     const unsigned* __restrict__ cell_start, const Real4<Real>* __restrict__ bx,
     const unsigned* __restrict__ boundary_start, Real4<Real>* __restrict__ sv, Real* __restrict__ rho_out,
     Real* __restrict__ prs_out, unsigned* __restrict__ masks, unsigned n, DeviceClock<Real>* __restrict__ clock,
-    bool start, bool adaptive, bool early_start, SimParams<Real> p) {
+    bool start, bool adaptive, SimParams<Real> p) {
     const WarpParticle t;
     Real4<Real> xi{};
     unsigned first = 0, last = 0;
@@ -1081,7 +1124,7 @@ __global__ void __launch_bounds__(kBlock) density_pressure_warp(
         xi = {x_id.x, x_id.y, x_id.z, Real(0)};
         t.row_columns(xi.x, xi.y, xi.z, p, first, last);
     }
-    wait_for_previous_kernel(early_start);
+    wait_for_previous_kernel();
     if (start && t.particle == 0 && t.lane == 0) start_step(clock, p, adaptive);
     if (t.particle >= n) return;  // a particle's warp leaves together
     const unsigned i = sorted_of[t.particle];
@@ -1134,7 +1177,7 @@ __global__ void __launch_bounds__(kBlock) forces_integrate_warp(
     const unsigned* __restrict__ boundary_start, const unsigned* __restrict__ sorted_ids, Real3<Real>* __restrict__ x,
     Real3<Real>* __restrict__ v, NextBins next, Real4<Real>* __restrict__ sw, Real4<Real>* __restrict__ su,
     DeviceClock<Real>* __restrict__ clock, unsigned long long* __restrict__ first_bad,
-    const unsigned* __restrict__ masks, unsigned n, bool adaptive, bool early_start, SimParams<Real> p) {
+    const unsigned* __restrict__ masks, unsigned n, bool adaptive, SimParams<Real> p) {
     const WarpParticle t;
     // before the wait, the particle's rows and where its marks lie: the sorted positions and the grid
     // come from the sort, before the kernel this one follows (wait_for_previous_kernel)
@@ -1146,7 +1189,7 @@ __global__ void __launch_bounds__(kBlock) forces_integrate_warp(
         s = t.stream(xi.x, xi.y, xi.z, p, cell_start);
         mark_words = t.mark_words(s, n);
     }
-    wait_for_previous_kernel(early_start);
+    wait_for_previous_kernel();
     const Real dt = clock->step_dt;
     const ForcePassOut<Real> out{sorted_ids, x, v, next, sw, su, first_bad};
     __shared__ ForceTerm<Real> block_terms[kBlock];
@@ -1171,7 +1214,7 @@ __global__ void __launch_bounds__(kBlock) forces_integrate_warp(
             [&](const ForceTerm<Real>& term) { add_force_term<Effects>(fx, fy, fz, ux, uy, uz, term); });
         if (t.adds()) {
             Real sums[6][1] = {{fx}, {fy}, {fz}, {ux}, {uy}, {uz}};
-            end_force_sums<Effects>(t.partial_thread(t.particle), sums, xi, vi, pi, bx, boundary_start, out, clock, dt,
+            end_force_sums<Effects, kSumLanes / 2>(t.partial_thread(t.particle), sums, xi, vi, pi, bx, boundary_start, out, clock, dt,
                                     p, v2, a2);
         }
     }
@@ -1372,7 +1415,7 @@ SPH_HD inline Vec3<Real> xyz(const Real4<Real>& a) { return {a.x, a.y, a.z}; }
 template <class Real>
 __global__ void outward_normals(const Real4<Real>* __restrict__ sn, Real4<Real>* __restrict__ un, unsigned n,
                                 FoamParams<Real> f) {
-    wait_for_previous_kernel(false);
+    wait_for_previous_kernel();
     const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     if (i >= n) return;
     const Vec3<Real> u = outward_unit_normal(xyz(sn[i]), f);
@@ -1407,7 +1450,7 @@ __global__ void foam_potentials_kernel(const Real4<Real>* __restrict__ sx, const
                                        const unsigned* __restrict__ sorted_ids, FoamPotentials<Real>* __restrict__ potentials,
                                        unsigned* __restrict__ counts, const DeviceClock<Real>* __restrict__ clock,
                                        unsigned n, SimParams<Real> p, FoamParams<Real> f) {
-    wait_for_previous_kernel(false);
+    wait_for_previous_kernel();
     const ParticleThreads<1> t;
     if (t.particle >= n) return;
     const unsigned i = t.particle;
@@ -1432,7 +1475,7 @@ __global__ void advect_diffuse_kernel(const DiffuseSlot<Real>* __restrict__ diff
                                       const unsigned* __restrict__ cell_start, const FoamCounters* __restrict__ counters,
                                       const DeviceClock<Real>* __restrict__ clock, unsigned capacity, SimParams<Real> p,
                                       FoamParams<Real> f) {
-    wait_for_previous_kernel(false);
+    wait_for_previous_kernel();
     const unsigned d = blockIdx.x * blockDim.x + threadIdx.x;
     if (d >= capacity) return;
     bool lives = false;
@@ -1449,7 +1492,7 @@ template <class Real>
 __global__ void compact_diffuse(const DiffuseSlot<Real>* __restrict__ moved, const unsigned* __restrict__ keep,
                                 const unsigned* __restrict__ keep_at, DiffuseSlot<Real>* __restrict__ diffuse,
                                 unsigned capacity) {
-    wait_for_previous_kernel(false);
+    wait_for_previous_kernel();
     const unsigned d = blockIdx.x * blockDim.x + threadIdx.x;
     if (d < capacity && keep[d]) diffuse[keep_at[d]] = moved[d];
 }
@@ -1465,7 +1508,7 @@ __global__ void emit_diffuse_kernel(DeviceFluid<Real> fluid, const unsigned* __r
                                     DiffuseSlot<Real>* __restrict__ diffuse, FoamCounters* __restrict__ counters,
                                     const DeviceClock<Real>* __restrict__ clock, unsigned n, unsigned capacity,
                                     FoamParams<Real> f) {
-    wait_for_previous_kernel(false);
+    wait_for_previous_kernel();
     const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
     if (i >= n) return;
     const unsigned id = sorted_ids[i];
@@ -1914,15 +1957,13 @@ private:
                                         kappa_id_.get(), kappa_v_id_.get(), kappa_.get(), kappa_v_.get()};
         if (listed_sort_) {
             launch(stream_, !p_.dfsph, sort_listed_columns<Real>, dim3(list_sort_blocks_), dim3(kListSortBlock), buffers,
-                   column_ids_.get(), list_sync_.get(), columns_ + 1, n,
-                   fits_at_once(sort_listed_columns<Real>, list_sort_blocks_, kListSortBlock));
+                   column_ids_.get(), list_sync_.get(), columns_ + 1, n);
         } else {
             std::size_t scan_bytes = column_scan_bytes_;
             CUDA_CHECK(cub::DeviceScan::ExclusiveSum(sort_scratch_.get() + column_scan_offset(), scan_bytes,
                                                      column_counts_.get(), cell_start_.get(), int(columns_ + 1), stream_));
-            launch_after_previous(bin_kernel<Real>, blocks_for(n), buffers, n, fits_at_once(bin_kernel<Real>, blocks_for(n)));
-            launch_after_previous(reorder_kernel<Real>, blocks_for(n), buffers, n,
-                                  fits_at_once(reorder_kernel<Real>, blocks_for(n)));
+            launch_after_previous(bin_kernel<Real>, blocks_for(n), buffers, n);
+            launch_after_previous(reorder_kernel<Real>, blocks_for(n), buffers, n);
         }
         if (wide_) enqueue_density<kSumLanes>(count_step);
         else enqueue_density<1>(count_step);
@@ -1940,13 +1981,13 @@ private:
                 const unsigned pair_blocks = blocks_for(std::size_t(n) * kWarp);
                 launch_after_previous(kernel, pair_blocks, x_.get(), sorted_of_.get(), sx_.get(), cell_start_.get(),
                                       bx_.get(), boundary_start_.get(), sv_.get(), rho_.get(), prs_.get(), masks(), n,
-                                      clock_.get(), count_step, adaptive_, fits_at_once(kernel, pair_blocks), p_);
+                                      clock_.get(), count_step, adaptive_, p_);
             } else {
                 const auto kernel = density_pressure<Real, Threads, boundary>;
                 const unsigned pair_blocks = blocks_for(std::size_t(n) * Threads);
                 launch_after_previous(kernel, pair_blocks, sx_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(),
                                       sv_.get(), rho_.get(), prs_.get(), masks(), n, clock_.get(), count_step, adaptive_,
-                                      fits_at_once(kernel, pair_blocks), p_);
+                                      p_);
             }
         });
     }
@@ -2059,15 +2100,14 @@ private:
         const unsigned pair_blocks = blocks_for(std::size_t(n) * Threads);
         if (normals_)
             launch_after_previous(surface_normals<Real, Threads>, pair_blocks, sx_.get(), sv_.get(), cell_start_.get(),
-                                  masks(), sn_.get(), n, fits_at_once(surface_normals<Real, Threads>, pair_blocks), p_);
-        // the next kernel is CUB's scan, launched plainly: no early start
+                                  masks(), sn_.get(), n, p_);
         with_effects<kAllEffects>(effects_, [&](auto effects) {
             constexpr unsigned kEffects = decltype(effects)::value;
             const auto kernel = warp_ ? forces_integrate_warp<Real, kEffects> : forces_integrate<Real, kEffects, Threads>;
             launch_after_previous(kernel, blocks_for(std::size_t(n) * (warp_ ? kWarp : Threads)), sx_.get(),
                                   sv_.get(), sn_.get(), prs_.get(), cell_start_.get(), bx_.get(), boundary_start_.get(),
                                   sorted_ids_.get(), x_.get(), v_.get(), next_bins(), sw_.get(), su_.get(), clock_.get(),
-                                  first_bad_.get(), masks(), n, adaptive_, false, p_);
+                                  first_bad_.get(), masks(), n, adaptive_, p_);
         });
     }
 
@@ -2098,13 +2138,6 @@ private:
         check_cuda(cudaLaunchKernelEx(&config, kernel, static_cast<Params>(args)...), "cudaLaunchKernelEx");
     }
 
-    // Whether `blocks` blocks of `threads` threads of `kernel` are all resident at once (its occupancy
-    // on this device), so that an early start of the next kernel takes no slot from them (never
-    // with DFSPH, which launches without programmatic dependencies).
-    template <class... Params>
-    bool fits_at_once(void (*kernel)(Params...), unsigned blocks, unsigned threads = kBlock) const {
-        return !p_.dfsph && blocks <= resident_blocks(kernel, threads);
-    }
     // How many blocks of `threads` threads of `kernel` the device holds at once.
     template <class... Params>
     unsigned resident_blocks(void (*kernel)(Params...), unsigned threads) const {
