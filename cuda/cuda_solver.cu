@@ -4,7 +4,7 @@
 //      of the counts gives the column starts, and each particle goes to its column's start + rank
 //   2. the reorder of positions and velocities into sorted order (4-vectors: one 16-byte load
 //      each), each particle at its place in its column by id (small scenes in small grids: 1 and 2
-//      in one kernel that ranks the particles from their keys, sort_listed_columns)
+//      in one kernel, from each column's list of its particles, sort_listed_columns)
 //   3. density and pressure of each sorted particle, over neighbour rows pruned to the columns
 //      that can hold neighbours (grid.hpp: the pruning drops only exact-zero terms)
 //   (3b. with surface tension or foam, the surface normals of each sorted particle: effects.hpp)
@@ -165,37 +165,30 @@ __device__ inline void wait_for_previous_kernel() {
 //    particles of smaller id (a column holds a few: the density pass walks at least as many per
 //    particle), where it is gathered; it also zeroes the counts for the next step's increments.
 // (Each pair is one 8-byte uint2: one scattered store, not two (bench/NOTES.md, log 22b).)
-// Small grids sort in one kernel instead (sort_listed_columns, below), from the keys alone, which
-// bin_particle then writes (no rank).
-// The one-kernel sort lists each column's particles in kColumnSlots slots. A column holds ~2 particles
-// in water at rest and up to 4 in a lattice; with 8 slots the collapsing blocks of bench/backends.py
-// overfilled a few a step, and each such column cost a search of all bins (10,648 particles: 0.032
-// -> 0.144 ms a step, H100).
+// Small grids sort in one kernel instead (sort_listed_columns, below), from lists of each column's
+// particles that bin_particle also writes.
+// A column's list: its first ids by rank. A column holds ~2 particles in water at rest and up to 4
+// in a lattice; with 8 slots the collapsing blocks of bench/backends.py overfilled a few a step, and
+// each such column cost a search of all bins (10,648 particles: 0.032 -> 0.144 ms a step, H100).
 constexpr unsigned kColumnSlots = 16;
 
-// Where a particle's binning goes: with the general sort, its (key, rank) by id and the columns'
-// counts; with the one-kernel sort (keys not null), its key alone, by id.
+// Where a particle's binning goes: (key, rank) by id, the columns' counts, and with the one-kernel
+// sort the columns' lists (kColumnSlots ids a column; null without).
 struct NextBins {
     uint2* bins;
     unsigned* counts;
-    unsigned* keys;
+    unsigned* column_ids;
 };
 
-// A particle's rank in column `key` (the atomic increment of its count), then its bin (record_bin):
-// apart, so that the step's end can work while the atomic is away. The one-kernel sort ranks its
-// particles itself: there the key is written instead, and the end waits for no round trip.
-__device__ inline unsigned take_rank(unsigned id, unsigned key, const NextBins& next) {
-    if (next.keys) {
-        next.keys[id] = key;
-        return 0;
-    }
-    return atomicAdd(&next.counts[key], 1u);
-}
+// A particle's rank in column `key` (the atomic increment of its count), then its bin and, with the
+// lists, its slot (record_bin): apart, so that the step's end can work while the atomic is away.
+__device__ inline unsigned take_rank(unsigned key, const NextBins& next) { return atomicAdd(&next.counts[key], 1u); }
 __device__ inline void record_bin(unsigned id, unsigned key, unsigned rank, const NextBins& next) {
-    if (!next.keys) next.bins[id] = make_uint2(key, rank);
+    next.bins[id] = make_uint2(key, rank);
+    if (next.column_ids && rank < kColumnSlots) next.column_ids[key * kColumnSlots + rank] = id;
 }
 __device__ inline void bin_particle(unsigned id, unsigned key, const NextBins& next) {
-    record_bin(id, key, take_rank(id, key, next), next);
+    record_bin(id, key, take_rank(key, next), next);
 }
 
 // The keys and ranks of the state (at load: each step's last kernel bins the next).
@@ -297,89 +290,132 @@ __global__ void reorder_kernel(SortBuffers<Real> b, unsigned n) {
     if (t < n) reorder_by_column(t, b);
 }
 
-// --- The sort of small grids in one kernel (bench/NOTES.md, logs 28 and 30) ---
+// --- The sort of small grids in one kernel (bench/NOTES.md, log 28) ---
 // The general sort is three dependent launches (the scan, binning, reorder) and CUB's scan two of
 // them; in a small scene each is a short chain of round trips to memory plus its launch. Here a
-// block of threads takes a slice of kListSortBlock columns, and every block reads the keys of all
-// particles (the step's last kernel writes them and no rank: its end waits for no atomic). It
-// counts those below its slice, which is where its slice starts, so that no block waits for
-// another, and lists those in it in shared memory, each in a slot of its column's (a shared atomic
-// gives the slot). A thread a column then scans the counts, writes its column's start and puts
-// its listed particles in the block's order, a column's in id order (the general path's order:
-// each one's place is its column's start plus the number of its listed ids below its own); a
-// thread a particle gathers and stores them. A column of more than kColumnSlots particles
-// (crowding) is placed by a warp that finds its particles among all keys, in id order.
+// block of threads takes a slice of columns, a thread a column: it loads its column's list into
+// shared memory while its block scans the counts, which gives each column's start within the block;
+// the totals of the blocks before give the block's (each block publishes its own as soon as its
+// scan has it, so the blocks wait on each other's first phase only). Meanwhile a thread a particle
+// of the slice finds its column (a binary search of the block's starts) and its place there: the
+// number of listed ids below its own, which is the general path's place. Each column thread writes
+// its start and zeroes its count. A column of more than kColumnSlots particles (crowding) is placed
+// by a warp that finds its particles among all bins, in id order. The grid must be resident at once
+// (a block waits for those before it): at most kListSortBlocksMax blocks, and only where the device
+// holds them all (listed_sort_fits_).
 constexpr unsigned kListSortBlock = 512;
-// Every block reads every key: grids of at most 128 blocks' columns (with the sentinel entry).
-constexpr std::size_t kListedEntriesMax = std::size_t(kListSortBlock) * 128;
-// A block's particles go through shared memory into its order up to this many (more: each is
-// stored by its column's thread).
-constexpr unsigned kListedPlaces = 2048;
+constexpr unsigned kListSortBlocksMax = 128;  // so a lane of the first warp reads at most 4 totals
+constexpr std::size_t kListedEntriesMax = std::size_t(kListSortBlock) * kListSortBlocksMax;  // columns + 1
+
+// The listed particle at place r among the particles of a block's columns, whose block-local starts
+// are local_start (kListSortBlock + 1 of them, the last the block's total): its id and block-local
+// place; none if its column is crowded (no list).
+struct ListedParticle {
+    bool listed;
+    unsigned id, place;
+};
+__device__ inline ListedParticle listed_particle(unsigned r, const unsigned* local_start, const unsigned* block_ids) {
+    unsigned lo = 0, hi = kListSortBlock;  // the last column starting at or before r: local_start[lo] <= r < local_start[hi]
+    while (hi - lo > 1) {
+        const unsigned mid = (lo + hi) / 2;
+        if (local_start[mid] <= r) lo = mid;
+        else hi = mid;
+    }
+    const unsigned begin = local_start[lo], count = local_start[lo + 1] - begin;
+    if (count > kColumnSlots) return {false, 0, 0};
+    const unsigned* ids = block_ids + lo * kColumnSlots;
+    const unsigned id = ids[r - begin];
+    unsigned place = begin;
+#pragma unroll
+    for (unsigned e = 0; e < kColumnSlots; ++e)
+        if (e < count) place += ids[e] < id ? 1u : 0u;
+    return {true, id, place};
+}
+
+// Each block's total of its last launch, tagged with the launch: block b's word is tag << 32 | its
+// columns' particles, the tag the number of launches so far. Every block writes its word every
+// launch, so between launches all words carry one tag, and a launch's is one more than the block's
+// own word's: no block has to move it on at the end (log 29: that was a fence and an atomic's round
+// trip on the kernel's tail).
+struct ListSortSync {
+    unsigned long long totals[kListSortBlocksMax];
+};
 
 template <class Real>
-__global__ void __launch_bounds__(kListSortBlock) sort_listed_columns(SortBuffers<Real> b, const unsigned* __restrict__ keys,
-                                                                      unsigned entries, unsigned n) {
+__global__ void __launch_bounds__(kListSortBlock) sort_listed_columns(SortBuffers<Real> b, const unsigned* __restrict__ column_ids,
+                                                                      ListSortSync* sync, unsigned entries, unsigned n) {
+    wait_for_previous_kernel();
     using BlockScan = cub::BlockScan<unsigned, kListSortBlock>;
     __shared__ typename BlockScan::TempStorage scan;
-    __shared__ unsigned counts[kListSortBlock], below;
-    __shared__ unsigned lists[kColumnSlots * kListSortBlock];  // slot e of column t at e kListSortBlock + t
-    __shared__ unsigned placed[kListedPlaces];                 // the block's ids in its order
-    counts[threadIdx.x] = 0;
-    if (threadIdx.x == 0) below = 0;
-    __syncthreads();
-    wait_for_previous_kernel();
+    __shared__ unsigned local_start[kListSortBlock + 1], block_start;
+    constexpr unsigned kQuads = kColumnSlots / 4;  // a list as 16-byte loads
+    __shared__ uint4 lists[kListSortBlock * kQuads];
     const unsigned first_column = blockIdx.x * kListSortBlock, c = first_column + threadIdx.x, lane = threadIdx.x % 32;
-    unsigned own_below = 0;
-    constexpr unsigned kLoads = 16;  // a thread's keys in flight at once
-    for (unsigned base = 0; base < n; base += kListSortBlock * kLoads) {
-        unsigned key[kLoads];
+    using Word = cuda::atomic_ref<unsigned long long, cuda::thread_scope_device>;
+    const unsigned long long tag =  // the first warp's: this launch's
+        threadIdx.x < 32 ? (Word(sync->totals[blockIdx.x]).load(cuda::memory_order_relaxed) >> 32) + 1 : 0;
+    const unsigned count = c < entries ? b.counts[c] : 0u;
+    const bool listed = count <= kColumnSlots;
+    uint4 list[kQuads] = {};
 #pragma unroll
-        for (unsigned m = 0; m < kLoads; ++m) {
-            const unsigned id = base + m * kListSortBlock + threadIdx.x;
-            key[m] = id < n ? keys[id] : ~0u;
-        }
-#pragma unroll
-        for (unsigned m = 0; m < kLoads; ++m) {
-            own_below += key[m] < first_column ? 1u : 0u;
-            const unsigned column = key[m] - first_column;  // >= kListSortBlock outside the slice
-            if (column < kListSortBlock) {
-                const unsigned slot = atomicAdd(&counts[column], 1u);
-                if (slot < kColumnSlots) lists[slot * kListSortBlock + column] = base + m * kListSortBlock + threadIdx.x;
-            }
-        }
-    }
-    for (unsigned o = 16; o > 0; o /= 2) own_below += __shfl_xor_sync(~0u, own_below, o);
-    if (lane == 0 && own_below > 0) atomicAdd(&below, own_below);
-    __syncthreads();
-    const unsigned count = counts[threadIdx.x];
+    for (unsigned q = 0; q < kQuads; ++q)
+        if (listed && 4 * q < count) list[q] = reinterpret_cast<const uint4*>(column_ids)[std::size_t(c) * kQuads + q];
     unsigned local = 0, total = 0;
     BlockScan(scan).ExclusiveSum(count, local, total);
-    const unsigned start = below + local;
-    if (c < entries) b.cell_start[c] = start;
-    if (count <= kColumnSlots) {
-        for (unsigned e = 0; e < count; ++e) {
-            const unsigned id = lists[e * kListSortBlock + threadIdx.x];
-            unsigned place = local;
-            for (unsigned f = 0; f < count; ++f) place += lists[f * kListSortBlock + threadIdx.x] < id ? 1u : 0u;
-            if (place < kListedPlaces) placed[place] = id;
-            else place_particle(below + place, id, b);
+    local_start[threadIdx.x] = local;
+#pragma unroll
+    for (unsigned q = 0; q < kQuads; ++q)
+        if (listed && 4 * q < count) lists[threadIdx.x * kQuads + q] = list[q];
+    if (threadIdx.x == 0) local_start[kListSortBlock] = total;
+    __syncthreads();
+    if (threadIdx.x == 0) Word(sync->totals[blockIdx.x]).store(tag << 32 | total, cuda::memory_order_relaxed);
+    // this thread's first particle, gathered while the first warp waits for the blocks before
+    const unsigned* block_ids = reinterpret_cast<const unsigned*>(lists);
+    ListedParticle first{false, 0, 0};
+    MovedParticle<Real> moved{};
+    if (threadIdx.x < total) {
+        first = listed_particle(threadIdx.x, local_start, block_ids);
+        if (first.listed) moved = gather_particle(first.id, b);
+    }
+    if (threadIdx.x < 32) {
+        constexpr unsigned kReads = kListSortBlocksMax / 32;
+        unsigned long long w[kReads];
+#pragma unroll
+        for (unsigned m = 0; m < kReads; ++m) {  // all loads first, so that they overlap
+            const unsigned k = lane + 32 * m;
+            w[m] = k < blockIdx.x ? Word(sync->totals[k]).load(cuda::memory_order_relaxed) : tag << 32;
         }
-    } else {
-        for (unsigned r = local; r < local + count && r < kListedPlaces; ++r) placed[r] = ~0u;  // the warp's below
+        unsigned before = 0;
+#pragma unroll
+        for (unsigned m = 0; m < kReads; ++m) {
+            while ((w[m] >> 32) != tag) w[m] = Word(sync->totals[lane + 32 * m]).load(cuda::memory_order_relaxed);
+            before += unsigned(w[m]);
+        }
+        for (unsigned o = 16; o > 0; o /= 2) before += __shfl_xor_sync(~0u, before, o);
+        if (lane == 0) block_start = before;
     }
     __syncthreads();
-    for (unsigned r = threadIdx.x; r < total && r < kListedPlaces; r += kListSortBlock)
-        if (placed[r] != ~0u) place_particle(below + r, placed[r], b);
-    for (unsigned crowded = __ballot_sync(~0u, count > kColumnSlots); crowded; crowded &= crowded - 1) {
-        const int leader = __ffs(int(crowded)) - 1;
+    if (first.listed) store_particle(block_start + first.place, moved, b);
+    for (unsigned r = threadIdx.x + kListSortBlock; r < total; r += kListSortBlock) {
+        const ListedParticle more = listed_particle(r, local_start, block_ids);
+        if (more.listed) place_particle(block_start + more.place, more.id, b);
+    }
+    const unsigned start = block_start + local;
+    if (c < entries) {
+        b.cell_start[c] = start;
+        if (count > 0) b.counts[c] = 0;
+    }
+    for (unsigned lanes = __ballot_sync(~0u, !listed); lanes; lanes &= lanes - 1) {
+        const int leader = __ffs(int(lanes)) - 1;
         const unsigned column = __shfl_sync(~0u, c, leader);
         unsigned place = __shfl_sync(~0u, start, leader);
+        constexpr unsigned kLoads = 4;  // a lane's loads in flight at once
         for (unsigned base = 0; base < n; base += 32 * kLoads) {  // ids in order, kLoads warps' worth at a time
             bool in[kLoads];
 #pragma unroll
             for (unsigned m = 0; m < kLoads; ++m) {
                 const unsigned id = base + 32 * m + lane;
-                in[m] = id < n && keys[id] == column;
+                in[m] = id < n && b.bins[id].x == column;
             }
 #pragma unroll
             for (unsigned m = 0; m < kLoads; ++m) {
@@ -478,16 +514,7 @@ struct ParticleThreads {
     // runs each partial until its longest run is done, not each row until that row's longest is
     // (NOTES, logs 18 and 19). A row's slot is its place among its partial's rows (RowRun), and the
     // set-ups come before the run, together (log 11's rows found mid-loop diverged).
-    // With one thread a particle which slots can hold a row is known when compiled (used), and
-    // candidate() compares only those (a partial of two rows: one compare a candidate, not two).
-    template <int Slots>
-    struct SlotRun : RowRun<Slots> {
-        bool used[Slots];
-        __device__ unsigned candidate(unsigned c) const {
-            return RowRun<Slots>::candidate(c, [this](int s) { return Threads > 1 || used[s]; });
-        }
-    };
-    using OwnRun = SlotRun<kRowsPerPartial>;
+    using OwnRun = RowRun<kRowsPerPartial>;
     // The run of this thread's partial k (partial lane + Threads k) around the particle at frame f.
     template <class Real>
     __device__ OwnRun own_run(const RowFrame<Real>& f, unsigned k, const SimParams<Real>& p,
@@ -497,7 +524,6 @@ struct ParticleThreads {
         for (int s = 0; s < kRowsPerPartial; ++s) {
             run.skip_row(s);
             const int position = partial_row(lane + Threads * k, s);
-            run.used[s] = position >= 0;
             unsigned begin, end;
             if (position >= 0 && pruned_row(f, position, p, cell_start, begin, end)) run.add_row(s, begin, end);
         }
@@ -574,22 +600,14 @@ struct ParticleThreads {
     }
     // The run of pair k (stream_partial): the rows of partials k and k + kPairs back to back (with one
     // partial a thread, its own alone), the first's candidates at places [0, second), the other's at
-    // [second, length). Each half is a partial's rows, in the same slots as its own run's.
+    // [second, length). With one thread a particle which rows each partial has is known when
+    // compiled (used), and candidate() tests only those.
     static constexpr int kPairHalves = kPartials > 1 ? 2 : 1;
     struct PairRun : RowRun<kPairHalves * kRowsPerPartial> {
         bool used[kPairHalves * kRowsPerPartial];
         unsigned second = 0;
-        // The candidates of half h's places: its slots alone, those that either half may use (so
-        // that one map serves both halves in turn).
-        __device__ SlotRun<kRowsPerPartial> half(int h) const {
-            SlotRun<kRowsPerPartial> map;
-#pragma unroll
-            for (int s = 0; s < kRowsPerPartial; ++s) {
-                map.first[s] = this->first[h * kRowsPerPartial + s];
-                map.shift[s] = this->shift[h * kRowsPerPartial + s];
-                map.used[s] = used[s] || used[(kPairHalves - 1) * kRowsPerPartial + s];
-            }
-            return map;
+        __device__ unsigned candidate(unsigned c) const {
+            return RowRun<kPairHalves * kRowsPerPartial>::candidate(c, [this](int s) { return Threads > 1 || used[s]; });
         }
     };
     template <class Real>
@@ -614,17 +632,12 @@ struct ParticleThreads {
     }
     // for_each_marked_pruned_neighbour with sums kept by the walk: fn(j, sum) adds neighbour j's terms
     // to sum, and s[k] ends as partial k's sum, in grid.hpp's order. With several partials a thread,
-    // each pair's run is one loop over its marks: a warp runs it until its lane with the most marks
-    // is done, where a loop for each partial and each span of it ran every span until the lane with
-    // the most marks in that span was (bench/NOTES.md, log 24). The marks are taken in words cut at
-    // the second half's first place, so the loop moves on to the second partial between words and
-    // finds a mark's candidate among its half's slots alone (log 30). A thread of one partial (four
-    // threads a particle) keeps the loop a span: measured, it was the faster there.
-    // FoldPairs: s[k] ends as pair k's two partials added, the fold's first round (s[k] + s[k +
-    // kPairs]; fold<kFoldAfterPairs> does the rest), so that only half the sums stay live through the
-    // walk of the next pair (log 30).
-    static constexpr unsigned kFoldAfterPairs = kSumLanes / 4;
-    template <bool FoldPairs, class Sums, class Real, class Fn>
+    // each pair's run is one loop over its marks, which moves on to the pair's second partial at its
+    // first mark there: a warp runs it until its lane with the most marks is done, where a loop for
+    // each partial and each span of it ran every span until the lane with the most marks in that
+    // span was (bench/NOTES.md, log 24). A thread of one partial (four threads a particle) keeps the
+    // loop a span: measured, it was the faster there.
+    template <class Sums, class Real, class Fn>
     __device__ void for_each_marked_pair(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start,
                                          const unsigned* masks, unsigned n, Sums (&s)[kPartials], Fn&& fn) const {
         NeighbourMaskReader mask(masks + mask_thread(), 1ull * n * Threads, kMaskWords);
@@ -632,12 +645,11 @@ struct ParticleThreads {
 #pragma unroll
         for (unsigned k = 0; k < kPairs; ++k) {
             const PairRun run = pair_run(f, k, p, cell_start);
-            SlotRun<kRowsPerPartial> map = run.half(0);
             Sums sum{};
             if constexpr (kPartials == 1) {
                 for (unsigned b = 0; b < run.length; b += kMaskSpan)
                     for (unsigned bits = mask.take(span_end(b, run.length) - b); bits; bits &= bits - 1)
-                        fn(map.candidate(b + unsigned(__ffs(int(bits)) - 1)), sum);
+                        fn(run.candidate(b + unsigned(__ffs(int(bits)) - 1)), sum);
                 s[k] = sum;
             } else {
                 Sums first_sum{};
@@ -646,33 +658,30 @@ struct ParticleThreads {
                 for (;;) {
                     while (bits == 0 && read < run.length) {  // this lane's next word of marks
                         base = read;
-                        if (!in_second && base == run.second) {
-                            first_sum = sum;
-                            sum = Sums{};
-                            in_second = true;
-                            map = run.half(1);
-                        }
-                        read = span_end(read, base < run.second ? run.second : run.length);
+                        read = span_end(read, run.length);
                         bits = mask.take(read - base);
                     }
                     if (bits == 0) break;
                     const unsigned c = base + unsigned(__ffs(int(bits)) - 1);
                     bits &= bits - 1;
-                    fn(map.candidate(c), sum);
+                    if (!in_second && c >= run.second) {
+                        first_sum = sum;
+                        sum = Sums{};
+                        in_second = true;
+                    }
+                    fn(run.candidate(c), sum);
                 }
                 s[k] = in_second ? first_sum : sum;
                 s[k + kPairs] = in_second ? sum : Sums{};
-                if constexpr (FoldPairs) s[k] = s[k] + s[k + kPairs];
             }
         }
     }
     // The particle's sum of its partials, in grid.hpp's order (for_each_fold: s[q] += s[q + o]),
     // in each of its threads: rounds of o >= Threads within the thread, the rest by warp shuffles.
-    // From: the first round's o (less where the rounds before were done: kFoldAfterPairs).
-    template <unsigned From = kSumLanes / 2, class Real>
+    template <class Real>
     __device__ Real fold(Real (&s)[kPartials]) const {
 #pragma unroll
-        for (unsigned o = From; o >= Threads && o > 0; o /= 2) {
+        for (unsigned o = kSumLanes / 2; o >= Threads && o > 0; o /= 2) {
 #pragma unroll
             for (unsigned k = 0; k < o / Threads; ++k) s[k] = s[k] + s[k + o / Threads];
         }
@@ -687,14 +696,6 @@ template <class Real, int N>
 struct PartialSums {
     Real v[N];
 };
-// Their sum, sum by sum, as the fold adds partials.
-template <class Real, int N>
-__device__ PartialSums<Real, N> operator+(const PartialSums<Real, N>& a, const PartialSums<Real, N>& b) {
-    PartialSums<Real, N> c;
-#pragma unroll
-    for (int i = 0; i < N; ++i) c.v[i] = a.v[i] + b.v[i];
-    return c;
-}
 
 // The end of a density pass in the threads t of sorted particle t.particle, from its partial sums w
 // of the fluid's weights: with obstacles their boundary particles bx (x, y, z, Psi_b / m;
@@ -784,8 +785,8 @@ __device__ void finish_particle(unsigned s, Vec3<Real> xn, Vec3<Real> vn, Real p
                                 Real3<Real>* x, Real3<Real>* v, NextBins next, const DeviceClock<Real>* clock,
                                 unsigned long long* first_bad, const SimParams<Real>& p) {
     const unsigned key = sort_key(xn.x, xn.y, xn.z, p);
+    const unsigned rank = take_rank(key, next);  // first: the stores and the check below overlap its round trip
     const unsigned id = sorted_ids[s];
-    const unsigned rank = take_rank(id, key, next);  // first: the stores and the check below overlap its round trip
     x[id] = {xn.x, xn.y, xn.z};
     v[id] = {vn.x, vn.y, vn.z};
     const int bad = nonfinite_quantity(prs_s, vn, xn);
@@ -829,16 +830,14 @@ __device__ void end_force_pass(unsigned i, Real4<Real> xi, Real4<Real> vi, Real 
 
 // The end of a force pass in the threads t of sorted particle t.particle, from their partial sums
 // s (force density x, y, z, then XSPH's u x, y, z): with obstacles their boundary particles' forces
-// added, the partials folded (from round From: fold), then end_force_pass in the particle's first
-// thread.
-template <unsigned Effects, unsigned From, unsigned Threads, class Real>
+// added, the partials folded, then end_force_pass in the particle's first thread.
+template <unsigned Effects, unsigned Threads, class Real>
 __device__ void end_force_sums(const ParticleThreads<Threads>& t, Real (&s)[6][ParticleThreads<Threads>::kPartials],
                                Real4<Real> xi, Real4<Real> vi, Real pi, const Real4<Real>* bx,
                                const unsigned* boundary_start, const ForcePassOut<Real>& out,
                                const DeviceClock<Real>* clock, Real dt, const SimParams<Real>& p, Real& v2,
                                Real& a2) {
     if constexpr (has(Effects, kObstacles)) {
-        static_assert(From == kSumLanes / 2, "the boundary's terms go to each partial before any round");
         const Real push = pi > Real(0) ? pi : Real(0);
         t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
             const Real4<Real> xj = bx[j];
@@ -846,10 +845,9 @@ __device__ void end_force_sums(const ParticleThreads<Threads>& t, Real (&s)[6][P
                                                vi.x, vi.y, vi.z, xj.w, push, vi.w, p);
         });
     }
-    const Vec3<Real> f{t.template fold<From>(s[0]), t.template fold<From>(s[1]), t.template fold<From>(s[2])};
+    const Vec3<Real> f{t.fold(s[0]), t.fold(s[1]), t.fold(s[2])};
     Vec3<Real> u{0, 0, 0};
-    if constexpr (has(Effects, kXsph))
-        u = {t.template fold<From>(s[3]), t.template fold<From>(s[4]), t.template fold<From>(s[5])};
+    if constexpr (has(Effects, kXsph)) u = {t.fold(s[3]), t.fold(s[4]), t.fold(s[5])};
     if (t.lane == 0) end_force_pass<Effects>(t.particle, xi, vi, pi, f, u, out, clock, dt, p, v2, a2);
 }
 
@@ -881,26 +879,22 @@ __global__ void __launch_bounds__(kBlock, kForceMinBlocks<Real, Effects, Threads
         const Real pi = prs[i];
         constexpr bool normals = has(Effects, kSurfaceTension);
         const Real4<Real> ni = normals ? sn[i] : Real4<Real>{};
-        // force density, XSPH's correction: partial sums, each pair's added as its walk ends (the
-        // boundary's terms, with obstacles, go to every partial first)
-        constexpr bool fold_pairs = P > 1 && !has(Effects, kObstacles);
+        // force density, XSPH's correction: partial sums
         PartialSums<Real, 6> s[P];
-        t.template for_each_marked_pair<fold_pairs>(
-            xi.x, xi.y, xi.z, p, cell_start, masks, n, s, [&](unsigned j, PartialSums<Real, 6>& a) {
-                const Real4<Real> xj = sx[j], vj = sv[j];
-                const Real4<Real> nj = normals ? sn[j] : Real4<Real>{};
-                accumulate_force<Effects>(a.v[0], a.v[1], a.v[2], a.v[3], a.v[4], a.v[5], xi.x - xj.x, xi.y - xj.y,
-                                          xi.z - xj.z, vj.x - vi.x, vj.y - vi.y, vj.z - vi.z, ni.x - nj.x,
-                                          ni.y - nj.y, ni.z - nj.z, pi, prs[j], vi.w, vj.w, p);
-            });
+        t.for_each_marked_pair(xi.x, xi.y, xi.z, p, cell_start, masks, n, s, [&](unsigned j, PartialSums<Real, 6>& a) {
+            const Real4<Real> xj = sx[j], vj = sv[j];
+            const Real4<Real> nj = normals ? sn[j] : Real4<Real>{};
+            accumulate_force<Effects>(a.v[0], a.v[1], a.v[2], a.v[3], a.v[4], a.v[5], xi.x - xj.x, xi.y - xj.y,
+                                      xi.z - xj.z, vj.x - vi.x, vj.y - vi.y, vj.z - vi.z, ni.x - nj.x, ni.y - nj.y,
+                                      ni.z - nj.z, pi, prs[j], vi.w, vj.w, p);
+        });
         Real sums[6][P];
 #pragma unroll
         for (unsigned k = 0; k < P; ++k)
 #pragma unroll
             for (int c = 0; c < 6; ++c) sums[c][k] = s[k].v[c];
         // dt loaded here, not at the start: in the seed's kernel a register more across the loop spills
-        constexpr unsigned from = fold_pairs ? ParticleThreads<Threads>::kFoldAfterPairs : kSumLanes / 2;
-        end_force_sums<Effects, from>(t, sums, xi, vi, pi, bx, boundary_start, out, clock, clock->step_dt, p, v2, a2);
+        end_force_sums<Effects>(t, sums, xi, vi, pi, bx, boundary_start, out, clock, clock->step_dt, p, v2, a2);
     }
     // the maxima only set adaptive steps; a step past t_end keeps those of the last one taken
     if (!adaptive || clock->step_dt == Real(0)) return;
@@ -1178,7 +1172,7 @@ __global__ void __launch_bounds__(kBlock) forces_integrate_warp(
             [&](const ForceTerm<Real>& term) { add_force_term<Effects>(fx, fy, fz, ux, uy, uz, term); });
         if (t.adds()) {
             Real sums[6][1] = {{fx}, {fy}, {fz}, {ux}, {uy}, {uz}};
-            end_force_sums<Effects, kSumLanes / 2>(t.partial_thread(t.particle), sums, xi, vi, pi, bx, boundary_start, out, clock, dt,
+            end_force_sums<Effects>(t.partial_thread(t.particle), sums, xi, vi, pi, bx, boundary_start, out, clock, dt,
                                     p, v2, a2);
         }
     }
@@ -1532,11 +1526,15 @@ public:
         threads_per_particle_ = threads_per_particle_setting();
         sort_setting_ = sort_setting();
         list_sort_blocks_ = unsigned((columns_ + std::size_t(kListSortBlock)) / kListSortBlock);
-        listed_sort_fits_ = columns_ + std::size_t(1) <= kListedEntriesMax;
+        listed_sort_fits_ = columns_ + std::size_t(1) <= kListedEntriesMax &&
+                            list_sort_blocks_ <= resident_blocks(sort_listed_columns<Real>, kListSortBlock);
         if (sort_setting_ == SortSetting::Lists && !listed_sort_fits_)
-            throw std::invalid_argument("SPHCORE_SORT=lists takes grids of at most " +
-                                        std::to_string(kListedEntriesMax - 1) + " columns; this scene's has " +
-                                        std::to_string(columns_));
+            throw std::invalid_argument(
+                columns_ + std::size_t(1) > kListedEntriesMax
+                    ? "SPHCORE_SORT=lists takes grids of at most " + std::to_string(kListedEntriesMax - 1) +
+                          " columns; this scene's has " + std::to_string(columns_)
+                    : "SPHCORE_SORT=lists needs its " + std::to_string(list_sort_blocks_) +
+                          " blocks on the device at once, and this device holds fewer");
         clock_.allocate(1);
         first_bad_.allocate(3);
         host_clock_ = DeviceClock<Real>{0, 0.0, 0.0, p_.dt, kLimitMax, Real(0), Real(0), p_.dt};
@@ -1662,8 +1660,8 @@ public:
                                   (rho_.size() + prs_.size() + k_.size() + kappa_.size() + kappa_v_.size() + kappa_id_.size() +
                                    kappa_v_id_.size()) * sizeof(Real);
         const std::size_t sort = bins_.size() * sizeof(uint2) +
-                                 (keys_.size() + sorted_ids_.size() + sorted_of_.size()) * sizeof(unsigned) +
-                                 sort_scratch_.size();
+                                 (sorted_ids_.size() + sorted_of_.size() + column_ids_.size()) * sizeof(unsigned) +
+                                 sort_scratch_.size() + list_sync_.size() * sizeof(ListSortSync);
         const std::size_t foam = (diffuse_.size() + diffuse_moved_.size()) * sizeof(DiffuseSlot<Real>) +
                                  (keep_.size() + keep_at_.size() + counts_.size() + emit_at_.size()) * sizeof(unsigned) +
                                  potentials_.size() * sizeof(FoamPotentials<Real>) + un_.size() * sizeof(Real4<Real>) +
@@ -1763,6 +1761,13 @@ private:
             wide_ = threads_per_particle_ ? threads_per_particle_ > 1 : n * kSumLanes <= resident;
             listed_sort_ = sort_setting_ == SortSetting::BySize ? small && listed_sort_fits_
                                                                 : sort_setting_ == SortSetting::Lists;
+            column_ids_.allocate(listed_sort_ ? std::size_t(columns_) * kColumnSlots : 0);
+            // the sort loads a list's slots four at a time, a few past its count: never uninitialised
+            if (listed_sort_) CUDA_CHECK(cudaMemset(column_ids_.get(), 0, column_ids_.size() * sizeof(unsigned)));
+            if (listed_sort_ && list_sync_.size() == 0) {
+                list_sync_.allocate(1);
+                CUDA_CHECK(cudaMemset(list_sync_.get(), 0, sizeof(ListSortSync)));
+            }
             x_.allocate(n);
             v_.allocate(n);
             sx_.allocate(n);
@@ -1784,8 +1789,7 @@ private:
             }
             rho_.allocate(n);
             prs_.allocate(n);
-            bins_.allocate(listed_sort_ ? 0 : n);
-            keys_.allocate(listed_sort_ ? n : 0);
+            bins_.allocate(n);
             sorted_ids_.allocate(n);
             sorted_of_.allocate(warp_ ? n : 0);
             // the sort's scratch (the binned particles, the scan's storage) also holds the neighbour
@@ -1824,7 +1828,7 @@ private:
     // The sort's scratch: the binned particles [0, n), then the scan's storage.
     uint2* binned() const { return reinterpret_cast<uint2*>(sort_scratch_.get()); }
     std::size_t column_scan_offset() const { return (n_ * sizeof(uint2) + 255) / 256 * 256; }
-    NextBins next_bins() const { return {bins_.get(), column_counts_.get(), keys_.get()}; }
+    NextBins next_bins() const { return {bins_.get(), column_counts_.get(), listed_sort_ ? column_ids_.get() : nullptr}; }
 
     FoamCounters read_foam_counters() const {
         FoamCounters c{};
@@ -1911,7 +1915,7 @@ private:
                                         kappa_id_.get(), kappa_v_id_.get(), kappa_.get(), kappa_v_.get()};
         if (listed_sort_) {
             launch(stream_, !p_.dfsph, sort_listed_columns<Real>, dim3(list_sort_blocks_), dim3(kListSortBlock), buffers,
-                   keys_.get(), columns_ + 1, n);
+                   column_ids_.get(), list_sync_.get(), columns_ + 1, n);
         } else {
             std::size_t scan_bytes = column_scan_bytes_;
             CUDA_CHECK(cub::DeviceScan::ExclusiveSum(sort_scratch_.get() + column_scan_offset(), scan_bytes,
@@ -2092,6 +2096,14 @@ private:
         check_cuda(cudaLaunchKernelEx(&config, kernel, static_cast<Params>(args)...), "cudaLaunchKernelEx");
     }
 
+    // How many blocks of `threads` threads of `kernel` the device holds at once.
+    template <class... Params>
+    unsigned resident_blocks(void (*kernel)(Params...), unsigned threads) const {
+        int per_sm = 0;
+        CUDA_CHECK(cudaOccupancyMaxActiveBlocksPerMultiprocessor(&per_sm, kernel, int(threads), 0));
+        return unsigned(per_sm) * unsigned(sm_count_);
+    }
+
     cudaGraphExec_t capture_steps(int steps) {
         cudaGraph_t graph = nullptr;
         CUDA_CHECK(cudaStreamBeginCapture(stream_, cudaStreamCaptureModeThreadLocal));
@@ -2150,7 +2162,7 @@ private:
     bool warp_ = false;                  // the density and force kernels a warp a particle (and wide_)
     SortSetting sort_setting_ = SortSetting::BySize;
     unsigned list_sort_blocks_ = 0;      // the sort in one kernel's blocks (columns + 1 entries)
-    bool listed_sort_fits_ = false;      // the grid suits the sort in one kernel
+    bool listed_sort_fits_ = false;      // the grid suits the sort in one kernel, and the device holds its blocks
     bool listed_sort_ = false;           // the sort in one kernel (sort_listed_columns)
     std::size_t n_ = 0;
     std::int64_t steps_ = 0;
@@ -2161,11 +2173,12 @@ private:
     DeviceBuffer<Real4<Real>> sx_, sv_;  // cell order; sv_.w holds 1 / rho
     DeviceBuffer<Real4<Real>> sn_;       // cell order: surface normals (surface tension only)
     DeviceBuffer<Real> rho_, prs_;       // cell order
-    DeviceBuffer<uint2> bins_;           // the next general sort's: by id, each particle's column and rank in it
-    DeviceBuffer<unsigned> keys_;        // the next one-kernel sort's: by id, each particle's column
+    DeviceBuffer<uint2> bins_;           // the next sort's: by id, each particle's column and rank in it
     DeviceBuffer<unsigned> sorted_ids_;  // the id at each place of cell order
     DeviceBuffer<unsigned> sorted_of_;   // and each id's place, with the warp layout (density_pressure_warp)
     DeviceBuffer<unsigned> column_counts_, cell_start_;
+    DeviceBuffer<unsigned> column_ids_;       // the one-kernel sort's: kColumnSlots ids a column (bin_particle)
+    DeviceBuffer<ListSortSync> list_sync_;    // and its blocks' totals
     DeviceBuffer<Real4<Real>> bx_;            // obstacles' boundary particles: x, y, z, Psi_b / m (sorted)
     DeviceBuffer<unsigned> boundary_start_;   // and their column starts
     // device clock (steps taken) and, by quantity, the first (step << 32 | id) gone non-finite

@@ -233,28 +233,6 @@ def test_crowded_columns_sort_as_the_cpu(monkeypatch):
         np.testing.assert_array_equal(a, b)
 
 
-def test_a_block_of_columns_fuller_than_the_sorts_shared_places(monkeypatch):
-    """More particles in one block's 512 columns than the one-kernel sort puts in order through shared
-    memory (2,048): the rest are stored by their columns' threads, at the same places as the general
-    sort's."""
-    scene = small_dam_break(precision="float64")
-    edge = scene.smoothing_radius * (1 + 1 / 1024)
-    rng = np.random.default_rng(7)
-    # the grid's rows are 80 columns (20 cells of 4) and its first 512 columns the first 6.4 rows
-    # at the lowest z: 2,600 particles in the first 6 rows, ~5 a column
-    x = rng.uniform([0.0, 0.0, 0.0], [0.4, 5.99 * edge, 0.99 * edge], (2600, 3))
-    assert x.shape[0] > 2048 and scene.box_max[0] / edge < 20
-    v = rng.normal(0.0, 0.05, x.shape)
-    runs = []
-    for sort in ["lists", "scan"]:
-        monkeypatch.setenv("SPHCORE_SORT", sort)
-        sim = sphcore.Solver(scene, backend="cuda", positions=x, velocities=v)
-        sim.step(3)
-        runs.append([sim.positions, sim.velocities, sim.densities])
-    for a, b in zip(*runs):
-        np.testing.assert_array_equal(a, b)
-
-
 @pytest.mark.parametrize("threads", LAYOUTS)
 @pytest.mark.parametrize("surface_tension", [False, True])
 def test_more_candidates_than_the_neighbour_masks_hold(monkeypatch, threads, surface_tension):
