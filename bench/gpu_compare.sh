@@ -11,8 +11,9 @@
 # of ncu's short replays?), each layout of LAYOUTS ("build:threads ...", SPHCORE_THREADS_PER_PARTICLE
 # forced) at LAYOUT_SIZES, and ncu's per-kernel durations of NCU at NCU_N particles (NCU_SKIP
 # launches skipped, 150 unless set), and for each build of SOURCE ncu's warp-state samples of each
-# SASS instruction of the seed cube's kernels (1,000 particles; SOURCE_SKIP launches skipped, 60
-# unless set; logs/source_<build>.csv, and .txt for the stall reasons). Nothing is
+# SASS instruction of the seed cube's kernels (or with SOURCE_N those of the block of SOURCE_N
+# particles; SOURCE_SKIP launches skipped, 60 unless set; logs/source_<build>.csv, and .txt for the
+# stall reasons). Nothing is
 # appended to RESULTS.md (the builds have no commit of their own); every log comes back in
 # $OUT/lease.tgz, re-packed after each phase, so a call cut short still returns what it did.
 #   run(command="BUILDS='a b' TESTS=b PRESSURE='a b' bash bench/gpu_compare.sh",
@@ -71,18 +72,21 @@ layout() {  # the ms/step column of each size, with build:threads's layout force
   echo "layout $b threads $tpp at ${SECONDS}s"
   grep "^| cuda" "$out/logs/layout_${b}_$tpp.log" | awk -F'|' '{printf "%s %s |", $6, $7} END {print ""}'; pack
 }
-profile() {  # each kernel's duration and registers, NCU_N particles
+profile() {  # each kernel's duration and registers, NCU_N particles (enough steps for the skip: the
+  # seed cube's step is 3 launches; 40 steps of it were fewer than the 150 skipped, log 30)
   [ "$SECONDS" -lt "${NCU_BEFORE:-450}" ] || { echo "ncu $1 skipped (NCU_BEFORE)"; return 0; }
   with "$1" timeout 100 ncu --clock-control none --launch-skip "${NCU_SKIP:-150}" --launch-count 12 --section SpeedOfLight --section LaunchStats \
-    python bench/profile_step.py "${NCU_N:-1000000}" > "$out/logs/ncu_$1.txt" 2>&1
+    python bench/profile_step.py "${NCU_N:-1000000}" cuda "$(( (${NCU_SKIP:-150} + 12) / 3 + 10 ))" > "$out/logs/ncu_$1.txt" 2>&1
   echo "ncu $1 at ${SECONDS}s"
   grep -E "^  [a-zA-Z_].*\(|^    Duration|Registers Per Thread" "$out/logs/ncu_$1.txt" | cut -c1-90 | head -40; pack
 }
-source_profile() {  # where the seed cube's kernels spend their time, per SASS instruction
-  local rep="$out/logs/source_$1"
-  with "$1" timeout 150 ncu --clock-control none --cache-control none --launch-skip "${SOURCE_SKIP:-60}" --launch-count 9 \
-    --section WarpStateStats --section SourceCounters -o "$rep" python bench/profile_step.py 1000 cuda 100 seed_cube \
-    > "$rep.log" 2>&1
+source_profile() {  # where the kernels spend their time, per SASS instruction: the seed cube's, or
+  # with SOURCE_N the block of that many particles
+  local rep="$out/logs/source_$1" n=${SOURCE_N:-1000} scene=
+  [ "$n" = 1000 ] && scene=seed_cube
+  with "$1" timeout 300 ncu --clock-control none --cache-control none --launch-skip "${SOURCE_SKIP:-60}" --launch-count 9 \
+    --section WarpStateStats --section SourceCounters -o "$rep" \
+    python bench/profile_step.py "$n" cuda "$(( (${SOURCE_SKIP:-60} + 9) / 3 + 10 ))" $scene > "$rep.log" 2>&1
   ncu -i "$rep.ncu-rep" --page source --csv --print-source sass > "$rep.csv" 2>&1
   ncu -i "$rep.ncu-rep" --page details > "$rep.txt" 2>&1
   echo "source $1 at ${SECONDS}s: $(wc -l < "$rep.csv") lines"; pack
