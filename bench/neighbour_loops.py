@@ -37,6 +37,12 @@ and the force pass's walks of the masks as the kernels run them, one thread a pa
                 until the lane with the most marks in it is done (the kernels before log 24)
   pair masked   partials q and q + 2 (the fold's first round) walked as one loop over their marks,
                 a warp running each pair until its lane with the most is done (log 24)
+and how often that loop's warp takes a new word of marks: a lane whose word is spent takes the
+next (several while they are empty) before its next mark, and the warp runs those takes apart
+from the marks, so each iteration in which any lane takes costs the warp the take's instructions:
+  pair takes    the warp's take iterations a particle, words of 32 candidates over the pair's run
+  cut takes     the same with the words cut at the second partial's first candidate (log 30a)
+  pair takes 64 the same with words of 64 candidates
 
     python bench/neighbour_loops.py [--side 30] [--splits 1,2]
 
@@ -61,6 +67,27 @@ def lattice(side: int, spacing: float, jitter: float, seed: int = 1) -> np.ndarr
     g = np.arange(side) * spacing
     x = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
     return x + rng.uniform(-jitter, jitter, x.shape) * spacing
+
+
+def take_iterations(lanes_words: list) -> int:
+    """The iterations of a warp's walk of its lanes' marks (each lane's words: its marks in each, in
+    order) in which some lane takes words, counted with the takes: max over the lanes of the takes
+    each iteration, summed. A lane takes words until one has marks (or none is left), then does
+    one mark an iteration."""
+    takes = []  # per lane, the words taken at each of its iterations
+    for words in lanes_words:
+        lane, k, left = [], 0, 0
+        while True:
+            taken = 0
+            while left == 0 and k < len(words):
+                left, k, taken = words[k], k + 1, taken + 1
+            lane.append(taken)
+            if left == 0:
+                break
+            left -= 1
+        takes.append(lane)
+    longest = max(len(t) for t in takes)
+    return sum(max(t[i] if i < len(t) else 0 for t in takes) for i in range(longest))
 
 
 def analyse(x: np.ndarray, h: float, split: int, sum_lanes: int = SUM_LANES) -> dict:
@@ -142,7 +169,10 @@ def analyse(x: np.ndarray, h: float, split: int, sum_lanes: int = SUM_LANES) -> 
     def words(t, q):  # marks in each 32-bit word of lane t's run q
         m = run_marks(t, [q])
         return np.add.reduceat(m, np.arange(0, len(m), 32)) if len(m) else np.zeros(0, dtype=np.int64)
+    def word_marks(m, cuts, width):  # marks in each word of width candidates, words starting at each cut
+        return [int(m[s:min(s + width, b)].sum()) for a, b in cuts for s in range(a, b, width)]
     span_masked = pair_masked = 0.0
+    takes = {"pair takes": 0.0, "cut takes": 0.0, "pair takes 64": 0.0}
     for lanes in w.reshape(-1, 32):
         for q in range(sum_lanes):
             per_lane = [words(t, q) for t in lanes]
@@ -152,10 +182,15 @@ def analyse(x: np.ndarray, h: float, split: int, sum_lanes: int = SUM_LANES) -> 
         for q in range(max(half, 1)):
             pair = [q, q + half] if half else [q]
             pair_masked += max(int(run_marks(t, pair).sum()) for t in lanes)
+            runs_of = [(run_marks(t, pair), len(run_marks(t, pair[:1]))) for t in lanes]
+            takes["pair takes"] += take_iterations([word_marks(m, [(0, len(m))], 32) for m, _ in runs_of])
+            takes["cut takes"] += take_iterations([word_marks(m, [(0, s), (s, len(m))], 32) for m, s in runs_of])
+            takes["pair takes 64"] += take_iterations([word_marks(m, [(0, len(m))], 64) for m, _ in runs_of])
     warps = len(w) // 32
     return {
         "span masked": span_masked / warps,
         "pair masked": pair_masked / warps,
+        **{k: v / warps for k, v in takes.items()},
         "run chain": runs.reshape(-1, 32, sum_lanes).max(axis=1).sum(axis=1).mean(),
         "run masked": runs_near.reshape(-1, 32, sum_lanes).max(axis=1).sum(axis=1).mean(),
         "run wide chain": runs.reshape(-1, 32).max(axis=1).mean(),
@@ -194,7 +229,7 @@ def main() -> None:
     columns = ("candidates", "most", "rows", "lane slots", "warp nested", "warp flat", "neighbours", "masked",
                "wide nested", "wide masked", "row nested", "row masked", "wide chain", "row wide chain", "row thread most",
                "row wide masked", "run chain", "run masked", "run wide chain", "run wide masked", "span masked",
-               "pair masked")
+               "pair masked", "pair takes", "cut takes", "pair takes 64")
     print("| rows a cell | " + " | ".join(columns) + " |")
     print("|---" * (len(columns) + 1) + "|")
     for split in (int(s) for s in args.splits.split(",")):
