@@ -43,6 +43,9 @@ from the marks, so each iteration in which any lane takes costs the warp the tak
   pair takes    the warp's take iterations a particle, words of 32 candidates over the pair's run
   cut takes     the same with the words cut at the second partial's first candidate (log 30a)
   pair takes 64 the same with words of 64 candidates
+and a density walk that shares a warp's candidates out evenly (one thread a particle; not built):
+  shared terms  rounds of 32 terms for all the warp's candidates (their sum / 32, rounded up)
+  lane adds     then each lane adds its own particle's terms in order: the most a lane has
 
     python bench/neighbour_loops.py [--side 30] [--splits 1,2]
 
@@ -194,6 +197,8 @@ def analyse(x: np.ndarray, h: float, split: int, sum_lanes: int = SUM_LANES) -> 
         "run chain": runs.reshape(-1, 32, sum_lanes).max(axis=1).sum(axis=1).mean(),
         "run masked": runs_near.reshape(-1, 32, sum_lanes).max(axis=1).sum(axis=1).mean(),
         "run wide chain": runs.reshape(-1, 32).max(axis=1).mean(),
+        "shared terms": np.ceil(runs.reshape(-1, 32 * sum_lanes).sum(axis=1) / 32).mean(),
+        "lane adds": runs.sum(axis=1).reshape(-1, 32).max(axis=1).mean(),
         "run wide masked": runs_near.reshape(-1, 32).max(axis=1).mean(),
         "candidates": cand[inner].mean(),
         "most": cand[inner].max(),
@@ -229,7 +234,7 @@ def main() -> None:
     columns = ("candidates", "most", "rows", "lane slots", "warp nested", "warp flat", "neighbours", "masked",
                "wide nested", "wide masked", "row nested", "row masked", "wide chain", "row wide chain", "row thread most",
                "row wide masked", "run chain", "run masked", "run wide chain", "run wide masked", "span masked",
-               "pair masked", "pair takes", "cut takes", "pair takes 64")
+               "pair masked", "pair takes", "cut takes", "pair takes 64", "shared terms", "lane adds")
     print("| rows a cell | " + " | ".join(columns) + " |")
     print("|---" * (len(columns) + 1) + "|")
     for split in (int(s) for s in args.splits.split(",")):
