@@ -72,11 +72,13 @@ layout() {  # the ms/step column of each size, with build:threads's layout force
   echo "layout $b threads $tpp at ${SECONDS}s"
   grep "^| cuda" "$out/logs/layout_${b}_$tpp.log" | awk -F'|' '{printf "%s %s |", $6, $7} END {print ""}'; pack
 }
-profile() {  # each kernel's duration and registers, NCU_N particles (enough steps for the skip: the
-  # seed cube's step is 3 launches; 40 steps of it were fewer than the 150 skipped, log 30)
+# Steps for ncu to skip $1 launches and profile $2: a step is at least 3 launches (the seed cube's;
+# 40 steps of it were fewer than the 150 skipped, log 30), and 10 more.
+steps_for() { echo $(( ($1 + $2) / 3 + 10 )); }
+profile() {  # each kernel's duration and registers, NCU_N particles
   [ "$SECONDS" -lt "${NCU_BEFORE:-450}" ] || { echo "ncu $1 skipped (NCU_BEFORE)"; return 0; }
   with "$1" timeout 100 ncu --clock-control none --launch-skip "${NCU_SKIP:-150}" --launch-count 12 --section SpeedOfLight --section LaunchStats \
-    python bench/profile_step.py "${NCU_N:-1000000}" cuda "$(( (${NCU_SKIP:-150} + 12) / 3 + 10 ))" > "$out/logs/ncu_$1.txt" 2>&1
+    python bench/profile_step.py "${NCU_N:-1000000}" cuda "$(steps_for "${NCU_SKIP:-150}" 12)" > "$out/logs/ncu_$1.txt" 2>&1
   echo "ncu $1 at ${SECONDS}s"
   grep -E "^  [a-zA-Z_].*\(|^    Duration|Registers Per Thread" "$out/logs/ncu_$1.txt" | cut -c1-90 | head -40; pack
 }
@@ -86,7 +88,7 @@ source_profile() {  # where the kernels spend their time, per SASS instruction: 
   [ "$n" = 1000 ] && scene=seed_cube
   with "$1" timeout 300 ncu --clock-control none --cache-control none --launch-skip "${SOURCE_SKIP:-60}" --launch-count 9 \
     --section WarpStateStats --section SourceCounters -o "$rep" \
-    python bench/profile_step.py "$n" cuda "$(( (${SOURCE_SKIP:-60} + 9) / 3 + 10 ))" $scene > "$rep.log" 2>&1
+    python bench/profile_step.py "$n" cuda "$(steps_for "${SOURCE_SKIP:-60}" 9)" $scene > "$rep.log" 2>&1
   ncu -i "$rep.ncu-rep" --page source --csv --print-source sass > "$rep.csv" 2>&1
   ncu -i "$rep.ncu-rep" --page details > "$rep.txt" 2>&1
   echo "source $1 at ${SECONDS}s: $(wc -l < "$rep.csv") lines"; pack

@@ -184,8 +184,8 @@ def analyse(x: np.ndarray, h: float, split: int, sum_lanes: int = SUM_LANES) -> 
         half = sum_lanes // 2
         for q in range(max(half, 1)):
             pair = [q, q + half] if half else [q]
-            pair_masked += max(int(run_marks(t, pair).sum()) for t in lanes)
-            runs_of = [(run_marks(t, pair), len(run_marks(t, pair[:1]))) for t in lanes]
+            runs_of = [(run_marks(t, pair), len(run_marks(t, pair[:1]))) for t in lanes]  # marks, second's start
+            pair_masked += max(int(m.sum()) for m, _ in runs_of)
             takes["pair takes"] += take_iterations([word_marks(m, [(0, len(m))], 32) for m, _ in runs_of])
             takes["cut takes"] += take_iterations([word_marks(m, [(0, s), (s, len(m))], 32) for m, s in runs_of])
             takes["pair takes 64"] += take_iterations([word_marks(m, [(0, len(m))], 64) for m, _ in runs_of])
