@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import sphcore
+from sphcore import _core
 
 pytestmark = pytest.mark.cuda
 
@@ -215,7 +216,7 @@ def test_crowded_columns_sort_as_the_cpu(monkeypatch):
     crowd = np.array([0.2, 0.15, 0.1]) + rng.uniform(-0.6 * h, 0.6 * h, (400, 3))
     x = np.concatenate([block, crowd])
     v = rng.normal(0.0, 0.05, x.shape)
-    edge = h * (1 + 1 / 1024)  # the grid's columns: a quarter cell along x, a cell along y and z
+    edge = h * _core.CELL_OVERSIZE  # the grid's columns: a quarter cell along x, a cell along y and z
     columns = np.floor((x - np.array(scene.box_min)) / (edge / np.array([4, 1, 1]))).astype(int)
     assert np.unique(columns, axis=0, return_counts=True)[1].max() > 2 * 16  # many more than a list holds
     cpu = sphcore.Solver(scene, backend="cpu", positions=x, velocities=v)
