@@ -146,15 +146,29 @@ def test_dfsph_holds_a_tank_at_rest_density_where_wcsph_compresses_it():
         error = sim.densities / scene.rest_density - 1
         x = sim.positions
         interior = x[:, 1].max() - x[:, 1] > 2 * scene.smoothing_radius  # below the free surface's thin layer
-        results[solver] = (np.abs(error[interior]).mean(), error.max(), np.quantile(error, 0.99))
-    (mean_dfsph, peak_dfsph, p99_dfsph), (mean_wcsph, _, p99_wcsph) = results["dfsph"], results["wcsph"]
+        results[solver] = (np.abs(error[interior]).mean(), np.quantile(error, 0.99))
+    (mean_dfsph, p99_dfsph), (mean_wcsph, p99_wcsph) = results["dfsph"], results["wcsph"]
     # DFSPH's mean tolerance is 0.1% of predicted compression; WCSPH at the seed's k = 200 compresses
     # by about rho g d / k (1.2% at the bottom of 0.24 m) and more while it sloshes. The worst 1%,
-    # not the worst particle, for the comparison: one particle's peak is a chaotic draw (starts
-    # moved by 1e-8 m: DFSPH's 0.008-0.015, WCSPH's over it 2.6-7.9 times; the 99th percentiles'
-    # ratio 4.0-7.4)
-    assert mean_dfsph < 0.005 and peak_dfsph < 0.02, results
+    # not the worst particle, for the comparison (WCSPH's 99th percentile over DFSPH's: 4.0-7.4 over
+    # starts moved by 1e-8 m).
+    assert mean_dfsph < 0.005, results
     assert mean_wcsph > 3 * mean_dfsph and p99_wcsph > 3 * p99_dfsph, results
+
+
+def test_dfsph_keeps_every_particle_of_the_tank_near_rest_density():
+    # One particle's peak is a chaotic draw: over 21 starts moved by up to 1e-8 m (this 2-core Xeon,
+    # CPU, float32) DFSPH's ranged from 0.0065 to 0.0231, median 0.011, and a change of rounding
+    # redraws it. So the peaks of five starts: their median within 2%, each within 3%.
+    scene = tank("dfsph")
+    x0, v0 = scene.initial_state()
+    peaks = []
+    for seed in range(5):
+        x = x0 + np.random.default_rng(seed).uniform(-1e-8, 1e-8, x0.shape) if seed else x0
+        sim = sphcore.Solver(scene, backend="cpu", positions=x, velocities=v0)
+        sim.advance(0.5)
+        peaks.append(float((sim.densities / scene.rest_density - 1).max()))
+    assert np.median(peaks) < 0.02 and max(peaks) < 0.03, peaks
 
 
 def test_dfsph_tank_pressure_is_hydrostatic_on_average():
