@@ -58,22 +58,30 @@ def test_without_surface_tension_the_same_cube_spreads_out(backend):
     assert outer_spread(sim.positions) > 0.05  # and keeps the cube's corners
 
 
-def mode2(spacings: float, gamma: float, push: float = 0.1) -> dict:
-    """A zero-gravity droplet's mode-2 oscillation (validation.relaxed_droplet, mode2_oscillation: the
-    CPU, float32, 1.2 s) with its volume radius."""
-    drop, radius = V.relaxed_droplet(spacings, gamma, backend="cpu")
+def mode2(spacings: float, gamma: float, push: float = 0.1, seed: int = 1) -> dict:
+    """A zero-gravity droplet's mode-2 oscillation (validation.relaxed_droplet with jitter `seed`,
+    mode2_oscillation: the CPU, float32, 1.2 s) with its volume radius."""
+    drop, radius = V.relaxed_droplet(spacings, gamma, backend="cpu", seed=seed)
     out = V.mode2_oscillation(drop, radius, push=push)
-    assert np.isfinite(out["omega"]), "no oscillation: fewer than 4 zero crossings"
     return {**out, "radius": radius}
 
 
 def test_a_droplet_oscillates_as_rayleigh_says_with_radius_and_strength():
     # Rayleigh's mode 2, omega^2 = 8 sigma / (rho R^3): at one gamma, omega^2 R^3 is the same for
     # two radii; at twice the gamma, omega^2 doubles (sigma is linear in gamma). Within 15%.
-    small, large = mode2(4.5, 1.0), mode2(6.0, 1.0)
-    assert small["omega"] ** 2 * small["radius"] ** 3 == pytest.approx(large["omega"] ** 2 * large["radius"] ** 3, rel=0.15)
-    strong = mode2(4.5, 2.0)
-    assert strong["omega"] ** 2 == pytest.approx(2 * small["omega"] ** 2, rel=0.15)
+    # A droplet this small is noisy: over jitter seeds 1-20 (this 2-core Xeon) one seed's ratios had
+    # sd 0.19 (twice the gamma) and 0.09 (the radii), a quarter of the seeds missed the 15%, and one
+    # droplet in 20 drifted too much to cross its mean 4 times (NaN); any change of summation order
+    # redraws them. So the median over five seeds of omega^2 R^3, which missed in 0.2% of the 15,504
+    # five-seed draws of those 20 (sd 0.09 and 0.04).
+    def omega2_r3(spacings: float, gamma: float) -> float:
+        runs = [mode2(spacings, gamma, seed=seed) for seed in range(1, 6)]
+        measured = [r["omega"] ** 2 * r["radius"] ** 3 for r in runs if np.isfinite(r["omega"])]
+        assert len(measured) >= 4, f"R = {spacings} spacings, gamma {gamma}: {5 - len(measured)} of 5 did not oscillate"
+        return float(np.median(measured))
+    small, large, strong = omega2_r3(4.5, 1.0), omega2_r3(6.0, 1.0), omega2_r3(4.5, 2.0)
+    assert small == pytest.approx(large, rel=0.15)
+    assert strong == pytest.approx(2 * small, rel=0.15)
 
 
 def test_a_droplets_frequency_is_rayleighs_for_the_sigma_of_its_surface_energy():
@@ -84,5 +92,6 @@ def test_a_droplets_frequency_is_rayleighs_for_the_sigma_of_its_surface_energy()
     # ~1.2% of area to work with (0.3% at 0.1). Measured (this 2-core Xeon, three jittered starts):
     # omega / Rayleigh's 1.01, 0.92, 0.97 (bench/NOTES.md).
     drop = mode2(6.0, 1.0, push=0.2)
+    assert np.isfinite(drop["omega"]), "no oscillation: fewer than 4 zero crossings"
     rayleigh = np.sqrt(8 * drop["sigma_energy"] / (1000.0 * drop["radius"] ** 3))
     assert drop["omega"] == pytest.approx(rayleigh, rel=0.15), (drop["omega"], drop["sigma_energy"], rayleigh)
