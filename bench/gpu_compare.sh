@@ -4,7 +4,8 @@
 #   mkdir -p .baseline_variants/NAME && git archive COMMIT cpp cuda python shaders CMakeLists.txt \
 #     pyproject.toml README.md | tar -x -C .baseline_variants/NAME
 # then edit it; DEFINES_NAME="SPHCORE_SUM_LANES=8 ..." adds CMake definitions to the build of
-# NAME). All are built on the device in parallel, then: the CUDA tests of TESTS, the
+# NAME). All are built on the device in parallel (those named in PREBUILT are copied from
+# .gpu_builds/NAME, which bench/prebuild_gpu.sh builds here: carry it too), then: the CUDA tests of TESTS, the
 # backend benchmark of every build twice (the second round in reverse order), the pressure
 # solvers of PRESSURE, the SM clock and power nvidia-smi reads while the 1M block of each build in
 # CLOCKS runs for ~10 s (bench/NOTES.md, "Next for 1M": does the sustained step run at the clocks
@@ -26,6 +27,11 @@ export SPHCORE_SKIP_BUILD=1  # .gpu/setup.sh: the wheels and EGL only; the trees
 source .gpu/setup.sh > "$out/logs/setup.log" 2>&1 || { cat "$out/logs/setup.log"; exit 3; }
 tail -1 "$out/logs/setup.log"
 build() {
+  if [[ " ${PREBUILT:-} " == *" $1 "* ]]; then  # built here by bench/prebuild_gpu.sh: no device time
+    rm -rf "/tmp/$1" && cp -r ".gpu_builds/$1" "/tmp/$1"
+    echo "build $1 prebuilt at $(cat ".gpu_builds/$1/COMMIT") (${SECONDS}s)" | tee "$out/logs/build_$1.log"
+    return
+  fi
   local defines="DEFINES_$1" d args=()
   for d in ${!defines:-}; do args+=("-Ccmake.define.$d"); done
   CMAKE_BUILD_PARALLEL_LEVEL=4 python3 -m pip install -q --no-build-isolation --no-deps --target "/tmp/$1" \
