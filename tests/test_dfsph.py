@@ -157,9 +157,11 @@ def test_dfsph_holds_a_tank_at_rest_density_where_wcsph_compresses_it():
 
 
 def test_dfsph_keeps_every_particle_of_the_tank_near_rest_density():
-    # One particle's peak is a chaotic draw: over 21 starts moved by up to 1e-8 m (this 2-core Xeon,
-    # CPU, float32) DFSPH's ranged from 0.0065 to 0.0231, median 0.011, and a change of rounding
-    # redraws it. So the peaks of five starts: their median within 2%, each within 3%.
+    # One particle's peak is a chaotic draw: over 21 starts (the lattice and 20 moved by up to 1e-8
+    # m; this 2-core Xeon, CPU, float32) DFSPH's ranged from 0.0080 to 0.0239 (median 0.010), and
+    # after a change of the sums' rounding (branch density-instructions) from 0.0065 to 0.0231
+    # (median 0.011), the lattice's own start 0.0231. So the peaks of five starts: their median
+    # within 2%, each within 3%.
     scene = tank("dfsph")
     x0, v0 = scene.initial_state()
     peaks = []

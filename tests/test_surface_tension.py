@@ -70,10 +70,11 @@ def test_a_droplet_oscillates_as_rayleigh_says_with_radius_and_strength():
     # Rayleigh's mode 2, omega^2 = 8 sigma / (rho R^3): at one gamma, omega^2 R^3 is the same for
     # two radii; at twice the gamma, omega^2 doubles (sigma is linear in gamma). Within 15%.
     # A droplet this small is noisy: over jitter seeds 1-20 (this 2-core Xeon) one seed's ratios had
-    # sd 0.19 (twice the gamma) and 0.09 (the radii), a quarter of the seeds missed the 15%, and one
-    # droplet in 20 drifted too much to cross its mean 4 times (NaN); any change of summation order
-    # redraws them. So the median over five seeds of omega^2 R^3, which missed in 0.2% of the 15,504
-    # five-seed draws of those 20 (sd 0.09 and 0.04).
+    # sd 0.15 (twice the gamma) and 0.07 (the radii), and 2 of the 20 seeds failed the 15% (seed 8's
+    # droplet drifted too much to cross its mean 4 times: NaN); a change of the sums' rounding
+    # (branch density-instructions) redrew them: sd 0.19 and 0.09, 5 of 20 failed. So the median
+    # over five seeds of omega^2 R^3: of the 15,504 five-seed draws of those 20, none missed (sd
+    # 0.05 and 0.03), and 0.2% after the change (sd 0.09 and 0.04).
     def omega2_r3(spacings: float, gamma: float) -> float:
         runs = [mode2(spacings, gamma, seed=seed) for seed in range(1, 6)]
         measured = [r["omega"] ** 2 * r["radius"] ** 3 for r in runs if np.isfinite(r["omega"])]
