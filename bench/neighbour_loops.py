@@ -46,6 +46,11 @@ from the marks, so each iteration in which any lane takes costs the warp the tak
 and a density walk that shares a warp's candidates out evenly (one thread a particle; not built):
   shared terms  rounds of 32 terms for all the warp's candidates (their sum / 32, rounded up)
   lane adds     then each lane adds its own particle's terms in order: the most a lane has
+and other orders of one thread's four partials (not built):
+  pair chain    the density walk with partials q and q + 2 as one loop (the force walk's pairs)
+  sorted chain  the density walk with each lane's partials taken longest first (loop k: each
+                lane's k-th longest; a partial's sum keeps its order: the same bits)
+  sorted pairs  the force pair walk with each lane's two pairs taken longest first
 
     python bench/neighbour_loops.py [--side 30] [--splits 1,2]
 
@@ -195,6 +200,11 @@ def analyse(x: np.ndarray, h: float, split: int, sum_lanes: int = SUM_LANES) -> 
         "pair masked": pair_masked / warps,
         **{k: v / warps for k, v in takes.items()},
         "run chain": runs.reshape(-1, 32, sum_lanes).max(axis=1).sum(axis=1).mean(),
+        "pair chain": (runs[:, : sum_lanes // 2] + runs[:, sum_lanes // 2:]).reshape(-1, 32, max(sum_lanes // 2, 1))
+        .max(axis=1).sum(axis=1).mean(),
+        "sorted chain": np.sort(runs, axis=1).reshape(-1, 32, sum_lanes).max(axis=1).sum(axis=1).mean(),
+        "sorted pairs": np.sort(runs_near[:, : sum_lanes // 2] + runs_near[:, sum_lanes // 2:], axis=1)
+        .reshape(-1, 32, max(sum_lanes // 2, 1)).max(axis=1).sum(axis=1).mean(),
         "run masked": runs_near.reshape(-1, 32, sum_lanes).max(axis=1).sum(axis=1).mean(),
         "run wide chain": runs.reshape(-1, 32).max(axis=1).mean(),
         "shared terms": np.ceil(runs.reshape(-1, 32 * sum_lanes).sum(axis=1) / 32).mean(),
@@ -234,7 +244,8 @@ def main() -> None:
     columns = ("candidates", "most", "rows", "lane slots", "warp nested", "warp flat", "neighbours", "masked",
                "wide nested", "wide masked", "row nested", "row masked", "wide chain", "row wide chain", "row thread most",
                "row wide masked", "run chain", "run masked", "run wide chain", "run wide masked", "span masked",
-               "pair masked", "pair takes", "cut takes", "pair takes 64", "shared terms", "lane adds")
+               "pair masked", "pair takes", "cut takes", "pair takes 64", "shared terms", "lane adds", "pair chain",
+               "sorted chain", "sorted pairs")
     print("| rows a cell | " + " | ".join(columns) + " |")
     print("|---" * (len(columns) + 1) + "|")
     for split in (int(s) for s in args.splits.split(",")):
