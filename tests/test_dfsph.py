@@ -6,6 +6,7 @@ max_iterations iterations whatever their rounding; the convergence test then che
 core stops where the reference does."""
 
 import dataclasses
+import functools
 
 import numpy as np
 import pytest
@@ -137,15 +138,26 @@ def tank(pressure_solver, precision="float32", **changes):
     return s.replace(**changes) if changes else s
 
 
+@functools.lru_cache(maxsize=None)
+def settled_tank(pressure_solver: str, seed: int = 0):
+    """The tank after 0.5 s (CPU, float32) from its lattice (seed 0) or from the lattice moved by up
+    to 1e-8 m (random `seed`): each particle's density error rho / rho0 - 1, and the positions."""
+    scene = tank(pressure_solver)
+    if seed:
+        x0, v0 = scene.initial_state()
+        x0 = x0 + np.random.default_rng(seed).uniform(-1e-8, 1e-8, x0.shape)
+        sim = sphcore.Solver(scene, backend="cpu", positions=x0, velocities=v0)
+    else:
+        sim = sphcore.Solver(scene, backend="cpu")
+    sim.advance(0.5)
+    return sim.densities / scene.rest_density - 1, sim.positions
+
+
 def test_dfsph_holds_a_tank_at_rest_density_where_wcsph_compresses_it():
     results = {}
     for solver in ("dfsph", "wcsph"):
-        scene = tank(solver)
-        sim = sphcore.Solver(scene, backend="cpu")
-        sim.advance(0.5)
-        error = sim.densities / scene.rest_density - 1
-        x = sim.positions
-        interior = x[:, 1].max() - x[:, 1] > 2 * scene.smoothing_radius  # below the free surface's thin layer
+        error, x = settled_tank(solver)
+        interior = x[:, 1].max() - x[:, 1] > 2 * tank(solver).smoothing_radius  # below the free surface's thin layer
         results[solver] = (np.abs(error[interior]).mean(), np.quantile(error, 0.99))
     (mean_dfsph, p99_dfsph), (mean_wcsph, p99_wcsph) = results["dfsph"], results["wcsph"]
     # DFSPH's mean tolerance is 0.1% of predicted compression; WCSPH at the seed's k = 200 compresses
@@ -162,14 +174,7 @@ def test_dfsph_keeps_every_particle_of_the_tank_near_rest_density():
     # after a change of the sums' rounding (branch density-instructions) from 0.0065 to 0.0231
     # (median 0.011), the lattice's own start 0.0231. So the peaks of five starts: their median
     # within 2%, each within 3%.
-    scene = tank("dfsph")
-    x0, v0 = scene.initial_state()
-    peaks = []
-    for seed in range(5):
-        x = x0 + np.random.default_rng(seed).uniform(-1e-8, 1e-8, x0.shape) if seed else x0
-        sim = sphcore.Solver(scene, backend="cpu", positions=x, velocities=v0)
-        sim.advance(0.5)
-        peaks.append(float((sim.densities / scene.rest_density - 1).max()))
+    peaks = [float(settled_tank("dfsph", seed)[0].max()) for seed in range(5)]
     assert np.median(peaks) < 0.02 and max(peaks) < 0.03, peaks
 
 

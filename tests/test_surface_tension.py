@@ -2,6 +2,8 @@
 pulls itself round and stays round at liquid density; without the effect the same cube, whose
 pressure cannot pull (clamp_negative_pressure), spreads out like a gas. On both backends."""
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -58,10 +60,16 @@ def test_without_surface_tension_the_same_cube_spreads_out(backend):
     assert outer_spread(sim.positions) > 0.05  # and keeps the cube's corners
 
 
+@functools.lru_cache(maxsize=None)
+def relaxed_droplet(spacings: float, gamma: float, seed: int):
+    """validation.relaxed_droplet on the CPU, once for each droplet (mode2_oscillation only reads it)."""
+    return V.relaxed_droplet(spacings, gamma, backend="cpu", seed=seed)
+
+
 def mode2(spacings: float, gamma: float, push: float = 0.1, seed: int = 1) -> dict:
     """A zero-gravity droplet's mode-2 oscillation (validation.relaxed_droplet with jitter `seed`,
     mode2_oscillation: the CPU, float32, 1.2 s) with its volume radius."""
-    drop, radius = V.relaxed_droplet(spacings, gamma, backend="cpu", seed=seed)
+    drop, radius = relaxed_droplet(spacings, gamma, seed)
     out = V.mode2_oscillation(drop, radius, push=push)
     return {**out, "radius": radius}
 
