@@ -135,6 +135,10 @@ __device__ inline void atomic_max_nonnegative(double* a, double v) {
     atomicMax(reinterpret_cast<unsigned long long*>(a), static_cast<unsigned long long>(__double_as_longlong(v)));
 }
 
+// The 32 bits of a value that hold its sign bit, in the top bit.
+__device__ inline unsigned sign_word(float v) { return __float_as_uint(v); }
+__device__ inline unsigned sign_word(double v) { return unsigned(__double2hiint(v)); }
+
 // --- kernels --------------------------------------------------------------------------------
 
 // Programmatic dependent launch (Hopper; launch_after_previous below): a kernel launched that way
@@ -561,8 +565,11 @@ struct ParticleThreads {
     __device__ unsigned long long mask_thread() const { return 1ull * particle * Threads + lane; }
     // The end of the span of [b, end) that starts at b.
     __device__ static unsigned span_end(unsigned b, unsigned end) { return end - b > kMaskSpan ? b + kMaskSpan : end; }
-    // for_each_pruned_neighbour of a particle of the n, fn(j, k) returning whether j lies within h:
-    // the answers recorded into masks.
+    // for_each_pruned_neighbour of a particle of the n, fn(j, k) returning j's support gap
+    // (kernels.hpp): whether j lies within h recorded into masks. A candidate is marked unless its
+    // gap's sign bit is set (one funnel shift a candidate, no compare): so also at a gap of +0, on
+    // the support's edge, and for a NaN gap of either sign, which costs the pair kernels a term
+    // that is 0 or NaN (neighbour_masks.hpp), never a bit of a finite result.
     template <class Real, class Fn>
     __device__ void record_pruned_neighbours(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start,
                                              unsigned* masks, unsigned n, Fn&& fn) const {
@@ -574,9 +581,9 @@ struct ParticleThreads {
             const OwnRun run = own_run(f, k, p, cell_start);
             for (unsigned s = 0; s < run.length; s += kMaskSpan) {
                 const unsigned se = span_end(s, run.length);
-                unsigned reversed = 0;  // candidate s in the top bit, as it came first
-                for (unsigned c = s; c < se; ++c) reversed = reversed << 1 | unsigned(fn(run.candidate(c), k));
-                mask.append(__brev(reversed) >> (32 - (se - s)), se - s);
+                unsigned outside = 0;  // the gaps' sign bits, candidate s's in the top bit, as it came first
+                for (unsigned c = s; c < se; ++c) outside = __funnelshift_l(sign_word(fn(run.candidate(c), k)), outside, 1);
+                mask.append(__brev(~outside) >> (32 - (se - s)), se - s);
             }
         }
         mask.finish();
@@ -735,9 +742,9 @@ __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsig
     Real w[t.kPartials] = {};
     t.record_pruned_neighbours(xi.x, xi.y, xi.z, p, cell_start, masks, n, [&](unsigned j, unsigned k) {
         const Real4<Real> xj = sx[j];
-        const Real r2 = norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z);
-        accumulate_density(w[k], r2, p);
-        return in_support(r2, p.kernel);
+        const Real gap = support_gap(norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), p.kernel);
+        add_density_term(w[k], density_term_of_gap(gap, p));
+        return gap;
     });
     end_density_pass<Boundary>(t, w, xi, bx, boundary_start, sv, rho_out, prs_out, p);
 }
@@ -1107,17 +1114,19 @@ __global__ void __launch_bounds__(kBlock) density_pressure_warp(
             term = density_term(r2, p);
             near = in_support(r2, p.kernel);
         }
+        // the round's near terms, packed in order: a term outside the support is exactly 0
+        // (kernels.hpp) and w is never -0, so the near ones alone give the other density kernels'
+        // bits, and an adder's chain is its share's near terms, a fixed run of loads that pipelines
+        // (a walk of the near bits was a chain of their positions: log 29)
         const unsigned near_lanes = __ballot_sync(~0u, near);
-        terms[t.lane] = term;
+        if (near) terms[__popc(near_lanes & low_bits(t.lane))] = term;
         __syncwarp();
         const unsigned lo = own_begin > base ? own_begin : base, hi = own_end < base + kWarp ? own_end : base + kWarp;
         if (t.adds() && lo < hi) {
             mask.append((near_lanes >> (lo - base)) & low_bits(hi - lo), hi - lo);
-            // every candidate of the round's share, as the other density kernels add them: a term
-            // outside the support is exactly 0 (kernels.hpp), so the near ones alone give the same bits,
-            // but a fixed run of loads pipelines where a walk of the near bits was a chain (log 29)
+            const unsigned near_end = __popc(near_lanes & low_bits(hi - base));
 #pragma unroll 4
-            for (unsigned m = lo; m < hi; ++m) add_density_term(w, terms[m - base]);
+            for (unsigned m = __popc(near_lanes & low_bits(lo - base)); m < near_end; ++m) add_density_term(w, terms[m]);
         }
         __syncwarp();
     }

@@ -46,6 +46,17 @@ SPH_HD inline Real sph_fma(Real a, Real b, Real c) {
 #endif
 }
 
+// v where v > 0, else 0 (NaN included). On the GPU one max instruction (which may return -0 for
+// -0: a zero either way, and no sum here starts at -0, so none can tell them apart).
+template <class Real>
+SPH_HD inline Real positive_part(Real v) {
+#if defined(__CUDA_ARCH__)
+    return fmax(v, Real(0));
+#else
+    return v > Real(0) ? v : Real(0);
+#endif
+}
+
 template <class Real>
 SPH_HD inline bool sph_isfinite(Real v) {
 #if defined(__CUDA_ARCH__)

@@ -35,12 +35,10 @@ KernelCoeffs<Real> make_kernel_coeffs(double h) {
     return k;
 }
 
-// W_poly6(r, h) = 315/(64 pi h^9) (h^2 - r^2)^3 for r <= h, else 0.   [Mueller 2003, eq. 20]
-// Takes r^2: the density sum never needs r itself.
+// A pair's gap to the support's edge, h^2 - r^2: positive inside the support (in_support).
 template <class Real>
-SPH_HD inline Real w_poly6(Real r2, const KernelCoeffs<Real>& k) {
-    const Real d = k.h2 - r2;
-    return d > Real(0) ? k.poly6 * d * d * d : Real(0);
+SPH_HD inline Real support_gap(Real r2, const KernelCoeffs<Real>& k) {
+    return k.h2 - r2;
 }
 
 // Whether a pair at squared distance r2 lies in the kernels' support. Every kernel here, and so
@@ -48,7 +46,20 @@ SPH_HD inline Real w_poly6(Real r2, const KernelCoeffs<Real>& k) {
 // a sum may skip those pairs without changing a bit.
 template <class Real>
 SPH_HD inline bool in_support(Real r2, const KernelCoeffs<Real>& k) {
-    return k.h2 - r2 > Real(0);
+    return support_gap(r2, k) > Real(0);
+}
+
+// W_poly6(r, h) = 315/(64 pi h^9) (h^2 - r^2)^3 for r <= h, else 0.   [Mueller 2003, eq. 20]
+// From the pair's support gap (the density sum never needs r itself): the gap's positive part
+// cubed, which is 0 outside the support without a select of its own.
+template <class Real>
+SPH_HD inline Real w_poly6_of_gap(Real gap, const KernelCoeffs<Real>& k) {
+    const Real d = positive_part(gap);
+    return k.poly6 * d * d * d;
+}
+template <class Real>
+SPH_HD inline Real w_poly6(Real r2, const KernelCoeffs<Real>& k) {
+    return w_poly6_of_gap(support_gap(r2, k), k);
 }
 
 // |grad W_spiky| factor: grad W_spiky(r_vec, h) = -45/(pi h^6) (h - r)^2 r_vec/r.   [eq. 21]

@@ -28,8 +28,12 @@ namespace sphcore {
 // on many threads at once and add them up in order on one (CUDA's warp layout): the same operations,
 // the same bits.
 template <class Real>
+SPH_HD inline Real density_term_of_gap(Real gap, const SimParams<Real>& p) {  // gap: support_gap
+    return w_poly6_of_gap(gap, p.kernel);
+}
+template <class Real>
 SPH_HD inline Real density_term(Real r2, const SimParams<Real>& p) {
-    return w_poly6(r2, p.kernel);
+    return density_term_of_gap(support_gap(r2, p.kernel), p);
 }
 template <class Real>
 SPH_HD inline void add_density_term(Real& w_sum, Real term) {
