@@ -136,10 +136,11 @@ SPH_HD inline void surface_tension_term(Real& k, Real& tx, Real& ty, Real& tz, R
 // (with pressure_force = monaghan, twice that: the mirrored pair's p_i / rho_i^2 + p_b / rho_b^2)
 // and, with viscosity, hold it (no slip: the boundary is at rest)
 //   f_i += mu sum_b Psi_b / rho0 (0 - v_i) lap W_viscosity(x_i - x_b, h).
-// The backends keep Psi_b / m per boundary particle (boundary.hpp): the density's sum is in units of m.
+// The backends keep Psi_b / m per boundary particle (boundary.hpp): the density's sum is in units of
+// m and of poly6's constant (density_term).
 template <class Real>
 SPH_HD inline void accumulate_boundary_density(Real& w_sum, Real r2, Real psi_over_m, const SimParams<Real>& p) {
-    w_sum = sph_fma(psi_over_m, w_poly6(r2, p.kernel), w_sum);
+    w_sum = sph_fma(psi_over_m, poly6_shape_of_gap(support_gap(r2, p.kernel)), w_sum);
 }
 
 // (dx, dy, dz) = x_i - x_b; (vx, vy, vz) = v_i; pressure_i = max(p_i, 0).

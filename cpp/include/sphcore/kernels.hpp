@@ -61,6 +61,13 @@ template <class Real>
 SPH_HD inline Real w_poly6(Real r2, const KernelCoeffs<Real>& k) {
     return w_poly6_of_gap(support_gap(r2, k), k);
 }
+// W_poly6's shape (h^2 - r^2)^3 inside the support, 0 outside: W_poly6 without its constant, for
+// sums that scale by it once (the density's: one multiplication a pair less).
+template <class Real>
+SPH_HD inline Real poly6_shape_of_gap(Real gap) {
+    const Real d = positive_part(gap);
+    return d * d * d;
+}
 
 // |grad W_spiky| factor: grad W_spiky(r_vec, h) = -45/(pi h^6) (h - r)^2 r_vec/r.   [eq. 21]
 // Returns the scalar s with grad W = s * r_vec, i.e. -45/(pi h^6) (h-r)^2 / r, and 0 outside

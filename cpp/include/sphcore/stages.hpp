@@ -23,13 +23,13 @@
 
 namespace sphcore {
 
-// Density sum: accumulate W_poly6 over neighbours, then scale by the (uniform) mass once. The term
-// and its addition apart (here and for the forces below), for loops that compute a particle's terms
-// on many threads at once and add them up in order on one (CUDA's warp layout): the same operations,
-// the same bits.
+// Density sum: accumulate W_poly6's shape over neighbours, then scale by the (uniform) mass and
+// poly6's constant once (density_of). The term and its addition apart (here and for the forces
+// below), for loops that compute a particle's terms on many threads at once and add them up in
+// order on one (CUDA's warp layout): the same operations, the same bits.
 template <class Real>
-SPH_HD inline Real density_term_of_gap(Real gap, const SimParams<Real>& p) {  // gap: support_gap
-    return w_poly6_of_gap(gap, p.kernel);
+SPH_HD inline Real density_term_of_gap(Real gap, const SimParams<Real>&) {  // gap: support_gap
+    return poly6_shape_of_gap(gap);
 }
 template <class Real>
 SPH_HD inline Real density_term(Real r2, const SimParams<Real>& p) {
@@ -111,10 +111,11 @@ SPH_HD inline void for_each_near_wall(Vec3<Real> x, const SimParams<Real>& p, Fa
     }
 }
 
-// The density from the neighbour sum, and with analytic walls the faces' share.
+// The density from the neighbour sum (of poly6's shape: density_term), and with analytic walls the
+// faces' share.
 template <class Real>
 SPH_HD inline Real density_of(Real w_sum, Vec3<Real> x, const SimParams<Real>& p) {
-    Real rho = p.mass * w_sum;
+    Real rho = p.mass * p.kernel.poly6 * w_sum;
     if (p.analytic_walls)
         for_each_near_wall(x, p, [&](Real d, int, Real) { rho = sph_fma(p.rest_density, wall_fill(d, p), rho); });
     return rho;
