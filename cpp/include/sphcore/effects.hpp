@@ -61,13 +61,6 @@ SPH_HD inline Real pressure_factor(Real p_i, Real p_j, Real inv_rho_i, Real inv_
         return Real(0.5) * (p_i + p_j) * inv_rho_j;
 }
 
-// Viscosity's force density on i from j: mu m (v_j - v_i) / rho_j lap W_viscosity, as the factor
-// of (v_j - v_i).
-template <class Real>
-SPH_HD inline Real viscous_factor(Real r2, Real r, Real inv_rho_j, const SimParams<Real>& p) {
-    return p.viscosity * p.mass * inv_rho_j * lap_viscosity(r2, r, p.kernel);
-}
-
 // Artificial viscosity (Monaghan 1992, J. Comput. Phys. 110, eq. 4.1 with beta = 0), as the
 // pressure-like term rho_i Pi_ij of an approaching pair, 0 for a receding one:
 //   Pi_ij = -alpha c mu_ij / rho_ij,  mu_ij = h v_ij . x_ij / (r^2 + 0.01 h^2),  rho_ij = (rho_i + rho_j) / 2

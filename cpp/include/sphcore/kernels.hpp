@@ -86,6 +86,19 @@ SPH_HD inline Real lap_viscosity(Real r2, Real r, const KernelCoeffs<Real>& k) {
     return r2 < k.h2 ? k.visc_lap * (k.h - r) : Real(0);
 }
 
+// The two above without their constants, for pair terms that fold those into constants of their
+// own (stages.hpp, force_term: a multiplication a pair less each): (h - r)^2 / r and h - r where
+// they are not 0.
+template <class Real>
+SPH_HD inline Real spiky_shape_over_r(Real r2, Real r, const KernelCoeffs<Real>& k) {
+    const Real d = k.h - r;
+    return ((r2 < k.h2) & (r2 >= k.min_r2)) ? d * d / r : Real(0);
+}
+template <class Real>
+SPH_HD inline Real viscosity_shape(Real r2, Real r, const KernelCoeffs<Real>& k) {
+    return r2 < k.h2 ? k.h - r : Real(0);
+}
+
 // Cohesion kernel of Akinci, Akinci & Teschner 2013 ("Versatile surface tension and adhesion for
 // SPH fluids", ACM TOG 32(6), eq. 2): attracting at r > h/2, repelling closer, 0 beyond h,
 //   C(r) = 32/(pi h^9) (h - r)^3 r^3                  for h/2 < r <= h

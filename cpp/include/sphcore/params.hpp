@@ -129,6 +129,9 @@ template <class Real>
 struct SimParams {
     KernelCoeffs<Real> kernel;
     Real mass, rest_density, gas_constant, viscosity, dt, wall_damping;
+    // the fluid pair force's constants (stages.hpp, force_term): -m times grad W_spiky's, and
+    // mu m times lap W_viscosity's
+    Real pair_pressure_scale, pair_viscous_scale;
     Vec3<Real> gravity, box_min, box_max;
     bool walls;
     bool analytic_walls;
@@ -184,6 +187,11 @@ SimParams<Real> make_params(const SceneConfig& s) {
     p.rest_density = Real(s.rest_density);
     p.gas_constant = Real(s.gas_constant);
     p.viscosity = Real(s.viscosity);
+    {
+        const double pi = 3.14159265358979323846, h6 = std::pow(s.smoothing_radius, 6);
+        p.pair_pressure_scale = Real(s.particle_mass * 45.0 / (pi * h6));  // -m (-45 / (pi h^6))
+        p.pair_viscous_scale = Real(s.viscosity * s.particle_mass * 45.0 / (pi * h6));
+    }
     p.dt = Real(s.time_step);
     p.wall_damping = Real(s.wall_damping);
     p.gravity = {Real(s.gravity[0]), Real(s.gravity[1]), Real(s.gravity[2])};

@@ -168,10 +168,12 @@ SPH_HD inline ForceTerm<Real> force_term(Real dx, Real dy, Real dz, Real dvx, Re
     Real pressure_like = pressure_factor<Effects>(p_i, p_j, inv_rho_i, inv_rho_j);
     if constexpr (has(Effects, kArtificialViscosity))
         pressure_like += artificial_viscosity(dot3(dx, dy, dz, dvx, dvy, dvz), r2, inv_rho_i, inv_rho_j, p);
-    t.pressure = -p.mass * pressure_like * grad_spiky_over_r(r2, r, p.kernel);
+    // -m pressure_like grad W_spiky, the kernel's constant folded into m's (params.hpp)
+    t.pressure = pressure_like * (p.pair_pressure_scale * spiky_shape_over_r(r2, r, p.kernel));
     t.dx = dx, t.dy = dy, t.dz = dz;
     t.dvx = dvx, t.dvy = dvy, t.dvz = dvz;
-    if constexpr (has(Effects, kViscosity)) t.viscous = viscous_factor(r2, r, inv_rho_j, p);
+    // viscosity's force density, mu m (v_j - v_i) / rho_j lap W_viscosity, as the factor of v_j - v_i
+    if constexpr (has(Effects, kViscosity)) t.viscous = p.pair_viscous_scale * inv_rho_j * viscosity_shape(r2, r, p.kernel);
     if constexpr (has(Effects, kSurfaceTension))
         surface_tension_term(t.tension, t.tx, t.ty, t.tz, dx, dy, dz, dnx, dny, dnz, r2, r, inv_rho_i, inv_rho_j, p);
     if constexpr (has(Effects, kXsph)) t.xsph = xsph_factor(r2, inv_rho_i, inv_rho_j, p);
