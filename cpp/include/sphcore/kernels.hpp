@@ -49,24 +49,20 @@ SPH_HD inline bool in_support(Real r2, const KernelCoeffs<Real>& k) {
     return support_gap(r2, k) > Real(0);
 }
 
-// W_poly6(r, h) = 315/(64 pi h^9) (h^2 - r^2)^3 for r <= h, else 0.   [Mueller 2003, eq. 20]
-// From the pair's support gap (the density sum never needs r itself): the gap's positive part
-// cubed, which is 0 outside the support without a select of its own.
-template <class Real>
-SPH_HD inline Real w_poly6_of_gap(Real gap, const KernelCoeffs<Real>& k) {
-    const Real d = positive_part(gap);
-    return k.poly6 * d * d * d;
-}
-template <class Real>
-SPH_HD inline Real w_poly6(Real r2, const KernelCoeffs<Real>& k) {
-    return w_poly6_of_gap(support_gap(r2, k), k);
-}
-// W_poly6's shape (h^2 - r^2)^3 inside the support, 0 outside: W_poly6 without its constant, for
-// sums that scale by it once (the density's: one multiplication a pair less).
+// W_poly6's shape (h^2 - r^2)^3 inside the support, 0 outside, from the pair's support gap: the
+// gap's positive part cubed, 0 outside without a select of its own. W_poly6 without its constant,
+// for sums that scale by it once (the density's: one multiplication a pair less).
 template <class Real>
 SPH_HD inline Real poly6_shape_of_gap(Real gap) {
     const Real d = positive_part(gap);
     return d * d * d;
+}
+
+// W_poly6(r, h) = 315/(64 pi h^9) (h^2 - r^2)^3 for r <= h, else 0.   [Mueller 2003, eq. 20]
+// Takes r^2: no sum needs r itself.
+template <class Real>
+SPH_HD inline Real w_poly6(Real r2, const KernelCoeffs<Real>& k) {
+    return k.poly6 * poly6_shape_of_gap(support_gap(r2, k));
 }
 
 // |grad W_spiky| factor: grad W_spiky(r_vec, h) = -45/(pi h^6) (h - r)^2 r_vec/r.   [eq. 21]
