@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <functional>
+#include <limits>
 #include <random>
 #include <set>
 #include <string>
@@ -60,6 +61,14 @@ void test_poly6_normalised(double rel) {
     sum *= h / n / 3;
     check_close(sum, 1.0, rel, std::string("poly6 integrates to 1 (") + (sizeof(Real) == 4 ? "float" : "double") + ")");
     check(w_poly6(Real(h * h), k) == Real(0) && w_poly6(Real(1.5 * h * h), k) == Real(0), "poly6 vanishes at and beyond h");
+    // the kernel from its gap's positive part (no select): a NaN distance weighs nothing, as the
+    // select's did, and inside the support the shape is (h^2 - r^2)^3 (the density sums' term)
+    check(w_poly6(std::numeric_limits<Real>::quiet_NaN(), k) == Real(0), "poly6 of a NaN distance is 0");
+    const double r2 = 0.3 * h * h, shape = std::pow(h * h - r2, 3);
+    check_close(double(poly6_shape_of_gap(support_gap(Real(r2), k))), shape, sizeof(Real) == 4 ? 1e-6 : 1e-14,
+                "poly6's shape is (h^2 - r^2)^3");
+    check_close(double(w_poly6(Real(r2), k)), 315.0 / (64 * kPi * std::pow(h, 9)) * shape, sizeof(Real) == 4 ? 1e-6 : 1e-14,
+                "poly6 is its constant times its shape");
 }
 
 void test_spiky_gradient() {
