@@ -1837,7 +1837,7 @@ private:
     // The sort's scratch: the binned particles [0, n), then the scan's storage.
     uint2* binned() const { return reinterpret_cast<uint2*>(sort_scratch_.get()); }
     std::size_t column_scan_offset() const { return (n_ * sizeof(uint2) + 255) / 256 * 256; }
-    NextBins next_bins() const { return {bins_.get(), column_counts_.get(), listed_sort_ ? column_ids_.get() : nullptr}; }
+    NextBins next_bins() const { return {bins_.get(), column_counts_.get(), column_ids_.get()}; }
 
     FoamCounters read_foam_counters() const {
         FoamCounters c{};
@@ -1920,7 +1920,7 @@ private:
     void enqueue_sort_and_density(bool count_step) {
         const unsigned n = unsigned(n_);
         const SortBuffers<Real> buffers{bins_.get(), column_counts_.get(), cell_start_.get(), binned(), sorted_ids_.get(),
-                                        warp_ ? sorted_of_.get() : nullptr, x_.get(), v_.get(), sx_.get(), sv_.get(),
+                                        sorted_of_.get(), x_.get(), v_.get(), sx_.get(), sv_.get(),
                                         kappa_id_.get(), kappa_v_id_.get(), kappa_.get(), kappa_v_.get()};
         if (listed_sort_) {
             launch(stream_, !p_.dfsph, sort_listed_columns<Real>, dim3(list_sort_blocks_), dim3(kListSortBlock), buffers,
@@ -2184,9 +2184,12 @@ private:
     DeviceBuffer<Real> rho_, prs_;       // cell order
     DeviceBuffer<uint2> bins_;           // the next sort's: by id, each particle's column and rank in it
     DeviceBuffer<unsigned> sorted_ids_;  // the id at each place of cell order
-    DeviceBuffer<unsigned> sorted_of_;   // and each id's place, with the warp layout (density_pressure_warp)
+    // and each id's place, with the warp layout (density_pressure_warp); empty without it, so its
+    // get() is null, which tells the sorts not to write it
+    DeviceBuffer<unsigned> sorted_of_;
     DeviceBuffer<unsigned> column_counts_, cell_start_;
-    DeviceBuffer<unsigned> column_ids_;       // the one-kernel sort's: kColumnSlots ids a column (bin_particle)
+    // the one-kernel sort's: kColumnSlots ids a column (bin_particle); empty (null) without that sort
+    DeviceBuffer<unsigned> column_ids_;
     DeviceBuffer<ListSortSync> list_sync_;    // and its blocks' totals
     DeviceBuffer<Real4<Real>> bx_;            // obstacles' boundary particles: x, y, z, Psi_b / m (sorted)
     DeviceBuffer<unsigned> boundary_start_;   // and their column starts
