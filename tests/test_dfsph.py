@@ -170,9 +170,9 @@ def test_dfsph_holds_a_tank_at_rest_density_where_wcsph_compresses_it():
 
 def test_dfsph_keeps_every_particle_of_the_tank_near_rest_density():
     # One particle's peak is a chaotic draw: over 21 starts (the lattice and 20 moved by up to 1e-8
-    # m; this 2-core Xeon, CPU, float32) DFSPH's ranged from 0.0080 to 0.0239 (median 0.010), and
-    # after a change of the sums' rounding (branch density-instructions) from 0.0065 to 0.0231
-    # (median 0.011), the lattice's own start 0.0231. So the peaks of five starts: their median
+    # m; this 2-core Xeon, CPU, float32) DFSPH's ranged from 0.0080 to 0.0239 (median 0.010) before
+    # log 31 changed the sums' rounding (bench/NOTES.md), and from 0.0065 to 0.0231 (median 0.011)
+    # after it, the lattice's own start 0.0231. So the peaks of five starts: their median
     # within 2%, each within 3%.
     peaks = [float(settled_tank("dfsph", seed)[0].max()) for seed in range(5)]
     assert np.median(peaks) < 0.02 and max(peaks) < 0.03, peaks

@@ -79,8 +79,8 @@ def test_a_droplet_oscillates_as_rayleigh_says_with_radius_and_strength():
     # two radii; at twice the gamma, omega^2 doubles (sigma is linear in gamma). Within 15%.
     # A droplet this small is noisy: over jitter seeds 1-20 (this 2-core Xeon) one seed's ratios had
     # sd 0.15 (twice the gamma) and 0.07 (the radii), and 2 of the 20 seeds failed the 15% (seed 8's
-    # droplet drifted too much to cross its mean 4 times: NaN); a change of the sums' rounding
-    # (branch density-instructions) redrew them: sd 0.19 and 0.09, 5 of 20 failed. So the median
+    # droplet drifted too much to cross its mean 4 times: NaN) before log 31 changed the sums'
+    # rounding (bench/NOTES.md), which redrew them: sd 0.19 and 0.09, 5 of 20 failed. So the median
     # over five seeds of omega^2 R^3: of the 15,504 five-seed draws of those 20, none missed (sd
     # 0.05 and 0.03), and 0.2% after the change (sd 0.09 and 0.04).
     def omega2_r3(spacings: float, gamma: float) -> float:

@@ -38,12 +38,12 @@ void check_close(double got, double want, double rel, const std::string& what) {
                           std::to_string(err) + " > " + std::to_string(rel) + ")");
 }
 
-const double kPi = 3.14159265358979323846;
+const double kRefPi = 3.14159265358979323846;
 
 // Independent references in double, written from the paper's formulas (not from kernels.hpp).
-double ref_w_spiky(double r, double h) { return r < h ? 15.0 / (kPi * std::pow(h, 6)) * std::pow(h - r, 3) : 0.0; }
+double ref_w_spiky(double r, double h) { return r < h ? 15.0 / (kRefPi * std::pow(h, 6)) * std::pow(h - r, 3) : 0.0; }
 double ref_w_visc(double r, double h) {
-    return r < h ? 15.0 / (2 * kPi * h * h * h) * (-r * r * r / (2 * h * h * h) + r * r / (h * h) + h / (2 * r) - 1) : 0.0;
+    return r < h ? 15.0 / (2 * kRefPi * h * h * h) * (-r * r * r / (2 * h * h * h) + r * r / (h * h) + h / (2 * r) - 1) : 0.0;
 }
 
 template <class Real>
@@ -56,7 +56,7 @@ void test_poly6_normalised(double rel) {
     for (int i = 0; i <= n; ++i) {
         const double r = h * i / n;
         const double wgt = (i == 0 || i == n) ? 1 : (i % 2 ? 4 : 2);
-        sum += wgt * 4 * kPi * r * r * double(w_poly6(Real(r * r), k));
+        sum += wgt * 4 * kRefPi * r * r * double(w_poly6(Real(r * r), k));
     }
     sum *= h / n / 3;
     check_close(sum, 1.0, rel, std::string("poly6 integrates to 1 (") + (sizeof(Real) == 4 ? "float" : "double") + ")");
@@ -67,7 +67,7 @@ void test_poly6_normalised(double rel) {
     const double r2 = 0.3 * h * h, shape = std::pow(h * h - r2, 3);
     check_close(double(poly6_shape_of_gap(support_gap(Real(r2), k))), shape, sizeof(Real) == 4 ? 1e-6 : 1e-14,
                 "poly6's shape is (h^2 - r^2)^3");
-    check_close(double(w_poly6(Real(r2), k)), 315.0 / (64 * kPi * std::pow(h, 9)) * shape, sizeof(Real) == 4 ? 1e-6 : 1e-14,
+    check_close(double(w_poly6(Real(r2), k)), 315.0 / (64 * kRefPi * std::pow(h, 9)) * shape, sizeof(Real) == 4 ? 1e-6 : 1e-14,
                 "poly6 is its constant times its shape");
 }
 
@@ -93,7 +93,7 @@ void test_viscosity_laplacian() {
         auto dwdr = [&](double s) { return (ref_w_visc(s + e, h) - ref_w_visc(s - e, h)) / (2 * e); };
         const double lap = ((r + e) * (r + e) * dwdr(r + e) - (r - e) * (r - e) * dwdr(r - e)) / (2 * e) / (r * r);
         check_close(lap_viscosity(r * r, r, k), lap, 1e-4, "viscosity Laplacian vs finite differences at r/h=" + std::to_string(frac));
-        check_close(lap_viscosity(r * r, r, k), 45.0 / (kPi * std::pow(h, 6)) * (h - r), 1e-12, "viscosity Laplacian formula");
+        check_close(lap_viscosity(r * r, r, k), 45.0 / (kRefPi * std::pow(h, 6)) * (h - r), 1e-12, "viscosity Laplacian formula");
     }
 }
 
@@ -145,11 +145,11 @@ void test_two_particle_step() {
     const double r = 0.012, m = s.particle_mass, h = s.smoothing_radius;
     const double x[6] = {0.5, 0.5, 0.5, 0.5 + r, 0.5, 0.5}, v[6] = {0, 0, 0, 0, 0, 0};
     auto solver = make_cpu_solver(s, Precision::Float64, x, v, 2);
-    const double w0 = 315.0 / (64 * kPi * std::pow(h, 9)) * std::pow(h * h, 3);
-    const double wr = 315.0 / (64 * kPi * std::pow(h, 9)) * std::pow(h * h - r * r, 3);
+    const double w0 = 315.0 / (64 * kRefPi * std::pow(h, 9)) * std::pow(h * h, 3);
+    const double wr = 315.0 / (64 * kRefPi * std::pow(h, 9)) * std::pow(h * h - r * r, 3);
     const double rho = m * (w0 + wr), p = s.gas_constant * (rho - s.rest_density);
     // force on particle 0 from 1: -m (2p)/(2 rho) * gradW, gradW = -45/(pi h^6)(h-r)^2 * (x0-x1)/r
-    const double grad_x = -45.0 / (kPi * std::pow(h, 6)) * (h - r) * (h - r) * (-1.0);
+    const double grad_x = -45.0 / (kRefPi * std::pow(h, 6)) * (h - r) * (h - r) * (-1.0);
     const double a0 = -m * p / rho * grad_x / rho;
     solver->step(1);
     double xs[6], rhos[2];

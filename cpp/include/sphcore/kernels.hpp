@@ -19,16 +19,22 @@ struct KernelCoeffs {
     Real min_r2;      // below this squared distance the pair direction is undefined (coincident)
 };
 
+constexpr double kPi = 3.14159265358979323846;
+
+// scale x 45 / (pi h^6), as (scale 45) / (pi h^6): grad W_spiky's constant (scale -1), lap
+// W_viscosity's (scale 1), and the fluid pair force's, which fold the particles' constants into it
+// (params.hpp, pair_pressure_scale and pair_viscous_scale).
+inline double spiky_constant(double scale, double h) { return scale * 45.0 / (kPi * std::pow(h, 6)); }
+
 template <class Real>
 KernelCoeffs<Real> make_kernel_coeffs(double h) {
-    const double pi = 3.14159265358979323846;
     KernelCoeffs<Real> k;
     k.h = Real(h);
     k.h2 = Real(h * h);
-    k.poly6 = Real(315.0 / (64.0 * pi * std::pow(h, 9)));
-    k.spiky_grad = Real(-45.0 / (pi * std::pow(h, 6)));
-    k.visc_lap = Real(45.0 / (pi * std::pow(h, 6)));
-    k.cohesion = Real(32.0 / (pi * std::pow(h, 9)));
+    k.poly6 = Real(315.0 / (64.0 * kPi * std::pow(h, 9)));
+    k.spiky_grad = Real(spiky_constant(-1.0, h));
+    k.visc_lap = Real(spiky_constant(1.0, h));
+    k.cohesion = Real(32.0 / (kPi * std::pow(h, 9)));
     k.cohesion_core = Real(std::pow(h, 6) / 64.0);
     // (1e-6 h)^2: far below any physical spacing, far above the denormal range of float.
     k.min_r2 = Real(1e-12 * h * h);

@@ -187,11 +187,8 @@ SimParams<Real> make_params(const SceneConfig& s) {
     p.rest_density = Real(s.rest_density);
     p.gas_constant = Real(s.gas_constant);
     p.viscosity = Real(s.viscosity);
-    {
-        const double pi = 3.14159265358979323846, h6 = std::pow(s.smoothing_radius, 6);
-        p.pair_pressure_scale = Real(s.particle_mass * 45.0 / (pi * h6));  // -m (-45 / (pi h^6))
-        p.pair_viscous_scale = Real(s.viscosity * s.particle_mass * 45.0 / (pi * h6));
-    }
+    p.pair_pressure_scale = Real(spiky_constant(s.particle_mass, s.smoothing_radius));  // -m (-45 / (pi h^6))
+    p.pair_viscous_scale = Real(spiky_constant(s.viscosity * s.particle_mass, s.smoothing_radius));
     p.dt = Real(s.time_step);
     p.wall_damping = Real(s.wall_damping);
     p.gravity = {Real(s.gravity[0]), Real(s.gravity[1]), Real(s.gravity[2])};
@@ -225,7 +222,7 @@ SimParams<Real> make_params(const SceneConfig& s) {
     p.cfl_sound_speed = Real(c * ((s.dfsph ? 0.0 : 1.0) + 1.2 * s.artificial_viscosity));
     p.dfsph = s.dfsph;
     // 1e-6 (m G)^2, G = 45 / (pi h^4) the largest |grad W_spiky| (at r -> 0)
-    const double h = s.smoothing_radius, grad_max = 45.0 / (3.14159265358979323846 * h * h * h * h);
+    const double h = s.smoothing_radius, grad_max = 45.0 / (kPi * h * h * h * h);
     p.dfsph_min_denominator = Real(1e-6 * (s.particle_mass * grad_max) * (s.particle_mass * grad_max));
     p.dfsph_density_tolerance = Real(s.dfsph_density_tolerance);
     p.dfsph_divergence_tolerance = Real(s.dfsph_divergence_tolerance);
