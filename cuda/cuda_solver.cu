@@ -22,8 +22,8 @@
 // the normals, forces and DFSPH's kernels then run their pair terms on the neighbours alone.
 // Particles of equal key are in id order, exactly as on the CPU backend (a stable sort of the id
 // order): both sum each particle's neighbours in the same order.
-// Steps are captured in CUDA graphs (one of a single step, one of kStepsPerGraph steps) and
-// replayed; step(n) does no host round trip and synchronises once at the end.
+// Steps are captured in CUDA graphs of 2^k steps and replayed; step(n) does no host round trip
+// between its checks (scene.check_every steps apart), each one launch and one synchronisation.
 // The renderer can take the positions without a host round trip (write_positions_to_gl_buffer:
 // CUDA-OpenGL interop, a device-to-device copy into its vertex buffer).
 // Physics: cpp/include/sphcore/stages.hpp, shared with the CPU backend.
@@ -32,6 +32,7 @@
 #include <cub/block/block_scan.cuh>
 #include <cub/device/device_scan.cuh>
 #include <cuda/atomic>
+#include <array>
 #include <cstdlib>
 #include <map>
 #include <sstream>
@@ -99,6 +100,24 @@ private:
     std::size_t count_ = 0;
 };
 
+// One T in pinned host memory that kernels can write (mapped; the same address on both sides).
+template <class T>
+class PinnedHostValue {
+public:
+    PinnedHostValue() = default;
+    ~PinnedHostValue() { if (ptr_) cudaFreeHost(ptr_); }
+    void allocate() {
+        if (!ptr_) CUDA_CHECK(cudaHostAlloc(reinterpret_cast<void**>(&ptr_), sizeof(T), cudaHostAllocMapped));
+        *ptr_ = T{};
+    }
+    PinnedHostValue(const PinnedHostValue&) = delete;
+    PinnedHostValue& operator=(const PinnedHostValue&) = delete;
+    T* get() const { return ptr_; }
+
+private:
+    T* ptr_ = nullptr;
+};
+
 // 3- and 4-vectors of the solver's precision; the 4-vectors are aligned for one wide load.
 template <class Real>
 struct Real3 {
@@ -110,8 +129,10 @@ struct alignas(4 * sizeof(Real)) Real4 {
 };
 
 constexpr int kBlock = 128;
-// Steps per replay of the long graph: amortises the graph launch for small scenes.
-constexpr int kStepsPerGraph = 16;
+// Graphs of 1, 2, 4, ... 2^(kGraphRungs - 1) steps: a run of steps launches one graph a set bit of
+// its count, so each graph launch (and the boundary between two, where the next graph's first
+// kernel cannot start early) is shared by many steps of a small scene.
+constexpr int kGraphRungs = 11;
 inline unsigned blocks_for(std::size_t n) { return unsigned((n + kBlock - 1) / kBlock); }
 static_assert(32 % kSumLanes == 0 && kBlock % 32 == 0, "a particle's sum lanes must lie in one warp");
 
@@ -1209,6 +1230,25 @@ struct DfsphSolveState {
     long long iterations_total;
 };
 
+// What the host reads after a run of steps: the clock, the first non-finite values' steps and
+// ids, and the solves' states, gathered by one thread into pinned host memory, so that a check
+// costs one launch and one synchronisation, not a synchronous copy per buffer.
+template <class Real>
+struct StepChecks {
+    DeviceClock<Real> clock;
+    unsigned long long first_bad[3];
+    DfsphSolveState solves[2];
+};
+template <class Real>
+__global__ void gather_step_checks(StepChecks<Real>* __restrict__ out, const DeviceClock<Real>* __restrict__ clock,
+                                   const unsigned long long* __restrict__ first_bad,
+                                   const DfsphSolveState* __restrict__ solves) {
+    out->clock = *clock;
+    for (int k = 0; k < 3; ++k) out->first_bad[k] = first_bad[k];
+    if (solves)
+        for (int k = 0; k < 2; ++k) out->solves[k] = solves[k];
+}
+
 // alpha_i and gs_i into sg[i] = (gs, alpha); its first thread starts both solves' counts.
 template <class Real, unsigned Threads, bool Boundary>
 __global__ void dfsph_factor_kernel(const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start,
@@ -1546,6 +1586,7 @@ public:
                           " blocks on the device at once, and this device holds fewer");
         clock_.allocate(1);
         first_bad_.allocate(3);
+        checks_.allocate();
         host_clock_ = DeviceClock<Real>{0, 0.0, 0.0, p_.dt, kLimitMax, Real(0), Real(0), p_.dt};
         cell_start_.allocate(columns_ + 1);
         column_counts_.allocate(columns_ + 1);  // the last stays 0: cell_start[columns] = n
@@ -1864,26 +1905,33 @@ private:
         CUDA_CHECK(cudaMemcpy(&clock_.get()->t_end, &t_end, sizeof(t_end), cudaMemcpyHostToDevice));
     }
 
-    // `count` steps (graph replays), then one synchronisation: the clock and the non-finite flags.
+    // `count` steps (graph replays), then the check: one gather, one synchronisation, the clock,
+    // the solves and the non-finite flags read from pinned memory.
     void launch_steps(std::int64_t count) {
         if (count <= 0) return;
-        if (!one_step_) {
-            one_step_ = capture_steps(1);
-            many_steps_ = capture_steps(kStepsPerGraph);
-        }
-        for (std::int64_t s = 0; s < count / kStepsPerGraph; ++s) CUDA_CHECK(cudaGraphLaunch(many_steps_, stream_));
-        for (std::int64_t s = 0; s < count % kStepsPerGraph; ++s) CUDA_CHECK(cudaGraphLaunch(one_step_, stream_));
+        constexpr int top = kGraphRungs - 1;
+        for (; count >= (std::int64_t(1) << top); count -= std::int64_t(1) << top) launch_graph(top);
+        for (int rung = top - 1; rung >= 0; --rung)
+            if ((count >> rung) & 1) launch_graph(rung);
+        gather_step_checks<<<1, 1, 0, stream_>>>(checks_.get(), clock_.get(), first_bad_.get(), solves_.get());
+        CUDA_CHECK(cudaGetLastError());
         CUDA_CHECK(cudaStreamSynchronize(stream_));
-        CUDA_CHECK(cudaMemcpy(&host_clock_, clock_.get(), sizeof(host_clock_), cudaMemcpyDeviceToHost));
+        host_clock_ = checks_.get()->clock;
         steps_ = std::int64_t(host_clock_.steps);
         if (p_.dfsph) read_solve_stats();
         throw_if_nonfinite();
     }
 
+    // The graph of 2^rung steps, captured on its first use.
+    void launch_graph(int rung) {
+        cudaGraphExec_t& graph = step_graphs_[std::size_t(rung)];
+        if (!graph) graph = capture_steps(1 << rung);
+        CUDA_CHECK(cudaGraphLaunch(graph, stream_));
+    }
+
     // The last step's solves (DfsphSolveState), as PressureSolveStats.
     void read_solve_stats() {
-        DfsphSolveState s[2];
-        CUDA_CHECK(cudaMemcpy(s, solves_.get(), sizeof(s), cudaMemcpyDeviceToHost));
+        const DfsphSolveState* s = checks_.get()->solves;
         const std::uint64_t n = n_;
         stats_.divergence_iterations = s[0].iterations;
         stats_.divergence_error = p_.dfsph_divergence_free ? mean_error(s[0].last_error, n) : 0.0;
@@ -1899,8 +1947,7 @@ private:
     }
 
     void throw_if_nonfinite() {
-        unsigned long long bad[3];
-        CUDA_CHECK(cudaMemcpy(bad, first_bad_.get(), sizeof(bad), cudaMemcpyDeviceToHost));
+        const unsigned long long* bad = checks_.get()->first_bad;
         int q = -1;
         for (int k = 0; k < 3; ++k)  // earliest step first; at one step density, velocity, position
             if (bad[k] != kNoneBad && (q < 0 || (bad[k] >> 32) < (bad[q] >> 32))) q = k;
@@ -2132,8 +2179,8 @@ private:
     }
 
     void drop_graphs() {
-        for (cudaGraphExec_t* g : {&one_step_, &many_steps_})
-            if (*g) { cudaGraphExecDestroy(*g); *g = nullptr; }
+        for (cudaGraphExec_t& g : step_graphs_)
+            if (g) { cudaGraphExecDestroy(g); g = nullptr; }
     }
 
     // SPHCORE_THREADS_PER_PARTICLE (for benchmarks and tests): 1, kSumLanes or kWarp forces that layout;
@@ -2176,7 +2223,7 @@ private:
     std::size_t n_ = 0;
     std::int64_t steps_ = 0;
     cudaStream_t stream_ = nullptr;
-    cudaGraphExec_t one_step_ = nullptr, many_steps_ = nullptr;
+    std::array<cudaGraphExec_t, kGraphRungs> step_graphs_{};  // of 2^k steps (launch_graph)
     std::map<unsigned, cudaGraphicsResource*> gl_buffers_;  // write_positions_to_gl_buffer's, by GL name
     DeviceBuffer<Real3<Real>> x_, v_;    // state, particle-id order
     DeviceBuffer<Real4<Real>> sx_, sv_;  // cell order; sv_.w holds 1 / rho
@@ -2197,6 +2244,7 @@ private:
     static constexpr unsigned long long kNoneBad = ~0ull;
     DeviceBuffer<DeviceClock<Real>> clock_;
     DeviceBuffer<unsigned long long> first_bad_;
+    PinnedHostValue<StepChecks<Real>> checks_;  // read back after each run of steps (launch_steps)
     DeviceClock<Real> host_clock_{};  // as last read back (or written)
     std::int64_t check_every_;
     bool adaptive_;
