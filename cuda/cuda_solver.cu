@@ -1954,11 +1954,17 @@ private:
         if (q < 0) return;
         clear_nonfinite_flags();
         const std::uint32_t id = std::uint32_t(bad[q] & 0xffffffffu);
-        std::vector<Real> values(n_ * std::size_t(q == 0 ? 1 : 3));
-        read(q == 0 ? Field::Densities : (q == 1 ? Field::Velocities : Field::Positions), values.data());
         std::string detail = "now ";
-        for (int c = 0; c < (q == 0 ? 1 : 3); ++c)
-            detail += (c ? ", " : "") + std::to_string(double(values[std::size_t(id) * (q == 0 ? 1 : 3) + c]));
+        if (q == 0) {
+            std::vector<Real> rho(n_), prs(n_);
+            read(Field::Densities, rho.data());
+            read(Field::Pressures, prs.data());
+            detail += "density " + std::to_string(double(rho[id])) + ", pressure " + std::to_string(double(prs[id]));
+        } else {
+            std::vector<Real> values(n_ * 3);
+            read(q == 1 ? Field::Velocities : Field::Positions, values.data());
+            for (int c = 0; c < 3; ++c) detail += (c ? ", " : "") + std::to_string(double(values[std::size_t(id) * 3 + c]));
+        }
         detail += ", at step " + std::to_string(steps_);
         throw NonFiniteError(std::int64_t(bad[q] >> 32), id, kNonFiniteQuantities[q], detail);
     }

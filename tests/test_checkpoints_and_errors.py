@@ -27,6 +27,21 @@ def test_nonfinite_state_names_step_particle_quantity(backend):
     assert sim.steps == (4 if backend == "cpu" else 3 + 5)  # CUDA: found at the next check
 
 
+def test_a_nonfinite_pressure_is_named_with_its_values():
+    """DFSPH's pressure rho^2 (kappa + kappa_v) can go non-finite where the density has not: the
+    message names both and shows both, one of them non-finite (the CPU stops at that step)."""
+    scene = sphcore.load_scene("seed_cube").replace(pressure_solver="dfsph")
+    sim = sphcore.Solver(scene, backend="cpu")
+    sim.step(3)
+    x, v = sim.positions, sim.velocities
+    v[123] = [3e38, 0.0, 0.0]
+    sim.set_state(x, v)
+    with pytest.raises(sphcore.SimulationError, match=r"non-finite density or pressure \(density (\S+), pressure (\S+)\)") as e:
+        sim.step(20)
+    rho, p = (float(w.rstrip(",")) for w in str(e.value).split("(density ")[1].rstrip(")").split(", pressure "))
+    assert not (np.isfinite(rho) and np.isfinite(p))
+
+
 def test_simulation_error_is_a_runtime_error():
     assert issubclass(sphcore.SimulationError, RuntimeError)
 

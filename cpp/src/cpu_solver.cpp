@@ -771,7 +771,9 @@ private:
             std::string detail;
             if (q == 0) {
                 for (std::size_t s = 0; s < order_.size(); ++s)
-                    if (order_[s] == id) detail = "density " + std::to_string(double(rho_[Eigen::Index(s)]));
+                    if (order_[s] == id)
+                        detail = "density " + std::to_string(double(rho_[Eigen::Index(s)])) + ", pressure " +
+                                 std::to_string(double(prs_[Eigen::Index(s)]));
             } else {
                 const Column* c = q == 1 ? &vx_ : &x_;
                 const Column* c1 = q == 1 ? &vy_ : &y_;

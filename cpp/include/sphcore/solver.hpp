@@ -22,9 +22,9 @@ enum class Precision { Float32, Float64 };
 // id order), from which the next step's solves start (dfsph.hpp); only with DFSPH.
 enum class Field { Positions, Velocities, Densities, Pressures, DensityWarmStart, DivergenceWarmStart };
 
-// A run went non-finite: the first step at which a particle's density, velocity or position was
-// NaN or infinite (the earliest step; at one step the lowest particle id; density before velocity
-// before position). The bindings turn it into sphcore.SimulationError.
+// A run went non-finite: the first step at which a particle's density or pressure, velocity or
+// position was NaN or infinite (the earliest step; at one step the lowest particle id; density or
+// pressure before velocity before position). The bindings turn it into sphcore.SimulationError.
 class NonFiniteError : public std::runtime_error {
 public:
     NonFiniteError(std::int64_t step, std::uint32_t particle, const char* quantity, const std::string& detail)

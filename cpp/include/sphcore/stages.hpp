@@ -335,10 +335,10 @@ SPH_HD inline bool clamp_to_end(Real& dt, int& limiter, double time, double t_en
     return true;
 }
 
-// What of a particle's new state is non-finite, checked in the order density (through its
-// pressure, non-finite exactly when the density is), velocity, position: the index into
-// kNonFiniteQuantities, or -1 if all is finite.
-constexpr const char* kNonFiniteQuantities[3] = {"density", "velocity", "position"};
+// What of a particle's new state is non-finite, checked in the order density or pressure (the
+// pressure is non-finite where the density is, and with DFSPH also where its solve's kappa is),
+// velocity, position: the index into kNonFiniteQuantities, or -1 if all is finite.
+constexpr const char* kNonFiniteQuantities[3] = {"density or pressure", "velocity", "position"};
 
 template <class Real>
 SPH_HD inline bool all_finite(Real a, Real b, Real c) {
