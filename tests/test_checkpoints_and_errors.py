@@ -11,14 +11,21 @@ import sphcore
 BACKENDS = ["cpu", pytest.param("cuda", marks=pytest.mark.cuda)]
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_nonfinite_state_names_step_particle_quantity(backend):
-    scene = sphcore.load_scene("seed_cube").replace(check_every=5)
+def poked_solver(scene, backend):
+    """A solver of scene three steps in, with particle 123 sent off at 3e38 m/s: its next steps
+    go non-finite. Also returns the positions at the poke."""
     sim = sphcore.Solver(scene, backend=backend)
     sim.step(3)
     x, v = sim.positions, sim.velocities
     v[123] = [3e38, 0.0, 0.0]
     sim.set_state(x, v)
+    return sim, x
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_nonfinite_state_names_step_particle_quantity(backend):
+    scene = sphcore.load_scene("seed_cube").replace(check_every=5)
+    sim, x = poked_solver(scene, backend)
     with pytest.raises(sphcore.SimulationError, match=r"step 4: particle \d+ has a non-finite (velocity|position|density)") as e:
         sim.step(20)
     # the particle named is the fast one or one of its neighbours
@@ -30,12 +37,7 @@ def test_nonfinite_state_names_step_particle_quantity(backend):
 def test_a_nonfinite_pressure_is_named_with_its_values():
     """DFSPH's pressure rho^2 (kappa + kappa_v) can go non-finite where the density has not: the
     message names both and shows both, one of them non-finite (the CPU stops at that step)."""
-    scene = sphcore.load_scene("seed_cube").replace(pressure_solver="dfsph")
-    sim = sphcore.Solver(scene, backend="cpu")
-    sim.step(3)
-    x, v = sim.positions, sim.velocities
-    v[123] = [3e38, 0.0, 0.0]
-    sim.set_state(x, v)
+    sim, _ = poked_solver(sphcore.load_scene("seed_cube").replace(pressure_solver="dfsph"), "cpu")
     with pytest.raises(sphcore.SimulationError, match=r"non-finite density or pressure \(density (\S+), pressure (\S+)\)") as e:
         sim.step(20)
     rho, p = (float(w.rstrip(",")) for w in str(e.value).split("(density ")[1].rstrip(")").split(", pressure "))
