@@ -1913,8 +1913,8 @@ private:
         for (; count >= (std::int64_t(1) << top); count -= std::int64_t(1) << top) launch_graph(top);
         for (int rung = top - 1; rung >= 0; --rung)
             if ((count >> rung) & 1) launch_graph(rung);
-        gather_step_checks<<<1, 1, 0, stream_>>>(checks_.get(), clock_.get(), first_bad_.get(), solves_.get());
-        CUDA_CHECK(cudaGetLastError());
+        launch(stream_, false, gather_step_checks<Real>, dim3(1), dim3(1), checks_.get(), clock_.get(), first_bad_.get(),
+               solves_.get());
         CUDA_CHECK(cudaStreamSynchronize(stream_));
         host_clock_ = checks_.get()->clock;
         steps_ = std::int64_t(host_clock_.steps);
@@ -1954,18 +1954,19 @@ private:
         if (q < 0) return;
         clear_nonfinite_flags();
         const std::uint32_t id = std::uint32_t(bad[q] & 0xffffffffu);
-        std::string detail = "now ";
+        double values[3] = {0, 0, 0};
         if (q == 0) {
             std::vector<Real> rho(n_), prs(n_);
             read(Field::Densities, rho.data());
             read(Field::Pressures, prs.data());
-            detail += "density " + std::to_string(double(rho[id])) + ", pressure " + std::to_string(double(prs[id]));
+            values[0] = double(rho[id]);
+            values[1] = double(prs[id]);
         } else {
-            std::vector<Real> values(n_ * 3);
-            read(q == 1 ? Field::Velocities : Field::Positions, values.data());
-            for (int c = 0; c < 3; ++c) detail += (c ? ", " : "") + std::to_string(double(values[std::size_t(id) * 3 + c]));
+            std::vector<Real> state(n_ * 3);
+            read(q == 1 ? Field::Velocities : Field::Positions, state.data());
+            for (int k = 0; k < 3; ++k) values[k] = double(state[std::size_t(id) * 3 + k]);
         }
-        detail += ", at step " + std::to_string(steps_);
+        const std::string detail = "now " + nonfinite_values(q, values) + ", at step " + std::to_string(steps_);
         throw NonFiniteError(std::int64_t(bad[q] >> 32), id, kNonFiniteQuantities[q], detail);
     }
 

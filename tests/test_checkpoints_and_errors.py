@@ -2,6 +2,7 @@
 checkpoints resume bit for bit; scenes round-trip through TOML; the negative-pressure clamp."""
 
 import os
+import re
 
 import numpy as np
 import pytest
@@ -38,9 +39,10 @@ def test_a_nonfinite_pressure_is_named_with_its_values():
     """DFSPH's pressure rho^2 (kappa + kappa_v) can go non-finite where the density has not: the
     message names both and shows both, one of them non-finite (the CPU stops at that step)."""
     sim, _ = poked_solver(sphcore.load_scene("seed_cube").replace(pressure_solver="dfsph"), "cpu")
-    with pytest.raises(sphcore.SimulationError, match=r"non-finite density or pressure \(density (\S+), pressure (\S+)\)") as e:
+    named = r"non-finite density or pressure \(density (\S+), pressure (\S+)\)"
+    with pytest.raises(sphcore.SimulationError, match=named) as e:
         sim.step(20)
-    rho, p = (float(w.rstrip(",")) for w in str(e.value).split("(density ")[1].rstrip(")").split(", pressure "))
+    rho, p = (float(w) for w in re.search(named, str(e.value)).groups())
     assert not (np.isfinite(rho) and np.isfinite(p))
 
 

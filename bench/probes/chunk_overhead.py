@@ -1,8 +1,9 @@
-"""What the host's checks cost the seed cube's step: ms/step of batched step(n) calls with
+"""What the host's checks cost small scenes' steps: us/step of batched step(n) calls with
 scene.check_every (steps between the synchronising reads of the clock and the non-finite flags)
 at 100 (the default), 1,000 and 10^6, on the CUDA backend; each setting twice, in alternating order.
+The seed cube stands for 1,000 particles, bench/backends.py's water blocks for the other sizes.
 
-    python bench/probes/chunk_overhead.py [--seconds 0.3]
+    python bench/probes/chunk_overhead.py [--seconds 0.3] [--sizes 1000,10648]
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parents[1]))
-from backends import time_steps  # noqa: E402
+from backends import block_scene, time_steps  # noqa: E402
 
 import sphcore  # noqa: E402
 
@@ -22,10 +23,9 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=0.3)
     ap.add_argument("--sizes", default="1000,10648")
     args = ap.parse_args()
-    from backends import block_scene  # noqa: E402
+    settings = (100, 1000, 10**6)
     for n in (int(s) for s in args.sizes.split(",")):
         base = sphcore.load_scene("seed_cube") if n == 1000 else block_scene(n)
-        settings = (100, 1000, 10**6)
         for order in (settings, settings[::-1]):
             for every in order:
                 sim = sphcore.Solver(base.replace(check_every=every), backend="cuda")

@@ -768,19 +768,18 @@ private:
             if (first_bad_[q] == kNone) continue;
             const std::uint32_t id = first_bad_[q];
             first_bad_[0] = first_bad_[1] = first_bad_[2] = kNone;
-            std::string detail;
+            double values[3] = {0, 0, 0};
             if (q == 0) {
                 for (std::size_t s = 0; s < order_.size(); ++s)
-                    if (order_[s] == id)
-                        detail = "density " + std::to_string(double(rho_[Eigen::Index(s)])) + ", pressure " +
-                                 std::to_string(double(prs_[Eigen::Index(s)]));
+                    if (order_[s] == id) {
+                        values[0] = double(rho_[Eigen::Index(s)]);
+                        values[1] = double(prs_[Eigen::Index(s)]);
+                    }
             } else {
-                const Column* c = q == 1 ? &vx_ : &x_;
-                const Column* c1 = q == 1 ? &vy_ : &y_;
-                const Column* c2 = q == 1 ? &vz_ : &z_;
-                detail = std::to_string(double((*c)[id])) + ", " + std::to_string(double((*c1)[id])) + ", " +
-                         std::to_string(double((*c2)[id]));
+                const Column* c[3] = {q == 1 ? &vx_ : &x_, q == 1 ? &vy_ : &y_, q == 1 ? &vz_ : &z_};
+                for (int k = 0; k < 3; ++k) values[k] = double((*c[k])[id]);
             }
+            const std::string detail = nonfinite_values(q, values);
             throw NonFiniteError(steps_, id, kNonFiniteQuantities[q], detail);
         }
     }
