@@ -846,7 +846,8 @@ __device__ void end_force_pass(unsigned i, Real4<Real> xi, Real4<Real> vi, Real 
     Vec3<Real> xn{xi.x, xi.y, xi.z}, vn{vi.x, vi.y, vi.z};
     const Vec3<Real> a = acceleration<Effects>(f, xn, pi, vi.w, p);
     if (p.dfsph) {  // v* = v + dt a_nonpressure, for the density solve; the drift kernel moves
-        out.sw[i] = {sph_fma(dt, a.x, vn.x), sph_fma(dt, a.y, vn.y), sph_fma(dt, a.z, vn.z), Real(0)};
+        const Vec3<Real> w = kick(vn, a, dt);
+        out.sw[i] = {w.x, w.y, w.z, Real(0)};
         out.su[i] = {u.x, u.y, u.z, Real(0)};
     } else {
         integrate<Effects>(xn, vn, a, u, dt, p);

@@ -483,7 +483,8 @@ private:
             const Vec3<Real> a = acceleration<Effects>(Vec3<Real>{fx[0][k], fy[0][k], fz[0][k]}, x, P[i], INV[i], p);
             const Vec3<Real> u = has(Effects, kXsph) ? Vec3<Real>{ux[0][k], uy[0][k], uz[0][k]} : Vec3<Real>{0, 0, 0};
             if (p.dfsph) {  // the velocity without pressure, for the density solve; dfsph_drift moves
-                wvx_[i] = sph_fma(dt_now_, a.x, v.x); wvy_[i] = sph_fma(dt_now_, a.y, v.y); wvz_[i] = sph_fma(dt_now_, a.z, v.z);
+                const Vec3<Real> w = kick(v, a, dt_now_);
+                wvx_[i] = w.x; wvy_[i] = w.y; wvz_[i] = w.z;
                 wux_[i] = u.x; wuy_[i] = u.y; wuz_[i] = u.z;
                 maxima.a2 = std::max(maxima.a2, norm2(a.x, a.y, a.z));  // without pressure (dfsph.hpp)
                 continue;

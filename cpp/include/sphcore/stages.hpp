@@ -248,6 +248,12 @@ SPH_HD inline void wall_axis(Real& x, Real& v, Real lo, Real hi, Real damping) {
     if (x > hi) { x = hi; v *= damping; }
 }
 
+// The velocity's half of a step: v + dt a (also DFSPH's v*, the velocity without pressure).
+template <class Real>
+SPH_HD inline Vec3<Real> kick(Vec3<Real> v, Vec3<Real> a, Real dt) {
+    return {sph_fma(dt, a.x, v.x), sph_fma(dt, a.y, v.y), sph_fma(dt, a.z, v.z)};
+}
+
 // The position's half of a step: x moves with v + u (u: XSPH's correction, 0 without it) for dt,
 // then the obstacles (effects.hpp) and the walls act. (DFSPH's steps end with this alone.)
 template <unsigned Effects, class Real>
@@ -267,7 +273,7 @@ SPH_HD inline void drift(Vec3<Real>& x, Vec3<Real>& v, Vec3<Real> u, Real dt, co
 template <unsigned Effects, class Real>
 SPH_HD inline void integrate(Vec3<Real>& x, Vec3<Real>& v, Vec3<Real> a, Vec3<Real> u, Real dt,
                              const SimParams<Real>& p) {
-    v = {sph_fma(dt, a.x, v.x), sph_fma(dt, a.y, v.y), sph_fma(dt, a.z, v.z)};
+    v = kick(v, a, dt);
     drift<Effects>(x, v, u, dt, p);
 }
 
