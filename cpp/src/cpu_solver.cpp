@@ -780,8 +780,7 @@ private:
                 const Column* c[3] = {q == 1 ? &vx_ : &x_, q == 1 ? &vy_ : &y_, q == 1 ? &vz_ : &z_};
                 for (int k = 0; k < 3; ++k) values[k] = double((*c[k])[id]);
             }
-            const std::string detail = nonfinite_values(q, values);
-            throw NonFiniteError(steps_, id, kNonFiniteQuantities[q], detail);
+            throw NonFiniteError(steps_, id, kNonFiniteQuantities[q], nonfinite_values(q, values));
         }
     }
 

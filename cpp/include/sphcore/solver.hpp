@@ -25,13 +25,6 @@ enum class Field { Positions, Velocities, Densities, Pressures, DensityWarmStart
 // A run went non-finite: the first step at which a particle's density or pressure, velocity or
 // position was NaN or infinite (the earliest step; at one step the lowest particle id; density or
 // pressure before velocity before position). The bindings turn it into sphcore.SimulationError.
-// A non-finite error's values of quantity q (kNonFiniteQuantities): the density and the pressure,
-// or the three components of the velocity or the position.
-inline std::string nonfinite_values(int q, const double (&v)[3]) {
-    if (q == 0) return "density " + std::to_string(v[0]) + ", pressure " + std::to_string(v[1]);
-    return std::to_string(v[0]) + ", " + std::to_string(v[1]) + ", " + std::to_string(v[2]);
-}
-
 class NonFiniteError : public std::runtime_error {
 public:
     NonFiniteError(std::int64_t step, std::uint32_t particle, const char* quantity, const std::string& detail)
@@ -42,6 +35,13 @@ public:
     std::uint32_t particle;
     const char* quantity;
 };
+
+// A non-finite error's values of quantity q (kNonFiniteQuantities): the density and the pressure,
+// or the three components of the velocity or the position.
+inline std::string nonfinite_values(int q, const double (&v)[3]) {
+    if (q == 0) return "density " + std::to_string(v[0]) + ", pressure " + std::to_string(v[1]);
+    return std::to_string(v[0]) + ", " + std::to_string(v[1]) + ", " + std::to_string(v[2]);
+}
 
 // The pressure solve's work (DFSPH, dfsph.hpp): the last step's iterations and mean errors, and
 // the iterations summed over the steps since the solver was made. All zero with WCSPH.
