@@ -35,13 +35,17 @@ def test_nonfinite_state_names_step_particle_quantity(backend):
     assert sim.steps == (4 if backend == "cpu" else 3 + 5)  # CUDA: found at the next check
 
 
-def test_a_nonfinite_pressure_is_named_with_its_values():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_nonfinite_pressure_is_named_with_its_values(backend):
     """DFSPH's pressure rho^2 (kappa + kappa_v) can go non-finite where the density has not: the
-    message names both and shows both, one of them non-finite (the CPU stops at that step)."""
-    sim, _ = poked_solver(sphcore.load_scene("seed_cube").replace(pressure_solver="dfsph"), "cpu")
-    named = r"non-finite density or pressure \(density (\S+), pressure (\S+)\)"
+    message names both and shows both, one of them non-finite. A check every step, so that CUDA's
+    values ("now": at its check) are those of the step that failed, where the CPU stops."""
+    scene = sphcore.load_scene("seed_cube").replace(pressure_solver="dfsph", check_every=1)
+    sim, _ = poked_solver(scene, backend)
+    named = r"step 4: particle \d+ has a non-finite density or pressure \((?:now )?density ([^\s,]+), pressure ([^\s,)]+)"
     with pytest.raises(sphcore.SimulationError, match=named) as e:
         sim.step(20)
+    assert sim.steps == 4
     rho, p = (float(w) for w in re.search(named, str(e.value)).groups())
     assert not (np.isfinite(rho) and np.isfinite(p))
 
