@@ -1,5 +1,9 @@
 """CUDA backend: parity with the CPU backend and awkward sizes. Runs where a GPU is usable."""
 
+import ctypes
+import gc
+import re
+
 import numpy as np
 import pytest
 
@@ -118,6 +122,52 @@ def test_four_million_particles_1000_steps_finite():
     assert s["finite"]
     x = gpu.positions
     assert (x >= scene.box_min).all() and (x <= scene.box_max).all()
+
+
+def test_a_failed_allocation_says_what_was_asked_and_what_is_free():
+    """With all but ~16 MiB of the device's memory taken (through the driver API, in the primary
+    context the runtime uses), a 1M-particle solver cannot allocate its buffers: a RuntimeError that
+    names the bytes asked for and the MiB free, not a crash; with the memory back, the scene runs."""
+    scene = sphcore.load_scene("dam_break").replace(
+        box_max=[2.02, 1.02, 1.01], block=[{"min": [0.005, 0.005, 0.005], "count": [100, 100, 100], "spacing": 0.01}])
+    warm = sphcore.Solver(scene, backend="cuda")  # its kernels loaded before the memory is taken
+    warm.step(1)
+    del warm
+    gc.collect()
+    driver = ctypes.CDLL("libcuda.so.1")
+
+    def call(name, *args):
+        result = getattr(driver, name)(*args)
+        assert result == 0, f"{name}: CUresult {result}"
+
+    call("cuInit", 0)
+    device, context = ctypes.c_int(), ctypes.c_void_p()
+    call("cuDeviceGet", ctypes.byref(device), 0)
+    call("cuDevicePrimaryCtxRetain", ctypes.byref(context), device)
+    taken = ctypes.c_uint64(0)
+    try:
+        call("cuCtxSetCurrent", context)
+        free, total = ctypes.c_size_t(), ctypes.c_size_t()
+        call("cuMemGetInfo_v2", ctypes.byref(free), ctypes.byref(total))
+        size = free.value - (16 << 20)
+        while driver.cuMemAlloc_v2(ctypes.byref(taken), ctypes.c_size_t(size)) != 0:
+            size -= 16 << 20  # a free total need not be one block
+            assert size > 0, "could not take the device's memory"
+        message = r"CUDA out of memory: asked for (\d+) bytes \([\d.]+ MiB\), ([\d.]+) MiB free of ([\d.]+) MiB"
+        with pytest.raises(RuntimeError, match=message) as e:
+            sphcore.Solver(scene, backend="cuda")
+        asked, free_mib, total_mib = (float(w) for w in re.search(message, str(e.value)).groups())
+        assert asked >= 4 * scene.n_particles  # one float a particle at least
+        left = free.value - size  # at most; the solver's first buffers took some of it
+        assert free_mib * 2**20 <= left + 2**20  # (the message's MiB are rounded)
+        assert total_mib * 2**20 == pytest.approx(total.value, rel=1e-4)
+    finally:
+        if taken.value:
+            call("cuMemFree_v2", taken)
+        call("cuDevicePrimaryCtxRelease_v2", device)
+    again = sphcore.Solver(scene, backend="cuda")
+    again.step(2)
+    assert again.stats()["finite"]
 
 
 @pytest.mark.parametrize("effects", [("gravity", "viscosity"), ("gravity", "viscosity", "artificial_viscosity", "xsph",
