@@ -65,6 +65,20 @@ void check_cuda(cudaError_t e, const char* what) {
 }
 #define CUDA_CHECK(call) check_cuda((call), #call)
 
+// A non-blocking stream, destroyed with its owner (also where the owner's constructor throws).
+class Stream {
+public:
+    Stream() = default;
+    ~Stream() { if (handle_) cudaStreamDestroy(handle_); }
+    Stream(const Stream&) = delete;
+    Stream& operator=(const Stream&) = delete;
+    void create() { CUDA_CHECK(cudaStreamCreateWithFlags(&handle_, cudaStreamNonBlocking)); }
+    operator cudaStream_t() const { return handle_; }
+
+private:
+    cudaStream_t handle_ = nullptr;
+};
+
 // A device buffer; allocation failure says how much was asked and how much is free.
 template <class T>
 class DeviceBuffer {
@@ -1563,9 +1577,9 @@ public:
           fp_(make_foam_params<Real>(scene)) {
         std::string why;
         if (!cuda_usable(why)) throw std::runtime_error("the CUDA backend cannot run here: " + why);
-        CUDA_CHECK(cudaStreamCreateWithFlags(&stream_, cudaStreamNonBlocking));
+        stream_.create();
         if (p_.dfsph) {
-            CUDA_CHECK(cudaStreamCreateWithFlags(&body_stream_, cudaStreamNonBlocking));
+            body_stream_.create();
             solves_.allocate(2);
             CUDA_CHECK(cudaMemsetAsync(solves_.get(), 0, 2 * sizeof(DfsphSolveState), stream_));
         }
@@ -1606,8 +1620,6 @@ public:
     ~CudaSolver() override {
         for (const auto& [name, resource] : gl_buffers_) cudaGraphicsUnregisterResource(resource);
         drop_graphs();
-        if (stream_) cudaStreamDestroy(stream_);
-        if (body_stream_) cudaStreamDestroy(body_stream_);
     }
 
     // Runs in chunks of check_every steps; after each, one read of the clock and the non-finite flags.
@@ -2230,7 +2242,7 @@ private:
     bool listed_sort_ = false;           // the sort in one kernel (sort_listed_columns)
     std::size_t n_ = 0;
     std::int64_t steps_ = 0;
-    cudaStream_t stream_ = nullptr;
+    Stream stream_;
     std::array<cudaGraphExec_t, kGraphRungs> step_graphs_{};  // of 2^k steps (launch_graph)
     std::map<unsigned, cudaGraphicsResource*> gl_buffers_;  // write_positions_to_gl_buffer's, by GL name
     DeviceBuffer<Real3<Real>> x_, v_;    // state, particle-id order
@@ -2279,7 +2291,7 @@ private:
     DeviceBuffer<Real4<Real>> sg_, sw_, su_;
     DeviceBuffer<Real> k_, kappa_, kappa_v_, kappa_id_, kappa_v_id_;  // *_id_: in id order, between steps
     DeviceBuffer<DfsphSolveState> solves_;
-    cudaStream_t body_stream_ = nullptr;
+    Stream body_stream_;
     PressureSolveStats stats_;
 };
 
