@@ -859,7 +859,7 @@ __device__ void end_force_pass(unsigned i, Real4<Real> xi, Real4<Real> vi, Real 
                                const SimParams<Real>& p, Real& v2, Real& a2) {
     Vec3<Real> xn{xi.x, xi.y, xi.z}, vn{vi.x, vi.y, vi.z};
     const Vec3<Real> a = acceleration<Effects>(f, xn, pi, vi.w, p);
-    if (p.dfsph) {  // v* = v + dt a_nonpressure, for the density solve; the drift kernel moves
+    if (p.force_pass_predicts) {  // v* = v + dt a_nonpressure, for the density solve; the drift kernel moves
         const Vec3<Real> w = kick(vn, a, dt);
         out.sw[i] = {w.x, w.y, w.z, Real(0)};
         out.su[i] = {u.x, u.y, u.z, Real(0)};
@@ -1574,11 +1574,12 @@ public:
           effects_(scene.effects),
           foam_(has(scene.effects, kFoam)),
           normals_(needs_normals(scene.effects)),
-          fp_(make_foam_params<Real>(scene)) {
+          fp_(make_foam_params<Real>(scene)),
+          dfsph_(scene.pressure_solver == PressureSolverKind::Dfsph) {
         std::string why;
         if (!cuda_usable(why)) throw std::runtime_error("the CUDA backend cannot run here: " + why);
         stream_.create();
-        if (p_.dfsph) {
+        if (dfsph_) {
             body_stream_.create();
             solves_.allocate(2);
             CUDA_CHECK(cudaMemsetAsync(solves_.get(), 0, 2 * sizeof(DfsphSolveState), stream_));
@@ -1664,7 +1665,7 @@ public:
             return;
         }
         if (f == Field::DensityWarmStart || f == Field::DivergenceWarmStart) {  // id order, between steps
-            if (!p_.dfsph) throw std::invalid_argument(kNoDfsph);
+            if (!dfsph_) throw std::invalid_argument(kNoDfsph);
             CUDA_CHECK(cudaMemcpy(out, (f == Field::DensityWarmStart ? kappa_id_ : kappa_v_id_).get(), n * sizeof(Real),
                                   cudaMemcpyDeviceToHost));
             return;
@@ -1683,7 +1684,7 @@ public:
     }
 
     void set_warm_start(const void* kappa, const void* kappa_v) override {
-        if (!p_.dfsph) throw std::invalid_argument(kNoDfsph);
+        if (!dfsph_) throw std::invalid_argument(kNoDfsph);
         CUDA_CHECK(cudaMemcpy(kappa_id_.get(), kappa, n_ * sizeof(Real), cudaMemcpyHostToDevice));
         CUDA_CHECK(cudaMemcpy(kappa_v_id_.get(), kappa_v, n_ * sizeof(Real), cudaMemcpyHostToDevice));
     }
@@ -1836,8 +1837,8 @@ private:
             sx_.allocate(n);
             sv_.allocate(n);
             sn_.allocate(normals_ ? n : 0);
-            for (DeviceBuffer<Real4<Real>>* b : {&sg_, &sw_, &su_}) b->allocate(p_.dfsph ? n : 0);
-            for (DeviceBuffer<Real>* b : {&k_, &kappa_, &kappa_v_, &kappa_id_, &kappa_v_id_}) b->allocate(p_.dfsph ? n : 0);
+            for (DeviceBuffer<Real4<Real>>* b : {&sg_, &sw_, &su_}) b->allocate(dfsph_ ? n : 0);
+            for (DeviceBuffer<Real>* b : {&k_, &kappa_, &kappa_v_, &kappa_id_, &kappa_v_id_}) b->allocate(dfsph_ ? n : 0);
             if (foam_) {
                 potentials_.allocate(n);
                 un_.allocate(n);
@@ -1863,7 +1864,7 @@ private:
         }
         CUDA_CHECK(cudaMemcpy(x_.get(), positions, n * sizeof(Real3<Real>), cudaMemcpyHostToDevice));
         CUDA_CHECK(cudaMemcpy(v_.get(), velocities, n * sizeof(Real3<Real>), cudaMemcpyHostToDevice));
-        if (p_.dfsph)  // no pressure to warm-start from
+        if (dfsph_)  // no pressure to warm-start from
             for (DeviceBuffer<Real>* b : {&kappa_id_, &kappa_v_id_}) CUDA_CHECK(cudaMemsetAsync(b->get(), 0, n * sizeof(Real), stream_));
         // the counts of a step's binning are zeroed by the reorder; these may be a last step's
         CUDA_CHECK(cudaMemsetAsync(column_counts_.get(), 0, column_counts_.size() * sizeof(unsigned), stream_));
@@ -1931,7 +1932,7 @@ private:
         CUDA_CHECK(cudaStreamSynchronize(stream_));
         host_clock_ = checks_.get()->clock;
         steps_ = std::int64_t(host_clock_.steps);
-        if (p_.dfsph) read_solve_stats();
+        if (dfsph_) read_solve_stats();
         throw_if_nonfinite();
     }
 
@@ -1990,7 +1991,7 @@ private:
                                         sorted_of_.get(), x_.get(), v_.get(), sx_.get(), sv_.get(),
                                         kappa_id_.get(), kappa_v_id_.get(), kappa_.get(), kappa_v_.get()};
         if (listed_sort_) {
-            launch(stream_, !p_.dfsph, sort_listed_columns<Real>, dim3(list_sort_blocks_), dim3(kListSortBlock), buffers,
+            launch(stream_, !dfsph_, sort_listed_columns<Real>, dim3(list_sort_blocks_), dim3(kListSortBlock), buffers,
                    column_ids_.get(), list_sync_.get(), columns_ + 1, n);
         } else {
             std::size_t scan_bytes = column_scan_bytes_;
@@ -2038,7 +2039,7 @@ private:
     // The forces and integration; with DFSPH around them its factors, solves and drift.
     template <unsigned Threads>
     void enqueue_pressure_and_forces() {
-        if (!p_.dfsph) {
+        if (!dfsph_) {
             enqueue_forces<Threads>();
             return;
         }
@@ -2150,7 +2151,7 @@ private:
     // its solves' conditional nodes take plain dependencies.
     template <class... Params, class... Args>
     void launch_after_previous(void (*kernel)(Params...), unsigned blocks, Args... args) {
-        launch(stream_, !p_.dfsph, kernel, blocks, args...);
+        launch(stream_, !dfsph_, kernel, blocks, args...);
     }
 
     template <class... Params, class... Args>
@@ -2293,6 +2294,7 @@ private:
     DeviceBuffer<DfsphSolveState> solves_;
     Stream body_stream_;
     PressureSolveStats stats_;
+    bool dfsph_;  // the scene's pressure solver is DFSPH
 };
 
 }  // namespace

@@ -1,7 +1,7 @@
 #version 330 core
 // The frame, top row first, for Renderer.read(): OpenGL stores rows bottom-up and an image top-down.
-// Turning the rows over here (a few microseconds at 1080p on a GPU) saves the host a copy of the
-// frame (0.7 ms at 1920x1080, measured on an H100's host: bench/NOTES.md).
+// Turning the rows over here, a trivial pass on the GPU, saves the host a copy of the whole frame
+// (bench/NOTES.md, "Rendering: the water look's passes").
 uniform sampler2D frame;
 out vec4 colour;
 void main() {

@@ -1,8 +1,9 @@
 #version 430
 // Water look, passes "depth" and "thickness": the particles' spheres splatted into an image by a
 // compute shader, one invocation per particle, which visits the pixels of its sphere's disc on
-// screen. Compute, not point sprites: on an H100 only a few of the SMs run the graphics pipeline
-// (its vertex and fragment shaders), while a compute dispatch runs on all of them.
+// screen. Compute, not point sprites: a compute dispatch runs on all of a GPU's SMs, where its
+// graphics pipeline (vertex and fragment shaders) may run on only a few of them
+// (bench/NOTES.md, "Rendering: the water look's passes").
 //
 // The sprite of particles.vert, pixel for pixel: the disc of diameter s = radius P[1][1] H / depth
 // (at least 1 px) around the projected centre; the pixel whose centre is at (u, v) on it (u^2 + v^2

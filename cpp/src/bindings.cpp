@@ -87,6 +87,9 @@ PYBIND11_MODULE(_core, m) {
                       [](ObstacleShape& o, const std::array<double, 3>& v) { set3(o.a, v); })
         .def_property("b", [](const ObstacleShape& o) { return get3(o.b); },
                       [](ObstacleShape& o, const std::array<double, 3>& v) { set3(o.b, v); });
+    py::list pressure_solvers;
+    for (const PressureSolverInfo& s : kPressureSolvers) pressure_solvers.append(s.name);
+    m.attr("PRESSURE_SOLVERS") = pressure_solvers;  // the scene's pressure_solver values (pressure_solver.hpp)
     m.attr("OBSTACLE_BOX") = int(kObstacleBox);
     m.attr("OBSTACLE_SPHERE") = int(kObstacleSphere);
 
@@ -148,7 +151,9 @@ PYBIND11_MODULE(_core, m) {
         .def_readwrite("cfl_factor", &SceneConfig::cfl_factor)
         .def_readwrite("viscous_factor", &SceneConfig::viscous_factor)
         .def_readwrite("force_factor", &SceneConfig::force_factor)
-        .def_readwrite("dfsph", &SceneConfig::dfsph)
+        .def_property(
+            "pressure_solver", [](const SceneConfig& c) { return std::string(pressure_solver_info(c.pressure_solver).name); },
+            [](SceneConfig& c, const std::string& name) { c.pressure_solver = pressure_solver_of(name); })
         .def_readwrite("dfsph_density_tolerance", &SceneConfig::dfsph_density_tolerance)
         .def_readwrite("dfsph_divergence_tolerance", &SceneConfig::dfsph_divergence_tolerance)
         .def_readwrite("dfsph_max_iterations", &SceneConfig::dfsph_max_iterations)

@@ -50,7 +50,7 @@ def _config(scene: Scene) -> "_core.SceneConfig":
     spacing = scene.obstacle_spacing or 0.5 * scene.smoothing_radius
     solids = scene.obstacles
     c.analytic_walls = scene.wall_boundary == "analytic"
-    c.dfsph = scene.pressure_solver == "dfsph"
+    c.pressure_solver = scene.pressure_solver
     for name in ("density_tolerance", "divergence_tolerance", "max_iterations", "divergence_free", "recompression"):
         setattr(c, "dfsph_" + name, getattr(scene.dfsph, name))
     if scene.pressure_force == "monaghan":  # a form, not an effect, but compiled in by the same mask

@@ -14,20 +14,16 @@
 // so a boundary neighbour's pair term m (k_i + k_b) grad W_ib sums to 2 k_i gs_i. With k_i gs_i
 // alone (the boundary's pressure 0) a uniform pressure pushed near-wall particles into the wall:
 // k_i's own push on i, k_i g_i, nearly vanishes where the density is uniform (g_i ~ 0), so the
-// walls held only half the weight a fluid layer's k gives them. Measured (the hydrostatic tank
-// 10 deep, float64 reference, 4 ms steps, tolerance 0.001): the floor's k_i gs_i carried the
-// weight (0.96-0.99 of it, with the divergence solve's share), so the bottom layer stood at
-// 2.4 rho0 g d; 7-19 particles a step (tolerances 0.01-0.0001) were clamped onto the walls, and
-// the fluid there, with its kernel cut off, carried a hydrostatic k's gradient only 0.55-0.85
-// strong, so the interior stood at 1.4-1.6 rho0 g d. Mirrored: bottom 1.2, interior 1.1-1.2
-// (that gradient 0.7-0.9 strong in the settled, disordered fluid: 0.81 beside a wall on the
-// lattice), 0.1-0.5 wall hits a step. (The core, float32, the accuracy sweep's tank: bottom
-// errors 0.6-4.1 rho0 g H before, 0.02-0.30 since, 10 and 20 deep, tolerances 0.01-0.0001.)
+// walls held only half the weight a fluid layer's k gives them: the floor's k_i gs_i alone carried
+// it, the bottom layer's pressure overshot, particles were clamped onto the walls, and the fluid
+// there, its kernel cut off, carried too weak a pressure gradient. Mirrored, the hydrostatic
+// pressure holds near its rho0 g d at the bottom and in the interior (bench/NOTES.md, "DFSPH's
+// walls: the mirrored pressure").
 // D_i is how fast particle i's own k changes its div_i (the max keeps it at least the neighbours'
 // share, where a particle's fluid and boundary gradients nearly cancel), so k_i = (what div_i must
 // lose) alpha_i / dt solves it for i alone (a Jacobi step; the solves iterate it). (|g_i|^2 in place
-// of g_i . (g_i + gs_i), Bender & Koschier's form, undershoots it near walls by up to 2.4 times,
-// measured: a Jacobi step past twice its own correction.)
+// of g_i . (g_i + gs_i), Bender & Koschier's form, undershoots it near walls, where g_i and gs_i
+// nearly cancel: a Jacobi step then goes past twice its own correction and diverges.)
 //   divergence solve (step start, v): k_i = e_i alpha_i / dt^2,  error e_i / rho0,
 //            e_i = max(div_i dt - c max(rho0 - rho_i, 0), 0)  (c: dfsph_recompression, below)
 //   density solve (v* = v + dt a_nonpressure): rho*_i = rho_i + dt div_i,
@@ -44,13 +40,12 @@
 // Adaptive steps: the CFL limit takes the solved velocity, the force limit the acceleration without
 // pressure. The solves' impulse removes the compression a step starts with within that step, so
 // as an acceleration it grows as 1 / dt^2: fed to the force limit it shortened the next step, whose
-// impulse then grew again (the square column's 5%-jittered start went from 3 ms to 30 us steps and
-// threw particles at 5-240 m/s).
+// impulse then grew again: the steps collapsed and particles were thrown off (bench/NOTES.md, "DFSPH:
+// what its solves cost, and what it took to make them stable").
 //
 // Why the spiky gradient, not the poly6 density's own: poly6's gradient vanishes as r -> 0, so a
 // pair that comes close has a tiny D_i and a huge alpha_i, and its k then kicks the neighbours at
-// ordinary distances apart (measured: isolated particles thrown off at 25-125 m/s in the square
-// column, and non-finite states). The spiky gradient is largest close up (as in position-based
+// ordinary distances apart: isolated particles are thrown off, and states go non-finite. The spiky gradient is largest close up (as in position-based
 // fluids, which pair it with the poly6 density too); the walls' gs stays the gradient of their
 // poly6 density share.
 //
@@ -165,11 +160,11 @@ inline double mean_error(std::uint64_t error_sum, std::uint64_t n) { return n ? 
 // compression. From its fluid sum div, velocity v_i, gs_i, density rho_i and dt.
 // Why the share: the density solve only pushes, and where it pushed a particle below rho0, a
 // divergence solve that removes every density gain (c = 0) keeps it there, so the fluid stayed
-// expanded (a resting tank 12-20% too deep at tolerance 0.0001); the whole deficit (c = 1) let
-// particles that fall onto the bulk from below rho0 gain it unchecked, and a resting tank 40 deep
-// erupted from the lattice. c = 0.03 (measured, this 2-core Xeon, CPU, three starts: 10 deep at
-// 0.0001 depth +20% -> +6.1-7.0%, 20 deep +12.4% -> +2.5%; the 40-deep tank at 0.001 calm from the
-// lattice and a jittered start; bench/NOTES.md).
+// expanded (a resting tank stood too deep at tight tolerances); the whole deficit (c = 1) let
+// particles that fall onto the bulk from below rho0 gain it unchecked, and a deep resting tank
+// erupted from the lattice. The default c = 0.03 lies between, chosen on resting tanks of several
+// depths and starts (bench/NOTES.md, "DFSPH: what its solves cost, and what it took to make them
+// stable").
 template <class Real>
 SPH_HD inline Real dfsph_excess(DfsphSolve solve, Real div, Vec3<Real> v, Vec3<Real> gs, Real rho, Real dt,
                                 const SimParams<Real>& p) {

@@ -164,8 +164,8 @@ SPH_HD inline void for_each_pruned_row(Real x, Real y, Real z, const SimParams<R
 // them in one, and the CPU in its own registers, and both round identically. (Pruned-away
 // neighbours add exactly zero, so they do not disturb this order either.) By row, not by j: a
 // thread then walks whole rows, so a warp's lanes run a row's candidates back to back, unaligned,
-// and a thread of four walks only its own rows (bench/NOTES.md, log 17). A build setting (CMake
-// SPHCORE_SUM_LANES).
+// and a thread of four walks only its own rows (bench/NOTES.md, "Partials by row"). A build setting
+// (CMake SPHCORE_SUM_LANES).
 #ifndef SPHCORE_SUM_LANES
 #define SPHCORE_SUM_LANES 4
 #endif

@@ -1,6 +1,7 @@
 // Which of a particle's candidate neighbours lie within h: recorded by the CUDA density pass, which
 // tests every candidate anyway, and read back by the step's later pair kernels (surface normals,
-// forces, DFSPH's), which then run their pair terms on those candidates alone (bench/NOTES.md, log 14).
+// forces, DFSPH's), which then run their pair terms on those candidates alone (bench/NOTES.md,
+// "Neighbour masks: the force pass on neighbours only").
 //
 // A GPU thread's record is a stream of bits, one per candidate it visits, in visit order, packed
 // into at most `capacity` 32-bit words: word w of thread g is at words[w * stride + g], so that

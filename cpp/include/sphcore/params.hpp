@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "kernels.hpp"
+#include "pressure_solver.hpp"
 
 namespace sphcore {
 
@@ -66,8 +67,8 @@ struct SceneConfig {
     double viscous_factor = 0.125;         // dt <= viscous_factor h^2 rho0 / mu
     double force_factor = 0.25;            // dt <= force_factor sqrt(h / a_max)
     std::int64_t check_every = 100;         // CUDA: steps between checks for non-finite state
-    // The pressure solver (dfsph.hpp): the seed's equation of state (WCSPH), or DFSPH's solves
-    bool dfsph = false;
+    // The pressure solver (pressure_solver.hpp); the dfsph_* settings are DFSPH's (dfsph.hpp)
+    PressureSolverKind pressure_solver = PressureSolverKind::Wcsph;
     double dfsph_density_tolerance = 1e-3;     // mean predicted density error / rho0
     double dfsph_divergence_tolerance = 1e-3;  // mean density change over one step / rho0
     int dfsph_max_iterations = 100;            // per solve and step
@@ -152,9 +153,12 @@ struct SimParams {
     // c (1 + 1.2 alpha): the linear EOS's speed of sound c = sqrt(k), raised by artificial
     // viscosity alpha to the signal speed of Monaghan 1992, eq. 4.12
     Real cfl_sound_speed;
-    // DFSPH (dfsph.hpp): on; the smallest factor denominator taken as a neighbourhood (below it
+    // What the pressure solver asks of the shared passes (pressure_solver.hpp): the density pass
+    // sets no pressure from the equation of state, the force pass predicts instead of integrating
+    bool pressure_from_solver;
+    bool force_pass_predicts;
+    // DFSPH (dfsph.hpp): the smallest factor denominator taken as a neighbourhood (below it
     // alpha = 0); tolerances; iterations per solve
-    bool dfsph;
     Real dfsph_min_denominator;
     Real dfsph_density_tolerance, dfsph_divergence_tolerance;
     int dfsph_max_iterations;
@@ -217,10 +221,12 @@ SimParams<Real> make_params(const SceneConfig& s) {
         p.obstacles[k].b = {Real(o.b[0]), Real(o.b[1]), Real(o.b[2])};
     }
     p.boundary_viscosity = Real(s.viscosity / s.rest_density);
-    // DFSPH has no equation of state, so no sound speed: the CFL limit keeps only the flow speed and
-    // artificial viscosity's share of the signal speed
-    p.cfl_sound_speed = Real(c * ((s.dfsph ? 0.0 : 1.0) + 1.2 * s.artificial_viscosity));
-    p.dfsph = s.dfsph;
+    // A solver without an equation of state has no sound speed: the CFL limit keeps only the flow
+    // speed and artificial viscosity's share of the signal speed
+    const PressureSolverPasses passes = pressure_solver_info(s.pressure_solver).passes;
+    p.cfl_sound_speed = Real(c * ((passes.equation_of_state ? 1.0 : 0.0) + 1.2 * s.artificial_viscosity));
+    p.pressure_from_solver = !passes.equation_of_state;
+    p.force_pass_predicts = !passes.force_pass_integrates;
     // 1e-6 (m G)^2, G = 45 / (pi h^4) the largest |grad W_spiky| (at r -> 0)
     const double h = s.smoothing_radius, grad_max = 45.0 / (kPi * h * h * h * h);
     p.dfsph_min_denominator = Real(1e-6 * (s.particle_mass * grad_max) * (s.particle_mass * grad_max));

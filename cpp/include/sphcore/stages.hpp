@@ -66,8 +66,7 @@ SPH_HD inline void accumulate_density(Real& w_sum, Real r2, const SimParams<Real
 // poly6's gradient in P, as before, a particle at the face was pulled in by 0.27 p / h), and the
 // fluid within h of a side wall is held up as in the bulk: with p_b = p_i the pressure's rise below
 // it was missing from its support, and a resting tank kept rolling, sinking at the side walls
-// (measured, 20 deep, Monaghan's force, this 2-core Xeon: the median particle moved 4.2 cm in the
-// second after 2 s settling; 0.5 cm with both parts, 1.7 and 3.3 cm with one alone).
+// (bench/NOTES.md, "DFSPH's walls: the mirrored pressure", compares the parts).
 template <class Real>
 SPH_HD inline Real wall_fill(Real d, const SimParams<Real>& p) {
     const Real u = d * p.wall_inv_h;
@@ -127,11 +126,11 @@ SPH_HD inline Real density_of(Real w_sum, Vec3<Real> x, const SimParams<Real>& p
 // With clamp_negative_pressure, no negative (tensile) pressure: particles below rest density then
 // feel no pull, which suppresses the tensile instability's clumping at free surfaces at the price
 // of surface cohesion. (A per-particle choice, not a pair term: it costs the inner loops nothing.)
-// With DFSPH (dfsph.hpp) there is no equation of state: the force pass runs without pressure, and
-// the pressure is what the density solve finds.
+// A pressure solver without an equation of state (pressure_solver.hpp; DFSPH) sets the pressure
+// itself: until it does, the pressure is 0 and the force pass runs without it.
 template <class Real>
 SPH_HD inline Real pressure_of(Real rho, const SimParams<Real>& p) {
-    if (p.dfsph) return Real(0);
+    if (p.pressure_from_solver) return Real(0);
     Real pressure;
     if (p.tait_b > Real(0)) {
         const Real q = rho / p.rest_density, q2 = q * q, q4 = q2 * q2;
@@ -214,18 +213,18 @@ SPH_HD inline void accumulate_force(Real& fx, Real& fy, Real& fz, Real& ux, Real
 
 // Acceleration from the summed force density (gravity's force rho_i g gives a = g), with analytic
 // walls their push on a particle at x with pressure pressure_i: the fluid at rest beyond a face
-// (wall_fill's comment) in the pressure force's form. With DFSPH the walls' p_i part is the solves'
-// (2 k_i gs_i, dfsph.hpp), and this pass, before them, takes the share of the weight the faces hold
-// up (without it a resting tank rolled as with the equation of state: measured, 20 deep, tolerance
-// 0.001, this 2-core Xeon, the side walls' fluid sank 6.2 cm and the middle rose 4.5 cm in the
-// second after 2 s).
+// (wall_fill's comment) in the pressure force's form. With a solved pressure (DFSPH) the walls' p_i
+// part is the solves' (2 k_i gs_i, dfsph.hpp), and this pass, before them, takes the share of the
+// weight the faces hold up: without it the fluid beside the side walls sinks and the middle rises,
+// a resting tank rolling as with the equation of state (bench/NOTES.md, "DFSPH's walls: the
+// mirrored pressure").
 template <unsigned Effects, class Real>
 SPH_HD inline Vec3<Real> acceleration(Vec3<Real> force, Vec3<Real> x, Real pressure_i, Real inv_rho_i,
                                       const SimParams<Real>& p) {
-    // pressed against the walls: p_i > 0, or with DFSPH (no pressure before its solves) rho_i > rho0,
-    // which is the same test for an equation of state
+    // pressed against the walls: p_i > 0, or with a solved pressure (none before its solves)
+    // rho_i > rho0, which is the same test for an equation of state
     const Real inv_rho0 = Real(1) / p.rest_density;
-    if (p.analytic_walls && (pressure_i > Real(0) || (p.dfsph && inv_rho_i < inv_rho0))) {
+    if (p.analytic_walls && (pressure_i > Real(0) || (p.pressure_from_solver && inv_rho_i < inv_rho0))) {
         const Real mirrored = pressure_factor<Effects>(pressure_i, pressure_i, inv_rho_i, inv_rho0) * p.rest_density;
         const Real g[3] = {p.gravity.x, p.gravity.y, p.gravity.z};
         Real f[3] = {force.x, force.y, force.z}, held[3] = {0, 0, 0};  // held: the share of g the faces hold up
@@ -322,8 +321,8 @@ inline void initial_step_maxima(const Real* velocities, std::size_t n, const Sim
 // left, and the caller then sets the clock to t_end exactly instead of adding the rounded dt. Where
 // more than one step but less than two are left, it takes half, so that the landing step is not a
 // sliver: DFSPH's density solve removes the compression a step starts with within that step, at a
-// speed of compression / dt, and slivers of 1e-6 s left before advance()'s sample times threw
-// particles off at 3-80 m/s (bench/NOTES.md). No step is then shorter than half its limit, unless
+// speed of compression / dt, and the slivers left before advance()'s sample times threw particles
+// off. No step is then shorter than half its limit, unless
 // advance() itself is asked for less.
 template <class Real>
 SPH_HD inline bool clamp_to_end(Real& dt, int& limiter, double time, double t_end) {
