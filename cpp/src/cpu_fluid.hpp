@@ -121,6 +121,7 @@ struct CpuFluid {
     Real v2max = 0, a2max = 0;
     Column x, y, z, vx, vy, vz;                           // state, particle-id order
     Column sx, sy, sz, svx, svy, svz, rho, inv_rho, prs;  // cell order, this step
+    Column snx, sny, snz;  // surface normals (cell order), with surface tension or foam (else empty)
     // With a solver whose force pass predicts (pressure_solver.hpp; cell order, else empty): the
     // velocity without pressure v* = v + dt a, and XSPH's correction u for the solver's drift
     Column pvx, pvy, pvz, pux, puy, puz;

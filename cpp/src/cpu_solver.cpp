@@ -12,8 +12,8 @@
 #include <vector>
 
 #include "cpu_fluid.hpp"
+#include "cpu_foam.hpp"
 #include "cpu_pressure_solver.hpp"
-#include "sphcore/foam.hpp"
 #include "sphcore/solver.hpp"
 #include "sphcore/step_passes.hpp"
 
@@ -32,10 +32,9 @@ public:
     CpuSolver(const SceneConfig& scene, const Real* positions, const Real* velocities, std::size_t n)
         : f_(scene),
           pressure_solver_(make_cpu_pressure_solver<Real>(scene.pressure_solver, f_)),
+          foam_(has(scene.effects, kFoam) ? std::make_unique<CpuFoam<Real>>(scene, f_) : nullptr),
           adaptive_(scene.adaptive),
-          foam_(has(scene.effects, kFoam)),
           normals_(needs_normals(scene.effects)),
-          fp_(make_foam_params<Real>(scene)),
           dt_(scene.time_step) {
         load(positions, velocities, n);
     }
@@ -111,38 +110,24 @@ public:
                 {"sort", n * 2 * sizeof(unsigned) + fill_.size() * sizeof(unsigned)},
                 {"grid", f_.cell_start.size() * sizeof(unsigned)},
                 {"obstacles", f_.boundary.size() * 4 * sizeof(Real) + f_.boundary.cell_start.size() * sizeof(unsigned)},
-                {"foam", diffuse_.capacity() * sizeof(DiffuseParticle<Real>) + potentials_.size() * sizeof(FoamPotentials<Real>) +
-                             std::size_t(unx_.size()) * 3 * sizeof(Real) +
-                             (counts_.size() + slot_.size()) * sizeof(unsigned) + alive_.size()}};
+                {"foam", foam_ ? foam_->memory_bytes() : 0}};
     }
 
-    std::size_t n_diffuse() const override { return diffuse_.size(); }
+    std::size_t n_diffuse() const override { return foam_ ? foam_->size() : 0; }
     void read_diffuse(void* dst) const override {
-        Real* out = static_cast<Real*>(dst);
-        for (const DiffuseParticle<Real>& d : diffuse_) {
-            const Real values[kDiffuseValues] = {d.x.x, d.x.y, d.x.z, d.lifetime, d.v.x, d.v.y, d.v.z, d.kind};
-            out = std::copy(values, values + kDiffuseValues, out);
-        }
+        if (foam_) foam_->read(static_cast<Real*>(dst));
     }
     void set_diffuse(const void* src, std::size_t n) override {
         if (!foam_) throw std::invalid_argument(kNoFoam);
-        if (n > fp_.capacity)
-            throw std::invalid_argument("foam: " + std::to_string(n) + " diffuse particles given, the capacity is " +
-                                        std::to_string(fp_.capacity));
-        const Real* in = static_cast<const Real*>(src);
-        diffuse_.resize(n);
-        for (std::size_t k = 0; k < n; ++k, in += kDiffuseValues)
-            diffuse_[k] = {{in[0], in[1], in[2]}, in[3], {in[4], in[5], in[6]}, in[7]};
+        foam_->set(static_cast<const Real*>(src), n);
     }
     void read_foam_potentials(void* dst) const override {
         if (!foam_) throw std::invalid_argument(kNoFoam);
-        Real* out = static_cast<Real*>(dst);
-        for (const FoamPotentials<Real>& u : potentials_) {
-            const Real values[kPotentialValues] = {u.trapped_air, u.wave_crest, u.kinetic_energy, Real(u.neighbours)};
-            out = std::copy(values, values + kPotentialValues, out);
-        }
+        foam_->read_potentials(static_cast<Real*>(dst));
     }
-    std::pair<std::uint64_t, std::uint64_t> foam_counts() const override { return {emitted_, dropped_}; }
+    std::pair<std::uint64_t, std::uint64_t> foam_counts() const override {
+        return foam_ ? foam_->counts() : std::pair<std::uint64_t, std::uint64_t>{0, 0};
+    }
     PressureSolveStats pressure_solve_stats() const override { return pressure_solver_->stats(); }
 
 private:
@@ -166,22 +151,17 @@ private:
     void pressure_solver_after_density() { pressure_solver_->after_density(); }
     bool has_normals() const { return normals_; }
     void pressure_solver_after_forces() { pressure_solver_->after_forces(); }
-    bool has_foam() const { return foam_; }
-    void foam() { foam_step(f_.dt, std::uint64_t(steps_) + 1); }
+    bool has_foam() const { return bool(foam_); }
+    void foam() { foam_->step(f_.dt, std::uint64_t(steps_) + 1); }
 
     void load(const Real* positions, const Real* velocities, std::size_t n) {
         const Eigen::Index m = Eigen::Index(n);
         for (Column* c : {&f_.x, &f_.y, &f_.z, &f_.vx, &f_.vy, &f_.vz, &f_.sx, &f_.sy, &f_.sz, &f_.svx, &f_.svy, &f_.svz, &f_.rho, &f_.inv_rho, &f_.prs})
             c->resize(m);
-        for (Column* c : {&snx_, &sny_, &snz_}) c->resize(normals_ ? m : 0);
+        for (Column* c : {&f_.snx, &f_.sny, &f_.snz}) c->resize(normals_ ? m : 0);
         for (Column* c : {&f_.pvx, &f_.pvy, &f_.pvz, &f_.pux, &f_.puy, &f_.puz}) c->resize(f_.p.force_pass_predicts ? m : 0);
         pressure_solver_->resize(n);
-        for (Column* c : {&unx_, &uny_, &unz_}) c->resize(foam_ ? m : 0);
-        if (foam_) {
-            potentials_.assign(n, FoamPotentials<Real>{});
-            counts_.assign(n, 0u);
-            slot_.resize(n);
-        }
+        if (foam_) foam_->resize(n);
         for (Eigen::Index i = 0; i < m; ++i) {
             f_.x[i] = positions[3 * i]; f_.y[i] = positions[3 * i + 1]; f_.z[i] = positions[3 * i + 2];
             f_.vx[i] = velocities[3 * i]; f_.vy[i] = velocities[3 * i + 1]; f_.vz[i] = velocities[3 * i + 2];
@@ -310,53 +290,9 @@ private:
         }
         for (Partials* s : {&nx, &ny, &nz}) Fluid::fold_partials(*s);
         for (unsigned i = first; i <= last; ++i) {
-            snx_[i] = nx[0][i - first];
-            sny_[i] = ny[0][i - first];
-            snz_[i] = nz[0][i - first];
-        }
-    }
-
-    // Foam's potentials (foam.hpp) and emission counts of the particles first..last of cell (cx, cy, cz).
-    void foam_block(int cx, int cy, int cz, unsigned first, unsigned last, Real dt, std::uint64_t step) {
-        const Real *X = f_.sx.data(), *Y = f_.sy.data(), *Z = f_.sz.data();
-        const Real *VX = f_.svx.data(), *VY = f_.svy.data(), *VZ = f_.svz.data();
-        const Real *NX = unx_.data(), *NY = uny_.data(), *NZ = unz_.data();
-        const SimParams<Real> p = f_.p;
-        const FoamParams<Real> f = fp_;
-        Real xi[kLanes], yi[kLanes], zi[kLanes], vxi[kLanes], vyi[kLanes], vzi[kLanes], nxi[kLanes], nyi[kLanes],
-            nzi[kLanes];
-        Partials trapped, crest, count;
-        for (int k = 0; k < kLanes; ++k) {
-            const unsigned i = std::min(first + unsigned(k), last);
-            xi[k] = X[i]; yi[k] = Y[i]; zi[k] = Z[i];
-            vxi[k] = VX[i]; vyi[k] = VY[i]; vzi[k] = VZ[i];
-            nxi[k] = NX[i]; nyi[k] = NY[i]; nzi[k] = NZ[i];
-        }
-        const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, f_.cell_start.data());
-        for (unsigned q = 0; q < kSumLanes; ++q) {
-            Real tq[kLanes] = {}, cq[kLanes] = {}, nq[kLanes] = {};
-            for (int r = 0; r < rows.count; ++r)
-                for (unsigned j = rows.begin[r]; j < rows.partial_end(r, q); ++j) {
-                    const Real xj = X[j], yj = Y[j], zj = Z[j], vxj = VX[j], vyj = VY[j], vzj = VZ[j];
-                    const Vec3<Real> nj{NX[j], NY[j], NZ[j]};
-#pragma omp simd
-                    for (int k = 0; k < kLanes; ++k)
-                        accumulate_foam_pair(tq[k], cq[k], nq[k], xi[k] - xj, yi[k] - yj, zi[k] - zj, vxi[k] - vxj,
-                                             vyi[k] - vyj, vzi[k] - vzj, Vec3<Real>{nxi[k], nyi[k], nzi[k]}, nj, p, f);
-                }
-            std::copy(tq, tq + kLanes, trapped[q]);
-            std::copy(cq, cq + kLanes, crest[q]);
-            std::copy(nq, nq + kLanes, count[q]);
-        }
-        for (Partials* s : {&trapped, &crest, &count}) Fluid::fold_partials(*s);
-        for (unsigned i = first; i <= last; ++i) {
-            const int k = int(i - first);
-            const std::uint32_t id = f_.order[i];
-            const FoamPotentials<Real> u = foam_potentials(trapped[0][k], crest[0][k], count[0][k],
-                                                           Vec3<Real>{VX[i], VY[i], VZ[i]}, Vec3<Real>{NX[i], NY[i], NZ[i]}, p);
-            potentials_[id] = u;
-            counts_[id] = emission_count(u, dt, step, id, f);
-            slot_[id] = i;
+            f_.snx[i] = nx[0][i - first];
+            f_.sny[i] = ny[0][i - first];
+            f_.snz[i] = nz[0][i - first];
         }
     }
 
@@ -367,7 +303,7 @@ private:
         const Real *X = f_.sx.data(), *Y = f_.sy.data(), *Z = f_.sz.data();
         const Real *VX = f_.svx.data(), *VY = f_.svy.data(), *VZ = f_.svz.data();
         const Real *INV = f_.inv_rho.data(), *P = f_.prs.data();
-        const Real *NX = snx_.data(), *NY = sny_.data(), *NZ = snz_.data();  // empty without surface tension
+        const Real *NX = f_.snx.data(), *NY = f_.sny.data(), *NZ = f_.snz.data();  // empty without surface tension
         const SimParams<Real> p = f_.p;
         Real xi[kLanes], yi[kLanes], zi[kLanes], vxi[kLanes], vyi[kLanes], vzi[kLanes], pi[kLanes], inv_rho_i[kLanes];
         Real nxi[kLanes] = {}, nyi[kLanes] = {}, nzi[kLanes] = {};
@@ -434,50 +370,6 @@ private:
         }
     }
 
-    // The sorted fluid of this step, as foam.hpp's advection reads it.
-    struct FluidView {
-        const Real *x, *y, *z, *vx, *vy, *vz;
-        Vec3<Real> position(unsigned j) const { return {x[j], y[j], z[j]}; }
-        Vec3<Real> velocity(unsigned j) const { return {vx[j], vy[j], vz[j]}; }
-    };
-
-    // Foam's pass (foam.hpp) on this step's start state; `step` numbers this step from 1.
-    void foam_step(Real dt, std::uint64_t step) {
-        const FluidView fluid{f_.sx.data(), f_.sy.data(), f_.sz.data(), f_.svx.data(), f_.svy.data(), f_.svz.data()};
-        const unsigned* start = f_.cell_start.data();
-        const std::int64_t n = std::int64_t(f_.order.size());
-#pragma omp parallel for schedule(static)
-        for (std::int64_t s = 0; s < n; ++s) {
-            const Vec3<Real> u = outward_unit_normal(Vec3<Real>{snx_[s], sny_[s], snz_[s]}, fp_);
-            unx_[s] = u.x; uny_[s] = u.y; unz_[s] = u.z;
-        }
-        f_.for_each_lane_block([this, dt, step](int cx, int cy, int cz, unsigned first, unsigned last) {
-            foam_block(cx, cy, cz, first, last, dt, step);
-        });
-        const std::int64_t m = std::int64_t(diffuse_.size());
-        alive_.resize(diffuse_.size());
-#pragma omp parallel for schedule(static)
-        for (std::int64_t d = 0; d < m; ++d)
-            alive_[std::size_t(d)] = advect_diffuse(diffuse_[std::size_t(d)], dt, fluid, start, f_.p, fp_);
-        std::size_t kept = 0;
-        for (std::size_t d = 0; d < diffuse_.size(); ++d)
-            if (alive_[d]) diffuse_[kept++] = diffuse_[d];
-        diffuse_.resize(kept);
-        for (std::int64_t id = 0; id < n; ++id) {
-            const unsigned count = counts_[std::size_t(id)];
-            if (count == 0) continue;
-            const unsigned s = slot_[std::size_t(id)];
-            const unsigned room = diffuse_.size() < fp_.capacity ? unsigned(fp_.capacity - diffuse_.size()) : 0u;
-            const unsigned placed = std::min(count, room);
-            for (unsigned k = 0; k < placed; ++k)
-                diffuse_.push_back(emit_diffuse(fluid.position(s), fluid.velocity(s),
-                                                potentials_[std::size_t(id)].neighbours, dt, step,
-                                                std::uint32_t(id), k, fp_));
-            emitted_ += placed;
-            dropped_ += count - placed;
-        }
-    }
-
     // The first particle (lowest id) of this step whose density, velocity or position went
     // non-finite, by quantity; raised as NonFiniteError.
     void throw_if_nonfinite() {
@@ -500,27 +392,17 @@ private:
         }
     }
 
-    // the fluid (the passes' shared state), then the pressure solver working on it
+    // the fluid (the passes' shared state), then the pressure solver and the foam working on it
     Fluid f_;
     std::unique_ptr<CpuPressureSolver<Real>> pressure_solver_;
+    std::unique_ptr<CpuFoam<Real>> foam_;  // the scene's foam (null without): its pass after each step
     bool adaptive_;
-    bool foam_;     // the scene has foam: its pass after each step
     bool normals_;  // a normal pass: surface tension or foam
     int limiter_ = kLimitMax;
-    FoamParams<Real> fp_;
     double dt_;  // the scene's step in double, for the clock
     std::int64_t clock_steps_ = 0;  // the clock: time = clock_time_ + (steps_ - clock_steps_) dt
     double clock_time_ = 0.0;
-    Column snx_, sny_, snz_;  // surface normals (cell order), if any
-    Column unx_, uny_, unz_;  // foam: outward unit normals (cell order)
     std::vector<unsigned> keys_, fill_;
-    // foam (empty without it): the diffuse particles; per fluid particle (id order) the last
-    // step's potentials, emission count and sorted slot; per diffuse particle, whether it lives on
-    std::vector<DiffuseParticle<Real>> diffuse_;
-    std::vector<FoamPotentials<Real>> potentials_;
-    std::vector<unsigned> counts_, slot_;
-    std::vector<unsigned char> alive_;
-    std::uint64_t emitted_ = 0, dropped_ = 0;
     std::int64_t steps_ = 0;
 };
 
