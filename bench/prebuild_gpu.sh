@@ -2,18 +2,18 @@
 # Builds packages for the GPU machine here (Python 3.12, sm_90), so that a lease spends no device
 # time compiling: bench/gpu_session.sh uses .gpu_builds/<name> when its stamp names the commit
 # under test. Needs python3.12 with numpy, pybind11, scikit-build-core and cmeel-eigen.
-#   bash bench/prebuild_gpu.sh main              # the working tree (must be committed)
+#   bash bench/prebuild_gpu.sh main              # HEAD (the working tree must be committed)
 #   bash bench/prebuild_gpu.sh baseline <commit> # an earlier version
 set -euo pipefail
 cd "$(dirname "$0")/.."
 name=${1:?name}; commit=${2:-HEAD}
 py=${PYTHON312:-python3.12}
-src=.
 if [ "$commit" = HEAD ]; then
   [ -z "$(git status --porcelain --untracked-files=no)" ] || { echo "commit first: the stamp must name the code"; exit 2; }
-else
-  src=$(mktemp -d); git archive "$commit" | tar -x -C "$src"
 fi
+# always from the commit's own files: a build from the working tree would take up any edit made
+# while it runs (the Python files are copied at its end)
+src=$(mktemp -d); git archive "$commit" | tar -x -C "$src"
 stamp=$(git rev-parse --short "$commit")
 rm -rf ".gpu_builds/$name"
 # portable CPU code (the GPU machine's CPU is not this one), CUDA for Hopper
