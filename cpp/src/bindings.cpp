@@ -8,6 +8,7 @@
 #include <limits>
 
 #include "sphcore/boundary.hpp"
+#include "sphcore/effects.hpp"
 #include "sphcore/grid.hpp"
 #include "sphcore/probe.hpp"
 #include "sphcore/solver.hpp"
@@ -298,15 +299,16 @@ PYBIND11_MODULE(_core, m) {
         return make_grid_shape(c).cells();  // throws (ValueError) beyond kMaxGridCells
     }, "cells of the neighbour grid over this box; ValueError if there would be too many");
     m.attr("MAX_GRID_CELLS") = kMaxGridCells;
-    // the compile-time effects (effects.hpp) by scene name: SceneConfig.effects is their OR
+    // the effects a scene can list (effects.hpp: kEffectNames), in order, as (name, bit) pairs; and
+    // the compiled ones by name: SceneConfig.effects is their OR
+    py::list effects;
     py::dict effect_bits;
-    effect_bits["viscosity"] = unsigned(kViscosity);
-    effect_bits["artificial_viscosity"] = unsigned(kArtificialViscosity);
-    effect_bits["xsph"] = unsigned(kXsph);
-    effect_bits["surface_tension"] = unsigned(kSurfaceTension);
-    effect_bits["obstacles"] = unsigned(kObstacles);
-    effect_bits["foam"] = unsigned(kFoam);
+    for (const EffectName& e : kEffectNames) {
+        effects.append(py::make_tuple(e.name, e.bit));
+        if (e.bit != 0u) effect_bits[e.name] = e.bit;
+    }
     effect_bits["monaghan_pressure"] = unsigned(kMonaghanPressure);  // scene pressure_force, not an effect
+    m.attr("EFFECTS") = py::tuple(effects);
     m.attr("EFFECT_BITS") = effect_bits;
     m.attr("CELL_OVERSIZE") = kCellOversize;
 

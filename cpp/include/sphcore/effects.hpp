@@ -32,6 +32,23 @@ enum Effect : unsigned {
 constexpr unsigned kAllEffects = kViscosity | kArtificialViscosity | kXsph | kSurfaceTension | kObstacles | kMonaghanPressure;
 constexpr unsigned kPassEffects = kFoam;
 
+// The effects a scene can list, by the names scenes use, in the order a scene's effects are kept:
+// the one list of effect names (the bindings expose it as _core.EFFECTS; each effect's parameter is
+// its entry in python/sphcore/scene_fields.py). Bit 0: an effect with no compiled term (gravity).
+struct EffectName {
+    const char* name;
+    unsigned bit;
+};
+constexpr EffectName kEffectNames[] = {
+    {"gravity", 0u},
+    {"viscosity", kViscosity},
+    {"artificial_viscosity", kArtificialViscosity},
+    {"xsph", kXsph},
+    {"surface_tension", kSurfaceTension},
+    {"obstacles", kObstacles},
+    {"foam", kFoam},
+};
+
 SPH_HD constexpr bool has(unsigned effects, Effect e) { return (effects & e) != 0; }
 // The effects that read the surface normals (a pass of their own before the forces): surface
 // tension's curvature, foam's potentials (its surface particles and their crests: foam.hpp).
