@@ -8,7 +8,7 @@ import warnings
 
 import numpy as np
 
-from . import _core
+from . import _core, scene_fields
 from .errors import BackendError, SceneError, SimulationError
 from .obstacles import Obstacle, boundary_particles
 from .scene import Scene, load_scene, scene_from_toml
@@ -37,30 +37,14 @@ def build_info() -> dict:
 
 
 def _config(scene: Scene) -> "_core.SceneConfig":
-    c = _core.SceneConfig()
-    for name in ("rest_density", "gas_constant", "viscosity", "particle_mass", "smoothing_radius",
-                 "time_step", "wall_damping", "walls", "gravity", "box_min", "box_max",
-                 "clamp_negative_pressure", "artificial_viscosity", "xsph",
-                 "surface_tension", "check_every", "cfl_factor", "viscous_factor", "force_factor"):
-        setattr(c, name, getattr(scene, name))
-    c.adaptive = scene.time_stepping == "adaptive"
-    c.tait_sound_speed = scene.sound_speed if scene.equation_of_state == "tait" else 0.0
-    c.effects = sum(_core.EFFECT_BITS[e] for e in scene.effects if e in _core.EFFECT_BITS)
-    c.obstacles = [o.to_core() for o in scene.obstacles]
-    spacing = scene.obstacle_spacing or 0.5 * scene.smoothing_radius
+    """The scene's parameters (scene_fields.core_config: every field that feeds the core), with the
+    boundary particles sampled on the obstacles' surfaces (and, with wall_boundary = "particles", on
+    the box's faces, sampled as an obstacle's are: the core's boundary terms)."""
+    c = scene_fields.core_config(scene)
     solids = scene.obstacles
-    c.analytic_walls = scene.wall_boundary == "analytic"
-    c.dfsph = scene.pressure_solver == "dfsph"
-    for name in ("density_tolerance", "divergence_tolerance", "max_iterations", "divergence_free", "recompression"):
-        setattr(c, "dfsph_" + name, getattr(scene.dfsph, name))
-    if scene.pressure_force == "monaghan":  # a form, not an effect, but compiled in by the same mask
-        c.effects |= _core.EFFECT_BITS["monaghan_pressure"]
-    if scene.wall_boundary == "particles":  # the box's faces, sampled as an obstacle's are (the core's boundary terms)
+    if scene_fields.canonical("wall_boundary", scene.wall_boundary) == "particles":
         solids = solids + (Obstacle("box", min=scene.box_min, max=scene.box_max),)
-        c.effects |= _core.EFFECT_BITS["obstacles"]
-    c.boundary_particles = boundary_particles(solids, spacing)
-    if scene.foam is not None:
-        c.foam = scene.foam.to_core()
+    c.boundary_particles = boundary_particles(solids, scene.obstacle_spacing or 0.5 * scene.smoothing_radius)
     return c
 
 

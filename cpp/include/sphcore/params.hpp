@@ -23,7 +23,9 @@ struct ObstacleShape {
 };
 constexpr int kMaxObstacles = 16;
 
-// Foam's parameters (foam.hpp; python/sphcore/scene.py's [foam] table says what each means).
+// Foam's parameters (foam.hpp). Each is a field of the scene's [foam] table, declared with its
+// default and meaning in python/sphcore/scene_fields.py; tests/test_scene_fields.py holds these
+// defaults equal to the table's.
 struct FoamConfig {
     double trapped_air[2] = {5.0, 20.0};   // [m/s]
     double wave_crest[2] = {2.0, 8.0};     // [1]
@@ -38,7 +40,8 @@ struct FoamConfig {
     unsigned capacity = 1u << 18;
 };
 
-// What the Python scene hands to a backend (SI units, always double).
+// What the Python scene hands to a backend (SI units, always double). Each member is fed by fields of
+// python/sphcore/scene_fields.py's table, whose defaults these equal (tests/test_scene_fields.py).
 struct SceneConfig {
     double rest_density = 1000.0;   // rho0 [kg/m^3]
     double gas_constant = 200.0;    // k in p = k (rho - rho0) [m^2/s^2]
