@@ -70,6 +70,14 @@ def _positive_float(text: str) -> float:
     return v
 
 
+def _scene_fields() -> str:
+    try:
+        from .scene_fields import schema_text
+        return schema_text()
+    except Exception as e:  # as for the scene list
+        return f"  (cannot list the scene fields: {e})\n"
+
+
 def _scene_list() -> str:
     try:
         from .scene import load_scene, scenes
@@ -92,7 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
                f"With no options: --scene {DEFAULT_SCENE}, {DEFAULT_SECONDS:g} s simulated at "
                f"{DEFAULT_FPS:g} frames/s, written to ./{DEFAULT_OUT_DIR}/<scene>.mp4.\n"
                "Window keys: drag = orbit, wheel = zoom, space = pause, N = step, R = reset, "
-               "S = screenshot, Esc/Q = quit.")
+               "S = screenshot, Esc/Q = quit.\n\n"
+               f"scene fields (the keys of a scene file, SI units):\n{_scene_fields()}")
     p.add_argument("--scene", default=DEFAULT_SCENE, metavar="NAME|FILE.toml",
                    help=f"built-in scene name or scene file (default {DEFAULT_SCENE})")
     p.add_argument("--backend", default="auto", choices=("auto", "cpu", "cuda"),
