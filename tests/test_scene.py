@@ -287,3 +287,65 @@ def test_stats_match_the_state():
     assert st["max_speed"] == pytest.approx(np.linalg.norm(v, axis=1).max(), rel=1e-12)
     assert st["mean_density"] == pytest.approx(rho.mean(), rel=1e-12)
     assert st["max_density_error"] == pytest.approx(np.abs(rho / 1000.0 - 1).max(), rel=1e-9)
+
+
+# --- option values by what they do; the old names as aliases -----------------------------------
+
+ALIASES = [("wall_boundary", "seed", "clamp"), ("pressure_force", "seed", "average")]
+
+
+def test_the_new_option_names_are_the_defaults():
+    assert sphcore.Scene.__dataclass_fields__["wall_boundary"].default == "clamp"
+    assert sphcore.Scene.__dataclass_fields__["pressure_force"].default == "average"
+    s = sphcore.load_scene("seed_cube")
+    assert s.wall_boundary == "clamp" and s.pressure_force == "average"
+
+
+@pytest.mark.parametrize("field, old, new", ALIASES)
+def test_an_old_option_name_works_as_the_new_one(field, old, new):
+    base = sphcore.load_scene("seed_cube").replace(**{field: "monaghan" if field == "pressure_force" else "analytic"})
+    text = base.to_toml()
+    by_name = {}
+    for value in (old, new):
+        # through replace() and through a scene file
+        s = base.replace(**{field: value})
+        assert s == scene_from_toml(text.replace(f'{field} = "{getattr(base, field)}"', f'{field} = "{value}"'))
+        assert scene_from_toml(s.to_toml()) == s
+        by_name[value] = sphcore.solver._config(s)
+    a, b = by_name[old], by_name[new]
+    for attr in ("effects", "analytic_walls", "dfsph"):
+        assert getattr(a, attr) == getattr(b, attr), attr
+    np.testing.assert_array_equal(a.boundary_particles, b.boundary_particles)
+    # the old name steps as the new one does, to the bit
+    sims = [sphcore.Solver(base.replace(**{field: v}), backend="cpu") for v in (old, new)]
+    for sim in sims:
+        sim.step(5)
+    np.testing.assert_array_equal(sims[0].positions, sims[1].positions)
+
+
+@pytest.mark.parametrize("field, old, new", ALIASES)
+def test_an_old_option_name_is_refused_where_the_new_one_is(field, old, new):
+    base = sphcore.load_scene("seed_cube")
+    if field == "wall_boundary":  # the walls' own forms need walls; clamp and its old name do not
+        for value in (old, new):
+            assert base.replace(walls=False, wall_boundary=value).walls is False
+        with pytest.raises(sphcore.SceneError, match="needs walls = true"):
+            base.replace(walls=False, wall_boundary="analytic")
+    else:  # DFSPH takes the average form by either name, and refuses monaghan's
+        for value in (old, new):
+            assert base.replace(pressure_solver="dfsph", pressure_force=value).pressure_solver == "dfsph"
+        with pytest.raises(sphcore.SceneError, match="'pressure_force' = 'monaghan' is WCSPH's"):
+            base.replace(pressure_solver="dfsph", pressure_force="monaghan")
+
+
+@pytest.mark.parametrize("field, old, new", ALIASES)
+def test_a_bad_option_value_lists_the_old_and_the_new_names(field, old, new):
+    with pytest.raises(sphcore.SceneError, match=f"'{field}' must be one of {old}, .*, got 'glass' "
+                                                 f"\\(or by the new names: {new}, "):
+        sphcore.load_scene("seed_cube").replace(**{field: "glass"})
+
+
+def test_the_built_in_scenes_use_the_new_names():
+    for name in sphcore.scenes():
+        text = (Path(sphcore.__file__).parent / "scenes" / f"{name}.toml").read_text()
+        assert '"seed"' not in text, name
