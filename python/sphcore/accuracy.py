@@ -14,8 +14,9 @@ CSV and tables are written first, so a machine without matplotlib loses nothing:
 Cases and their error measure: "martin_moyce", the surge front's largest error after the fitted
 time shift over T <= 3, in column widths a; "hydrostatic", the bottom layer's pressure error,
 relative to rho g H. Knobs: resolution, precision, time step (adaptive CFL factor, fixed steps),
-stiffness (gas constant, or Tait's equation of state with c0 from a target density error), walls (the seed's, analytic, or boundary particles on them), pressure
-force (the seed's, or Monaghan's full gradient), pressure solver (DFSPH, by its tolerance). `--quick` is a
+stiffness (gas constant, or Tait's equation of state with c0 from a target density error), walls
+(clamp, analytic, or boundary particles on them), pressure force (the average of the pair's
+pressures, or Monaghan's full gradient), pressure solver (DFSPH, by its tolerance). `--quick` is a
 small sweep for a 2-core machine (minutes); the full one is for the GPU machine.
 
     python -m sphcore.accuracy [--quick] [--backend auto|cpu|cuda] [--out accuracy] [--target E] [--repeats 3]
@@ -56,8 +57,9 @@ def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
     runs = []
     mm_res = (12, 16, 24, 32) if quick else (16, 24, 32, 48, 64)
     mm_base = 24 if quick else 32
-    # the column's walls: analytic (settled behind the gate, the seed's walls leave the 4-deep slab
-    # at 0.6 of its height: validation.settle_behind_gate), unless a row says otherwise
+    # the column's walls: analytic (settled behind the gate, clamp walls leave the 4-deep slab far
+    # below its height: validation.settle_behind_gate), unless a row says otherwise. The rows of
+    # clamp walls give them by their old name, "seed", as their labels do
     analytic = {"wall_boundary": "analytic"}
     for n in mm_res:
         runs.append(("martin_moyce", "resolution", f"{n} across", {"particles_per_width": n, **analytic}))
@@ -98,8 +100,8 @@ def sweep(quick: bool) -> list[tuple[str, str, str, dict]]:
                      {"particles_per_depth": n, "pressure_force": "monaghan", "wall_boundary": "analytic",
                       "equation_of_state": "tait", "sound_speed": c0}))
         runs.append(("hydrostatic", "resolution", f"{n} deep", {"particles_per_depth": n}))
-        # the quick sweep's deeper tank leaves the tightest tolerance out: its two rows were 195 of
-        # the sweep's 660 s on 2 cores (2026-12-20); the shallow tank and the full sweep keep it
+        # the quick sweep's deeper tank leaves the tightest tolerance out (its two rows are the
+        # dearest of the quick sweep); the shallow tank and the full sweep keep it
         tolerances = dfsph_tolerances[:-1] if quick and n != hs_res[0] else dfsph_tolerances
         for tol in tolerances:
             runs.append(("hydrostatic", "pressure solver", f"{n} deep, DFSPH, tolerance {tol:g}, analytic walls",

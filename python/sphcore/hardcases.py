@@ -135,9 +135,8 @@ def _viscosity(factor, **changes):
     return make
 
 
-# Artificial viscosity that the cases below need (measured on the CPU backend, float32, 5,000
-# steps: alpha = 0.02 still lets the zero-viscosity cube reach 6.1 J against its 5.5 J, and the
-# pair 0.52 J against 0.38 J; 0.05 passes all with at least 10% to spare).
+# Artificial viscosity that the cases below need: the smallest tried that passes them all with a
+# margin (bench/NOTES.md, "Hard cases: the artificial viscosity they need").
 _ALPHA = 0.05
 
 
@@ -160,8 +159,8 @@ CASES = [
     Case("column onto a thin layer", _splash, density_error=0.2),
     Case("one particle", _few(1), density_error=1.0),
     # artificial viscosity: without it the pair's negative pressure pulls the two together and
-    # through each other, and a pass can gain energy (0.87 J against 0.38 J seen in one build's
-    # rounding; the outcome is chaotic)
+    # through each other, and a pass can gain energy (the outcome is chaotic: bench/NOTES.md, "Hard
+    # cases: the artificial viscosity they need")
     Case("two particles, artificial viscosity", _few(2), density_error=1.0),
     Case("a line of particles", _few(12), density_error=1.0),
     Case("resting tank, 100k steps", _resting_tank, steps=100_000, final_speed=0.3),

@@ -29,9 +29,10 @@ drawn into the background pass (so the water refracts them), its near walls last
 depth-tested against the water. The water look needs no depth sort and no per-particle foam factor.
 Compute shaders (OpenGL 4.3) for depth, thickness and smoothing: the depth and thickness passes
 splat each particle's sphere into an image by atomics (water_splat.comp: the pixels of particles.vert's
-sprite, tested against the background pass's depth), the filters run a pixel an invocation. Measured
-why (bench/NOTES.md): an H100 runs vertex and fragment shaders on a few of its SMs only, and the
-sprite and full-screen passes were most of the frame; a compute dispatch runs on all of them.
+sprite, tested against the background pass's depth), the filters run a pixel an invocation. Why
+(bench/NOTES.md, "Rendering: the water look's passes"): a GPU may run vertex and fragment shaders on
+a few of its multiprocessors only, so that the sprite and full-screen passes bound the frame; a
+compute dispatch runs on all of them.
 Early depth tests (the spheres look): the sprites write each fragment's exact sphere depth
 (gl_FragDepth) and discard outside the disc, which would leave the GPU's early depth test off;
 particles.vert rasterises each sprite at its sphere's nearest point and particles.frag declares

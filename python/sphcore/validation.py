@@ -186,9 +186,9 @@ def settle_behind_gate(scene: Scene, backend: str = "auto", seconds: float = SET
     starts from the equilibrium of its own discretisation (its walls' share of the density, its
     equation of state's compression under its weight) rather than from the lattice, which that
     equilibrium is not: the lattice's poly6 sum at h = 2 spacings is 1.0098 rho0, and with analytic
-    walls the layer beside a face sums to 1.034 rho0 (measured), so released at once it bursts up
-    (with DFSPH to twice its height). Returns the positions, the rms speed the last interval left
-    [m/s] and the wall time [s]."""
+    walls the layer beside a face sums to more, so released at once it bursts up (bench/NOTES.md,
+    "Accuracy: what the validation cases found"). Returns the positions, the rms speed the last
+    interval left [m/s] and the wall time [s]."""
     import time
 
     from .solver import Solver
@@ -221,9 +221,8 @@ def run_martin_moyce(scene: Scene, backend: str = "auto", t_max: float = 3.2, sa
     """Runs the column to T = t_max, measuring front and residual height at `samples` times: the
     errors (martin_moyce_errors), the wall time [s] and the steps taken of the collapse. With
     `settle`, it starts from the column settled behind the gate (settle_behind_gate; its wall time
-    and the rms speed it left are `settle_wall_s` and `settled_speed`), else from the lattice.
-    Measured (this 2-core Xeon, CPU, float32, analytic walls; from the lattice -> settled): 16
-    across, residual height error 0.59 -> 0.10 a (one start); 24 across, 0.47 -> 0.083 a (three)."""
+    and the rms speed it left are `settle_wall_s` and `settled_speed`), else from the lattice (what
+    settling changes: bench/NOTES.md, "Accuracy: what the validation cases found")."""
     import time
 
     from .solver import Solver
@@ -255,8 +254,9 @@ def run_martin_moyce(scene: Scene, backend: str = "auto", t_max: float = 3.2, sa
 HYDROSTATIC_DEPTH = 0.2
 
 
-# Where the tank's knobs start from (the accuracy sweep's and the tests'): the seed's method. The
-# built-in scene's own defaults are the sweep's cheapest setting within 5% instead (DFSPH).
+# Where the tank's knobs start from (the accuracy sweep's and the tests'): the starting project's
+# method, WCSPH with clamp walls ("seed", the old name of "clamp"). The built-in scene's own
+# defaults are the sweep's cheapest setting within 5% instead (DFSPH).
 SEED_TANK_METHOD = dict(pressure_solver="wcsph", wall_boundary="seed", time_step=0.001, dfsph=Dfsph())
 
 
@@ -281,21 +281,17 @@ def run_hydrostatic(scene: Scene, backend: str = "auto", settle: float = 1.0, wi
     own size that cover the next `window` seconds (0: the state advance() lands on):
     hydrostatic_errors of the particles' positions and pressures averaged over those steps (each
     weighted by its dt), the depth's error against the depth the water fills at rest density (the
-    kernel's missing neighbours beside the seed's walls make the water there look thin, and it packs
+    kernel's missing neighbours beside clamp walls make the water there look thin, and it packs
     closer than rho0), the mean density error, the wall time [s] and the steps taken (both with the
     measuring steps).
 
     Why whole steps: DFSPH's pressure is the impulse its solves apply over a step, which also
     removes the compression the last step's solve left (up to its tolerance) within this step, as a
     k that grows as 1 / dt^2; advance() splits its last two steps so as to land on its end time, so
-    the state it lands on overstates the pressure (measured, 10 deep, tolerance 0.01, this 2-core
-    Xeon: bottom error +1.20 after advance(1 s) ending on a 2 ms step, +0.08 on average over whole
-    4 ms steps). Why 0.4 s: the settled tank still sloshes, its slowest mode (omega^2 = g k tanh(k H),
-    k = pi / L) taking 0.36 s in the 0.1 m wide tank, and an equation of state's tank breathes (4 H / c
-    = 40 ms, 20 deep). Measured (this 2-core Xeon, 20 deep, three starts): WCSPH with Monaghan's
-    force, over 10 steps +0.078, +0.010, -0.100, over 300 (~0.1 s) +0.020, +0.025, +0.029; DFSPH
-    at tolerance 0.001, over 0.1 s after settling 1, 2 or 4 s anywhere from -0.012 to +0.075, over
-    0.4 s +0.004, +0.018, +0.012."""
+    the state it lands on overstates the pressure. Why 0.4 s: the settled tank still sloshes, its
+    slowest mode (omega^2 = g k tanh(k H), k = pi / L) taking 0.36 s in the 0.1 m wide tank, and an
+    equation of state's tank breathes (4 H / c = 40 ms, 20 deep); shorter windows scatter (both:
+    bench/NOTES.md, "Accuracy: what the validation cases found")."""
     import time
 
     from .solver import Solver
@@ -480,7 +476,7 @@ def rayleigh_mode2_omega(sigma: float, rho: float, radius: float) -> float:
 DROPLET_SPACING = 0.01  # the seed's lattice: h = 2 spacings
 
 
-def droplet_scene(radius: float, gamma: float, viscosity: float, pressure_force: str = "seed",
+def droplet_scene(radius: float, gamma: float, viscosity: float, pressure_force: str = "average",
                   precision: str = "float32") -> Scene:
     """The seed's fluid in zero gravity, with surface tension gamma and the given viscosity, in a box
     that leaves a droplet of `radius` [m] at its centre far from the walls (its particles are given
@@ -494,7 +490,7 @@ def droplet_scene(radius: float, gamma: float, viscosity: float, pressure_force:
 
 
 def relaxed_droplet(spacings: float, gamma: float = 1.0, backend: str = "auto", seed: int = 1, relax: float = 0.6,
-                    pressure_force: str = "seed", precision: str = "float32"):
+                    pressure_force: str = "average", precision: str = "float32"):
     """A droplet at rest: the seed's lattice cut to a ball of `spacings` spacings at the box's centre,
     jittered by up to a quarter spacing (random `seed`), relaxed `relax` seconds at viscosity 1.
     Returns (the Solver, the volume radius [m]: of the particles' lattice cells)."""
@@ -547,7 +543,9 @@ def mode2_oscillation(relaxed, radius: float, push: float = 0.1, duration: float
     omega = oscillation_frequency(t[1:], q[1:] - q[len(q) // 2:].mean(), crossings=crossings, least=4)
     sigma, loss = math.nan, math.nan
     if math.isfinite(omega):
-        first = t <= 2 * math.pi / omega  # the fit's window: its sigma moves by < 3% from 0.5 to 2.5 periods
+        # the fit's window, one period: its sigma is steady over windows of a half to a few periods
+        # (bench/NOTES.md, "Surface tension: what its gamma is in N/m")
+        first = t <= 2 * math.pi / omega
         sigma, loss = surface_energy_sigma(t[first], kinetic[first], area[first])
     return {"omega": omega, "sigma_rayleigh": omega**2 * rho0 * radius**3 / 8, "sigma_energy": sigma,
             "omega_rayleigh": rayleigh_mode2_omega(sigma, rho0, radius),
