@@ -76,11 +76,13 @@ def test_every_core_parameter_is_fed_by_a_field():
     assert attributes(_core.FoamConfig()) == {c.removeprefix("foam.") for c in fed if c.startswith("foam.")}
 
 
-def test_the_pressure_solver_feeds_the_core_in_one_place():
+def test_the_pressure_solver_feeds_the_core_through_its_field_alone():
+    f = sf.field("pressure_solver")
     base = sphcore.load_scene("seed_cube")
-    assert sphcore.solver._config(base).dfsph is False
-    assert sphcore.solver._config(base.replace(pressure_solver="dfsph")).dfsph is True
-    assert sf.field("pressure_solver").core == "dfsph"
+    fed = {v: core_value(sphcore.solver._config(base.replace(pressure_solver=v)), f.core) for v in f.type.choices}
+    assert len(set(map(repr, fed.values()))) == len(f.type.choices)
+    assert all(fed[v] == f.to_core(v, base) for v in f.type.choices)
+    assert [g.name for g in sf.FIELDS if g.core == f.core] == ["pressure_solver"]
 
 
 # --- the dataclasses ----------------------------------------------------------------------------
@@ -137,8 +139,7 @@ def bad_values(f):
     if isinstance(t, sf.Number):
         out = ["x", math.nan, True]
         for b in t.bounds:
-            lo, lo_open, hi, hi_open = b._parts()
-            out += [lo if lo_open else lo - 1.0] + ([hi if hi_open else hi + 1.0] if math.isfinite(hi) else [])
+            out += [b.lo if b.lo_open else b.lo - 1.0] + ([b.hi if b.hi_open else b.hi + 1.0] if math.isfinite(b.hi) else [])
         return out
     if isinstance(t, sf.Integer):
         return [1.5, True, "3", t.lo - 1] + ([t.hi + 1] if t.hi is not None else [])

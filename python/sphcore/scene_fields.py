@@ -15,6 +15,14 @@ knows a field is generated from it:
 
 The effects (EFFECTS) are the core's list (cpp/include/sphcore/effects.hpp: kEffectNames, as
 _core.EFFECTS), each given its parameter here by the field whose `effect` names it.
+
+API: FIELDS; field(name); fields_of(table) (a table's fields in order, "" the top level);
+canonical(name, value) (an old option name as its new one); EFFECTS ({effect: (parameter, off)});
+dataclass_of(table); check_table(obj, table, label); core_fields(), core_config(scene),
+foam_config(foam); schema_text(). A Field's type is one of String, Bool, Number(*bounds, why),
+Integer(lo, hi), Choice(*choices, aliases), Vec3, Count3, Interval, Table(optional), Custom; each
+type has check(value, name) (the value converted, or a SceneError), describe() (its words in the
+schema) and hint (the dataclass annotation).
 """
 
 from __future__ import annotations
@@ -92,24 +100,24 @@ class Bool:
         return "true or false"
 
 
-@dataclass(frozen=True)
 class _Bound:
     """One constraint on a number, written as the schema and the error messages say it:
     "> 0", ">= 0", or an interval "(0, 1]", "[0, 0.5)", "[-1, 0]"."""
-    text: str
 
-    def _parts(self):
-        m = re.fullmatch(r"(>=?)\s*(\S+)", self.text)
+    def __init__(self, text: str):
+        self.text = text
+        m = re.fullmatch(r"(>=?)\s*(\S+)", text)
         if m:
-            return (float(m.group(2)), m.group(1) == ">", math.inf, True)
-        m = re.fullmatch(r"([\[(])\s*([^,]+),\s*([^\])]+)([\])])", self.text)
+            self.lo, self.lo_open, self.hi, self.hi_open = float(m.group(2)), m.group(1) == ">", math.inf, True
+            return
+        m = re.fullmatch(r"([\[(])\s*([^,]+),\s*([^\])]+)([\])])", text)
         if not m:
-            raise ValueError(f"not a bound: {self.text!r}")
-        return float(m.group(2)), m.group(1) == "(", float(m.group(3)), m.group(4) == ")"
+            raise ValueError(f"not a bound: {text!r}")
+        self.lo, self.lo_open = float(m.group(2)), m.group(1) == "("
+        self.hi, self.hi_open = float(m.group(3)), m.group(4) == ")"
 
     def holds(self, v: float) -> bool:
-        lo, lo_open, hi, hi_open = self._parts()
-        return (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
+        return (v > self.lo if self.lo_open else v >= self.lo) and (v < self.hi if self.hi_open else v <= self.hi)
 
     @property
     def words(self) -> str:
@@ -139,7 +147,7 @@ class Number:
     @property
     def hi(self) -> float:
         """The largest value allowed (inf if none)."""
-        return min([b._parts()[2] for b in self.bounds], default=math.inf)
+        return min([b.hi for b in self.bounds], default=math.inf)
 
 
 class Integer:
@@ -172,6 +180,7 @@ class Choice:
         return self.aliases.get(v, v) if isinstance(v, str) else v
 
     def check(self, v, name):
+        """The value as given (an old name stays the old name: compare through canonical())."""
         if self.canonical(v) not in self.choices:
             if not self.aliases:
                 raise SceneError(f"field '{name}' must be one of {', '.join(self.choices)}, got {v!r}")
@@ -366,10 +375,6 @@ def _analytic_walls(v, scene) -> bool:
     return field("wall_boundary").canonical(v) == "analytic"
 
 
-# The pressure solver as the core takes it: the table -> core mapping of pressure_solver (one place).
-_PRESSURE_SOLVER_CORE = ("dfsph", lambda v, scene: v == "dfsph")
-
-
 # ---------------------------------------------------------------------------------------------
 # Custom checks
 
@@ -474,7 +479,7 @@ FIELDS: tuple[Field, ...] = (
       "and pressure_force = \"monaghan\" are refused (its pressure force is its own symmetric form), "
       "the pressure never pulls (as with clamp_negative_pressure), and the CFL limit has no speed of "
       "sound (cfl_factor h / v_max), so its steps can be far longer",
-      core=_PRESSURE_SOLVER_CORE[0], to_core=_PRESSURE_SOLVER_CORE[1]),
+      core="dfsph", to_core=lambda v, scene: v == "dfsph"),  # the one place the core's solver switch is named
     F("dfsph", Table(), None, "DFSPH's settings (read only with pressure_solver = \"dfsph\")"),
     F("dfsph.density_tolerance", Number("[0, 1)", why="(a mean relative density error)"), 1e-3,
       "the mean predicted density error, relative to rest_density, at which the density solve stops "
