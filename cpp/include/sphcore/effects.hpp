@@ -3,8 +3,8 @@
 // pass's launch, once a pass, not once a particle), so an effect that is off is not in the inner
 // loop at all, and a pass is compiled once for each subset of its own bits only: the force pass for
 // every mask of kAllEffects, the density pass twice (obstacles or not). Adding an effect: a bit
-// here, its term below, its name in python/sphcore/scene.py's EFFECTS, tests and a row of
-// bench/effects.py.
+// here, its row in kEffectNames, its term below, its entry in python/sphcore/scene_fields.py (the
+// parameter that sets it), tests and a row of bench/effects.py.
 // (Gravity is an effect of the scene as well, but a per-particle constant: off, it is zero.)
 #pragma once
 
@@ -22,8 +22,9 @@ enum Effect : unsigned {
     kSurfaceTension = 1u << 3,        // Akinci et al. 2013: cohesion and curvature (a normal pass)
     kObstacles = 1u << 4,             // Akinci et al. 2012 boundary particles, and no entry
     // Not an effect: the pressure force's form (scene pressure_force = "monaghan"; pressure_factor
-    // below). A bit of the same mask so that the seed's form pays nothing for the other (a run-time
-    // choice cost its kernels three registers, and the seed's force kernel an eighth of its occupancy).
+    // below). A bit of the same mask so that the average form pays nothing for the other: a run-time
+    // choice costs the force kernels registers, and so occupancy (bench/NOTES.md, "Effects: what the
+    // masks cost the force kernel").
     kMonaghanPressure = 1u << 5,
     kFoam = 1u << 6,                  // Ihmsen et al. 2012 diffuse particles (foam.hpp)
 };
@@ -31,6 +32,23 @@ enum Effect : unsigned {
 // (foam.hpp), which the solvers create only for a scene with foam: it doubles no kernel.
 constexpr unsigned kAllEffects = kViscosity | kArtificialViscosity | kXsph | kSurfaceTension | kObstacles | kMonaghanPressure;
 constexpr unsigned kPassEffects = kFoam;
+
+// The effects a scene can list, by the names scenes use, in the order a scene's effects are kept:
+// the one list of effect names (the bindings expose it as _core.EFFECTS; each effect's parameter is
+// its entry in python/sphcore/scene_fields.py). Bit 0: an effect with no compiled term (gravity).
+struct EffectName {
+    const char* name;
+    unsigned bit;
+};
+constexpr EffectName kEffectNames[] = {
+    {"gravity", 0u},
+    {"viscosity", kViscosity},
+    {"artificial_viscosity", kArtificialViscosity},
+    {"xsph", kXsph},
+    {"surface_tension", kSurfaceTension},
+    {"obstacles", kObstacles},
+    {"foam", kFoam},
+};
 
 SPH_HD constexpr bool has(unsigned effects, Effect e) { return (effects & e) != 0; }
 // The effects that read the surface normals (a pass of their own before the forces): surface
@@ -48,7 +66,7 @@ decltype(auto) with_effects(unsigned effects, Fn&& fn) {
 }
 
 // The pressure force density on i from j is -m pressure_factor grad W_spiky, by the scene's pressure_force:
-//   seed (Mueller 2003, eq. 10): (p_i + p_j) / (2 rho_j). Inside the fluid this is half the pressure
+//   average (Mueller 2003, eq. 10): (p_i + p_j) / (2 rho_j). Inside the fluid this is half the pressure
 //     gradient (bench/NOTES.md): the fluid moves as with gas constant k / 2;
 //   monaghan (Monaghan 1992): rho_i (p_i / rho_i^2 + p_j / rho_j^2), the full gradient.
 // Both are symmetric in i and j (momentum is conserved). (Here, not in stages.hpp: the boundaries
