@@ -313,7 +313,7 @@ def test_an_old_option_name_works_as_the_new_one(field, old, new):
         assert scene_from_toml(s.to_toml()) == s
         by_name[value] = sphcore.solver._config(s)
     a, b = by_name[old], by_name[new]
-    for attr in ("effects", "analytic_walls", "dfsph"):
+    for attr in ("effects", "analytic_walls", "pressure_solver"):
         assert getattr(a, attr) == getattr(b, attr), attr
     np.testing.assert_array_equal(a.boundary_particles, b.boundary_particles)
     # the old name steps as the new one does, to the bit

@@ -81,7 +81,7 @@ def test_the_pressure_solver_feeds_the_core_through_its_field_alone():
     base = sphcore.load_scene("seed_cube")
     fed = {v: core_value(sphcore.solver._config(base.replace(pressure_solver=v)), f.core) for v in f.type.choices}
     assert len(set(map(repr, fed.values()))) == len(f.type.choices)
-    assert all(fed[v] == f.to_core(v, base) for v in f.type.choices)
+    assert all(fed[v] == (f.to_core(v, base) if f.to_core else v) for v in f.type.choices)
     assert [g.name for g in sf.FIELDS if g.core == f.core] == ["pressure_solver"]
 
 
