@@ -14,7 +14,7 @@ import pytest
 import sphcore
 import sph_reference as ref
 from sphcore.obstacles import Obstacle
-from test_reference_step import DTYPE, TOL_V, TOL_X, base_scene, initial_state
+from helpers import DTYPE, TOL_V, TOL_X, base_scene, initial_state
 
 FIXED = dict(density_tolerance=0.0, divergence_tolerance=0.0, max_iterations=4)
 

@@ -11,7 +11,7 @@ import pytest
 import sphcore
 import sph_reference as ref
 from sphcore.scene import EFFECTS, scene_from_toml
-from test_reference_step import DTYPE, TOL_X, base_scene, initial_state, run_reference
+from helpers import DTYPE, TOL_X, base_scene, initial_state, run_reference
 
 PAIR_EFFECTS = ("viscosity", "artificial_viscosity", "xsph", "surface_tension")
 PARAMS = {"viscosity": 3.5, "artificial_viscosity": 0.1, "xsph": 0.5, "surface_tension": 2.0}

@@ -10,42 +10,12 @@ import sphcore
 from sphcore.errors import SceneError
 from sphcore.scene import Foam, scene_from_toml
 from sphcore.solver import DIFFUSE_KINDS
-
-H = 0.02
-SPACING = 0.01
-
-BASE = f"""
-name = "foam_test"
-precision = "float64"
-effects = ["gravity", "viscosity", "foam"]
-viscosity = 1.0
-clamp_negative_pressure = true
-gas_constant = 200.0
-rest_density = 1000.0
-particle_mass = 0.001
-smoothing_radius = {H}
-time_step = 0.0004
-box_min = [0.0, 0.0, 0.0]
-box_max = [0.125, 0.3, 0.125]
-
-[[block]]
-min = [0.005, 0.005, 0.005]
-count = [12, 8, 12]
-spacing = {SPACING}
-"""
+from helpers import FOAM_TOML, rng_state
 
 
 def foam_scene(gravity=(0.0, -9.81, 0.0), **foam) -> sphcore.Scene:
     """A pool filling the floor of its box, with these foam parameters."""
-    return scene_from_toml(BASE).replace(foam=Foam(**foam), gravity=gravity)
-
-
-def rng_state(scene, seed=1, speed=1.5):
-    """The scene's lattice, jittered, with random velocities (a violently stirred block)."""
-    rng = np.random.default_rng(seed)
-    x, _ = scene.initial_state()
-    x = x + rng.uniform(-0.2, 0.2, x.shape) * SPACING
-    return x, rng.normal(0.0, speed, x.shape)
+    return scene_from_toml(FOAM_TOML).replace(foam=Foam(**foam), gravity=gravity)
 
 
 # --- the reference (float64, all pairs) -------------------------------------------------------
@@ -271,7 +241,7 @@ def test_a_checkpoint_keeps_the_diffuse_particles(tmp_path):
 
 
 def test_foam_off_costs_nothing_and_its_parameters_need_the_effect():
-    plain = scene_from_toml(BASE.replace('"viscosity", "foam"', '"viscosity"'))
+    plain = scene_from_toml(FOAM_TOML.replace('"viscosity", "foam"', '"viscosity"'))
     sim = sphcore.Solver(plain, backend="cpu")
     sim.step(2)
     assert sim.n_diffuse == 0 and sim.memory()["foam"] == 0 and "diffuse" not in sim.stats()

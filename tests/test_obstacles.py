@@ -10,7 +10,7 @@ import sph_reference as ref
 from sphcore import _core
 from sphcore.obstacles import Obstacle, boundary_particles
 from sphcore.scene import scene_from_toml
-from test_reference_step import DTYPE, TOL_X, base_scene, initial_state, run_reference
+from helpers import DTYPE, TOL_X, base_scene, initial_state, run_reference
 
 BACKENDS = ["cpu", pytest.param("cuda", marks=pytest.mark.cuda)]
 

@@ -16,40 +16,12 @@ import pytest
 
 import sphcore
 import sph_reference as ref
+from helpers import DTYPE, TOL_V, TOL_X, base_scene, initial_state, run_reference
 
-DTYPE = {"float64": np.float64, "float32": np.float32}
-TOL_X = {"float64": 1e-10, "float32": 1e-4}
-TOL_V = {"float64": 1e-10, "float32": 1e-3}
 TOL_RHO = {"float64": 1e-12, "float32": 1e-5}       # at step 0
 TOL_RHO_LATE = {"float64": 1e-10, "float32": 1e-4}  # after 20 steps (state already differs a little)
 N_STEPS = 20
 N_FEW = 8
-
-
-def base_scene(precision="float64", **changes):
-    """The seed's constants in a 6.4 x 6.4 x 5.4 cm box filled by a 7 x 7 x 6 lattice (294 particles)."""
-    s = sphcore.load_scene("seed_cube").replace(
-        precision=precision, box_min=[0.0, 0.0, 0.0], box_max=[0.064, 0.064, 0.054],
-        block=[dict(min=[0.002, 0.002, 0.002], count=[7, 7, 6], spacing=0.01)])
-    return s.replace(**changes) if changes else s
-
-
-def initial_state(scene, seed=42):
-    """Jittered lattice (+-0.1 spacing) with random velocities (sigma 0.2 m/s) heading into the walls."""
-    rng = np.random.default_rng(seed)
-    x, _ = scene.initial_state()
-    x = x + rng.uniform(-0.001, 0.001, x.shape)
-    v = rng.normal(0.0, 0.2, x.shape)
-    return x, v
-
-
-def run_reference(x, v, P, n):
-    hits = 0
-    rho = p = None
-    for _ in range(n):
-        x, v, rho, p, h = ref.step(x, v, P)
-        hits += h
-    return x, v, rho, p, hits
 
 
 @pytest.fixture(scope="module", params=["float64", "float32"])

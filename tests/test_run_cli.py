@@ -14,6 +14,7 @@ import pytest
 
 import sphcore
 from sphcore import export, render, run
+from helpers import FOAM_TOML, rng_state
 
 FAST = ["--frames", "3", "--steps-per-frame", "2", "--size", "96x64"]
 
@@ -129,8 +130,7 @@ def test_export_files_load_back(tmp_path, fmt):
 
 def test_export_of_a_foam_scene_keeps_its_diffuse_particles(tmp_path):
     from sphcore.scene import scene_from_toml
-    from tests.test_foam import BASE, rng_state
-    scene = scene_from_toml(BASE)
+    scene = scene_from_toml(FOAM_TOML)
     x, v = rng_state(scene)
     sim = sphcore.Solver(scene, backend="cpu", positions=x, velocities=v)
     sim.step(3)

@@ -1,0 +1,90 @@
+"""What the test modules share (imported as `helpers`: pytest puts tests/ on sys.path for its
+conftest.py). Test modules import only from here, from sph_reference (the float64 reference) and
+from the package.
+
+- The reference step's setting: a small box of the seed's constants, a jittered start, the
+  reference run, the precisions' dtypes and tolerances.
+- The foam tests' pool and its stirred start.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+import sphcore
+import sph_reference as ref
+
+# --- the reference step (test_reference_step.py, and the effect, obstacle and DFSPH tests) -------
+
+DTYPE = {"float64": np.float64, "float32": np.float32}
+# Positions (max_i |x_i - x_ref_i|_inf / L, L the largest box edge) and velocities (max_i |v_i -
+# v_ref_i|_inf / max_i |v_ref_i|_inf) against the float64 reference over a few steps: float64 differs
+# from it only in the order of its sums (rounding of 1e-16 a value, grown by the flow's sensitivity
+# to its start over the steps compared), float32 in its rounding of every value (6e-8 relative), which
+# the pressure k (rho - rho0), a difference of nearly equal densities, magnifies: the velocities take
+# it at once, the positions through a step's dt, against the box's size.
+TOL_X = {"float64": 1e-10, "float32": 1e-4}
+TOL_V = {"float64": 1e-10, "float32": 1e-3}
+
+
+def base_scene(precision="float64", **changes):
+    """The seed's constants in a 6.4 x 6.4 x 5.4 cm box filled by a 7 x 7 x 6 lattice (294 particles)."""
+    s = sphcore.load_scene("seed_cube").replace(
+        precision=precision, box_min=[0.0, 0.0, 0.0], box_max=[0.064, 0.064, 0.054],
+        block=[dict(min=[0.002, 0.002, 0.002], count=[7, 7, 6], spacing=0.01)])
+    return s.replace(**changes) if changes else s
+
+
+def initial_state(scene, seed=42):
+    """Jittered lattice (+-0.1 spacing) with random velocities (sigma 0.2 m/s) heading into the walls."""
+    rng = np.random.default_rng(seed)
+    x, _ = scene.initial_state()
+    x = x + rng.uniform(-0.001, 0.001, x.shape)
+    v = rng.normal(0.0, 0.2, x.shape)
+    return x, v
+
+
+def run_reference(x, v, P, n):
+    """n steps of the float64 reference (sph_reference.step) from (x, v): the positions, velocities,
+    the last step's densities and pressures, and the wall hits counted over the steps."""
+    hits = 0
+    rho = p = None
+    for _ in range(n):
+        x, v, rho, p, h = ref.step(x, v, P)
+        hits += h
+    return x, v, rho, p, hits
+
+
+# --- foam (test_foam.py, and the export of a foam scene) ------------------------------------------
+
+FOAM_H = 0.02
+FOAM_SPACING = 0.01
+
+# A pool filling the floor of its box, with foam
+FOAM_TOML = f"""
+name = "foam_test"
+precision = "float64"
+effects = ["gravity", "viscosity", "foam"]
+viscosity = 1.0
+clamp_negative_pressure = true
+gas_constant = 200.0
+rest_density = 1000.0
+particle_mass = 0.001
+smoothing_radius = {FOAM_H}
+time_step = 0.0004
+box_min = [0.0, 0.0, 0.0]
+box_max = [0.125, 0.3, 0.125]
+
+[[block]]
+min = [0.005, 0.005, 0.005]
+count = [12, 8, 12]
+spacing = {FOAM_SPACING}
+"""
+
+
+def rng_state(scene, seed=1, speed=1.5):
+    """The scene's lattice, jittered, with random velocities (a violently stirred block)."""
+    rng = np.random.default_rng(seed)
+    x, _ = scene.initial_state()
+    x = x + rng.uniform(-0.2, 0.2, x.shape) * FOAM_SPACING
+    return x, rng.normal(0.0, speed, x.shape)
