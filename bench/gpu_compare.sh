@@ -42,8 +42,8 @@ build() {
 for v in $builds; do build "$v" & done; wait
 pack
 with() { local b=$1; shift; PYTHONPATH="/tmp/$b:$PYTHONPATH" "$@"; }
-tests() {
-  with "$1" python -m pytest -q -rs -m cuda tests/ -W ignore::RuntimeWarning -p no:cacheprovider > "$out/logs/pytest_$1.log" 2>&1
+tests() {  # SPHCORE_REQUIRE_CUDA=1: a CUDA test that cannot run here fails with the cause (tests/conftest.py)
+  SPHCORE_REQUIRE_CUDA=1 with "$1" python -m pytest -q -rs -m cuda tests/ -W ignore::RuntimeWarning -p no:cacheprovider > "$out/logs/pytest_$1.log" 2>&1
   local rc=$?
   echo "pytest $1 rc=$rc: $(tail -1 "$out/logs/pytest_$1.log") at ${SECONDS}s"; pack
   return $rc

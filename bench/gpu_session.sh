@@ -36,7 +36,8 @@ if [ -n "$prebuilt" ]; then
   }
 fi
 status=0
-python -m pytest -q -rs -m cuda tests/ -W ignore::RuntimeWarning -p no:cacheprovider 2>&1 | tee "$out/pytest_cuda.log" | tail -8 || status=1
+# SPHCORE_REQUIRE_CUDA=1: a CUDA test that cannot run here fails with the cause (tests/conftest.py)
+SPHCORE_REQUIRE_CUDA=1 python -m pytest -q -rs -m cuda tests/ -W ignore::RuntimeWarning -p no:cacheprovider 2>&1 | tee "$out/pytest_cuda.log" | tail -8 || status=1
 python bench/backends.py --seconds 0.5 --cpu-max 100000 2>&1 | tee "$out/backends.log" | tail -14
 cp bench/RESULTS.md "$out/RESULTS.md"
 in_time pressure_solver && python bench/pressure_solver.py --backends cuda 2>&1 | tee "$out/pressure_solver.log" | tail -6

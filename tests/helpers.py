@@ -5,9 +5,13 @@ from the package.
 - The reference step's setting: a small box of the seed's constants, a jittered start, the
   reference run, the precisions' dtypes and tolerances.
 - The foam tests' pool and its stirred start.
+- CUDA: why the CUDA tests cannot run here, by cause (for the skip, or with SPHCORE_REQUIRE_CUDA=1
+  the failure).
 """
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 
@@ -88,3 +92,44 @@ def rng_state(scene, seed=1, speed=1.5):
     x, _ = scene.initial_state()
     x = x + rng.uniform(-0.2, 0.2, x.shape) * FOAM_SPACING
     return x, rng.normal(0.0, speed, x.shape)
+
+
+# --- CUDA: why it cannot run here -----------------------------------------------------------------
+
+# SPHCORE_REQUIRE_CUDA=1: a CUDA test that cannot run here fails (with the cause) instead of being
+# skipped; unset, empty or 0: it is skipped with the cause. The GPU machine's scripts set it, so that
+# a build without kernels for the card, or a driver too old for the build, cannot pass as a machine
+# without a GPU.
+REQUIRE_CUDA = "SPHCORE_REQUIRE_CUDA"
+
+
+def cuda_required() -> bool:
+    """Whether SPHCORE_REQUIRE_CUDA asks for the CUDA tests to run (1) or lets them skip (unset, "", 0)."""
+    value = os.environ.get(REQUIRE_CUDA, "")
+    if value not in ("", "0", "1"):
+        raise ValueError(f"{REQUIRE_CUDA} must be 1 (the CUDA tests must run) or 0 (they may skip), got {value!r}")
+    return value == "1"
+
+
+def cuda_unusable_reason(usable: bool, why: str, compiled: bool) -> str | None:
+    """Why the CUDA backend cannot run here, by cause, from sphcore.backends()["cuda"] (usable, why)
+    and build_info()["cuda_compiled"]; None where it can. The core's `why` (solver.hpp:
+    cuda_usable) says "no GPU: ..." for a missing device and for a missing or unusable driver alike;
+    the reason tells them apart, and from a build without CUDA or without kernels for this GPU."""
+    if usable:
+        return None
+    if not compiled:
+        return f"a build without CUDA: {why}"
+    if why.startswith("no GPU: no CUDA device"):
+        return f"no CUDA device: {why.removeprefix('no GPU: ')}"
+    if why.startswith("no GPU: the CUDA driver"):
+        return f"no usable CUDA driver: {why.removeprefix('no GPU: ')}"
+    if "has no kernels in this build" in why:
+        return f"a build without kernels for this GPU: {why}"
+    return f"CUDA unusable: {why}"
+
+
+def cuda_skip_reason() -> str | None:
+    """Why the CUDA tests cannot run here (cuda_unusable_reason of this process); None where they can."""
+    cuda = sphcore.backends()["cuda"]
+    return cuda_unusable_reason(bool(cuda["usable"]), cuda["why"], bool(sphcore.build_info()["cuda_compiled"]))
