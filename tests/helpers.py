@@ -6,7 +6,9 @@ from the package.
   reference run, the precisions' dtypes and tolerances.
 - The foam tests' pool and its stirred start.
 - CUDA: why the CUDA tests cannot run here, by cause (for the skip, or with SPHCORE_REQUIRE_CUDA=1
-  the failure).
+  the failure), and what a CUDA solver ran (its backend and step layout), which the tests that
+  compare CUDA with the CPU assert: a CPU solver, or a layout other than the one a test means,
+  fails instead of passing by comparing the CPU with itself, or the wrong kernels with the CPU.
 """
 
 from __future__ import annotations
@@ -133,3 +135,72 @@ def cuda_skip_reason() -> str | None:
     """Why the CUDA tests cannot run here (cuda_unusable_reason of this process); None where they can."""
     cuda = sphcore.backends()["cuda"]
     return cuda_unusable_reason(bool(cuda["usable"]), cuda["why"], bool(sphcore.build_info()["cuda_compiled"]))
+
+
+# --- CUDA: what a solver ran ----------------------------------------------------------------------
+
+# The CUDA kernels' layouts, as SPHCORE_THREADS_PER_PARTICLE names them (grid.hpp's partial sums):
+# one thread a particle, the build's sum lanes a particle (a thread a partial sum), and the density
+# and force kernels a warp a particle (the other pair kernels the sum lanes).
+LAYOUTS = ("1", "sum_lanes", "32")
+# The sorts (SPHCORE_SORT): the one-kernel sort of column lists, and the general scan, binning, reorder
+SORTS = ("lists", "scan")
+
+
+def sum_lanes() -> str:
+    return str(sphcore.build_info()["sum_lanes"])
+
+
+def set_layout(monkeypatch, threads):
+    """Force the CUDA solvers made from now on into a layout of LAYOUTS."""
+    monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", sum_lanes() if threads == "sum_lanes" else threads)
+
+
+def forced_layout() -> str | None:
+    """The layout of LAYOUTS that SPHCORE_THREADS_PER_PARTICLE forces, None where unset."""
+    value = os.environ.get("SPHCORE_THREADS_PER_PARTICLE", "")
+    if not value:
+        return None
+    return "sum_lanes" if value == sum_lanes() else value
+
+
+def forced_sort() -> str | None:
+    """The sort of SORTS that SPHCORE_SORT forces, None where unset."""
+    return os.environ.get("SPHCORE_SORT", "") or None
+
+
+def cuda_step_layout(threads: str, sort: str) -> str:
+    """The step layout a CUDA solver reports (Solver.step_layout) for a layout of LAYOUTS and a sort
+    of SORTS: the step as one graph of kernels."""
+    lanes = "%s threads a particle" % sum_lanes()
+    kernels = {"1": "1 thread a particle", "sum_lanes": lanes,
+               "32": "a warp a particle (density, forces), %s (the other pair kernels)" % lanes}[threads]
+    return "graph of kernels: %s; %s" % (kernels, {"lists": "sort in one kernel",
+                                                    "scan": "sort: scan, binning, reorder"}[sort])
+
+
+def cuda_step_layouts(threads: str | None = None, sort: str | None = None) -> list[str]:
+    """The step layouts a CUDA solver may report with this layout and sort (None: the one forced by
+    the environment, or where none is, any)."""
+    threads, sort = threads or forced_layout(), sort or forced_sort()
+    return [cuda_step_layout(t, s) for t in ([threads] if threads else LAYOUTS) for s in ([sort] if sort else SORTS)]
+
+
+def assert_ran_on_cuda(sim, threads: str | None = None, sort: str | None = None) -> None:
+    """`sim` (a Solver, or anything with its backend and step_layout) runs on the CUDA backend, its
+    step one graph of kernels, in this layout of LAYOUTS and sort of SORTS (None: the one the
+    environment forces, or where none is, any of them)."""
+    assert sim.backend == "cuda", f"the solver runs on the {sim.backend} backend, not CUDA"
+    allowed = cuda_step_layouts(threads, sort)
+    assert sim.step_layout in allowed, (
+        f"the CUDA step layout is {sim.step_layout!r}; the test means {' or '.join(map(repr, allowed))}")
+
+
+def cuda_pair(scene, threads: str | None = None, sort: str | None = None, **kw):
+    """A CPU and a CUDA solver of the same scene and state (kw: positions, velocities), checked to run
+    on those backends: the CUDA one in this layout and sort (assert_ran_on_cuda)."""
+    cpu = sphcore.Solver(scene, backend="cpu", **kw)
+    gpu = sphcore.Solver(scene, backend="cuda", **kw)
+    assert cpu.backend == "cpu" and cpu.step_layout == "cpu", (cpu.backend, cpu.step_layout)
+    assert_ran_on_cuda(gpu, threads, sort)
+    return cpu, gpu

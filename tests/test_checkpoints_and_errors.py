@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import sphcore
+from helpers import assert_ran_on_cuda
 
 BACKENDS = ["cpu", pytest.param("cuda", marks=pytest.mark.cuda)]
 
@@ -83,11 +84,15 @@ def test_checkpoint_resumes_bit_identically_on_cpu(tmp_path, precision):
 def test_checkpoint_resumes_on_cuda_and_across_backends(tmp_path):
     scene = sphcore.load_scene("seed_cube")
     a = sphcore.Solver(scene, backend="cuda")
+    assert_ran_on_cuda(a)
     a.step(100)
     a.save(tmp_path / "s.npz")
     a.step(200)
     for backend in ("cuda", "cpu"):
         b = sphcore.Solver.load(tmp_path / "s.npz", backend=backend)
+        assert b.backend == backend
+        if backend == "cuda":
+            assert_ran_on_cuda(b)
         b.step(200)
         np.testing.assert_array_equal(b.positions, a.positions)  # bit-identical backends
 

@@ -8,45 +8,30 @@ import numpy as np
 import pytest
 
 import sphcore
+from helpers import LAYOUTS, assert_ran_on_cuda, cuda_pair, cuda_step_layout, set_layout, sum_lanes
 from sphcore import _core
 
 pytestmark = pytest.mark.cuda
 
 
-def pair(scene, **kw):
-    return sphcore.Solver(scene, backend="cpu", **kw), sphcore.Solver(scene, backend="cuda", **kw)
-
-
 @pytest.mark.parametrize("precision", ["float32", "float64"])
 @pytest.mark.parametrize("name", ["seed_cube", "dam_break"])
 def test_step0_densities_match_cpu(name, precision):
-    cpu, gpu = pair(sphcore.load_scene(name).replace(precision=precision))
+    cpu, gpu = cuda_pair(sphcore.load_scene(name).replace(precision=precision))
     assert gpu.backend == "cuda" and gpu.precision == precision
     rel = np.abs(gpu.densities - cpu.densities) / cpu.densities
     assert rel.max() < 1e-5
     np.testing.assert_allclose(gpu.pressures, cpu.pressures, rtol=1e-4, atol=1e-5 * 200 * 1000)
 
 
-def sum_lanes():
-    return str(sphcore.build_info()["sum_lanes"])
-
-
-# the kernels' layouts (SPHCORE_THREADS_PER_PARTICLE): one thread a particle (large scenes), a thread
-# a partial sum (the build's sum lanes), and the density and force kernels a warp a particle
-LAYOUTS = ["1", "sum_lanes", "32"]
-
-
-def set_layout(monkeypatch, threads):
-    monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", sum_lanes() if threads == "sum_lanes" else threads)
-
-
-@pytest.mark.parametrize("threads", ["auto"] + LAYOUTS)
+@pytest.mark.parametrize("threads", ["auto", *LAYOUTS])
 @pytest.mark.parametrize("precision, tol", [("float32", 1e-5), ("float64", 1e-9)])
 def test_seed_cube_100_steps_positions_match_cpu(monkeypatch, precision, tol, threads):
     # each layout forced on the seed cube (auto: a warp a particle)
     if threads != "auto":
         set_layout(monkeypatch, threads)
-    cpu, gpu = pair(sphcore.load_scene("seed_cube").replace(precision=precision))
+    cpu, gpu = cuda_pair(sphcore.load_scene("seed_cube").replace(precision=precision),
+                         threads="32" if threads == "auto" else threads)
     cpu.step(100)
     gpu.step(100)
     assert gpu.steps == 100 and gpu.time == pytest.approx(cpu.time)
@@ -56,14 +41,14 @@ def test_seed_cube_100_steps_positions_match_cpu(monkeypatch, precision, tol, th
 
 @pytest.mark.parametrize("precision, tol", [("float32", 1e-5), ("float64", 1e-9)])
 def test_monaghan_pressure_force_matches_cpu(precision, tol):
-    cpu, gpu = pair(sphcore.load_scene("seed_cube").replace(precision=precision, pressure_force="monaghan"))
+    cpu, gpu = cuda_pair(sphcore.load_scene("seed_cube").replace(precision=precision, pressure_force="monaghan"))
     cpu.step(100)
     gpu.step(100)
     assert np.abs(gpu.positions - cpu.positions).max() < tol
 
 
 def test_dam_break_1000_steps_matches_cpu_in_aggregate():
-    cpu, gpu = pair(sphcore.load_scene("dam_break"))
+    cpu, gpu = cuda_pair(sphcore.load_scene("dam_break"))
     cpu.step(1000)
     gpu.step(1000)
     a, b = cpu.stats(), gpu.stats()
@@ -78,7 +63,7 @@ def test_sizes_not_multiple_of_block(n):
     rng = np.random.default_rng(n)
     x = rng.uniform(scene.box_min, scene.box_max, (n, 3))
     v = rng.normal(0, 0.1, (n, 3))
-    cpu, gpu = pair(scene, positions=x, velocities=v)
+    cpu, gpu = cuda_pair(scene, positions=x, velocities=v)
     np.testing.assert_allclose(gpu.densities, cpu.densities, rtol=1e-12)
     cpu.step(20)
     gpu.step(20)
@@ -92,7 +77,7 @@ def test_faces_and_empty_cells():
     corners = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)], float)
     faces = np.array([[0.5, 0.5, 0], [0.5, 0.5, 1], [0.5, 0, 0.5], [0.5, 1, 0.5], [0, 0.5, 0.5], [1, 0.5, 0.5]])
     x = lo + np.concatenate([corners, faces]) * (hi - lo)
-    cpu, gpu = pair(scene, positions=x)
+    cpu, gpu = cuda_pair(scene, positions=x)
     cpu.step(50)
     gpu.step(50)
     g = gpu.positions
@@ -103,6 +88,7 @@ def test_faces_and_empty_cells():
 def test_set_state_and_readback_order():
     scene = sphcore.load_scene("seed_cube")
     gpu = sphcore.Solver(scene, backend="cuda")
+    assert_ran_on_cuda(gpu)
     x0 = gpu.positions
     gpu.step(10)
     gpu.set_state(x0, np.zeros_like(x0))
@@ -116,6 +102,7 @@ def test_four_million_particles_1000_steps_finite():
         block=[{"min": [0.005, 0.005, 0.005], "count": [160, 160, 160], "spacing": 0.01}],
     )
     gpu = sphcore.Solver(scene, backend="cuda")
+    assert_ran_on_cuda(gpu, "1")  # a large scene: one thread a particle
     assert gpu.n_particles == 160**3
     gpu.step(1000)
     s = gpu.stats()
@@ -166,6 +153,7 @@ def test_a_failed_allocation_says_what_was_asked_and_what_is_free():
             call("cuMemFree_v2", taken)
         call("cuDevicePrimaryCtxRelease_v2", device)
     again = sphcore.Solver(scene, backend="cuda")
+    assert_ran_on_cuda(again)
     again.step(2)
     assert again.stats()["finite"]
 
@@ -181,6 +169,7 @@ def test_every_layout_gives_the_same_bits(monkeypatch, effects):
     for threads in LAYOUTS:
         set_layout(monkeypatch, threads)
         sim = sphcore.Solver(scene, backend="cuda")
+        assert_ran_on_cuda(sim, threads)  # each layout ran, not one of them three times
         sim.step(200)
         runs.append((sim.positions, sim.velocities, sim.densities))
     for run in runs[1:]:
@@ -211,6 +200,11 @@ def test_step_layout_says_how_the_step_runs(monkeypatch):
         layout = sphcore.Solver(small_dam_break().replace(block=block), backend="cuda").step_layout
         assert ("a warp a particle" in layout) == layout.endswith("; sort in one kernel"), layout
     assert sphcore.Solver(seed, backend="cpu").step_layout == "cpu"
+    # the parity tests' spelling of the layouts (helpers.cuda_step_layout) is the solver's
+    assert cuda_step_layout("32", "lists") == (
+        "graph of kernels: a warp a particle (density, forces), %s (the other pair kernels); sort in one kernel" % wide)
+    assert cuda_step_layout("sum_lanes", "lists") == "graph of kernels: %s; sort in one kernel" % wide
+    assert cuda_step_layout("1", "scan") == "graph of kernels: 1 thread a particle; sort: scan, binning, reorder"
 
 
 def test_a_bad_threads_per_particle_setting_is_refused(monkeypatch):
@@ -250,6 +244,7 @@ def test_both_sorts_give_the_same_bits(monkeypatch, threads, effects):
         monkeypatch.setenv("SPHCORE_SORT", sort)
         sim = sphcore.Solver(scene, backend="cuda")
         assert sim.step_layout.endswith("sort in one kernel" if sort == "lists" else "sort: scan, binning, reorder")
+        assert_ran_on_cuda(sim, "32" if threads == "auto" else threads, sort)  # auto: a warp a particle (small)
         sim.step(300)
         runs.append((sim.positions, sim.velocities, sim.densities))
     for a, b in zip(*runs):
@@ -274,6 +269,7 @@ def test_crowded_columns_sort_as_the_cpu(monkeypatch):
     for sort in ["lists", "scan"]:
         monkeypatch.setenv("SPHCORE_SORT", sort)
         sim = sphcore.Solver(scene, backend="cuda", positions=x, velocities=v)
+        assert_ran_on_cuda(sim, sort=sort)
         sim.step(3)
         runs.append([sim.positions])
         sim.step(17)
@@ -301,7 +297,7 @@ def test_more_candidates_than_the_neighbour_masks_hold(monkeypatch, threads, sur
     centre = (np.array(scene.box_min) + np.array(scene.box_max)) / 2
     x = centre + rng.uniform(-1.5 * h, 1.5 * h, (2000, 3))
     v = rng.normal(0.0, 0.1, x.shape)
-    cpu, gpu = pair(scene, positions=x, velocities=v)
+    cpu, gpu = cuda_pair(scene, positions=x, velocities=v)
     d = x[:, None, :] - x[None, :, :]
     neighbours = (np.einsum("ijk,ijk->ij", d, d) < h * h).sum(axis=1)
     assert np.median(neighbours) > 160  # so more candidates still than the masks hold
@@ -320,7 +316,7 @@ def test_dfsph_matches_cpu(precision, tol, walls):
     # the solves' loops run on the device (conditional graph nodes); their fixed-point error sums
     # make them stop after the same iteration as the CPU's, step by step
     scene = sphcore.load_scene("seed_cube").replace(precision=precision, pressure_solver="dfsph", wall_boundary=walls)
-    cpu, gpu = pair(scene)
+    cpu, gpu = cuda_pair(scene)
     for _ in range(5):
         cpu.step(20)
         gpu.step(20)
@@ -341,6 +337,7 @@ def test_dfsph_adaptive_steps_match_cpu_and_both_layouts_agree(monkeypatch):
     for threads in LAYOUTS:
         set_layout(monkeypatch, threads)
         gpu = sphcore.Solver(scene, backend="cuda")
+        assert_ran_on_cuda(gpu, threads)
         gpu.advance(0.05)
         assert gpu.steps == cpu.steps and gpu.time == pytest.approx(cpu.time, abs=1e-12)
         assert gpu.pressure_solve_stats == cpu.pressure_solve_stats
@@ -360,6 +357,7 @@ def test_the_water_look_takes_a_cuda_solvers_positions_on_the_gpu(ctx, precision
 
     scene = sphcore.load_scene("seed_cube").replace(look="water", precision=precision)
     sim = sphcore.Solver(scene, backend="cuda")
+    assert_ran_on_cuda(sim)
     sim.step(40)
     with render.Renderer(scene, size=(160, 120), context=ctx) as r:
         r.draw_solver(sim)

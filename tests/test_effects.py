@@ -11,7 +11,7 @@ import pytest
 import sphcore
 import sph_reference as ref
 from sphcore.scene import EFFECTS, scene_from_toml
-from helpers import DTYPE, TOL_X, base_scene, initial_state, run_reference
+from helpers import DTYPE, TOL_X, base_scene, cuda_pair, initial_state, run_reference
 
 PAIR_EFFECTS = ("viscosity", "artificial_viscosity", "xsph", "surface_tension")
 PARAMS = {"viscosity": 3.5, "artificial_viscosity": 0.1, "xsph": 0.5, "surface_tension": 2.0}
@@ -145,7 +145,7 @@ def test_every_effect_set_against_the_float64_reference(effects, precision):
 def test_cuda_matches_cpu_for_every_effect_set(effects):
     scene = sphcore.load_scene("seed_cube").replace(
         effects=("gravity",) + effects, **{e: (PARAMS[e] if e in effects else 0.0) for e in PAIR_EFFECTS})
-    cpu, gpu = sphcore.Solver(scene, backend="cpu"), sphcore.Solver(scene, backend="cuda")
+    cpu, gpu = cuda_pair(scene)
     cpu.step(100)
     gpu.step(100)
     assert np.abs(gpu.positions - cpu.positions).max() < 1e-5

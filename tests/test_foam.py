@@ -10,7 +10,7 @@ import sphcore
 from sphcore.errors import SceneError
 from sphcore.scene import Foam, scene_from_toml
 from sphcore.solver import DIFFUSE_KINDS
-from helpers import FOAM_TOML, rng_state
+from helpers import FOAM_TOML, assert_ran_on_cuda, cuda_pair, rng_state
 
 
 def foam_scene(gravity=(0.0, -9.81, 0.0), **foam) -> sphcore.Scene:
@@ -275,8 +275,7 @@ def test_diffuse_kinds_are_named_as_the_core_numbers_them():
 def test_cuda_emits_and_moves_the_same_diffuse_particles():
     scene = foam_scene()
     x, v = rng_state(scene, seed=7)
-    cpu = sphcore.Solver(scene, backend="cpu", positions=x, velocities=v)
-    gpu = sphcore.Solver(scene, backend="cuda", positions=x, velocities=v)
+    cpu, gpu = cuda_pair(scene, positions=x, velocities=v)
     for s in (cpu, gpu):
         s.step(1)
     for k, want in cpu.foam_potentials().items():
@@ -296,6 +295,8 @@ def test_cuda_diffuse_particles_age_and_vanish_as_on_the_cpu():
     counts = {}
     for backend in ("cpu", "cuda"):
         sim = sphcore.Solver(scene, backend=backend, positions=x, velocities=v)
+        if backend == "cuda":
+            assert_ran_on_cuda(sim)
         sim.advance(0.01)
         sim.set_state(sim.positions, np.zeros_like(x))
         before = sim.n_diffuse

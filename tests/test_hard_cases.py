@@ -3,9 +3,12 @@
 can release, and within its density-error bound. Cases the seed's model does not pass yet carry
 their measured reason in hardcases.CASES and are reported by bench/stability.py."""
 
+import types
+
 import pytest
 
 import sphcore
+from helpers import assert_ran_on_cuda, cuda_pair
 from sphcore.hardcases import CASES, run_case
 
 STABLE = [c for c in CASES if c.open_problem is None]
@@ -16,6 +19,9 @@ STABLE = [c for c in CASES if c.open_problem is None]
 def test_hard_case_stays_stable(case, backend):
     result = run_case(case, backend)
     assert result["steps"] == case.steps
+    assert result["backend"] == backend
+    if backend == "cuda":
+        assert_ran_on_cuda(types.SimpleNamespace(backend=result["backend"], step_layout=result["step_layout"]))
 
 
 def test_stiff_eos_with_the_seed_step_fails_clearly_before_running():
@@ -48,7 +54,7 @@ def test_adaptive_parity_cuda_cpu():
     import numpy as np
 
     scene = sphcore.load_scene("seed_cube").replace(time_stepping="adaptive", gas_constant=800.0)
-    cpu, gpu = (sphcore.Solver(scene, backend=b) for b in ("cpu", "cuda"))
+    cpu, gpu = cuda_pair(scene)
     for sim in (cpu, gpu):
         sim.step(150)
         sim.advance(0.01)

@@ -10,7 +10,7 @@ import sph_reference as ref
 from sphcore import _core
 from sphcore.obstacles import Obstacle, boundary_particles
 from sphcore.scene import scene_from_toml
-from helpers import DTYPE, TOL_X, base_scene, initial_state, run_reference
+from helpers import DTYPE, TOL_X, base_scene, cuda_pair, initial_state, run_reference
 
 BACKENDS = ["cpu", pytest.param("cuda", marks=pytest.mark.cuda)]
 
@@ -117,7 +117,7 @@ def test_cuda_matches_cpu_with_obstacles(monkeypatch, threads):
     if threads != "auto":
         monkeypatch.setenv("SPHCORE_THREADS_PER_PARTICLE", threads)
     scene = dam_break_onto_a_box()
-    cpu, gpu = sphcore.Solver(scene, backend="cpu"), sphcore.Solver(scene, backend="cuda")
+    cpu, gpu = cuda_pair(scene, threads="sum_lanes" if threads == "auto" else threads)
     cpu.step(100)
     gpu.step(100)
     assert np.abs(gpu.positions - cpu.positions).max() < 1e-5

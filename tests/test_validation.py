@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import sphcore
+from helpers import cuda_pair
 from sphcore import validation as V
 
 S = 0.01  # spacing of the synthetic sets
@@ -530,7 +531,7 @@ def test_monaghan_pressure_force_carries_the_tank_with_the_full_gradient():
 @pytest.mark.parametrize("walls", ["analytic", "particles"])
 def test_cuda_walls_match_the_cpu(walls, form):
     scene = V.hydrostatic_scene(10, wall_boundary=walls, pressure_force=form)
-    cpu, gpu = (sphcore.Solver(scene, backend=b) for b in ("cpu", "cuda"))
+    cpu, gpu = cuda_pair(scene)
     for s in (cpu, gpu):
         s.step(200)
     np.testing.assert_allclose(gpu.densities, cpu.densities, rtol=1e-5)

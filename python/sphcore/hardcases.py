@@ -223,7 +223,7 @@ def run_case(case: Case, backend: str, chunk: int = 250) -> dict:
         drift = np.abs(sim.positions.astype(np.float64).mean(axis=0) - com_half).max()
         assert drift <= 0.05 * scene.smoothing_radius, (
             f"{case.name}: the centre of mass drifted {drift:.3g} m over the second half of the run")
-    return {"case": case.name, "backend": backend, "steps": sim.steps, "largest_dt": largest_dt,
-            "max_speed": max_speed, "max_density_error": s["max_density_error"],
+    return {"case": case.name, "backend": sim.backend, "step_layout": sim.step_layout, "steps": sim.steps,
+            "largest_dt": largest_dt, "max_speed": max_speed, "max_density_error": s["max_density_error"],
             "mean_density_error": s["mean_density_error"], "max_kinetic_energy": max_ke, "energy_budget": budget,
             "final_max_speed": s["max_speed"], "wall_s": time.perf_counter() - t0}

@@ -1,18 +1,22 @@
-"""The CUDA tests' gate (conftest.py): where CUDA cannot run they are skipped with the cause, or with
-SPHCORE_REQUIRE_CUDA=1 failed with it. Runs everywhere: pytest in a subprocess on a tiny cuda-marked
-test, under this conftest's hooks, with this machine's CUDA and with each cause stood in."""
+"""The CUDA tests' own checks, run everywhere (no GPU needed):
+- the gate (conftest.py): where CUDA cannot run, the CUDA tests are skipped with the cause, or with
+  SPHCORE_REQUIRE_CUDA=1 failed with it; pytest in a subprocess on a tiny cuda-marked test, under
+  this conftest's hooks, with this machine's CUDA and with each cause stood in;
+- the parity helpers' check of what a CUDA solver ran (helpers.assert_ran_on_cuda)."""
 
 import json
 import os
 import subprocess
 import sys
+import types
 from pathlib import Path
 from xml.etree import ElementTree
 
 import pytest
 
 import sphcore
-from helpers import REQUIRE_CUDA, cuda_skip_reason, cuda_unusable_reason
+from helpers import (LAYOUTS, REQUIRE_CUDA, SORTS, assert_ran_on_cuda, cuda_skip_reason, cuda_step_layout,
+                     cuda_unusable_reason, set_layout)
 
 TESTS = Path(__file__).resolve().parent
 
@@ -138,3 +142,28 @@ def test_a_bad_require_value_is_refused(tmp_path):
     code, _, out = tiny_run(tmp_path, "yes")
     assert code == 4  # pytest's usage error
     assert f"{REQUIRE_CUDA} must be 1 (the CUDA tests must run) or 0 (they may skip), got 'yes'" in out
+
+
+def test_what_ran_is_checked_against_what_the_test_means(monkeypatch):
+    monkeypatch.delenv("SPHCORE_THREADS_PER_PARTICLE", raising=False)
+    monkeypatch.delenv("SPHCORE_SORT", raising=False)
+    with pytest.raises(AssertionError, match="runs on the cpu backend, not CUDA"):
+        assert_ran_on_cuda(sphcore.Solver("seed_cube", backend="cpu"))
+    assert len({cuda_step_layout(t, s) for t in LAYOUTS for s in SORTS}) == len(LAYOUTS) * len(SORTS)
+    warp = types.SimpleNamespace(backend="cuda", step_layout=cuda_step_layout("32", "lists"))
+    for threads, sort in ((None, None), ("32", None), (None, "lists"), ("32", "lists")):
+        assert_ran_on_cuda(warp, threads, sort)
+    for threads, sort in (("1", None), ("sum_lanes", None), (None, "scan"), ("32", "scan")):
+        with pytest.raises(AssertionError, match="the CUDA step layout is .*; the test means"):
+            assert_ran_on_cuda(warp, threads, sort)
+    # not the step as one graph of kernels
+    with pytest.raises(AssertionError, match="the CUDA step layout is"):
+        assert_ran_on_cuda(types.SimpleNamespace(backend="cuda", step_layout="cuda"))
+    # a layout or sort the environment forces is the one meant
+    set_layout(monkeypatch, "sum_lanes")
+    with pytest.raises(AssertionError, match="the CUDA step layout is"):
+        assert_ran_on_cuda(warp)
+    assert_ran_on_cuda(types.SimpleNamespace(backend="cuda", step_layout=cuda_step_layout("sum_lanes", "scan")))
+    monkeypatch.setenv("SPHCORE_SORT", "lists")
+    with pytest.raises(AssertionError, match="the CUDA step layout is"):
+        assert_ran_on_cuda(types.SimpleNamespace(backend="cuda", step_layout=cuda_step_layout("sum_lanes", "scan")))
