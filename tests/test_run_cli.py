@@ -299,7 +299,22 @@ def test_adaptive_scene_frames_land_on_output_times(tmp_path):
     assert run.main(["--scene", str(path), "--no-render", "--export", "npz", "--frames", "4", "--fps", "50",
                      "--backend", "cpu", "--out", str(out)]) == 0
     files = sorted(out.glob("*.npz"))
-    assert len(files) == 4
+    assert [f.name for f in files] == [f"frame_{i:06d}.npz" for i in range(4)]
+    # frame i is the state at i / 50 s: its time stamp, and the state of a solver advanced there
+    reference = sphcore.Solver(scene, backend="cpu")
+    steps = []
+    for i, f in enumerate(files):
+        if i:
+            reference.advance(1 / 50)
+        d = export.read_particles(f)
+        assert d["time"] == pytest.approx(i / 50, abs=1e-12) and reference.time == pytest.approx(i / 50, abs=1e-12)
+        assert d["step"] == reference.steps
+        for key in export.FIELDS:
+            np.testing.assert_array_equal(d[key], getattr(reference, key), err_msg=f"{f.name}: {key}")
+        steps.append(d["step"])
+    # the steps are the adaptive ones, shorter than the scene's time_step (the CFL limit of k = 800):
+    # more of them a frame than a fixed step takes
+    assert all(b - a > round(1 / (50 * scene.time_step)) for a, b in zip(steps, steps[1:])), steps
 
 
 def test_panels_render_side_by_side_each_as_its_own_scene(tmp_path):
