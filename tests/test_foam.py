@@ -267,8 +267,40 @@ def test_bad_foam_parameters_are_refused_by_name(field, value, message):
         foam_scene(**{field: value})
 
 
-def test_diffuse_kinds_are_named_as_the_core_numbers_them():
+def test_diffuse_particles_are_classed_by_their_fluid_neighbours():
+    """A stirred pool's diffuse particles after a step: each one's kind is its class by the fluid
+    particles within h of it at the step's start (foam.hpp, Ihmsen sec. 5: spray below spray_below,
+    bubble above bubble_above, foam between), counted here over all pairs: for the particles that
+    lived through the step at their place before it, for those emitted in it at their parent's.
+    DIFFUSE_KINDS names them in the core's numbering, and stats() counts them by those names."""
     assert DIFFUSE_KINDS == ("spray", "foam", "bubble")
+    scene = foam_scene(trapped_air_rate=200.0, wave_crest_rate=200.0, lifetime=(1.0, 2.0))
+    f, h2 = scene.foam, scene.smoothing_radius**2
+    x, v = rng_state(scene, seed=10, speed=3.0)
+    sim = sphcore.Solver(scene, backend="cpu", positions=x, velocities=v)
+    sim.step(30)
+    fluid_x, fluid_v, before = sim.positions, sim.velocities, sim.diffuse()
+    sim.step(1)
+    after = sim.diffuse()
+
+    def neighbours(at):
+        _, r2, _ = pair_geometry(at, fluid_x)
+        return (r2 < h2).sum(axis=1)
+
+    def names(count):
+        return np.where(count < f.spray_below, "spray", np.where(count > f.bubble_above, "bubble", "foam"))
+
+    # none is old enough to go in one step: the survivors come first, in their order
+    m = len(before["positions"])
+    assert (before["lifetimes"] > scene.time_step).all() and len(after["kinds"]) > m
+    want = names(neighbours(before["positions"]))
+    # the newly emitted move with their parent's velocity: which fluid particle is whose
+    parent = np.array([np.flatnonzero((fluid_v == vd).all(axis=1))[0] for vd in after["velocities"][m:]])
+    want = np.concatenate([want, names(neighbours(fluid_x[parent]))])
+    np.testing.assert_array_equal(np.array(DIFFUSE_KINDS)[after["kinds"]], want)
+    counts = {k: int((want == k).sum()) for k in DIFFUSE_KINDS}
+    assert sim.stats()["diffuse"] == counts
+    assert min(counts.values()) >= 10, counts  # every class is in the case
 
 
 @pytest.mark.cuda
