@@ -26,7 +26,7 @@ CAUSES = {
     "no device": (True, "no GPU: no CUDA device is present"),
     "no driver": (True, "no GPU: the CUDA driver is missing or unusable (CUDA driver version is insufficient "
                         "for CUDA runtime version)"),
-    "no kernels": (True, "the GPU (NVIDIA H100 80GB HBM3, sm_90) has no kernels in this build (compiled for "
+    "no kernels": (True, "the GPU (Example GPU, sm_90) has no kernels in this build (compiled for "
                          "sm_80): no kernel image is available for execution on the device"),
     "no CUDA": (False, "not compiled (disabled by SPHCORE_CUDA=OFF)"),
 }
@@ -43,7 +43,7 @@ REASONS = {
 def test_the_skip_reason_names_the_cause(cause):
     compiled, why = CAUSES[cause]
     assert cuda_unusable_reason(False, why, compiled) == REASONS[cause]
-    assert cuda_unusable_reason(True, "usable: NVIDIA H100 80GB HBM3", True) is None
+    assert cuda_unusable_reason(True, "usable: Example GPU", True) is None
 
 
 # The tiny run's conftest: this suite's hooks (tests/conftest.py, loaded under another name), with

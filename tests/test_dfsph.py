@@ -22,11 +22,10 @@ FIXED = dict(density_tolerance=0.0, divergence_tolerance=0.0, max_iterations=4)
 def dfsph_scene(precision="float64", dfsph=FIXED, **changes):
     """The reference test's box, with DFSPH: a 6 x 6 x 5 lattice (180 particles) at 0.9 of the rest
     spacing (densities 1.2 rho0 on average, up to 1.5 with the analytic walls' shares), 5 mm from the
-    lower walls and 13-14 mm from the upper ones, all within h. (Its 7 x 7 x 6 lattice at 0.95 of it,
-    294 particles, overfilled the box by a third: it could never reach rho0, and its start threw
-    particles at 20-60 m/s, fast enough for float32's rounding to grow past 1e-4 L in 6 steps once
-    the walls pushed with their mirrored pressure: measured 2.5e-4 to 1.7e-3 over seeds 7, 1, 2, 3;
-    this lattice: 6.5e-7 to 8.2e-7, at 9-11 m/s.)"""
+    lower walls and 13-14 mm from the upper ones, all within h. (The reference test's 7 x 7 x 6
+    lattice at 0.95 of it, 294 particles, overfills the box by a third: it can never reach rho0, and
+    its start throws particles so fast against the walls' mirrored pressure that float32's rounding,
+    grown by the flow over the steps compared, passes the positions' tolerance.)"""
     changes.setdefault("block", [dict(min=[0.005] * 3, count=[6, 6, 5], spacing=0.009)])
     return base_scene(precision, pressure_solver="dfsph", dfsph=dfsph, **changes)
 
@@ -162,31 +161,25 @@ def test_dfsph_holds_a_tank_at_rest_density_where_wcsph_compresses_it():
     (mean_dfsph, p99_dfsph), (mean_wcsph, p99_wcsph) = results["dfsph"], results["wcsph"]
     # DFSPH's mean tolerance is 0.1% of predicted compression; WCSPH at the seed's k = 200 compresses
     # by about rho g d / k (1.2% at the bottom of 0.24 m) and more while it sloshes. The worst 1%,
-    # not the worst particle, for the comparison (WCSPH's 99th percentile over DFSPH's: 4.0-7.4 over
-    # starts moved by 1e-8 m).
+    # not the worst particle, for the comparison: one particle's peak is a chaotic draw (below).
     assert mean_dfsph < 0.005, results
     assert mean_wcsph > 3 * mean_dfsph and p99_wcsph > 3 * p99_dfsph, results
 
 
 def test_dfsph_keeps_every_particle_of_the_tank_near_rest_density():
-    # One particle's peak is a chaotic draw: over 21 starts (the lattice and 20 moved by up to 1e-8
-    # m; this 2-core Xeon, CPU, float32) DFSPH's ranged from 0.0080 to 0.0239 (median 0.010) before
-    # log 31 changed the sums' rounding (bench/NOTES.md), and from 0.0065 to 0.0231 (median 0.011)
-    # after it, the lattice's own start 0.0231. So the peaks of five starts: their median
-    # within 2%, each within 3%.
+    # The solve bounds the mean compression, not one particle's, and one particle's peak is a chaotic
+    # draw: it differs between starts moved by 1e-8 m, and with the rounding of the sums. So the
+    # peaks of five starts: their median within 2%, each within 3%.
     peaks = [float(settled_tank("dfsph", seed)[0].max()) for seed in range(5)]
     assert np.median(peaks) < 0.02 and max(peaks) < 0.03, peaks
 
 
 def test_dfsph_tank_pressure_is_hydrostatic_on_average():
     """The solves' pressure rho^2 (kappa + kappa_v) grows with depth as rho g, time-averaged: a
-    Jacobi solve of a few iterations leaves each snapshot noisy (measured: the fitted slope of one
-    snapshot ranges 0.1-2.6 rho g here; without the divergence solve's share the average ranged
-    0.1-29). Measured on this 2-core Xeon: 1.28 here (before the walls pushed with the mirrored
-    pressure, dfsph.hpp: 1.53), 0.99-1.38 over steps of 1, 2 and 4 ms and tolerances 0.01-0.0001
-    (larger steps, larger: the clamped solves' kicks leave a positive bias). One start's mean over
-    0.5 s is a chaotic draw (eight starts: 0.82-1.48, sd 0.19; the tank's slow sloshing), so four
-    starts are averaged (1.14 over the eight)."""
+    Jacobi solve of a few iterations leaves each snapshot noisy (the divergence solve's share most
+    of all), and the clamped solves' kicks leave a positive bias, larger at larger steps. One start's
+    mean over 0.5 s is a chaotic draw (the tank's slow sloshing), so four starts are averaged, and
+    the bound leaves the bias room above rho g."""
     slopes = []
     for seed in range(4):  # the lattice and three starts jittered by 5% of a spacing
         scene = tank("dfsph", **({"jitter": 0.05, "seed": seed} if seed else {}))
@@ -204,13 +197,10 @@ def test_dfsph_tank_pressure_is_hydrostatic_on_average():
 def test_dfsph_tank_bottom_pressure_as_the_accuracy_sweep_measures_it():
     """The accuracy sweep's DFSPH tank (10 deep, analytic walls, tolerance 0.001, steps of at most
     4 ms), measured as the sweep does (validation.run_hydrostatic): the bottom layer's pressure error
-    relative to rho0 g H, and the particles held off the walls by their pressure, not by the walls'
-    clamp. Measured on this 2-core Xeon before the walls pushed with the mirrored pressure (2 k_i gs_i,
-    dfsph.hpp): bottom error +1.70, 4-8 particles on the floor and 30-32 on the side walls (within 5%
-    of a spacing) at each of 10 steps; since: +0.197, none on the floor, at most 1 on the side walls
-    (tolerance 0.01: +1.15, 8 and 49-51 before; +0.097, 0 and at most 3 since). Those errors are
-    over 10 steps; over 0.4 s, as run_hydrostatic measures since the walls hold their share of the
-    weight: -0.006 (the quick sweep's three starts: 0.0174 +- 0.0099)."""
+    relative to rho0 g H, and the particles held off the walls by their pressure (the walls' mirrored
+    pressure, 2 k_i gs_i, dfsph.hpp), not by the walls' clamp: walls that only clamp leave the bottom
+    layer's pressure short of the weight above it and particles lying on the floor and the side walls
+    (within 5% of a spacing), which this counts at each of 10 steps."""
     from sphcore import validation as V
 
     scene = V.hydrostatic_scene(10, pressure_solver="dfsph", wall_boundary="analytic", time_step=0.004,
@@ -229,10 +219,10 @@ def test_dfsph_tank_bottom_pressure_as_the_accuracy_sweep_measures_it():
 
 def test_advance_to_any_time_leaves_no_sliver_of_a_step():
     """advance() lands on its end time without a sliver of a step: DFSPH's density solve removes the
-    compression a step starts with within that step, so the velocities of a sliver grow as 1 / dt.
-    Measured on the resting tank before clamp_to_end split the last two steps (and before the force
-    limit left the solves' impulse out): 1.6 m/s after a 1e-4 s sliver, 327 m/s after a 1e-6 s one;
-    its own sloshing keeps 0.2-0.4 m/s."""
+    compression a step starts with within that step, so the velocities of a sliver grow as 1 / dt:
+    a 1e-6 s sliver of a 4 ms step kicks the particles thousands of times harder than a whole step.
+    So the last two steps share what is left (clamp_to_end), and the tank, at rest but for its slow
+    sloshing, stays below 1 m/s."""
     scene = tank("dfsph", time_stepping="adaptive", time_step=0.004)
     sim = sphcore.Solver(scene, backend="cpu")
     sim.advance(0.5)
@@ -250,11 +240,12 @@ def test_advance_to_any_time_leaves_no_sliver_of_a_step():
 @pytest.mark.parametrize("seed", [0, 1])
 def test_the_square_column_from_jittered_starts_stays_calm(seed):
     """The accuracy sweep's DFSPH column (24 across, analytic walls, tolerance 0.001, adaptive steps
-    of at most 4 ms, 5%-jittered start, advance() to its 65 sample times). Before the two fixes these
-    starts went non-finite (steps 1872 and 3347): the sample times left slivers of steps, and the
-    solves' impulse, fed to the force limit, shortened the steps further. Measured since (this 2-core
-    Xeon): largest speed 1.37-1.41 m/s over starts 0-5 (the column's fall alone gives about 1.5),
-    about 250 steps."""
+    of at most 4 ms, 5%-jittered start, advance() to its 65 sample times). Sample times that leave
+    slivers of steps, and the solves' impulse fed to the force limit (which shortens the steps
+    further), make such starts go non-finite. A calm run's speeds are the column's fall's, at most
+    sqrt(2 g 2a) (its height 2a: about 1.5 m/s); the bound leaves room above that, far below a run on
+    its way to non-finite, and the steps are not cut short: fewer than 400 over the 0.24 s (61 at
+    the largest step)."""
     from sphcore import validation as V
 
     scene = V.martin_moyce_scene(24, pressure_solver="dfsph", wall_boundary="analytic", time_step=0.004,

@@ -1,7 +1,7 @@
 """The hard-case suite (sphcore.hardcases) on both backends: each case runs its steps (5,000, or
 100,000 for the resting tank) and stays finite, inside the box, below the energy the initial state
 can release, and within its density-error bound. Cases the seed's model does not pass yet carry
-their measured reason in hardcases.CASES and are reported by bench/stability.py."""
+their reason in hardcases.CASES and are reported by bench/stability.py."""
 
 import types
 

@@ -77,12 +77,10 @@ def mode2(spacings: float, gamma: float, push: float = 0.1, seed: int = 1) -> di
 def test_a_droplet_oscillates_as_rayleigh_says_with_radius_and_strength():
     # Rayleigh's mode 2, omega^2 = 8 sigma / (rho R^3): at one gamma, omega^2 R^3 is the same for
     # two radii; at twice the gamma, omega^2 doubles (sigma is linear in gamma). Within 15%.
-    # A droplet this small is noisy: over jitter seeds 1-20 (this 2-core Xeon) one seed's ratios had
-    # sd 0.15 (twice the gamma) and 0.07 (the radii), and 2 of the 20 seeds failed the 15% (seed 8's
-    # droplet drifted too much to cross its mean 4 times: NaN) before log 31 changed the sums'
-    # rounding (bench/NOTES.md), which redrew them: sd 0.19 and 0.09, 5 of 20 failed. So the median
-    # over five seeds of omega^2 R^3: of the 15,504 five-seed draws of those 20, none missed (sd
-    # 0.05 and 0.03), and 0.2% after the change (sd 0.09 and 0.04).
+    # A droplet of a few particles across is noisy: one jittered start's omega is a draw whose spread
+    # is of the order of the 15% itself, and a droplet may drift too much to cross its mean 4 times
+    # (NaN). So the median over five starts of omega^2 R^3, which spreads about half as much (the
+    # median of five draws: sqrt(pi / 10) of one draw's spread).
     def omega2_r3(spacings: float, gamma: float) -> float:
         runs = [mode2(spacings, gamma, seed=seed) for seed in range(1, 6)]
         measured = [r["omega"] ** 2 * r["radius"] ** 3 for r in runs if np.isfinite(r["omega"])]
@@ -98,8 +96,8 @@ def test_a_droplets_frequency_is_rayleighs_for_the_sigma_of_its_surface_energy()
     # model's surface energy per unit area, from the droplet's own energy balance (kinetic energy
     # traded for area), not from its frequency; Rayleigh's omega = sqrt(8 sigma / (rho R^3)) for it
     # is within 15% of the measured one. A push of 0.2 (about 20% deformation) gives the energy fit
-    # ~1.2% of area to work with (0.3% at 0.1). Measured (this 2-core Xeon, three jittered starts):
-    # omega / Rayleigh's 1.01, 0.92, 0.97 (bench/NOTES.md).
+    # ~1.2% of area to work with (0.3% at 0.1). The study: bench/NOTES.md, "Surface tension: what its
+    # gamma is in N/m".
     drop = mode2(6.0, 1.0, push=0.2)
     assert np.isfinite(drop["omega"]), "no oscillation: fewer than 4 zero crossings"
     rayleigh = np.sqrt(8 * drop["sigma_energy"] / (1000.0 * drop["radius"] ** 3))

@@ -158,9 +158,8 @@ def test_martin_moyce_errors_of_the_measurements_themselves_and_of_a_delayed_cop
 def test_the_column_settled_behind_the_gate_is_at_rest_and_in_it():
     """settle_behind_gate (16 across, analytic walls, CPU): every particle stays within the gate's
     box [0, a], the speed the last damping interval leaves is small against the collapse's sqrt(g a)
-    = 0.75 m/s, and the column keeps its height: its top stays within a spacing of the lattice's
-    (measured, this 2-core Xeon: 0.3 spacing above it), where the lattice released at once, at
-    1.0098 rho0 and 1.034 rho0 beside the walls, bursts up (its top above 1.1 a by T = 0.4)."""
+    = 0.75 m/s, and the column keeps its height: its top stays within a spacing of the lattice's,
+    where the lattice released at once, compressed above rho0 (beside the walls most), bursts up."""
     scene = V.martin_moyce_scene(16, wall_boundary="analytic")
     a, s = V.MARTIN_MOYCE_A, scene.blocks[0].spacing
     lattice_top = sphcore.Solver(scene, backend="cpu").positions[:, 1].max()
@@ -191,11 +190,10 @@ def test_a_coarse_dam_break_follows_martin_and_moyce():
     """24 particles across the column (2,304 in all, CPU, float32, analytic walls, settled behind
     the gate as the experiment starts), averaged over four starts (the lattice and three 5%-jittered
     ones, as the accuracy study averages): one run is chaotic (its front error follows the tongue's
-    break-up), so a bound on one run holds by the luck of its rounding. Over eight starts (this
-    2-core Xeon, 2026-12-20): front error after the fitted shift 0.128 a (sd 0.027), shift +0.117
-    (sd 0.023), residual height 0.075 a (sd 0.014); the bounds on the mean of four lie about 2.5
-    standard errors above those. (Before the settling, from the lattice with the seed's walls: front
-    0.062 a, but residual height 0.34 a, the slab shrinking under those walls as it fell.)"""
+    break-up), so a bound on one run holds by the luck of its rounding. The bounds on the mean of
+    four lie a few of its standard errors above the mean over many starts (bench/NOTES.md,
+    "Accuracy: what the validation cases found"). (Unsettled, from the lattice with the seed's walls,
+    the slab shrinks under those walls as it falls: the residual height errs several times more.)"""
     from sphcore import accuracy
 
     kwargs = {"particles_per_width": 24, "wall_boundary": "analytic"}
@@ -233,7 +231,8 @@ def test_spheric2_errors_of_the_measured_series_itself_are_zero():
         assert 0.0 <= e["wets_at_measured"] < 6.0 and abs(e["wets_at"] - e["wets_at_measured"]) <= 0.01
         assert late[g]["rms_error"] > 0.01
     # H4 (x = 2.638 m) stands in the column at the start; the front then reaches H3, H2 and H1 in
-    # turn (measured: 0.22, 0.37 and 0.92 s), and a series 0.1 s late arrives 0.1 s late
+    # turn (in the experiment's series: 0.22, 0.37 and 0.92 s), and a series 0.1 s late arrives 0.1 s
+    # late
     arrivals = [exact[g]["wets_at_measured"] for g in ("H_x2.638_m", "H_x1.488_m", "H_x0.992_m", "H_x0.496_m")]
     assert arrivals == sorted(arrivals) and arrivals[0] < 0.01 < 0.2 < arrivals[1]
     for g in ("H_x1.488_m", "H_x0.992_m", "H_x0.496_m"):
@@ -285,8 +284,8 @@ def test_the_built_in_validation_scenes_are_settings_of_the_quick_sweep():
 def test_every_row_of_the_sweep_runs_the_walls_its_label_names(quick):
     """A row's label names its walls ("seed walls", "analytic walls", "wall particles"); the others
     run the case's own: analytic for the column (settled behind the gate), the seed's for the tank's
-    rows without a pressure solver. (The column's rows of seed walls once ran the scene file's
-    analytic walls: its own default had changed under them.)"""
+    rows without a pressure solver. (The column's scene defaults to analytic walls: a row of seed
+    walls must set them, not inherit the default.)"""
     from sphcore import accuracy
 
     named = {"seed walls": "seed", "analytic walls": "analytic", "wall particles": "particles"}
@@ -505,8 +504,11 @@ def test_the_tank_is_measured_over_the_whole_steps_that_cover_the_window():
 def test_analytic_walls_keep_the_tank_at_the_depth_its_mass_fills():
     seed = V.run_hydrostatic(V.hydrostatic_scene(10), backend="cpu", settle=0.5)
     analytic = V.run_hydrostatic(V.hydrostatic_scene(10, wall_boundary="analytic"), backend="cpu", settle=0.5)
-    assert seed["depth_error"] < -0.3  # the seed's walls: the thin-looking fluid packs (measured -49%)
-    assert abs(analytic["depth_error"]) < 0.08  # measured +4.6% here over 0.5-0.9 s (+6.2% at 0.5 s; 20 deep: +1.5%)
+    # the seed's walls: the fluid beside them counts no neighbours beyond them, looks thin, and packs
+    assert seed["depth_error"] < -0.3
+    # the analytic walls supply the share the fluid beside them misses: the depth within a fraction
+    # of a layer (a layer is a tenth of this tank's depth)
+    assert abs(analytic["depth_error"]) < 0.08
 
 
 def test_monaghan_pressure_force_carries_the_tank_with_the_full_gradient():
@@ -521,7 +523,8 @@ def test_monaghan_pressure_force_carries_the_tank_with_the_full_gradient():
         y, p = sim.positions[:, 1].astype(np.float64), sim.pressures.astype(np.float64)
         core = (y > scene.smoothing_radius) & (y < y.max() - scene.smoothing_radius)
         slopes[form] = -np.polyfit(y[core], p[core], 1)[0] / (scene.rest_density * abs(scene.gravity[1]))
-    # measured: 2.27 and 1.01 (at 0.5-1 s the seed's moves between 2.1 and 2.3, Monaghan's 1.01-1.08)
+    # the seed's force half the gradient (slope 2), Monaghan's all of it (1): each within what the
+    # settling tank's sloshing moves one snapshot's slope by
     assert 1.8 < slopes["seed"] < 2.5
     assert 0.85 < slopes["monaghan"] < 1.2
 
