@@ -12,6 +12,7 @@ initial kinetic energy; and at the end that the mean density error is below the 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from typing import Callable
 
@@ -26,7 +27,12 @@ class Case:
     name: str
     make: Callable[[], tuple[Scene, np.ndarray, np.ndarray]]  # scene, positions, velocities
     steps: int = 5000
-    density_error: float = 0.1  # bound on the final mean |rho - rho0| / rho0
+    # Bound on the final mean |rho - rho0| / rho0. A weakly compressible fluid settles within (v / c)^2
+    # and g H / c^2 of rest density, thousandths at the seed's c = sqrt(k) and depth; 0.1 leaves room
+    # for the free surface's kernel deficit and the motion left at the end (0.2 for the starts far
+    # from rest: all in one cell, blocks head-on, a column's splash, random overlap), while a run that
+    # burst into lone particles (the lone error, below) or collapsed exceeds it.
+    density_error: float = 0.1
     final_speed: float | None = None  # bound on the final max speed [m/s] (a resting case stays at rest)
     # Why the seed's model does not pass this case yet (measured; None: it passes). The test suite
     # asserts the cases without a reason; bench/stability.py reports them all.
@@ -135,10 +141,23 @@ def _viscosity(factor, **changes):
     return make
 
 
-# Artificial viscosity that the cases below need (measured on the CPU backend, float32, 5,000
-# steps: alpha = 0.02 still lets the zero-viscosity cube reach 6.1 J against its 5.5 J, and the
-# pair 0.52 J against 0.38 J; 0.05 passes all with at least 10% to spare).
+# Artificial viscosity that the cases below need: at alpha = 0.02 the zero-viscosity cube and the
+# pair of particles still exceed the energy their initial state can release (bench/stability.py
+# reports the cases); 0.05 keeps every case below it, with room.
 _ALPHA = 0.05
+
+
+def _lone_error() -> float:
+    """The density error of a particle with no other within h, with the seed's constants: its density
+    is its own kernel weight, m W_poly6(0) = m 315 / (64 pi h^3), far below rest density."""
+    s = _seed()
+    return 1.0 - s.particle_mass * 315.0 / (64.0 * math.pi * s.smoothing_radius**3) / s.rest_density
+
+
+# No particle's density is below its own weight m W(0), so no mean error above the lone one; a
+# density pass that lost a particle's own term (error 1) exceeds it. The 1e-6 covers float32's
+# rounding of m W(0) / rho0 (a few units in its last place, each at most 2^-23 of it).
+_LONE = _lone_error() + 1e-6
 
 
 CASES = [
@@ -158,12 +177,18 @@ CASES = [
                       "artificial_viscosity = 0.05 cures it"),
     Case("two blocks head-on at 20 m/s", _two_blocks, density_error=0.2),
     Case("column onto a thin layer", _splash, density_error=0.2),
-    Case("one particle", _few(1), density_error=1.0),
+    # alone all the way: its density is its own weight, the error exactly the lone one
+    Case("one particle", _few(1), density_error=_LONE),
     # artificial viscosity: without it the pair's negative pressure pulls the two together and
-    # through each other, and a pass can gain energy (0.87 J against 0.38 J seen in one build's
-    # rounding; the outcome is chaotic)
-    Case("two particles, artificial viscosity", _few(2), density_error=1.0),
-    Case("a line of particles", _few(12), density_error=1.0),
+    # through each other, and a pass can gain energy past what the start can release (the outcome is
+    # chaotic). Each counts itself, and the other while within h: at most the lone error, whether
+    # the pair ends together or apart (chaotic too).
+    Case("two particles, artificial viscosity", _few(2), density_error=_LONE),
+    # The twelve attract while below rest density (the pressure is negative, not clamped) and
+    # viscosity and the walls take the energy that could part them again: most end gathered in drops,
+    # which hold rest density. Half the lone error is the mean of half of them alone and half at
+    # rest: a line that fell apart into lone particles exceeds it.
+    Case("a line of particles", _few(12), density_error=0.5 * _LONE),
     Case("resting tank, 100k steps", _resting_tank, steps=100_000, final_speed=0.3),
     Case("random overlapping positions", _random_fill, density_error=0.2),
     Case("tiny scale (h = 1 mm)", lambda: _scaled(0.05)),
