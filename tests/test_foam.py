@@ -10,42 +10,12 @@ import sphcore
 from sphcore.errors import SceneError
 from sphcore.scene import Foam, scene_from_toml
 from sphcore.solver import DIFFUSE_KINDS
-
-H = 0.02
-SPACING = 0.01
-
-BASE = f"""
-name = "foam_test"
-precision = "float64"
-effects = ["gravity", "viscosity", "foam"]
-viscosity = 1.0
-clamp_negative_pressure = true
-gas_constant = 200.0
-rest_density = 1000.0
-particle_mass = 0.001
-smoothing_radius = {H}
-time_step = 0.0004
-box_min = [0.0, 0.0, 0.0]
-box_max = [0.125, 0.3, 0.125]
-
-[[block]]
-min = [0.005, 0.005, 0.005]
-count = [12, 8, 12]
-spacing = {SPACING}
-"""
+from helpers import FOAM_TOML, assert_ran_on_cuda, cuda_pair, rng_state
 
 
 def foam_scene(gravity=(0.0, -9.81, 0.0), **foam) -> sphcore.Scene:
     """A pool filling the floor of its box, with these foam parameters."""
-    return scene_from_toml(BASE).replace(foam=Foam(**foam), gravity=gravity)
-
-
-def rng_state(scene, seed=1, speed=1.5):
-    """The scene's lattice, jittered, with random velocities (a violently stirred block)."""
-    rng = np.random.default_rng(seed)
-    x, _ = scene.initial_state()
-    x = x + rng.uniform(-0.2, 0.2, x.shape) * SPACING
-    return x, rng.normal(0.0, speed, x.shape)
+    return scene_from_toml(FOAM_TOML).replace(foam=Foam(**foam), gravity=gravity)
 
 
 # --- the reference (float64, all pairs) -------------------------------------------------------
@@ -271,7 +241,7 @@ def test_a_checkpoint_keeps_the_diffuse_particles(tmp_path):
 
 
 def test_foam_off_costs_nothing_and_its_parameters_need_the_effect():
-    plain = scene_from_toml(BASE.replace('"viscosity", "foam"', '"viscosity"'))
+    plain = scene_from_toml(FOAM_TOML.replace('"viscosity", "foam"', '"viscosity"'))
     sim = sphcore.Solver(plain, backend="cpu")
     sim.step(2)
     assert sim.n_diffuse == 0 and sim.memory()["foam"] == 0 and "diffuse" not in sim.stats()
@@ -297,16 +267,47 @@ def test_bad_foam_parameters_are_refused_by_name(field, value, message):
         foam_scene(**{field: value})
 
 
-def test_diffuse_kinds_are_named_as_the_core_numbers_them():
+def test_diffuse_particles_are_classed_by_their_fluid_neighbours():
+    """A stirred pool's diffuse particles after a step: each one's kind is its class by the fluid
+    particles within h of it at the step's start (foam.hpp, Ihmsen sec. 5: spray below spray_below,
+    bubble above bubble_above, foam between), counted here over all pairs: for the particles that
+    lived through the step at their place before it, for those emitted in it at their parent's.
+    DIFFUSE_KINDS names them in the core's numbering, and stats() counts them by those names."""
     assert DIFFUSE_KINDS == ("spray", "foam", "bubble")
+    scene = foam_scene(trapped_air_rate=200.0, wave_crest_rate=200.0, lifetime=(1.0, 2.0))
+    f, h2 = scene.foam, scene.smoothing_radius**2
+    x, v = rng_state(scene, seed=10, speed=3.0)
+    sim = sphcore.Solver(scene, backend="cpu", positions=x, velocities=v)
+    sim.step(30)
+    fluid_x, fluid_v, before = sim.positions, sim.velocities, sim.diffuse()
+    sim.step(1)
+    after = sim.diffuse()
+
+    def neighbours(at):
+        _, r2, _ = pair_geometry(at, fluid_x)
+        return (r2 < h2).sum(axis=1)
+
+    def names(count):
+        return np.where(count < f.spray_below, "spray", np.where(count > f.bubble_above, "bubble", "foam"))
+
+    # none is old enough to go in one step: the survivors come first, in their order
+    m = len(before["positions"])
+    assert (before["lifetimes"] > scene.time_step).all() and len(after["kinds"]) > m
+    want = names(neighbours(before["positions"]))
+    # the newly emitted move with their parent's velocity: which fluid particle is whose
+    parent = np.array([np.flatnonzero((fluid_v == vd).all(axis=1))[0] for vd in after["velocities"][m:]])
+    want = np.concatenate([want, names(neighbours(fluid_x[parent]))])
+    np.testing.assert_array_equal(np.array(DIFFUSE_KINDS)[after["kinds"]], want)
+    counts = {k: int((want == k).sum()) for k in DIFFUSE_KINDS}
+    assert sim.stats()["diffuse"] == counts
+    assert min(counts.values()) >= 10, counts  # every class is in the case
 
 
 @pytest.mark.cuda
 def test_cuda_emits_and_moves_the_same_diffuse_particles():
     scene = foam_scene()
     x, v = rng_state(scene, seed=7)
-    cpu = sphcore.Solver(scene, backend="cpu", positions=x, velocities=v)
-    gpu = sphcore.Solver(scene, backend="cuda", positions=x, velocities=v)
+    cpu, gpu = cuda_pair(scene, positions=x, velocities=v)
     for s in (cpu, gpu):
         s.step(1)
     for k, want in cpu.foam_potentials().items():
@@ -326,6 +327,8 @@ def test_cuda_diffuse_particles_age_and_vanish_as_on_the_cpu():
     counts = {}
     for backend in ("cpu", "cuda"):
         sim = sphcore.Solver(scene, backend=backend, positions=x, velocities=v)
+        if backend == "cuda":
+            assert_ran_on_cuda(sim)
         sim.advance(0.01)
         sim.set_state(sim.positions, np.zeros_like(x))
         before = sim.n_diffuse
