@@ -71,7 +71,10 @@ target_link_libraries(sphcore_backends PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX)
 target_compile_options(sphcore_backends PRIVATE $<$<COMPILE_LANGUAGE:CXX>:${SPHCORE_CPU_FLAGS}>)
 set_target_properties(sphcore_backends PROPERTIES POSITION_INDEPENDENT_CODE ON)
 if(SPHCORE_WITH_CUDA)
-  target_sources(sphcore_backends PRIVATE cuda/cuda_solver.cu)
+  # The backend's translation units, one a stage (cuda/*.cu: a new stage or pressure solver is picked
+  # up without a line here); separable compilation stays off (each .cu launches its own kernels).
+  file(GLOB SPHCORE_CUDA_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cuda/*.cu")
+  target_sources(sphcore_backends PRIVATE ${SPHCORE_CUDA_SOURCES})
   target_compile_definitions(sphcore_backends PUBLIC SPHCORE_WITH_CUDA
     SPHCORE_CUDA_ARCHS="${CMAKE_CUDA_ARCHITECTURES}" SPHCORE_NVCC_VERSION="${CMAKE_CUDA_COMPILER_VERSION}")
   target_compile_options(sphcore_backends PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:-O3 --fmad=false -lineinfo>)

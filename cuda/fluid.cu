@@ -1,0 +1,32 @@
+// The fluid stage's host side (fluid.cuh): the obstacles' boundary particles' upload and the size
+// of the neighbour masks. Its kernels and launches: fluid_kernels.cuh, compiled by fluid_float.cu
+// and fluid_double.cu.
+#include <cstddef>
+#include <vector>
+
+#include "fluid.cuh"
+#include "pair_walk.cuh"
+
+namespace sphcore::gpu {
+
+std::size_t neighbour_mask_bytes(std::size_t n, bool wide) {
+    return n * sizeof(unsigned) *
+           (wide ? kSumLanes * ParticleThreads<kSumLanes>::kMaskWords : ParticleThreads<1>::kMaskWords);
+}
+
+template <class Real>
+void BoundaryMemory<Real>::upload(const BoundaryParticles<Real>& b) {
+    std::vector<Real4<Real>> packed(b.size());
+    for (std::size_t k = 0; k < b.size(); ++k) packed[k] = {b.x[k], b.y[k], b.z[k], b.psi_over_m[k]};
+    x.allocate(packed.size());
+    cell_start.allocate(b.cell_start.size());
+    if (!packed.empty())
+        CUDA_CHECK(cudaMemcpy(x.get(), packed.data(), packed.size() * sizeof(Real4<Real>), cudaMemcpyHostToDevice));
+    CUDA_CHECK(cudaMemcpy(cell_start.get(), b.cell_start.data(), b.cell_start.size() * sizeof(unsigned),
+                          cudaMemcpyHostToDevice));
+}
+
+template struct BoundaryMemory<float>;
+template struct BoundaryMemory<double>;
+
+}  // namespace sphcore::gpu
