@@ -427,8 +427,8 @@ private:
         void sort_and_density() { solver.enqueue_sort_and_density(s, true); }
         void pressure_solver_after_density() { solver.pressure_->after_density(s); }
         bool has_normals() const { return solver.normals_; }
-        void surface_normals() { solver.enqueue_normals(s); }
-        void forces() { solver.enqueue_forces(s); }
+        void surface_normals() { enqueue_normals(s); }
+        void forces() { enqueue_forces(s); }
         void pressure_solver_after_forces() { solver.pressure_->after_forces(s); }
         bool has_foam() const { return bool(solver.foam_); }
         void foam() { solver.foam_->enqueue(s); }
