@@ -37,10 +37,17 @@
 #   CUOBJDUMP=/some/dir/nvidia/cu13/bin/cuobjdump bench/compare_sass.sh ...
 # (its disassembler reads the objects of an older nvcc: what is compared is the same bytes).
 #
-# Example (main's object against the split's):
-#   bench/compare_sass.sh --strip gpu \
+# Example (the single cuda_solver.cu of before the split by stage against the split's objects, which
+# moved the code into sphcore::gpu and renamed DfsphSolveState):
+#   bench/compare_sass.sh --strip gpu --rename DfsphSolveState=SolveState \
 #     build/base/CMakeFiles/sphcore_backends.dir/cuda/cuda_solver.cu.o -- \
 #     build/cuda/CMakeFiles/sphcore_backends.dir/cuda/*.cu.o
+#
+# What can change a kernel that no source line of it changed: ptxas's code for a kernel can depend
+# on the kernels compiled before it in the same object (the same PTX, another register
+# allocation), so moving kernels between translation units wants this check too; and a device
+# function's linkage is one input of the compiler's inlining (cuda/ keeps its device functions in
+# anonymous namespaces, as the single translation unit had them).
 set -euo pipefail
 
 CUOBJDUMP=${CUOBJDUMP:-cuobjdump}
