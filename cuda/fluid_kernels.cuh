@@ -213,7 +213,7 @@ __device__ void end_force_pass(unsigned i, Real4<Real> xi, Real4<Real> vi, Real 
                                const SimParams<Real>& p, Real& v2, Real& a2) {
     Vec3<Real> xn{xi.x, xi.y, xi.z}, vn{vi.x, vi.y, vi.z};
     const Vec3<Real> a = acceleration<Effects>(f, xn, pi, vi.w, p);
-    if (p.force_pass_predicts) {  // v* = v + dt a_nonpressure, for the solver; its drift kernel moves
+    if (p.solves_pressure) {  // v* = v + dt a_nonpressure, for the solver; its drift kernel moves
         const Vec3<Real> w = kick(vn, a, dt);
         out.sw[i] = {w.x, w.y, w.z, Real(0)};
         out.su[i] = {u.x, u.y, u.z, Real(0)};

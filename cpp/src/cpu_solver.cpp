@@ -105,7 +105,7 @@ public:
     }
     std::vector<std::pair<std::string, std::size_t>> memory() const override {
         const std::size_t n = f_.order.size();
-        return {{"state", n * (15 + (normals_ ? 3 : 0) + (f_.p.force_pass_predicts ? 6 : 0) +
+        return {{"state", n * (15 + (normals_ ? 3 : 0) + (f_.p.solves_pressure ? 6 : 0) +
                                     pressure_solver_->values_per_particle()) * sizeof(Real)},
                 {"sort", n * 2 * sizeof(unsigned) + fill_.size() * sizeof(unsigned)},
                 {"grid", f_.cell_start.size() * sizeof(unsigned)},
@@ -159,7 +159,7 @@ private:
         for (Column* c : {&f_.x, &f_.y, &f_.z, &f_.vx, &f_.vy, &f_.vz, &f_.sx, &f_.sy, &f_.sz, &f_.svx, &f_.svy, &f_.svz, &f_.rho, &f_.inv_rho, &f_.prs})
             c->resize(m);
         for (Column* c : {&f_.snx, &f_.sny, &f_.snz}) c->resize(normals_ ? m : 0);
-        for (Column* c : {&f_.pvx, &f_.pvy, &f_.pvz, &f_.pux, &f_.puy, &f_.puz}) c->resize(f_.p.force_pass_predicts ? m : 0);
+        for (Column* c : {&f_.pvx, &f_.pvy, &f_.pvz, &f_.pux, &f_.puy, &f_.puz}) c->resize(f_.p.solves_pressure ? m : 0);
         pressure_solver_->resize(n);
         if (foam_) foam_->resize(n);
         for (Eigen::Index i = 0; i < m; ++i) {
@@ -211,7 +211,7 @@ private:
         });
     }
 
-    // The forces, then each particle integrated, or (force_pass_predicts) its v* and u for the
+    // The forces, then each particle integrated, or (solves_pressure) its v* and u for the
     // pressure solver, whose last pass integrates and takes the maxima.
     void forces() {
         f_.clear_maxima();
@@ -221,7 +221,7 @@ private:
                 this->template force_block<E::value>(cx, cy, cz, first, last, f_.thread_maxima());
             });
         });
-        if (!f_.p.force_pass_predicts) f_.reduce_maxima();
+        if (!f_.p.solves_pressure) f_.reduce_maxima();
     }
 
     // Density and pressure of the particles first..last of cell (cx, cy, cz).
@@ -358,7 +358,7 @@ private:
             Vec3<Real> x{X[i], Y[i], Z[i]}, v{VX[i], VY[i], VZ[i]};
             const Vec3<Real> a = acceleration<Effects>(Vec3<Real>{fx[0][k], fy[0][k], fz[0][k]}, x, P[i], INV[i], p);
             const Vec3<Real> u = has(Effects, kXsph) ? Vec3<Real>{ux[0][k], uy[0][k], uz[0][k]} : Vec3<Real>{0, 0, 0};
-            if (p.force_pass_predicts) {  // the velocity without pressure, for the solver; its drift moves
+            if (p.solves_pressure) {  // the velocity without pressure, for the solver; its drift moves
                 const Vec3<Real> w = kick(v, a, f_.dt);
                 f_.pvx[i] = w.x; f_.pvy[i] = w.y; f_.pvz[i] = w.z;
                 f_.pux[i] = u.x; f_.puy[i] = u.y; f_.puz[i] = u.z;

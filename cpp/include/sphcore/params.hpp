@@ -156,10 +156,9 @@ struct SimParams {
     // c (1 + 1.2 alpha): the linear EOS's speed of sound c = sqrt(k), raised by artificial
     // viscosity alpha to the signal speed of Monaghan 1992, eq. 4.12
     Real cfl_sound_speed;
-    // What the pressure solver asks of the shared passes (pressure_solver.hpp): the density pass
-    // sets no pressure from the equation of state, the force pass predicts instead of integrating
-    bool pressure_from_solver;
-    bool force_pass_predicts;
+    // What the pressure solver asks of the shared passes (PressureSolverPasses, pressure_solver.hpp):
+    // the density pass sets no pressure from the equation of state, the force pass predicts
+    bool solves_pressure;
     // DFSPH (dfsph.hpp): the smallest factor denominator taken as a neighbourhood (below it
     // alpha = 0); tolerances; iterations per solve
     Real dfsph_min_denominator;
@@ -227,9 +226,8 @@ SimParams<Real> make_params(const SceneConfig& s) {
     // A solver without an equation of state has no sound speed: the CFL limit keeps only the flow
     // speed and artificial viscosity's share of the signal speed
     const PressureSolverPasses passes = pressure_solver_info(s.pressure_solver).passes;
-    p.cfl_sound_speed = Real(c * ((passes.equation_of_state ? 1.0 : 0.0) + 1.2 * s.artificial_viscosity));
-    p.pressure_from_solver = !passes.equation_of_state;
-    p.force_pass_predicts = !passes.force_pass_integrates;
+    p.cfl_sound_speed = Real(c * ((passes.solves_pressure ? 0.0 : 1.0) + 1.2 * s.artificial_viscosity));
+    p.solves_pressure = passes.solves_pressure;
     // 1e-6 (m G)^2, G = 45 / (pi h^4) the largest |grad W_spiky| (at r -> 0)
     const double h = s.smoothing_radius, grad_max = 45.0 / (kPi * h * h * h * h);
     p.dfsph_min_denominator = Real(1e-6 * (s.particle_mass * grad_max) * (s.particle_mass * grad_max));

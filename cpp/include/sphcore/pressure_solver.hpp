@@ -24,12 +24,13 @@ enum class PressureSolverKind : int {
 
 // What a solver asks of the step's shared passes.
 struct PressureSolverPasses {
-    // The density pass sets each pressure from the equation of state; false: to 0, the solver
-    // finding the pressure itself (and then there is no speed of sound in the CFL limit).
-    bool equation_of_state;
-    // The force pass integrates (the new state, the step's maxima); false: it predicts, writing
-    // v* = v + dt a_nonpressure and XSPH's u for the solver, whose last pass integrates.
-    bool force_pass_integrates;
+    // The solver finds the pressure itself: the density pass sets no pressure from the equation of
+    // state (0 until the solver's; and there is no speed of sound in the CFL limit), and the force
+    // pass predicts instead of integrating, writing v* = v + dt a_nonpressure and XSPH's u for the
+    // solver, whose last pass integrates (the new state, the step's maxima). False: the equation
+    // of state's pressure, and the force pass integrates. (One flag, not two, while every solver
+    // that finds its pressure also integrates: the kernels read one byte of their parameters.)
+    bool solves_pressure;
 };
 
 struct PressureSolverInfo {
@@ -39,8 +40,8 @@ struct PressureSolverInfo {
 };
 
 inline constexpr PressureSolverInfo kPressureSolvers[] = {
-    {PressureSolverKind::Wcsph, "wcsph", {true, true}},
-    {PressureSolverKind::Dfsph, "dfsph", {false, false}},
+    {PressureSolverKind::Wcsph, "wcsph", {false}},
+    {PressureSolverKind::Dfsph, "dfsph", {true}},
 };
 
 inline const PressureSolverInfo& pressure_solver_info(PressureSolverKind kind) {

@@ -130,7 +130,7 @@ SPH_HD inline Real density_of(Real w_sum, Vec3<Real> x, const SimParams<Real>& p
 // itself: until it does, the pressure is 0 and the force pass runs without it.
 template <class Real>
 SPH_HD inline Real pressure_of(Real rho, const SimParams<Real>& p) {
-    if (p.pressure_from_solver) return Real(0);
+    if (p.solves_pressure) return Real(0);
     Real pressure;
     if (p.tait_b > Real(0)) {
         const Real q = rho / p.rest_density, q2 = q * q, q4 = q2 * q2;
@@ -224,7 +224,7 @@ SPH_HD inline Vec3<Real> acceleration(Vec3<Real> force, Vec3<Real> x, Real press
     // pressed against the walls: p_i > 0, or with a solved pressure (none before its solves)
     // rho_i > rho0, which is the same test for an equation of state
     const Real inv_rho0 = Real(1) / p.rest_density;
-    if (p.analytic_walls && (pressure_i > Real(0) || (p.pressure_from_solver && inv_rho_i < inv_rho0))) {
+    if (p.analytic_walls && (pressure_i > Real(0) || (p.solves_pressure && inv_rho_i < inv_rho0))) {
         const Real mirrored = pressure_factor<Effects>(pressure_i, pressure_i, inv_rho_i, inv_rho0) * p.rest_density;
         const Real g[3] = {p.gravity.x, p.gravity.y, p.gravity.z};
         Real f[3] = {force.x, force.y, force.z}, held[3] = {0, 0, 0};  // held: the share of g the faces hold up
