@@ -114,7 +114,10 @@ public:
         first_bad_.allocate(3);
         checks_.allocate();
         host_clock_ = DeviceClock<Real>{0, 0.0, 0.0, p_.dt, kLimitMax, Real(0), Real(0), p_.dt};
-        if (has(effects_, kObstacles)) boundary_.upload(make_boundary<Real>(scene, p_));
+        if (has(effects_, kObstacles)) {
+            boundary_.upload(make_boundary<Real>(scene, p_));
+            p_.obstacles = obstacles_.upload(make_obstacle_set<Real>(scene));
+        }
         if (has(scene.effects, kFoam)) foam_ = std::make_unique<Foam<Real>>(make_foam_params<Real>(scene));
         load(positions, velocities, n);
     }
@@ -217,7 +220,7 @@ public:
     }
     std::vector<std::pair<std::string, std::size_t>> memory() const override {
         return {{"state", fluid_.bytes() + pressure_->memory()}, {"sort", sort_->sort_bytes()},
-                {"grid", sort_->grid_bytes()}, {"obstacles", boundary_.bytes()}, {"foam", foam_ ? foam_->bytes() : 0}};
+                {"grid", sort_->grid_bytes()}, {"obstacles", boundary_.bytes() + obstacles_.bytes()}, {"foam", foam_ ? foam_->bytes() : 0}};
     }
 
     std::size_t n_diffuse() const override { return foam_ ? foam_->n_diffuse() : 0; }
@@ -487,6 +490,7 @@ private:
     FluidMemory<Real> fluid_;
     std::unique_ptr<ParticleSort<Real>> sort_;
     BoundaryMemory<Real> boundary_;  // the obstacles' boundary particles (empty without)
+    ObstacleMemory<Real> obstacles_;  // their geometry, which p_.obstacles views (empty without)
     std::unique_ptr<CudaPressureSolver<Real>> pressure_;
     std::unique_ptr<Foam<Real>> foam_;  // null without foam
     // device clock (steps taken) and, by quantity, the first (step << 32 | id) gone non-finite

@@ -1,4 +1,4 @@
-// The fluid stage's host side (fluid.cuh): the obstacles' boundary particles' upload and the size
+// The fluid stage's host side (fluid.cuh): the obstacles' boundary particles' and geometry's upload and the size
 // of the neighbour masks. Its kernels and launches: fluid_kernels.cuh, compiled by fluid_float.cu
 // and fluid_double.cu.
 #include <cstddef>
@@ -26,6 +26,34 @@ void BoundaryMemory<Real>::upload(const BoundaryParticles<Real>& b) {
                           cudaMemcpyHostToDevice));
 }
 
+namespace {
+template <class T>
+void upload_vector(DeviceBuffer<T>& buffer, const std::vector<T>& v) {
+    buffer.allocate(v.size());
+    if (!v.empty()) CUDA_CHECK(cudaMemcpy(buffer.get(), v.data(), v.size() * sizeof(T), cudaMemcpyHostToDevice));
+}
+}  // namespace
+
+template <class Real>
+ObstacleView<Real> ObstacleMemory<Real>::upload(const ObstacleSet<Real>& set) {
+    upload_vector(shapes, set.shapes);
+    upload_vector(triangles, set.triangles);
+    upload_vector(bin_start, set.bin_start);
+    upload_vector(bin_triangles, set.bin_triangles);
+    upload_vector(lookup_start, set.lookup_start);
+    upload_vector(lookup_ids, set.lookup_ids);
+    ObstacleView<Real> v = set.layout;
+    v.shapes = shapes.get();
+    v.triangles = triangles.get();
+    v.bin_start = bin_start.get();
+    v.bin_triangles = bin_triangles.get();
+    v.lookup_start = lookup_start.get();
+    v.lookup_ids = lookup_ids.get();
+    return v;
+}
+
+template struct ObstacleMemory<float>;
+template struct ObstacleMemory<double>;
 template struct BoundaryMemory<float>;
 template struct BoundaryMemory<double>;
 

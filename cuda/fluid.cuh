@@ -18,6 +18,7 @@
 #include "device.cuh"
 #include "sort.cuh"
 #include "sphcore/boundary.hpp"
+#include "sphcore/obstacle_set.hpp"
 #include "sphcore/stages.hpp"
 #include "step.cuh"
 
@@ -53,6 +54,20 @@ struct BoundaryMemory {
     DeviceBuffer<unsigned> cell_start;
     void upload(const BoundaryParticles<Real>& b);
     std::size_t bytes() const { return x.bytes() + cell_start.bytes(); }
+};
+
+// The obstacles' geometry (obstacle_set.hpp) on the device; upload returns the view the kernels'
+// SimParams carry.
+template <class Real>
+struct ObstacleMemory {
+    DeviceBuffer<ObstacleGeometry<Real>> shapes;
+    DeviceBuffer<MeshTriangle> triangles;
+    DeviceBuffer<unsigned> bin_start, bin_triangles, lookup_start, lookup_ids;
+    ObstacleView<Real> upload(const ObstacleSet<Real>& set);
+    std::size_t bytes() const {
+        return shapes.bytes() + triangles.bytes() + bin_start.bytes() + bin_triangles.bytes() + lookup_start.bytes() +
+               lookup_ids.bytes();
+    }
 };
 
 // Bytes of the neighbour masks of n particles in the step's layout (wide: kSumLanes threads a

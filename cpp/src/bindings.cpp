@@ -10,6 +10,7 @@
 #include "sphcore/boundary.hpp"
 #include "sphcore/effects.hpp"
 #include "sphcore/grid.hpp"
+#include "sphcore/obstacle_set.hpp"
 #include "sphcore/probe.hpp"
 #include "sphcore/solver.hpp"
 #include "sphcore/stages.hpp"
@@ -87,12 +88,20 @@ PYBIND11_MODULE(_core, m) {
         .def_property("a", [](const ObstacleShape& o) { return get3(o.a); },
                       [](ObstacleShape& o, const std::array<double, 3>& v) { set3(o.a, v); })
         .def_property("b", [](const ObstacleShape& o) { return get3(o.b); },
-                      [](ObstacleShape& o, const std::array<double, 3>& v) { set3(o.b, v); });
+                      [](ObstacleShape& o, const std::array<double, 3>& v) { set3(o.b, v); })
+        .def_property("triangles", [](const ObstacleShape& o) {
+            py::array_t<double> out(py::ssize_t(o.triangles.size()));
+            std::copy(o.triangles.begin(), o.triangles.end(), out.mutable_data());
+            return out;
+        }, [](ObstacleShape& o, py::array_t<double, py::array::c_style | py::array::forcecast> t) {
+            o.triangles.assign(t.data(), t.data() + t.size());
+        }, "a mesh's triangles: 9 numbers each (three vertices, counter-clockwise seen from outside)");
     py::list pressure_solvers;
     for (const PressureSolverInfo& s : kPressureSolvers) pressure_solvers.append(s.name);
     m.attr("PRESSURE_SOLVERS") = pressure_solvers;  // the scene's pressure_solver values (pressure_solver.hpp)
     m.attr("OBSTACLE_BOX") = int(kObstacleBox);
     m.attr("OBSTACLE_SPHERE") = int(kObstacleSphere);
+    m.attr("OBSTACLE_MESH") = int(kObstacleMesh);
 
     using Pair = std::array<double, 2>;
     auto pair = [](double (FoamConfig::*field)[2]) {
@@ -289,6 +298,34 @@ PYBIND11_MODULE(_core, m) {
         return out;
     }, py::arg("config"), py::arg("positions"), py::arg("precision"), py::arg("pruned") = false,
        "pairs (i < j) closer than h, found through the neighbour grid (pruned: the CUDA kernels' pruned rows)");
+    m.def("probe_keep_out", [](const SceneConfig& cfg, py::array_t<double, py::array::c_style | py::array::forcecast> start,
+                               py::array_t<double, py::array::c_style | py::array::forcecast> end,
+                               py::array_t<double, py::array::c_style | py::array::forcecast> velocity,
+                               const std::string& precision) {
+        for (const auto* a : {&start, &end, &velocity})
+            if (a->ndim() != 2 || a->shape(1) != 3 || a->shape(0) != start.shape(0))
+                throw py::value_error("start, end and velocity must have the same shape (n, 3)");
+        const auto n = start.shape(0);
+        py::array_t<double> x_out({n, py::ssize_t(3)}), v_out({n, py::ssize_t(3)});
+        auto probe = [&](auto real) {
+            using Real = decltype(real);
+            SimParams<Real> p = make_params<Real>(cfg);
+            const ObstacleSet<Real> set = make_obstacle_set<Real>(cfg);
+            p.obstacles = set.host_view();
+            for (py::ssize_t i = 0; i < n; ++i) {
+                const Vec3<Real> x0{Real(start.at(i, 0)), Real(start.at(i, 1)), Real(start.at(i, 2))};
+                Vec3<Real> x{Real(end.at(i, 0)), Real(end.at(i, 1)), Real(end.at(i, 2))};
+                Vec3<Real> v{Real(velocity.at(i, 0)), Real(velocity.at(i, 1)), Real(velocity.at(i, 2))};
+                keep_out_of_obstacles(x0, x, v, p);
+                x_out.mutable_at(i, 0) = x.x; x_out.mutable_at(i, 1) = x.y; x_out.mutable_at(i, 2) = x.z;
+                v_out.mutable_at(i, 0) = v.x; v_out.mutable_at(i, 1) = v.y; v_out.mutable_at(i, 2) = v.z;
+            }
+        };
+        precision == "float64" ? probe(double{}) : probe(float{});
+        return py::make_tuple(x_out, v_out);
+    }, py::arg("config"), py::arg("start"), py::arg("end"), py::arg("velocity"), py::arg("precision"),
+       "where the obstacles (effects.hpp: keep_out_of_obstacles) put particles that moved from start to end, "
+       "and their velocities after");
     m.def("step_limit", [](const SceneConfig& cfg, double v2max, double a2max) {
         const SimParams<double> p = make_params<double>(cfg);
         int limiter = kLimitMax;

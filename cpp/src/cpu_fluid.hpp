@@ -15,6 +15,7 @@
 
 #include "sphcore/boundary.hpp"
 #include "sphcore/grid.hpp"
+#include "sphcore/obstacle_set.hpp"
 #include "sphcore/stages.hpp"
 
 namespace sphcore {
@@ -34,8 +35,14 @@ struct CpuFluid {
 
     explicit CpuFluid(const SceneConfig& scene)
         : p(make_params<Real>(scene)), effects(scene.effects), cell_start(std::size_t(make_grid_shape(scene).columns()) + 1) {
-        if (has(effects, kObstacles)) boundary = make_boundary<Real>(scene, p);
+        if (has(effects, kObstacles)) {
+            boundary = make_boundary<Real>(scene, p);
+            obstacles = make_obstacle_set<Real>(scene);
+            p.obstacles = obstacles.host_view();
+        }
     }
+    CpuFluid(const CpuFluid&) = delete;  // p.obstacles points into obstacles
+    CpuFluid& operator=(const CpuFluid&) = delete;
 
     std::size_t size() const { return order.size(); }
 
@@ -128,6 +135,7 @@ struct CpuFluid {
     std::vector<std::uint32_t> order;  // cell-order slot -> particle id
     std::vector<unsigned> cell_start;
     BoundaryParticles<Real> boundary;  // the obstacles' (empty without them)
+    ObstacleSet<Real> obstacles;       // their geometry, which p.obstacles views (empty without them)
     std::vector<Maxima> thread_max = std::vector<Maxima>(std::size_t(omp_get_max_threads()));
     // the first particle (lowest id) of this step gone non-finite, by quantity (kNonFiniteQuantities)
     std::uint32_t first_bad[3] = {kNone, kNone, kNone};

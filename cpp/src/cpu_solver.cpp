@@ -109,7 +109,8 @@ public:
                                     pressure_solver_->values_per_particle()) * sizeof(Real)},
                 {"sort", n * 2 * sizeof(unsigned) + fill_.size() * sizeof(unsigned)},
                 {"grid", f_.cell_start.size() * sizeof(unsigned)},
-                {"obstacles", f_.boundary.size() * 4 * sizeof(Real) + f_.boundary.cell_start.size() * sizeof(unsigned)},
+                {"obstacles", f_.boundary.size() * 4 * sizeof(Real) + f_.boundary.cell_start.size() * sizeof(unsigned) +
+                                  f_.obstacles.bytes()},
                 {"foam", foam_ ? foam_->memory_bytes() : 0}};
     }
 

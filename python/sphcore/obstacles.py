@@ -29,7 +29,6 @@ from . import _core
 from .errors import SceneError
 
 SHAPES = ("box", "sphere")
-MAX_OBSTACLES = 16  # params.hpp: kMaxObstacles
 
 
 @dataclass(frozen=True)
@@ -139,8 +138,6 @@ def validate(obstacles: tuple[Obstacle, ...], scene) -> None:
     """Obstacles inside the box (a sphere at least h from every wall, so that the walls and the
     sphere never push a particle into each other), none filling the box across, and no fluid
     particle starting inside one."""
-    if len(obstacles) > MAX_OBSTACLES:
-        raise SceneError(f"field 'obstacle': at most {MAX_OBSTACLES} obstacles, got {len(obstacles)}")
     lo_box, hi_box, h = np.asarray(scene.box_min), np.asarray(scene.box_max), scene.smoothing_radius
     for i, o in enumerate(obstacles):
         if o.shape == "box":

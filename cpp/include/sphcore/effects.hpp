@@ -176,8 +176,8 @@ SPH_HD inline void accumulate_boundary_force(Real& fx, Real& fy, Real& fz, Real 
     }
 }
 
-// No fluid particle enters an obstacle, whatever the boundary particles' pressure managed: one
-// inside is put on the nearest point of the surface (a box's nearest face; a sphere's radius, a
+// No fluid particle enters an obstacle, whatever the boundary particles' pressure managed.
+// A box or a sphere: one inside is put on the nearest point of the surface (a box's nearest face; a sphere's radius, a
 // relative 1e-6 beyond it, so that rounding leaves it outside), and the velocity's component into
 // the surface is multiplied by wall_damping, as at the box walls. A box's faces on the walls of the
 // scene's box (an obstacle standing on the floor) are not exits.
@@ -218,6 +218,113 @@ SPH_HD inline void keep_out_of(const ObstacleGeometry<Real>& o, Vec3<Real>& x, V
     if (vn < Real(0)) {
         const Real change = (damping - Real(1)) * vn;
         v = {sph_fma(change, n.x, v.x), sph_fma(change, n.y, v.y), sph_fma(change, n.z, v.z)};
+    }
+}
+
+
+// A mesh: the particle's path over the step, the segment x0 -> x1, must cross none of its
+// triangles (two-sided: a plate thinner than the particle spacing, or an open sheet, stops it
+// too, and no thickness is needed). mesh_crossing finds the segment's first crossing, at
+// x0 + s (x1 - x0) with the smallest s in [0, 1], among the triangles binned where the segment's
+// bounds are, and that triangle's unit normal on x0's side (x0 on the plane counts as the front).
+// In double: the side of a plane is told to a rounding of the coordinates, not of Real's.
+// Barycentric coordinates within kMeshEdgeTolerance of a triangle count as on it, so that a path
+// through a shared edge or vertex meets at least one of its triangles.
+constexpr double kMeshEdgeTolerance = 1e-7;
+
+template <class Real>
+SPH_HD inline bool mesh_crossing(const ObstacleGeometry<Real>& o, const ObstacleView<Real>& set, const double (&x0)[3],
+                                 const double (&x1)[3], double& s_first, double (&normal)[3]) {
+    int lo[3], hi[3];
+    for (int k = 0; k < 3; ++k) {
+        const double a = ((x0[k] < x1[k] ? x0[k] : x1[k]) - o.bin_origin[k]) * o.inv_bin;
+        const double b = ((x0[k] < x1[k] ? x1[k] : x0[k]) - o.bin_origin[k]) * o.inv_bin;
+        if (!(b >= 0.0) || !(a < double(o.bins[k]))) return false;  // (NaN: no crossing either)
+        lo[k] = a > 0.0 ? int(a) : 0;
+        hi[k] = b < double(o.bins[k]) ? int(b) : o.bins[k] - 1;
+    }
+    bool crossed = false;
+    for (int z = lo[2]; z <= hi[2]; ++z)
+        for (int y = lo[1]; y <= hi[1]; ++y)
+            for (int x = lo[0]; x <= hi[0]; ++x) {
+                const unsigned bin = o.first_bin + unsigned((z * o.bins[1] + y) * o.bins[0] + x);
+                for (unsigned k = set.bin_start[bin]; k < set.bin_start[bin + 1]; ++k) {
+                    const MeshTriangle& t = set.triangles[set.bin_triangles[k]];
+                    const double w0[3] = {x0[0] - t.a[0], x0[1] - t.a[1], x0[2] - t.a[2]};
+                    const double w1[3] = {x1[0] - t.a[0], x1[1] - t.a[1], x1[2] - t.a[2]};
+                    const double d0 = w0[0] * t.n[0] + w0[1] * t.n[1] + w0[2] * t.n[2];
+                    const double d1 = w1[0] * t.n[0] + w1[1] * t.n[1] + w1[2] * t.n[2];
+                    const bool front = d0 >= 0.0;
+                    if (front ? !(d1 < 0.0) : !(d1 > 0.0)) continue;
+                    const double s = d0 / (d0 - d1);
+                    if (!(s < s_first)) continue;
+                    const double q[3] = {w0[0] + s * (w1[0] - w0[0]), w0[1] + s * (w1[1] - w0[1]), w0[2] + s * (w1[2] - w0[2])};
+                    const double q1 = q[0] * t.e1[0] + q[1] * t.e1[1] + q[2] * t.e1[2];
+                    const double q2 = q[0] * t.e2[0] + q[1] * t.e2[1] + q[2] * t.e2[2];
+                    const double u = (t.d22 * q1 - t.d12 * q2) * t.inv_det, v = (t.d11 * q2 - t.d12 * q1) * t.inv_det;
+                    if (u < -kMeshEdgeTolerance || v < -kMeshEdgeTolerance || u + v > 1.0 + kMeshEdgeTolerance) continue;
+                    s_first = s;
+                    const double side = front ? 1.0 : -1.0;
+                    normal[0] = side * t.n[0];
+                    normal[1] = side * t.n[1];
+                    normal[2] = side * t.n[2];
+                    crossed = true;
+                }
+            }
+    return crossed;
+}
+
+// A particle whose step from x_start to x crosses the mesh stops where it meets the surface,
+// mesh_margin off it on the side it came from; if that shortened path crosses another triangle (a
+// concave corner), it stays at x_start. Its velocity's component into the surface is multiplied by
+// wall_damping, as at the box walls.
+template <class Real>
+SPH_HD inline void keep_out_of_mesh(const ObstacleGeometry<Real>& o, Vec3<Real> x_start, Vec3<Real>& x, Vec3<Real>& v,
+                                    const SimParams<Real>& p) {
+    const ObstacleView<Real>& set = p.obstacles;
+    const double x0[3] = {double(x_start.x), double(x_start.y), double(x_start.z)};
+    const double x1[3] = {double(x.x), double(x.y), double(x.z)};
+    double s = 2.0, n[3];
+    if (!mesh_crossing(o, set, x0, x1, s, n)) return;
+    const double m = set.mesh_margin;
+    const Vec3<Real> stopped{Real(x0[0] + s * (x1[0] - x0[0]) + m * n[0]), Real(x0[1] + s * (x1[1] - x0[1]) + m * n[1]),
+                             Real(x0[2] + s * (x1[2] - x0[2]) + m * n[2])};
+    const double xs[3] = {double(stopped.x), double(stopped.y), double(stopped.z)};
+    double s_again = 2.0, n_again[3];
+    x = mesh_crossing(o, set, x0, xs, s_again, n_again) ? x_start : stopped;
+    const Vec3<Real> nr{Real(n[0]), Real(n[1]), Real(n[2])};
+    const Real vn = dot3(v.x, v.y, v.z, nr.x, nr.y, nr.z);
+    if (vn < Real(0)) {
+        const Real change = (p.wall_damping - Real(1)) * vn;
+        v = {sph_fma(change, nr.x, v.x), sph_fma(change, nr.y, v.y), sph_fma(change, nr.z, v.z)};
+    }
+}
+
+// The lookup cell (params.hpp: ObstacleView) of x, clamped to the grid.
+template <class Real>
+SPH_HD inline unsigned obstacle_lookup_cell(const ObstacleView<Real>& set, Vec3<Real> x) {
+    const double xs[3] = {double(x.x), double(x.y), double(x.z)};
+    int c[3];
+    for (int k = 0; k < 3; ++k) {
+        const double u = (xs[k] - set.lookup_origin[k]) * set.lookup_inv_cell;
+        c[k] = !(u >= 0.0) ? 0 : (u >= double(set.lookup_cells[k]) ? set.lookup_cells[k] - 1 : int(u));
+    }
+    return unsigned((c[2] * set.lookup_cells[1] + c[1]) * set.lookup_cells[0] + c[0]);
+}
+
+// The obstacles act on a particle that moved from x_start to x: those listed where it ended, in
+// increasing index.
+template <class Real>
+SPH_HD inline void keep_out_of_obstacles(Vec3<Real> x_start, Vec3<Real>& x, Vec3<Real>& v, const SimParams<Real>& p) {
+    const ObstacleView<Real>& set = p.obstacles;
+    if (set.count == 0) return;
+    const unsigned c = obstacle_lookup_cell(set, x);
+    for (unsigned k = set.lookup_start[c]; k < set.lookup_start[c + 1]; ++k) {
+        const ObstacleGeometry<Real>& o = set.shapes[set.lookup_ids[k]];
+        if (o.kind == kObstacleMesh)
+            keep_out_of_mesh(o, x_start, x, v, p);
+        else
+            keep_out_of(o, x, v, p);
     }
 }
 

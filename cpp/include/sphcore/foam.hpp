@@ -268,8 +268,9 @@ SPH_HD inline bool advect_diffuse(DiffuseParticle<Real>& d, Real dt, const Fluid
                  v.z + sph_fma(lift, p.gravity.z, f.drag * (fluid_v.z - v.z))};
         }
     }
+    const Vec3<Real> x_start = d.x;
     d.x = {sph_fma(dt, v.x, d.x.x), sph_fma(dt, v.y, d.x.y), sph_fma(dt, v.z, d.x.z)};
-    for (int k = 0; k < p.n_obstacles; ++k) keep_out_of(p.obstacles[k], d.x, v, p);
+    keep_out_of_obstacles(x_start, d.x, v, p);
     if (p.walls) {
         wall_axis(d.x.x, v.x, p.box_min.x, p.box_max.x, p.wall_damping);
         wall_axis(d.x.y, v.y, p.box_min.y, p.box_max.y, p.wall_damping);

@@ -15,14 +15,15 @@
 
 namespace sphcore {
 
-// A static solid obstacle (effects.hpp: obstacles): a box (a = min corner, b = max corner) or a
-// sphere (a = centre, b[0] = radius).
-enum ObstacleKind : int { kObstacleBox = 0, kObstacleSphere = 1 };
+// A solid obstacle (effects.hpp: obstacles): a box (a = min corner, b = max corner), a sphere
+// (a = centre, b[0] = radius) or a triangle mesh (triangles: 9 numbers each, the vertices in scene
+// coordinates, counter-clockwise seen from outside; open meshes such as plates are allowed).
+enum ObstacleKind : int { kObstacleBox = 0, kObstacleSphere = 1, kObstacleMesh = 2 };
 struct ObstacleShape {
     int kind = kObstacleBox;
     double a[3] = {0, 0, 0}, b[3] = {0, 0, 0};
+    std::vector<double> triangles;  // mesh
 };
-constexpr int kMaxObstacles = 16;
 
 // Foam's parameters (foam.hpp). Each is a field of the scene's [foam] table, declared with its
 // default and meaning in python/sphcore/scene_fields.py; tests/test_scene_fields.py holds these
@@ -62,7 +63,7 @@ struct SceneConfig {
     double xsph = 0.0;                     // XSPH's epsilon (effects.hpp)
     double surface_tension = 0.0;          // Akinci's gamma (effects.hpp)
     unsigned effects = 1;                  // effects.hpp's mask (default: viscosity, the seed's)
-    std::vector<ObstacleShape> obstacles;  // at most kMaxObstacles; no fluid particle enters one
+    std::vector<ObstacleShape> obstacles;  // no fluid particle enters one
     std::vector<double> boundary_particles;  // 3 per particle: the obstacles' sampled surfaces
     FoamConfig foam;                       // used when effects has kFoam
     bool adaptive = false;                 // time step from the limits below (time_step is then the largest)
@@ -123,10 +124,47 @@ inline GridShape make_grid_shape(const SceneConfig& s) {
     return g;
 }
 
+// The obstacles as the stage bodies see them (obstacle_set.hpp builds them, the same for both
+// backends; each backend points an ObstacleView at its copy). One obstacle:
 template <class Real>
 struct ObstacleGeometry {
     int kind;
-    Vec3<Real> a, b;  // as ObstacleShape
+    Vec3<Real> a, b;  // box and sphere: as ObstacleShape; mesh: its bounds
+    // mesh: its triangles binned on a grid of bins[0] x bins[1] x bins[2] cubes of edge 1 / inv_bin
+    // from bin_origin (x fastest); bin c's are bin_triangles[bin_start[first_bin + c] ..
+    // bin_start[first_bin + c + 1]) (indices into ObstacleView::triangles)
+    unsigned first_bin;
+    int bins[3];
+    double bin_origin[3], inv_bin;
+};
+
+// A mesh triangle as the crossing test uses it (effects.hpp, mesh_crossing), in double: its first
+// vertex a, edges e1 = b - a and e2 = c - a, unit normal n (right-handed: out of a closed body), and
+// the barycentric solve's e1.e1, e1.e2, e2.e2 and 1 / (e1.e1 e2.e2 - (e1.e2)^2).
+struct MeshTriangle {
+    double a[3], e1[3], e2[3], n[3];
+    double d11, d12, d22, inv_det;
+};
+
+// All obstacles, and which of them can hold a point: a coarse grid over the box whose cell c lists
+// the obstacles whose bounds, grown by kObstacleReach smoothing radii, overlap it, in increasing
+// index: lookup_ids[lookup_start[c] .. lookup_start[c + 1]). A particle that ends a step in cell c
+// can only have entered (or crossed a mesh of) those, as long as a step moves it less than the reach.
+constexpr double kObstacleReach = 2.0;
+template <class Real>
+struct ObstacleView {
+    int count = 0;
+    const ObstacleGeometry<Real>* shapes = nullptr;
+    const MeshTriangle* triangles = nullptr;
+    const unsigned* bin_start = nullptr;
+    const unsigned* bin_triangles = nullptr;
+    double lookup_origin[3] = {0, 0, 0}, lookup_inv_cell = 0;
+    int lookup_cells[3] = {1, 1, 1};
+    const unsigned* lookup_start = nullptr;
+    const unsigned* lookup_ids = nullptr;
+    // how far a particle stopped at a mesh's surface is put off it, on the side it came from: far
+    // enough that the position's rounding to Real keeps it there
+    double mesh_margin = 0;
 };
 
 template <class Real>
@@ -147,9 +185,8 @@ struct SimParams {
     Real xsph_epsilon_m;  // XSPH: epsilon m
     // surface tension: the normals' h m, and -2 gamma rho0
     Real normal_scale, minus_2_gamma_rho0;
-    // obstacles: their shapes, and the viscous factor mu / rho0 of the no-slip boundary particles
-    int n_obstacles;
-    ObstacleGeometry<Real> obstacles[kMaxObstacles];
+    // obstacles: their geometry, and the viscous factor mu / rho0 of the no-slip boundary particles
+    ObstacleView<Real> obstacles;  // empty until the backend binds its copy (obstacle_set.hpp)
     Real boundary_viscosity;
     // time-step limits (stages.hpp: step_limit)
     Real cfl_factor, viscous_factor, force_factor;
@@ -212,16 +249,6 @@ SimParams<Real> make_params(const SceneConfig& s) {
     p.xsph_epsilon_m = Real(s.xsph * s.particle_mass);
     p.normal_scale = Real(s.smoothing_radius * s.particle_mass);
     p.minus_2_gamma_rho0 = Real(-2.0 * s.surface_tension * s.rest_density);
-    if (s.obstacles.size() > std::size_t(kMaxObstacles))
-        throw std::invalid_argument("field 'obstacles': at most " + std::to_string(kMaxObstacles) + " obstacles, got " +
-                                    std::to_string(s.obstacles.size()));
-    p.n_obstacles = int(s.obstacles.size());
-    for (int k = 0; k < p.n_obstacles; ++k) {
-        const ObstacleShape& o = s.obstacles[std::size_t(k)];
-        p.obstacles[k].kind = o.kind;
-        p.obstacles[k].a = {Real(o.a[0]), Real(o.a[1]), Real(o.a[2])};
-        p.obstacles[k].b = {Real(o.b[0]), Real(o.b[1]), Real(o.b[2])};
-    }
     p.boundary_viscosity = Real(s.viscosity / s.rest_density);
     // A solver without an equation of state has no sound speed: the CFL limit keeps only the flow
     // speed and artificial viscosity's share of the signal speed

@@ -257,10 +257,11 @@ SPH_HD inline Vec3<Real> kick(Vec3<Real> v, Vec3<Real> a, Real dt) {
 // then the obstacles (effects.hpp) and the walls act. (DFSPH's steps end with this alone.)
 template <unsigned Effects, class Real>
 SPH_HD inline void drift(Vec3<Real>& x, Vec3<Real>& v, Vec3<Real> u, Real dt, const SimParams<Real>& p) {
+    const Vec3<Real> x_start = x;
     x = {sph_fma(dt, v.x + u.x, x.x), sph_fma(dt, v.y + u.y, x.y), sph_fma(dt, v.z + u.z, x.z)};
     // obstacles first: the walls have the last word (obstacles keep h from walls they do not stand on)
     if constexpr (has(Effects, kObstacles))
-        for (int k = 0; k < p.n_obstacles; ++k) keep_out_of(p.obstacles[k], x, v, p);
+        keep_out_of_obstacles(x_start, x, v, p);
     if (p.walls) {
         wall_axis(x.x, v.x, p.box_min.x, p.box_max.x, p.wall_damping);
         wall_axis(x.y, v.y, p.box_min.y, p.box_max.y, p.wall_damping);
