@@ -1,5 +1,6 @@
-"""Static solid obstacles (the effect "obstacles"): boxes and spheres in the scene, their surfaces
-sampled as boundary particles (Akinci et al. 2012; the physics is cpp/include/sphcore/effects.hpp).
+"""Static solid obstacles (the effect "obstacles"): boxes, spheres and triangle meshes in the scene,
+their surfaces sampled as boundary particles (Akinci et al. 2012; the physics is
+cpp/include/sphcore/effects.hpp).
 
 In a scene file, one table per obstacle:
 
@@ -12,6 +13,17 @@ In a scene file, one table per obstacle:
     shape = "sphere"         # centre [m], radius [m]
     centre = [0.5, 0.3, 0.5]
     radius = 0.1
+
+    [[obstacle]]
+    shape = "mesh"           # mesh: a file (.obj, .stl, .ply), relative to the scene file; placed
+    mesh = "pier.stl"        # by scale, then rotation [degrees about x, then y, then z], then
+    scale = 0.1              # translation [m], as a mesh block is (sphcore/geometry.py)
+    translation = [0.8, 0.0, 0.3]
+
+A mesh body may be closed (a solid: no fluid particle may start inside it) or open (a sheet, a
+plate: solid from both sides). Its triangles are wound outwards where it is closed
+(geometry.oriented), sampled evenly (geometry.surface_samples), and drawn with smooth normals where
+the mesh is smooth (geometry.shading_normals).
 
 The boundary particles lie on each surface at about `obstacle_spacing` apart (a scene field;
 default: half the smoothing radius, the seed's particle spacing). No fluid particle ever enters an
@@ -26,9 +38,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
+from . import geometry as _geometry
 from .errors import SceneError
 
-SHAPES = ("box", "sphere")
+SHAPES = ("box", "sphere", "mesh")
+MESH_FIELDS = ("mesh", "scale", "rotation", "translation")  # checked as a mesh block's are
 MAX_OBSTACLES = 16  # params.hpp: kMaxObstacles
 
 
@@ -39,17 +53,33 @@ class Obstacle:
     max: tuple[float, float, float] | None = None     # box
     centre: tuple[float, float, float] | None = None  # sphere
     radius: float | None = None                       # sphere
+    mesh: str | None = None                           # mesh: the file's path
+    scale: tuple[float, float, float] | None = None   # mesh: per axis
+    rotation: tuple[float, float, float] | None = None  # mesh: degrees about x, then y, then z
+    translation: tuple[float, float, float] | None = None  # mesh [m]
+
+    def body(self) -> tuple[np.ndarray, np.ndarray, bool]:
+        """A mesh's placed vertices, its triangles (wound outwards where closed) and whether it is
+        closed (geometry.mesh_body; cached)."""
+        return _geometry.mesh_body(self.mesh, self.scale, self.rotation, self.translation, "obstacle.mesh")
 
     def contains(self, x: np.ndarray) -> np.ndarray:
         """Whether each point (n, 3) is strictly inside."""
         x = np.asarray(x, dtype=float)
         if self.shape == "box":
             return np.all((x > np.asarray(self.min)) & (x < np.asarray(self.max)), axis=1)
+        if self.shape == "mesh":  # an open mesh (a sheet) has no inside
+            v, f, closed = self.body()
+            return _geometry.inside(x, v, f) if closed else np.zeros(len(x), dtype=bool)
         return np.linalg.norm(x - np.asarray(self.centre), axis=1) < self.radius
 
     def surface_points(self, spacing: float) -> np.ndarray:
         """Points on the surface about `spacing` apart: a box's faces on a grid that includes its
-        edges and corners once; a sphere's by the Fibonacci lattice."""
+        edges and corners once; a sphere's by the Fibonacci lattice; a mesh's by
+        geometry.surface_samples (cached)."""
+        if self.shape == "mesh":
+            return np.array(_geometry.mesh_body_samples(self.mesh, self.scale, self.rotation, self.translation,
+                                                        spacing, "obstacle.mesh"))
         if self.shape == "box":
             lo, hi = np.asarray(self.min, float), np.asarray(self.max, float)
             # intervals of at most `spacing` (to rounding: a whole number of spacings is exact)
@@ -64,8 +94,12 @@ class Obstacle:
         unit = np.stack([np.cos(azimuth) * np.sin(polar), np.cos(polar), np.sin(azimuth) * np.sin(polar)], axis=1)
         return np.asarray(self.centre) + self.radius * unit
 
-    def mesh(self, segments: int = 32) -> tuple[np.ndarray, np.ndarray]:
-        """Triangles of the surface for the renderer: (positions, normals), float32 (3 t, 3)."""
+    def render_triangles(self, segments: int = 32) -> tuple[np.ndarray, np.ndarray]:
+        """Triangles of the surface for the renderer: (positions, normals), float32 (3 t, 3); a mesh's
+        own triangles, with geometry.shading_normals."""
+        if self.shape == "mesh":
+            v, f, _ = self.body()
+            return v[f].reshape(-1, 3).astype(np.float32), _geometry.shading_normals(v, f).astype(np.float32)
         if self.shape == "box":
             lo, hi = np.asarray(self.min, float), np.asarray(self.max, float)
             corners = np.array([[hi[a] if (k >> a) & 1 else lo[a] for a in range(3)] for k in range(8)])
@@ -97,21 +131,32 @@ class Obstacle:
         o = _core.ObstacleShape()
         if self.shape == "box":
             o.kind, o.a, o.b = _core.OBSTACLE_BOX, self.min, self.max
+        elif self.shape == "mesh":
+            # its triangles in world coordinates, 9 numbers each, wound counter-clockwise seen from
+            # outside (closed) or consistently (open); a and b: their bounds
+            v, f, _ = self.body()
+            o.kind, o.a, o.b = _core.OBSTACLE_MESH, tuple(v.min(axis=0)), tuple(v.max(axis=0))
+            o.triangles = np.ascontiguousarray(v[f], dtype=np.float64).reshape(-1)
         else:
             o.kind, o.a, o.b = _core.OBSTACLE_SPHERE, self.centre, (self.radius, 0.0, 0.0)
         return o
 
     def to_toml(self) -> list[str]:
-        names = ("min", "max") if self.shape == "box" else ("centre", "radius")
+        names = {"box": ("min", "max"), "sphere": ("centre", "radius"), "mesh": MESH_FIELDS}[self.shape]
         return [f'shape = "{self.shape}"'] + [f"{n} = {_toml(getattr(self, n))}" for n in names]
 
 
 def _toml(v) -> str:
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     return "[" + ", ".join(repr(float(x)) for x in v) + "]" if isinstance(v, tuple) else repr(float(v))
 
 
-def parse(table, i: int, vec3, positive) -> Obstacle:
-    """One [[obstacle]] table (or an Obstacle), checked field by field."""
+def parse(table, i: int, vec3, positive, mesh_fields: dict) -> Obstacle:
+    """One [[obstacle]] table (or an Obstacle), checked field by field; a mesh's fields by
+    `mesh_fields` (MESH_FIELDS: the scene field table's entries for a mesh block's, with their
+    defaults), and its file read and placed (a SceneError naming the obstacle and the file where it
+    is missing, unreadable or has no area)."""
     if isinstance(table, Obstacle):
         table = {k: v for k, v in vars(table).items() if v is not None}
     if not isinstance(table, dict):
@@ -119,13 +164,15 @@ def parse(table, i: int, vec3, positive) -> Obstacle:
     shape = table.get("shape")
     if shape not in SHAPES:
         raise SceneError(f"field 'obstacle[{i}].shape' must be one of {', '.join(SHAPES)}, got {shape!r}")
-    fields = ("min", "max") if shape == "box" else ("centre", "radius")
+    fields = {"box": ("min", "max"), "sphere": ("centre", "radius"), "mesh": MESH_FIELDS}[shape]
     for k in table:
         if k != "shape" and k not in fields:
             raise SceneError(f"unknown field 'obstacle[{i}].{k}' for a {shape}; allowed: shape, {', '.join(fields)}")
-    for k in fields:
+    for k in fields[:1] if shape == "mesh" else fields:  # a mesh's placement has defaults
         if k not in table:
             raise SceneError(f"obstacle[{i}] (a {shape}) lacks the field '{k}'")
+    if shape == "mesh":
+        return _mesh(table, i, mesh_fields)
     if shape == "box":
         lo, hi = vec3(table["min"], f"obstacle[{i}].min"), vec3(table["max"], f"obstacle[{i}].max")
         if not all(hi[a] > lo[a] for a in range(3)):
@@ -135,10 +182,20 @@ def parse(table, i: int, vec3, positive) -> Obstacle:
                     radius=positive(table["radius"], f"obstacle[{i}].radius"))
 
 
+def _mesh(table: dict, i: int, mesh_fields: dict) -> Obstacle:
+    o = Obstacle("mesh", **{k: mesh_fields[k].check(table.get(k, mesh_fields[k].default), f"obstacle[{i}].{k}")
+                            for k in MESH_FIELDS})
+    v, f, _ = _geometry.mesh_body(o.mesh, o.scale, o.rotation, o.translation, f"obstacle[{i}].mesh")
+    if not np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1).sum() > 0:
+        raise SceneError(f"obstacle[{i}]: the mesh '{o.mesh}' has no area (its {len(f)} triangles are all "
+                         f"degenerate: points or lines), so it has no surface to sample")
+    return o
+
+
 def validate(obstacles: tuple[Obstacle, ...], scene) -> None:
     """Obstacles inside the box (a sphere at least h from every wall, so that the walls and the
-    sphere never push a particle into each other), none filling the box across, and no fluid
-    particle starting inside one."""
+    sphere never push a particle into each other), none filling the box across, a mesh large
+    enough to sample at the obstacles' spacing, and no fluid particle starting inside one."""
     if len(obstacles) > MAX_OBSTACLES:
         raise SceneError(f"field 'obstacle': at most {MAX_OBSTACLES} obstacles, got {len(obstacles)}")
     lo_box, hi_box, h = np.asarray(scene.box_min), np.asarray(scene.box_max), scene.smoothing_radius
@@ -149,6 +206,8 @@ def validate(obstacles: tuple[Obstacle, ...], scene) -> None:
                                  f"{list(scene.box_min)}..{list(scene.box_max)}")
             if all(o.min[a] <= lo_box[a] and o.max[a] >= hi_box[a] for a in range(3)):
                 raise SceneError(f"obstacle[{i}] fills the whole box")
+        elif o.shape == "mesh":
+            _validate_mesh(o, i, scene)
         elif np.any(np.asarray(o.centre) - o.radius < lo_box + h) or np.any(np.asarray(o.centre) + o.radius > hi_box - h):
             raise SceneError(f"obstacle[{i}] (a sphere at {list(o.centre)}, radius {o.radius}) must keep at least "
                              f"smoothing_radius = {h} from every wall of the box")
@@ -159,6 +218,24 @@ def validate(obstacles: tuple[Obstacle, ...], scene) -> None:
             if len(inside):
                 raise SceneError(f"{len(inside)} fluid particles start inside obstacle[{i}] (the first: particle "
                                  f"{inside[0]} at {x[inside[0]].tolist()}); move the blocks or the obstacle")
+
+
+def _validate_mesh(o: Obstacle, i: int, scene) -> None:
+    v, _, _ = o.body()
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    lo_box, hi_box = np.asarray(scene.box_min), np.asarray(scene.box_max)
+    slack = 1e-9 * float(np.max(hi_box - lo_box))  # a mesh may stand on a wall, to rounding
+    if np.any(lo < lo_box - slack) or np.any(hi > hi_box + slack):
+        raise SceneError(f"obstacle[{i}]: the mesh '{o.mesh}', placed, spans {lo.round(6).tolist()}.."
+                         f"{hi.round(6).tolist()}, outside the box {list(scene.box_min)}..{list(scene.box_max)}; "
+                         f"change its scale or translation")
+    spacing = scene.obstacle_spacing or 0.5 * scene.smoothing_radius
+    extent = float(np.max(hi - lo))
+    if extent < spacing:
+        raise SceneError(f"obstacle[{i}]: the mesh '{o.mesh}', placed, is {extent:.3g} m across at most, less than "
+                         f"the obstacles' spacing {spacing:g} m (obstacle_spacing, or half the smoothing radius): "
+                         f"too small to sample as boundary particles; give obstacle_spacing = {extent / 2:.3g} "
+                         f"or less, or a larger scale")
 
 
 def boundary_particles(obstacles: tuple[Obstacle, ...], spacing: float) -> np.ndarray:

@@ -662,7 +662,7 @@ class Renderer:
         self._obstacles = self._obstacle_vbo = self._obstacle_vao = None
         obstacles = tuple(getattr(scene, "obstacles", ()))
         if obstacles:
-            meshes = [o.mesh() for o in obstacles]
+            meshes = [o.render_triangles() for o in obstacles]
             vertices = np.concatenate([np.concatenate([x, n], axis=1) for x, n in meshes]).astype(np.float32)
             self._obstacles = self.ctx.program(vertex_shader=shader_source("obstacle.vert"),
                                                fragment_shader=shader_source("obstacle.frag"))

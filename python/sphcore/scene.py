@@ -293,10 +293,11 @@ def _parse(data: bytes, where: str, folder: str | None = None) -> Scene:
         table = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise _toml_error(where, text, e) from None
-    blocks = table.get("block")
-    if folder and isinstance(blocks, list):  # paths in a scene file are relative to it
-        table["block"] = [dict(b, mesh=os.path.join(folder, b["mesh"])) if isinstance(b, dict)
-                          and isinstance(b.get("mesh"), str) and b["mesh"] else b for b in blocks]
+    for key in ("block", "obstacle"):  # paths in a scene file are relative to it
+        tables = table.get(key)
+        if folder and isinstance(tables, list):
+            table[key] = [dict(b, mesh=os.path.join(folder, b["mesh"])) if isinstance(b, dict)
+                          and isinstance(b.get("mesh"), str) and b["mesh"] else b for b in tables]
     env = table.get("environment")
     if folder and env:
         if isinstance(env, str):

@@ -392,7 +392,8 @@ def _analytic_walls(v, scene) -> bool:
 def _obstacle_list(v, name):
     if not isinstance(v, (list, tuple)):
         raise SceneError(f"field '{name}' must be a list of obstacles, got {v!r}")
-    return tuple(_obstacles.parse(o, i, _vec3, _positive) for i, o in enumerate(v))
+    mesh_fields = {k: field(f"block.{k}") for k in _obstacles.MESH_FIELDS}  # a mesh body's as a mesh block's
+    return tuple(_obstacles.parse(o, i, _vec3, _positive, mesh_fields) for i, o in enumerate(v))
 
 
 def _block_list(v, name):
@@ -561,7 +562,7 @@ FIELDS: tuple[Field, ...] = (
       "shape = \"mesh\": the mesh's rotation about x, then y, then z (after the scale)", "degrees"),
     F("block.translation", Vec3(), (0.0, 0.0, 0.0), "shape = \"mesh\": the mesh's shift (after the rotation)", "m"),
     F("obstacle", Custom(_obstacle_list, "tables [[obstacle]]", "tuple[_obstacles.Obstacle, ...]"), (),
-      "static solid boxes and spheres (sphcore/obstacles.py says how)", attr="obstacles",
+      "static solid boxes, spheres and triangle meshes (sphcore/obstacles.py says how)", attr="obstacles",
       effect="obstacles", off=(), core="obstacles", to_core=_obstacle_shapes),
     F("obstacle_spacing", Number(">= 0", why="(0: half the smoothing radius)"), 0.0,
       "the spacing of the obstacles' (and wall_boundary = \"particles\"' walls') boundary particles; "
