@@ -268,8 +268,9 @@ def oriented(vertices, triangles) -> tuple[np.ndarray, bool]:
     parent = np.where(parent == t, np.arange(t), parent)  # a piece's first triangle: its own parent
     pair_key = ti * t + tj
     by_key = np.argsort(pair_key)
-    at = by_key[np.minimum(np.searchsorted(pair_key, np.arange(t) * t + parent, sorter=by_key), len(by_key) - 1)]
-    flip = np.where(parent == np.arange(t), 0, np.concatenate([same, same])[at]).astype(np.int8)
+    at = by_key[np.clip(np.searchsorted(pair_key, np.arange(t) * t + parent, sorter=by_key), 0, max(len(by_key) - 1, 0))] \
+        if len(by_key) else np.zeros(t, dtype=np.int64)
+    flip = np.where(parent == np.arange(t), 0, np.concatenate([same, same, [0]])[at]).astype(np.int8)
     hop = parent
     while np.any(hop != hop[hop]):
         flip, hop = flip ^ flip[hop], hop[hop]
