@@ -23,7 +23,7 @@ directly from the equations with dense O(N^2) NumPy arrays (no grid, no shared c
       rho_i += sum_b Psi_b W_poly6(r_ib, h)
       F_i   += - sum_b Psi_b max(p_i, 0) / rho_i grad W_spiky(r_ib, h) (twice that with "monaghan") + mu sum_b Psi_b / rho0 (0 - v_i) lap W_visc(r_ib, h)
       and a particle inside an obstacle box (`boxes`: (min, max) pairs) after the move is put on its
-      nearest face that is not on a wall, its velocity into that face times wall_damping (before the walls)
+      nearest face that is not on a wall, its velocity into that face times wall_damping (after the walls)
 
 DFSPH (Bender & Koschier 2015, 2017, "Divergence-free SPH"), dfsph_step(): no equation of state; the
 pressures are what two implicit (Jacobi) solves find, one making the velocity field divergence-free,
@@ -64,7 +64,7 @@ pressure force; K = 315 / (64 pi h^9) below is poly6's, for the walls):
        rho*_i = rho_i + dt div_i, s_i = max(rho*_i - rho0, 0), k_i = s_i alpha_i / dt^2, E = mean_i(s_i / rho0);
        at least 2 iterations, until E <= dfsph_density_tolerance or dfsph_max_iterations, each
        applying k and adding it to kappa; p_i = rho_i^2 (kappa_i + kappa_v_i)
-    4. x += dt (v* + u), then the obstacles' boxes and the walls as in step(); v = v* after them
+    4. x += dt (v* + u), then the walls and the obstacles' boxes as in step(); v = v* after them
 """
 
 from __future__ import annotations
@@ -231,16 +231,8 @@ def _accelerations(x: np.ndarray, v: np.ndarray, rho: np.ndarray, p: np.ndarray,
 
 
 def _collide(x: np.ndarray, v: np.ndarray, P: Params):
-    """The end of a step, after the move: the obstacles' boxes, then the walls (in place).
+    """The end of a step, after the move: the walls, then the obstacles' boxes (in place).
     Returns (x, v, n_wall_hits)."""
-    for lo, hi in P.boxes:
-        for i in np.nonzero(np.all((x > lo) & (x < hi), axis=1))[0]:
-            exits = [(x[i, a] - lo[a], a, False) for a in range(3) if not (P.walls and lo[a] <= P.box_min[a])]
-            exits += [(hi[a] - x[i, a], a, True) for a in range(3) if not (P.walls and hi[a] >= P.box_max[a])]
-            _, a, up = min(exits, key=lambda e: e[0])
-            x[i, a] = hi[a] if up else lo[a]
-            if (v[i, a] < 0) if up else (v[i, a] > 0):
-                v[i, a] *= P.wall_damping
     hits = 0
     if P.walls:
         for ax in range(3):
@@ -252,6 +244,14 @@ def _collide(x: np.ndarray, v: np.ndarray, P: Params):
             x[above, ax] = hi
             v[above, ax] *= P.wall_damping
             hits += int(below.sum() + above.sum())
+    for lo, hi in P.boxes:
+        for i in np.nonzero(np.all((x > lo) & (x < hi), axis=1))[0]:
+            exits = [(x[i, a] - lo[a], a, False) for a in range(3) if not (P.walls and lo[a] <= P.box_min[a])]
+            exits += [(hi[a] - x[i, a], a, True) for a in range(3) if not (P.walls and hi[a] >= P.box_max[a])]
+            _, a, up = min(exits, key=lambda e: e[0])
+            x[i, a] = hi[a] if up else lo[a]
+            if (v[i, a] < 0) if up else (v[i, a] > 0):
+                v[i, a] *= P.wall_damping
     return x, v, hits
 
 

@@ -202,3 +202,92 @@ def test_bad_triangles_are_refused_naming_the_obstacle(bad, why):
     cfg.obstacles = [o]
     with pytest.raises(ValueError, match=rf"obstacle\[0\].*{why}"):
         _core.probe_keep_out(cfg, np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), "float64")
+
+
+# --- whole runs: the keep-out in the solvers' steps --------------------------------------------
+
+import sphcore  # noqa: E402
+from helpers import cuda_pair  # noqa: E402
+
+BACKENDS = ["cpu", pytest.param("cuda", marks=pytest.mark.cuda)]
+
+
+def write_mesh(path, vertices, faces):
+    trimesh.Trimesh(vertices, faces, process=False).export(path)
+    return str(path)
+
+
+def plate_scene(tmp_path, kind):
+    """dam_break in a 0.5 m tank with a plate across it at x = 0.25: a closed slab a twentieth of h
+    thick, or an open sheet (two triangles, no thickness)."""
+    x0 = 0.25
+    if kind == "slab":
+        vertices, faces = cube([x0, 0.0, 0.0], [x0 + 0.001, 0.4, 0.1])
+    else:
+        vertices, faces = [[x0, 0.0, 0.0], [x0, 0.4, 0.0], [x0, 0.4, 0.1], [x0, 0.0, 0.1]], [[0, 1, 2], [0, 2, 3]]
+    dam = sphcore.load_scene("dam_break")
+    return dam.replace(box_max=[0.5, 0.4, 0.1], block=[dict(min=[0.005, 0.005, 0.005], count=[20, 30, 10], spacing=0.01)],
+                       effects=list(dam.effects) + ["obstacles"],
+                       obstacles=[dict(shape="mesh", mesh=write_mesh(tmp_path / f"{kind}.stl", vertices, faces))])
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("kind", ["slab", "sheet"])
+def test_a_mesh_plate_thinner_than_h_holds_water_on_one_side(tmp_path, backend, kind):
+    scene = plate_scene(tmp_path, kind)
+    sim = sphcore.Solver(scene, backend=backend)
+    reached = 0
+    for _ in range(12):
+        sim.step(100)
+        x = sim.positions
+        assert not (x[:, 0] > 0.25).any(), f"step {sim.steps}: {(x[:, 0] > 0.25).sum()} particles past the plate"
+        reached = max(reached, int((x[:, 0] > 0.23).sum()))
+    assert reached > 100 and sim.stats()["finite"]  # the water did break against it
+
+
+def jet_at_a_ball(tmp_path, precision="float32"):
+    """A block of water shot at 5 m/s (no gravity) at a closed icosphere mesh."""
+    ball = trimesh.creation.icosphere(subdivisions=2, radius=0.06)
+    ball.apply_translation([0.3, 0.15, 0.15])
+    dam = sphcore.load_scene("dam_break")
+    scene = dam.replace(precision=precision, box_max=[0.5, 0.3, 0.3], gravity=[0.0, 0.0, 0.0],
+                        block=[dict(min=[0.02, 0.09, 0.09], count=[8, 12, 12], spacing=0.01, velocity=[5.0, 0.0, 0.0])],
+                        effects=list(dam.effects) + ["obstacles"], time_stepping="adaptive",
+                        obstacles=[dict(shape="mesh", mesh=write_mesh(tmp_path / "ball.stl", ball.vertices, ball.faces))])
+    return scene, ball
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_no_particle_enters_a_closed_mesh_hit_at_5_m_s(tmp_path, backend):
+    scene, ball = jet_at_a_ball(tmp_path)
+    sim = sphcore.Solver(scene, backend=backend)
+    hit = 0
+    while sim.time < 0.08:
+        sim.step(5)
+        x = sim.positions.astype(np.float64)
+        assert not inside(x, ball.vertices, ball.faces).any(), f"t = {sim.time:.4f} s"
+        hit = max(hit, int((np.linalg.norm(x - [0.3, 0.15, 0.15], axis=1) < 0.06 + H).sum()))
+    assert hit > 200 and sim.stats()["finite"]  # the jet did reach the ball
+
+
+@pytest.mark.cuda
+def test_cuda_matches_cpu_with_mesh_obstacles(tmp_path):
+    scene, _ = jet_at_a_ball(tmp_path, precision="float64")
+    cpu, gpu = cuda_pair(scene.replace(time_stepping="fixed", time_step=0.0002))
+    cpu.step(150)
+    gpu.step(150)
+    np.testing.assert_array_equal(gpu.positions, cpu.positions)
+    np.testing.assert_array_equal(gpu.velocities, cpu.velocities)
+
+
+def test_pier_dam_break_runs_around_its_piers():
+    """The built-in mesh scene: its two piers (one mesh file) stand in the flow and stay dry inside."""
+    scene = sphcore.load_scene("pier_dam_break")
+    sim = sphcore.Solver(scene, backend="cpu")
+    piers = [o for o in scene.obstacles if o.shape == "mesh"]
+    assert len(piers) == 2
+    sim.step(200)
+    x = sim.positions.astype(np.float64)
+    for o in piers:
+        assert not o.contains(x).any()
+    assert sim.stats()["finite"]

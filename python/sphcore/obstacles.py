@@ -221,7 +221,8 @@ def _validate_mesh(o: Obstacle, i: int, scene) -> None:
     v, _, _ = o.body()
     lo, hi = v.min(axis=0), v.max(axis=0)
     lo_box, hi_box = np.asarray(scene.box_min), np.asarray(scene.box_max)
-    slack = 1e-9 * float(np.max(hi_box - lo_box))  # a mesh may stand on a wall, to rounding
+    # a mesh may stand on a wall, to rounding: STL keeps float32 vertices (a relative 6e-8)
+    slack = 1e-6 * float(max(np.max(hi_box - lo_box), np.max(np.abs(v))))
     if np.any(lo < lo_box - slack) or np.any(hi > hi_box + slack):
         raise SceneError(f"obstacle[{i}]: the mesh '{o.mesh}', placed, spans {lo.round(6).tolist()}.."
                          f"{hi.round(6).tolist()}, outside the box {list(scene.box_min)}..{list(scene.box_max)}; "

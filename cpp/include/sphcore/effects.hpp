@@ -226,7 +226,9 @@ SPH_HD inline void keep_out_of(const ObstacleGeometry<Real>& o, Vec3<Real>& x, V
 // triangles (two-sided: a plate thinner than the particle spacing, or an open sheet, stops it
 // too, and no thickness is needed). mesh_crossing finds the segment's first crossing, at
 // x0 + s (x1 - x0) with the smallest s in [0, 1], among the triangles binned where the segment's
-// bounds are, and that triangle's unit normal on x0's side (x0 on the plane counts as the front).
+// bounds are, and that triangle's unit normal on x0's side. The plane itself belongs to the front
+// (the side the normal points to): a path from the back that ends on it crosses, one from the
+// front does not, and a path from the plane crosses where it goes behind it.
 // In double: the side of a plane is told to a rounding of the coordinates, not of Real's.
 // Barycentric coordinates within kMeshEdgeTolerance of a triangle count as on it, so that a path
 // through a shared edge or vertex meets at least one of its triangles.
@@ -255,7 +257,7 @@ SPH_HD inline bool mesh_crossing(const ObstacleGeometry<Real>& o, const Obstacle
                     const double d0 = w0[0] * t.n[0] + w0[1] * t.n[1] + w0[2] * t.n[2];
                     const double d1 = w1[0] * t.n[0] + w1[1] * t.n[1] + w1[2] * t.n[2];
                     const bool front = d0 >= 0.0;
-                    if (front ? !(d1 < 0.0) : !(d1 > 0.0)) continue;
+                    if (front ? !(d1 < 0.0) : !(d1 >= 0.0)) continue;
                     const double s = d0 / (d0 - d1);
                     if (!(s < s_first)) continue;
                     const double q[3] = {w0[0] + s * (w1[0] - w0[0]), w0[1] + s * (w1[1] - w0[1]), w0[2] + s * (w1[2] - w0[2])};

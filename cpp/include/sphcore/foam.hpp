@@ -270,12 +270,8 @@ SPH_HD inline bool advect_diffuse(DiffuseParticle<Real>& d, Real dt, const Fluid
     }
     const Vec3<Real> x_start = d.x;
     d.x = {sph_fma(dt, v.x, d.x.x), sph_fma(dt, v.y, d.x.y), sph_fma(dt, v.z, d.x.z)};
+    walls(d.x, v, p);
     keep_out_of_obstacles(x_start, d.x, v, p);
-    if (p.walls) {
-        wall_axis(d.x.x, v.x, p.box_min.x, p.box_max.x, p.wall_damping);
-        wall_axis(d.x.y, v.y, p.box_min.y, p.box_max.y, p.wall_damping);
-        wall_axis(d.x.z, v.z, p.box_min.z, p.box_max.z, p.wall_damping);
-    }
     d.lifetime = d.lifetime - dt;
     return d.lifetime > Real(0) && all_finite(d.x.x, d.x.y, d.x.z) && all_finite(v.x, v.y, v.z);
 }

@@ -247,6 +247,19 @@ SPH_HD inline void wall_axis(Real& x, Real& v, Real lo, Real hi, Real damping) {
     if (x > hi) { x = hi; v *= damping; }
 }
 
+// The box walls (when the scene has them), before the obstacles: a particle's path then ends
+// inside the box, where the obstacles are (validation keeps them there), so a mesh reaching a wall
+// meets every path that crosses it, even one that would have left the box at the corner they make.
+// The obstacles never put a particle outside the box: a box's or a sphere's surface lies in it,
+// and a mesh stops a path between two points of the box.
+template <class Real>
+SPH_HD inline void walls(Vec3<Real>& x, Vec3<Real>& v, const SimParams<Real>& p) {
+    if (!p.walls) return;
+    wall_axis(x.x, v.x, p.box_min.x, p.box_max.x, p.wall_damping);
+    wall_axis(x.y, v.y, p.box_min.y, p.box_max.y, p.wall_damping);
+    wall_axis(x.z, v.z, p.box_min.z, p.box_max.z, p.wall_damping);
+}
+
 // The velocity's half of a step: v + dt a (also DFSPH's v*, the velocity without pressure).
 template <class Real>
 SPH_HD inline Vec3<Real> kick(Vec3<Real> v, Vec3<Real> a, Real dt) {
@@ -254,19 +267,14 @@ SPH_HD inline Vec3<Real> kick(Vec3<Real> v, Vec3<Real> a, Real dt) {
 }
 
 // The position's half of a step: x moves with v + u (u: XSPH's correction, 0 without it) for dt,
-// then the obstacles (effects.hpp) and the walls act. (DFSPH's steps end with this alone.)
+// then the walls and the obstacles (effects.hpp) act. (DFSPH's steps end with this alone.)
 template <unsigned Effects, class Real>
 SPH_HD inline void drift(Vec3<Real>& x, Vec3<Real>& v, Vec3<Real> u, Real dt, const SimParams<Real>& p) {
     const Vec3<Real> x_start = x;
     x = {sph_fma(dt, v.x + u.x, x.x), sph_fma(dt, v.y + u.y, x.y), sph_fma(dt, v.z + u.z, x.z)};
-    // obstacles first: the walls have the last word (obstacles keep h from walls they do not stand on)
+    walls(x, v, p);
     if constexpr (has(Effects, kObstacles))
         keep_out_of_obstacles(x_start, x, v, p);
-    if (p.walls) {
-        wall_axis(x.x, v.x, p.box_min.x, p.box_max.x, p.wall_damping);
-        wall_axis(x.y, v.y, p.box_min.y, p.box_max.y, p.wall_damping);
-        wall_axis(x.z, v.z, p.box_min.z, p.box_max.z, p.wall_damping);
-    }
 }
 
 // Symplectic Euler step of dt: the velocity first, then the drift with it.
