@@ -6,10 +6,14 @@
 
 #include <array>
 #include <limits>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "sphcore/boundary.hpp"
 #include "sphcore/effects.hpp"
 #include "sphcore/grid.hpp"
+#include "sphcore/motion.hpp"
 #include "sphcore/probe.hpp"
 #include "sphcore/solver.hpp"
 #include "sphcore/stages.hpp"
@@ -73,6 +77,69 @@ py::array read_foam(const Solver& s, bool potentials) {
     if (potentials) s.read_foam_potentials(out.mutable_data());
     else s.read_diffuse(out.mutable_data());
     return out;
+}
+
+// A body's prescribed motion (motion.hpp): the Motion the scene's [obstacle.motion] table becomes
+// (python/sphcore/motion.py), its kinds, and its pose and trigonometry evaluated as the backends do.
+void bind_motion(py::module_& m) {
+    py::class_<Motion> motion(m, "Motion");
+    motion.def(py::init<>())
+        .def_readwrite("kind", &Motion::kind)
+        .def_property("axis", [](const Motion& o) { return get3(o.axis); },
+                      [](Motion& o, const std::array<double, 3>& v) { set3(o.axis, v); })
+        .def_property("pivot", [](const Motion& o) { return get3(o.pivot); },
+                      [](Motion& o, const std::array<double, 3>& v) { set3(o.pivot, v); });
+    for (auto [name, member] : {std::pair{"amplitude", &Motion::amplitude}, {"period", &Motion::period},
+                                {"phase", &Motion::phase}, {"rate", &Motion::rate}, {"start", &Motion::start},
+                                {"ramp", &Motion::ramp}, {"speed", &Motion::speed}, {"distance", &Motion::distance}})
+        motion.def_readwrite(name, member);
+    motion.def_readwrite("path_first", &Motion::path_first).def_readwrite("path_rows", &Motion::path_rows);
+    m.attr("MOTION_NONE") = kMotionNone;
+    m.attr("MOTION_SINUSOID") = kMotionSinusoid;
+    m.attr("MOTION_ROTATION") = kMotionRotation;
+    m.attr("MOTION_PATH") = kMotionPath;
+    m.attr("MOTION_LIFT") = kMotionLift;
+    m.attr("PATH_COLUMNS") = kPathColumns;
+
+    using Doubles = py::array_t<double, py::array::c_style | py::array::forcecast>;
+    m.def("body_pose", [](const Motion& motion, const Doubles& path, const Doubles& t) {
+        if (path.ndim() != 2 || path.shape(1) != kPathColumns)
+            throw py::value_error("path must have shape (rows, " + std::to_string(kPathColumns) + ")");
+        if (motion.kind == kMotionPath && (motion.path_first < 0 || motion.path_rows < 2 ||
+                                           motion.path_first + motion.path_rows > path.shape(0)))
+            throw py::value_error("the motion's path rows " + std::to_string(motion.path_first) + " + " +
+                                  std::to_string(motion.path_rows) + " do not lie in the path's " +
+                                  std::to_string(path.shape(0)) + " rows (a path needs at least 2)");
+        const auto n = py::ssize_t(t.size());
+        std::vector<BodyPose> poses(static_cast<std::size_t>(n));
+        probe_body_pose(motion, path.data(), t.data(), std::size_t(n), poses.data());
+        std::vector<py::ssize_t> lead(t.shape(), t.shape() + t.ndim());
+        auto shaped = [&](std::initializer_list<py::ssize_t> tail) {
+            std::vector<py::ssize_t> s = lead;
+            s.insert(s.end(), tail);
+            return py::array_t<double>(s);
+        };
+        py::array_t<double> r = shaped({3, 3}), d = shaped({3}), v = shaped({3}), w = shaped({3});
+        double *pr = r.mutable_data(), *pd = d.mutable_data(), *pv = v.mutable_data(), *pw = w.mutable_data();
+        for (py::ssize_t k = 0; k < n; ++k) {
+            const BodyPose& p = poses[std::size_t(k)];
+            for (int i = 0; i < 3; ++i) {
+                for (int j = 0; j < 3; ++j) pr[9 * k + 3 * i + j] = p.rotation[i][j];
+                pd[3 * k + i] = p.translation[i];
+                pv[3 * k + i] = p.velocity[i];
+                pw[3 * k + i] = p.omega[i];
+            }
+        }
+        return py::make_tuple(r, d, v, w);
+    }, py::arg("motion"), py::arg("path"), py::arg("t"),
+       "the pose at each time t (motion.hpp: body_pose) as (R, d, v, omega): arrays of shape t.shape + (3, 3) and "
+       "t.shape + (3,); path: the keyframe table (rows, PATH_COLUMNS) a path's rows index");
+    m.def("probe_sin_cos_deg", [](const Doubles& degrees) {
+        py::array_t<double> s(std::vector<py::ssize_t>(degrees.shape(), degrees.shape() + degrees.ndim()));
+        py::array_t<double> c(std::vector<py::ssize_t>(degrees.shape(), degrees.shape() + degrees.ndim()));
+        probe_sin_cos_deg(degrees.data(), std::size_t(degrees.size()), s.mutable_data(), c.mutable_data());
+        return py::make_tuple(s, c);
+    }, py::arg("degrees"), "sin and cos of angles in degrees as the backends compute them (motion.hpp: sin_cos_deg)");
 }
 
 }  // namespace
@@ -347,4 +414,5 @@ PYBIND11_MODULE(_core, m) {
         d["sum_lanes"] = kSumLanes;
         return d;
     });
+    bind_motion(m);
 }

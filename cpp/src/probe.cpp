@@ -58,6 +58,14 @@ std::vector<std::uint32_t> probe_grid_pairs(const SceneConfig& scene, const doub
     return pairs;
 }
 
+void probe_sin_cos_deg(const double* degrees, std::size_t n, double* s, double* c) {
+    for (std::size_t i = 0; i < n; ++i) sin_cos_deg(degrees[i], s[i], c[i]);
+}
+
+void probe_body_pose(const Motion& m, const double* path_table, const double* t, std::size_t n, BodyPose* poses) {
+    for (std::size_t i = 0; i < n; ++i) poses[i] = body_pose(m, path_table, t[i]);
+}
+
 template void probe_kernels<float>(const SceneConfig&, const double*, std::size_t, double*, double*, double*, double*);
 template void probe_kernels<double>(const SceneConfig&, const double*, std::size_t, double*, double*, double*, double*);
 template std::vector<std::uint32_t> probe_grid_pairs<float>(const SceneConfig&, const double*, std::size_t, bool);

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "sphcore/kernels.hpp"
+#include "sphcore/motion.hpp"
 #include "sphcore/neighbour_masks.hpp"
 #include "sphcore/probe.hpp"
 #include "sphcore/solver.hpp"
@@ -236,6 +237,105 @@ void test_neighbour_mask_stream() {
 
 }  // namespace
 
+// motion.hpp's sin_cos_deg against sinl and cosl (a 64-bit significand) of the angle reduced
+// exactly in long double, to r - 90 q with |r - 90 q| <= 45 (r = fmod(angle, 360) is exact, and so
+// is the subtraction), then turned into radians: the reference's own error (below 1e-19 of the
+// value) is far below an ulp of the double results. Wanted: within one ulp, over small and large
+// angles, near the quadrants' edges and near the zeros; exact at multiples of 90; odd and even to
+// the bit.
+long double ref_sin_cos_deg(double degrees, bool cosine) {
+    const long double r = std::fmod(static_cast<long double>(degrees), 360.0L);
+    const long double q = std::nearbyint(r / 90.0L);
+    const long double x = (r - 90.0L * q) * (3.141592653589793238462643383279502884L / 180.0L);
+    const long double sn = std::sin(x), cs = std::cos(x);
+    switch ((static_cast<int>(q) % 4 + 4) % 4) {
+        case 0: return cosine ? cs : sn;
+        case 1: return cosine ? -sn : cs;
+        case 2: return cosine ? -cs : -sn;
+        default: return cosine ? sn : -cs;
+    }
+}
+
+void test_sin_cos_deg() {
+    std::mt19937_64 rng(42);
+    std::vector<double> angles;
+    for (double range : {1.0, 45.0, 360.0, 1e4, 1e6, 1e9, 1e12, 1e15}) {
+        std::uniform_real_distribution<double> u(-range, range);
+        for (int k = 0; k < 20000; ++k) angles.push_back(u(rng));
+    }
+    std::uniform_real_distribution<double> tiny(-1e-6, 1e-6);
+    for (int k = -40; k <= 40; ++k)  // around multiples of 45 degrees: the quadrants' edges and the zeros
+        for (int j = 0; j < 200; ++j) angles.push_back(45.0 * k + tiny(rng));
+    for (int e = -30; e < 52; ++e) angles.push_back(std::ldexp(1.0, e) * 1.2345);
+    double worst = 0;
+    for (double a : angles) {
+        double s, c;
+        sin_cos_deg(a, s, c);
+        for (int which = 0; which < 2; ++which) {
+            const long double want = ref_sin_cos_deg(a, which == 1);
+            const double got = which ? c : s;
+            const double w = std::abs(double(want));
+            const double ulp = std::nextafter(w, 2.0) - w;
+            // one ulp, or the reference's own floor where the value is near 0
+            const double err = double(std::abs(static_cast<long double>(got) - want)) / std::max(ulp, 1e-19);
+            worst = std::max(worst, err);
+            if (err > 1.0) {
+                check(false, std::string(which ? "cos" : "sin") + "(" + std::to_string(a) + " deg) off by " +
+                                 std::to_string(err) + " ulp");
+                return;
+            }
+        }
+    }
+    std::printf("  sin_cos_deg: %zu angles, worst %.3f ulp\n", angles.size(), worst);
+    for (int k = -8; k <= 8; ++k) {  // exact at multiples of 90 degrees
+        double s, c;
+        sin_cos_deg(90.0 * k, s, c);
+        const int q = ((k % 4) + 4) % 4;
+        const double want_s = q == 1 ? 1.0 : q == 3 ? -1.0 : 0.0, want_c = q == 0 ? 1.0 : q == 2 ? -1.0 : 0.0;
+        check(s == want_s && c == want_c, "sin and cos of " + std::to_string(90 * k) + " degrees exact");
+    }
+    bool symmetric = true;
+    for (std::size_t k = 0; k < angles.size(); k += 7) {
+        double s1, c1, s2, c2;
+        sin_cos_deg(angles[k], s1, c1);
+        sin_cos_deg(-angles[k], s2, c2);
+        symmetric = symmetric && s2 == -s1 && c2 == c1;
+    }
+    check(symmetric, "sin_cos_deg odd and even to the bit");
+}
+
+// motion.hpp's body_point: the velocity it gives (omega x R (x0 - c) + d') is the time derivative
+// of the position it gives, by centred differences, for a ramped oscillating rotation about a
+// tilted axis and for a path that turns about all three axes.
+void test_body_point_velocity() {
+    Motion flap;
+    flap.kind = kMotionRotation;
+    const double n = std::sqrt(14.0);
+    flap.axis[0] = 1 / n; flap.axis[1] = 2 / n; flap.axis[2] = 3 / n;
+    flap.pivot[0] = 0.3; flap.pivot[1] = -0.2; flap.pivot[2] = 0.1;
+    flap.amplitude = 25; flap.period = 1.7; flap.phase = 30; flap.ramp = 2.0; flap.start = 0.25;
+    Motion path;
+    path.kind = kMotionPath;
+    path.pivot[0] = 0.5; path.pivot[1] = 0.5; path.pivot[2] = 0.5;
+    path.path_rows = 3;
+    const double table[3 * kPathColumns] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                            1.0, 0.1, 0.0, -0.2, 30.0, -20.0, 45.0,
+                                            2.5, 0.1, 0.2, 0.0, 400.0, 10.0, -700.0};
+    const double x0[3] = {0.9, 0.1, -0.4}, h = 1e-6;
+    for (const Motion* m : {&flap, &path}) {
+        for (double t : {0.3, 0.77, 1.9, 2.2, 3.1}) {
+            double x[3], v[3], xp[3], xm[3], unused[3];
+            body_point(*m, body_pose(*m, table, t), x0, x, v);
+            body_point(*m, body_pose(*m, table, t + h), x0, xp, unused);
+            body_point(*m, body_pose(*m, table, t - h), x0, xm, unused);
+            for (int i = 0; i < 3; ++i)
+                check(std::abs((xp[i] - xm[i]) / (2 * h) - v[i]) < 1e-6 * (1 + std::abs(v[i])),
+                      "body_point velocity is the derivative of its position (kind " + std::to_string(m->kind) +
+                          ", t = " + std::to_string(t) + ", component " + std::to_string(i) + ")");
+        }
+    }
+}
+
 int main() {
     const std::vector<std::pair<const char*, std::function<void()>>> tests = {
         {"poly6 normalised (double)", [] { test_poly6_normalised<double>(1e-6); }},
@@ -246,6 +346,8 @@ int main() {
         {"two-particle step", test_two_particle_step},
         {"momentum", test_momentum_conserved},
         {"neighbour mask stream", test_neighbour_mask_stream},
+        {"sin and cos in degrees", test_sin_cos_deg},
+        {"body point velocity", test_body_point_velocity},
     };
     for (const auto& [name, fn] : tests) {
         const int before = g_failures;

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "motion.hpp"
 #include "params.hpp"
 
 namespace sphcore {
@@ -20,5 +21,10 @@ void probe_kernels(const SceneConfig& scene, const double* r, std::size_t n, dou
 template <class Real>
 std::vector<std::uint32_t> probe_grid_pairs(const SceneConfig& scene, const double* positions, std::size_t n,
                                             bool pruned);
+
+// sin and cos of each angle in degrees by motion.hpp's sin_cos_deg, and a body's pose by its
+// body_pose, compiled with the backends' flags (no contraction), as the backends evaluate them.
+void probe_sin_cos_deg(const double* degrees, std::size_t n, double* s, double* c);
+void probe_body_pose(const Motion& m, const double* path_table, const double* t, std::size_t n, BodyPose* poses);
 
 }  // namespace sphcore
