@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
+from . import motion as _motion
 from .errors import SceneError
 
 SHAPES = ("box", "sphere")
@@ -39,6 +40,7 @@ class Obstacle:
     max: tuple[float, float, float] | None = None     # box
     centre: tuple[float, float, float] | None = None  # sphere
     radius: float | None = None                       # sphere
+    motion: "_motion.Motion | None" = None            # [obstacle.motion] (sphcore/motion.py); None: static
 
     def contains(self, x: np.ndarray) -> np.ndarray:
         """Whether each point (n, 3) is strictly inside."""
@@ -103,7 +105,8 @@ class Obstacle:
 
     def to_toml(self) -> list[str]:
         names = ("min", "max") if self.shape == "box" else ("centre", "radius")
-        return [f'shape = "{self.shape}"'] + [f"{n} = {_toml(getattr(self, n))}" for n in names]
+        lines = [f'shape = "{self.shape}"'] + [f"{n} = {_toml(getattr(self, n))}" for n in names]
+        return lines + (["", "[obstacle.motion]"] + self.motion.to_toml() if self.motion is not None else [])
 
 
 def _toml(v) -> str:
@@ -121,18 +124,19 @@ def parse(table, i: int, vec3, positive) -> Obstacle:
         raise SceneError(f"field 'obstacle[{i}].shape' must be one of {', '.join(SHAPES)}, got {shape!r}")
     fields = ("min", "max") if shape == "box" else ("centre", "radius")
     for k in table:
-        if k != "shape" and k not in fields:
-            raise SceneError(f"unknown field 'obstacle[{i}].{k}' for a {shape}; allowed: shape, {', '.join(fields)}")
+        if k not in ("shape", "motion") and k not in fields:
+            raise SceneError(f"unknown field 'obstacle[{i}].{k}' for a {shape}; allowed: shape, {', '.join(fields)}, motion")
     for k in fields:
         if k not in table:
             raise SceneError(f"obstacle[{i}] (a {shape}) lacks the field '{k}'")
+    motion = _motion.parse(table["motion"], f"obstacle[{i}].motion") if "motion" in table else None
     if shape == "box":
         lo, hi = vec3(table["min"], f"obstacle[{i}].min"), vec3(table["max"], f"obstacle[{i}].max")
         if not all(hi[a] > lo[a] for a in range(3)):
             raise SceneError(f"obstacle[{i}]: max {list(hi)} must exceed min {list(lo)} on every axis")
-        return Obstacle("box", min=lo, max=hi)
+        return Obstacle("box", min=lo, max=hi, motion=motion)
     return Obstacle("sphere", centre=vec3(table["centre"], f"obstacle[{i}].centre"),
-                    radius=positive(table["radius"], f"obstacle[{i}].radius"))
+                    radius=positive(table["radius"], f"obstacle[{i}].radius"), motion=motion)
 
 
 def validate(obstacles: tuple[Obstacle, ...], scene) -> None:

@@ -297,6 +297,12 @@ def _parse(data: bytes, where: str, folder: str | None = None) -> Scene:
     if folder and isinstance(blocks, list):  # paths in a scene file are relative to it
         table["block"] = [dict(b, mesh=os.path.join(folder, b["mesh"])) if isinstance(b, dict)
                           and isinstance(b.get("mesh"), str) and b["mesh"] else b for b in blocks]
+    obstacles = table.get("obstacle")
+    if folder and isinstance(obstacles, list):  # a motion's keyframe file, as a mesh, is relative to the scene file
+        for o in obstacles:
+            m = o.get("motion") if isinstance(o, dict) else None
+            if isinstance(m, dict) and isinstance(m.get("file"), str) and m["file"]:
+                m["file"] = os.path.join(folder, m["file"])
     env = table.get("environment")
     if folder and env:
         if isinstance(env, str):
