@@ -374,3 +374,13 @@ def test_bad_motion_tables_are_refused_naming_the_field(table, match):
 def test_an_obstacle_lists_motion_among_its_fields():
     with pytest.raises(sphcore.SceneError, match=r"unknown field 'obstacle\[0\].moton' for a box; allowed: shape, min, max, motion"):
         base_scene().replace(obstacles=[dict(shape="box", min=[0.4, 0.0, 0.06], max=[0.48, 0.08, 0.14], moton={})])
+
+
+def test_the_guide_shows_one_motion_of_each_kind_and_each_parses():
+    from pathlib import Path
+    import tomllib
+
+    text = (Path(__file__).parents[1] / "docs" / "scenes" / "guide.md").read_text(encoding="utf-8")
+    tables = [tomllib.loads(block) for block in re.findall(r"```toml\n(.*?)```", text, flags=re.S)]
+    motions = [M.parse(t["obstacle"][0]["motion"], "guide") for t in tables if "motion" in t.get("obstacle", [{}])[0]]
+    assert sorted(m.kind for m in motions) == sorted(M.KINDS)

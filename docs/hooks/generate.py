@@ -210,7 +210,8 @@ def array_keys(f) -> str:
     if f.name in tables():
         return f"[its section](#{table_anchor(f.name)})"
     if f.name == "obstacle":
-        return "`shape` and its geometry: [Writing scenes, obstacles](guide.md#obstacles)"
+        return ("`shape` and its geometry: [Writing scenes, obstacles](guide.md#obstacles); a moving one's "
+                "`[obstacle.motion]`: [moving obstacles](guide.md#motion)")
     if f.name == "panel":
         shared = sorted(k for k in PANEL_FIXED if k in {g.name for g in scene_fields.fields_of("")})
         return ("any top-level field except those the panels share: " + ", ".join(code(k) for k in shared) +
