@@ -87,12 +87,13 @@ SPH_HD inline double motion_rint(double v) {
 #endif
 }
 
-// sin and cos of x + y radians for |x| <= pi/4 (a little beyond is as accurate), y a tail
-// below half an ulp of x. Taylor series to x^19 and x^20: the first term left out is below
-// 1e-19 of the value at pi/4, and the coefficients 1/n! (n <= 20: n! is exact in double) are
-// rounded once, at compile time. cos keeps the rounding error of 1 - x^2/2 (exact by
-// Sterbenz's lemma, as w lies in [1/2, 1]); the tail enters to first order: sin(x + y) =
-// sin x + y cos x, cos(x + y) = cos x - y sin x.
+// sin and cos of x + y radians for |x| <= pi/4 (a little beyond is as accurate), y a tail of
+// about an ulp of x. Taylor series to x^19 and x^20: the first term left out is below 1e-19 of
+// the value at pi/4, and the coefficients 1/n! (n <= 20: n! is exact in double) are rounded
+// once, at compile time. cos adds back the rounding error of w = 1 - x^2/2, which
+// (1 - w) - x^2/2 gives exactly (both subtractions are exact by Sterbenz's lemma: w lies in
+// [1/2, 1], and 1 - w within a rounding of x^2/2); the tail enters to first order:
+// sin(x + y) = sin x + y cos x, cos(x + y) = cos x - y sin x.
 SPH_HD inline void sin_cos_kernel(double x, double y, double& s, double& c) {
     constexpr double s3 = -1.0 / 6.0, s5 = 1.0 / 120.0, s7 = -1.0 / 5040.0, s9 = 1.0 / 362880.0,
                      s11 = -1.0 / 39916800.0, s13 = 1.0 / 6227020800.0, s15 = -1.0 / 1307674368000.0,
