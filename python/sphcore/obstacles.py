@@ -33,12 +33,14 @@ obstacle: the backends put one that would back on the surface.
 from __future__ import annotations
 
 import math
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import _core
 from . import geometry as _geometry
+from . import motion as _motion
 from .errors import SceneError
 
 SHAPES = ("box", "sphere", "mesh")
@@ -56,6 +58,7 @@ class Obstacle:
     scale: tuple[float, float, float] | None = None   # mesh: per axis
     rotation: tuple[float, float, float] | None = None  # mesh: degrees about x, then y, then z
     translation: tuple[float, float, float] | None = None  # mesh [m]
+    motion: "_motion.Motion | None" = None            # [obstacle.motion] (sphcore/motion.py); None: static
 
     def body(self) -> tuple[np.ndarray, np.ndarray, bool]:
         """A mesh's placed vertices, its triangles (wound outwards where closed) and whether it is
@@ -142,7 +145,8 @@ class Obstacle:
 
     def to_toml(self) -> list[str]:
         names = {"box": ("min", "max"), "sphere": ("centre", "radius"), "mesh": MESH_FIELDS}[self.shape]
-        return [f'shape = "{self.shape}"'] + [f"{n} = {_toml(getattr(self, n))}" for n in names]
+        lines = [f'shape = "{self.shape}"'] + [f"{n} = {_toml(getattr(self, n))}" for n in names]
+        return lines + (["", "[obstacle.motion]"] + self.motion.to_toml() if self.motion is not None else [])
 
 
 def _toml(v) -> str:
@@ -165,20 +169,21 @@ def parse(table, i: int, vec3, positive, mesh_fields: dict) -> Obstacle:
         raise SceneError(f"field 'obstacle[{i}].shape' must be one of {', '.join(SHAPES)}, got {shape!r}")
     fields = {"box": ("min", "max"), "sphere": ("centre", "radius"), "mesh": MESH_FIELDS}[shape]
     for k in table:
-        if k != "shape" and k not in fields:
-            raise SceneError(f"unknown field 'obstacle[{i}].{k}' for a {shape}; allowed: shape, {', '.join(fields)}")
+        if k not in ("shape", "motion") and k not in fields:
+            raise SceneError(f"unknown field 'obstacle[{i}].{k}' for a {shape}; allowed: shape, {', '.join(fields)}, motion")
     for k in fields[:1] if shape == "mesh" else fields:  # a mesh's placement has defaults
         if k not in table:
             raise SceneError(f"obstacle[{i}] (a {shape}) lacks the field '{k}'")
+    motion = _motion.parse(table["motion"], f"obstacle[{i}].motion") if "motion" in table else None
     if shape == "mesh":
-        return _mesh(table, i, mesh_fields)
+        return dataclasses.replace(_mesh(table, i, mesh_fields), motion=motion)
     if shape == "box":
         lo, hi = vec3(table["min"], f"obstacle[{i}].min"), vec3(table["max"], f"obstacle[{i}].max")
         if not all(hi[a] > lo[a] for a in range(3)):
             raise SceneError(f"obstacle[{i}]: max {list(hi)} must exceed min {list(lo)} on every axis")
-        return Obstacle("box", min=lo, max=hi)
+        return Obstacle("box", min=lo, max=hi, motion=motion)
     return Obstacle("sphere", centre=vec3(table["centre"], f"obstacle[{i}].centre"),
-                    radius=positive(table["radius"], f"obstacle[{i}].radius"))
+                    radius=positive(table["radius"], f"obstacle[{i}].radius"), motion=motion)
 
 
 def _mesh(table: dict, i: int, mesh_fields: dict) -> Obstacle:
