@@ -337,12 +337,14 @@ def spheric2_data() -> tuple[np.ndarray, dict[str, np.ndarray]]:
     return values[:, 0], {g: values[:, header.index(g)] for g in SPHERIC2_GAUGES}
 
 
-def gauge_heights(positions, spacing: float, mid_z: float, floor: float = 0.0) -> dict[str, float]:
-    """The water height at each gauge: the highest particle within one spacing of the gauge's
-    (x, mid_z), plus half a spacing (a particle's extent), above the floor; 0 where none is."""
+def gauge_heights(positions, spacing: float, mid_z: float, floor: float = 0.0,
+                  gauges: dict[str, float] | None = None) -> dict[str, float]:
+    """The water height at each gauge ({name: x [m]}; default SPHERIC2_GAUGES): the highest particle
+    within one spacing of the gauge's (x, mid_z), plus half a spacing (a particle's extent), above the
+    floor; 0 where none is."""
     x = np.asarray(positions, dtype=np.float64)
     out = {}
-    for g, gx in SPHERIC2_GAUGES.items():
+    for g, gx in (SPHERIC2_GAUGES if gauges is None else gauges).items():
         near = (np.abs(x[:, 0] - gx) < spacing) & (np.abs(x[:, 2] - mid_z) < spacing)
         out[g] = float(x[near, 1].max() + 0.5 * spacing - floor) if near.any() else 0.0
     return out
