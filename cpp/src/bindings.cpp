@@ -302,8 +302,16 @@ PYBIND11_MODULE(_core, m) {
         set3(c.box_max, box_max);
         c.smoothing_radius = h;
         return make_grid_shape(c).cells();  // throws (ValueError) beyond kMaxGridCells
-    }, "cells of the neighbour grid over this box; ValueError if there would be too many");
+    }, "cells of the neighbour grid over this box; ValueError if its keys cannot hold them");
+    m.def("grid_layout", [](const std::array<double, 3>& box_min, const std::array<double, 3>& box_max, double h) {
+        SceneConfig c;
+        set3(c.box_min, box_min);
+        set3(c.box_max, box_max);
+        c.smoothing_radius = h;
+        return std::string(grid_is_tiled(make_grid_shape(c)) ? "tiled" : "dense");
+    }, "where the grid over this box keeps its cell starts (params.hpp): 'dense' or 'tiled' (SPHCORE_GRID may force one)");
     m.attr("MAX_GRID_CELLS") = kMaxGridCells;
+    m.attr("MAX_DENSE_GRID_CELLS") = kMaxDenseGridCells;
     // the effects a scene can list (effects.hpp: kEffectNames), in order, as (name, bit) pairs; and
     // the compiled ones by name: SceneConfig.effects is their OR
     py::list effects;
@@ -344,6 +352,7 @@ PYBIND11_MODULE(_core, m) {
         d["cuda"] = cuda_build_description();
         d["precisions"] = py::make_tuple("float32", "float64");
         d["max_grid_cells"] = kMaxGridCells;
+        d["max_dense_grid_cells"] = kMaxDenseGridCells;
         d["sum_lanes"] = kSumLanes;
         return d;
     });

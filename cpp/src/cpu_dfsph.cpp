@@ -90,7 +90,7 @@ private:
         Real xi[kLanes], yi[kLanes], zi[kLanes];
         Partials gx, gy, gz, g2, bx, by, bz;
         f_.load_positions(first, last, xi, yi, zi);
-        const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, f_.cell_start.data());
+        const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, f_.cells.view());
         const NeighbourRows boundary_rows = f_.template boundary_rows_of<Effects>(cx, cy, cz);
         const Real *BX = f_.boundary.x.data(), *BY = f_.boundary.y.data(), *BZ = f_.boundary.z.data();
         const Real* BPSI = f_.boundary.psi_over_m.data();
@@ -176,7 +176,7 @@ private:
             const unsigned i = std::min(first + unsigned(k), last);
             vxi[k] = VX[i]; vyi[k] = VY[i]; vzi[k] = VZ[i];
         }
-        const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, f_.cell_start.data());
+        const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, f_.cells.view());
         for (unsigned q = 0; q < kSumLanes; ++q) {
             Real dq[kLanes] = {};
             for (int r = 0; r < rows.count; ++r)
@@ -220,7 +220,7 @@ private:
         Partials ax, ay, az;
         f_.load_positions(first, last, xi, yi, zi);
         for (int k = 0; k < kLanes; ++k) ki[k] = KK[std::min(first + unsigned(k), last)];
-        const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, f_.cell_start.data());
+        const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, f_.cells.view());
         for (unsigned q = 0; q < kSumLanes; ++q) {
             Real axq[kLanes] = {}, ayq[kLanes] = {}, azq[kLanes] = {};
             for (int r = 0; r < rows.count; ++r)

@@ -33,34 +33,28 @@ struct CpuFluid {
     static constexpr std::uint32_t kNone = 0xffffffffu;
 
     explicit CpuFluid(const SceneConfig& scene)
-        : p(make_params<Real>(scene)), effects(scene.effects), cell_start(std::size_t(make_grid_shape(scene).columns()) + 1) {
+        : p(make_params<Real>(scene)), effects(scene.effects) {
+        const GridShape g = make_grid_shape(scene);
+        cells = CellList(g, grid_is_tiled(g));
         if (has(effects, kObstacles)) boundary = make_boundary<Real>(scene, p);
     }
 
     std::size_t size() const { return order.size(); }
 
     // Calls block(cx, cy, cz, first, last) for each run of at most kLanes particles of a cell, in
-    // parallel over the cells.
+    // parallel over the occupied cells.
     template <class Block>
     void for_each_lane_block(Block&& block) const {
-        const std::int64_t cells = std::int64_t(p.nx) * p.ny * p.nz;
-        const unsigned* start = cell_start.data();
-        const int nx = p.nx, ny = p.ny;
-#pragma omp parallel for schedule(dynamic, 64)
-        for (std::int64_t c = 0; c < cells; ++c) {
-            const int cx = int(c % nx), cy = int((c / nx) % ny), cz = int(c / (std::int64_t(nx) * ny));
-            const unsigned column = row_base(cy, cz, p) + unsigned(cx * kSubCells);
-            const unsigned s = start[column], e = start[column + kSubCells];
-            if (s == e) continue;
+        cells.for_each_occupied_cell(p, [&](int cx, int cy, int cz, unsigned s, unsigned e) {
             for (unsigned first = s; first < e; first += kLanes)
                 block(cx, cy, cz, first, std::min(e, first + kLanes) - 1);
-        }
+        });
     }
 
     // The boundary particles' rows around cell (cx, cy, cz): none without obstacles.
     template <unsigned Effects>
     NeighbourRows boundary_rows_of(int cx, int cy, int cz) const {
-        if constexpr (has(Effects, kObstacles)) return neighbour_rows(cx, cy, cz, p, boundary.cell_start.data());
+        if constexpr (has(Effects, kObstacles)) return neighbour_rows(cx, cy, cz, p, boundary.cells.view());
         return NeighbourRows{};
     }
 
@@ -126,7 +120,7 @@ struct CpuFluid {
     // velocity without pressure v* = v + dt a, and XSPH's correction u for the solver's drift
     Column pvx, pvy, pvz, pux, puy, puz;
     std::vector<std::uint32_t> order;  // cell-order slot -> particle id
-    std::vector<unsigned> cell_start;
+    CellList cells;  // the grid's column starts (cell_list.hpp), this step's
     BoundaryParticles<Real> boundary;  // the obstacles' (empty without them)
     std::vector<Maxima> thread_max = std::vector<Maxima>(std::size_t(omp_get_max_threads()));
     // the first particle (lowest id) of this step gone non-finite, by quantity (kNonFiniteQuantities)

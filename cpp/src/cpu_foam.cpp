@@ -82,7 +82,7 @@ void CpuFoam<Real>::potentials_block(int cx, int cy, int cz, unsigned first, uns
         vxi[k] = VX[i]; vyi[k] = VY[i]; vzi[k] = VZ[i];
         nxi[k] = NX[i]; nyi[k] = NY[i]; nzi[k] = NZ[i];
     }
-    const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, f_.cell_start.data());
+    const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, f_.cells.view());
     for (unsigned q = 0; q < kSumLanes; ++q) {
         Real tq[kLanes] = {}, cq[kLanes] = {}, nq[kLanes] = {};
         for (int r = 0; r < rows.count; ++r)
@@ -114,7 +114,7 @@ template <class Real>
 // Foam's pass (foam.hpp) on this step's start state; `step` numbers this step from 1.
 void CpuFoam<Real>::step(Real dt, std::uint64_t step) {
     const FluidView<Real> fluid{f_.sx.data(), f_.sy.data(), f_.sz.data(), f_.svx.data(), f_.svy.data(), f_.svz.data()};
-    const unsigned* start = f_.cell_start.data();
+    const CellStarts start = f_.cells.view();
     const std::int64_t n = std::int64_t(f_.order.size());
 #pragma omp parallel for schedule(static)
     for (std::int64_t s = 0; s < n; ++s) {

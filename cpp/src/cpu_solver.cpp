@@ -107,9 +107,9 @@ public:
         const std::size_t n = f_.order.size();
         return {{"state", n * (15 + (normals_ ? 3 : 0) + (f_.p.solves_pressure ? 6 : 0) +
                                     pressure_solver_->values_per_particle()) * sizeof(Real)},
-                {"sort", n * 2 * sizeof(unsigned) + fill_.size() * sizeof(unsigned)},
-                {"grid", f_.cell_start.size() * sizeof(unsigned)},
-                {"obstacles", f_.boundary.size() * 4 * sizeof(Real) + f_.boundary.cell_start.size() * sizeof(unsigned)},
+                {"sort", n * (sizeof(GridKey) + sizeof(std::uint32_t))},
+                {"grid", f_.cells.bytes()},
+                {"obstacles", f_.boundary.size() * 4 * sizeof(Real) + f_.boundary.cells.bytes()},
                 {"foam", foam_ ? foam_->memory_bytes() : 0}};
     }
 
@@ -174,17 +174,13 @@ private:
         sort_and_density();
     }
 
-    // Sort by (column, id): a stable counting sort by column from id order, as the GPU's radix
-    // sort orders them; then gather the state into that order.
+    // Sort by (column, id): a stable counting sort by column from id order (cell_list.hpp), as the GPU's
+    // sorts order them; then gather the state into that order.
     void sort_by_cell() {
         const std::int64_t n = std::int64_t(f_.order.size());
 #pragma omp parallel for schedule(static)
         for (std::int64_t i = 0; i < n; ++i) keys_[std::size_t(i)] = sort_key(f_.x[i], f_.y[i], f_.z[i], f_.p);
-        std::fill(f_.cell_start.begin(), f_.cell_start.end(), 0u);
-        for (std::int64_t i = 0; i < n; ++i) ++f_.cell_start[keys_[std::size_t(i)] + 1];
-        for (std::size_t c = 1; c < f_.cell_start.size(); ++c) f_.cell_start[c] += f_.cell_start[c - 1];
-        fill_ = f_.cell_start;
-        for (std::int64_t i = 0; i < n; ++i) f_.order[fill_[keys_[std::size_t(i)]]++] = std::uint32_t(i);
+        f_.cells.build(keys_.data(), std::size_t(n), f_.order.data());
 #pragma omp parallel for schedule(static)
         for (std::int64_t s = 0; s < n; ++s) {
             const std::uint32_t id = f_.order[std::size_t(s)];
@@ -234,7 +230,7 @@ private:
             const unsigned i = std::min(first + unsigned(k), last);
             xi[k] = X[i]; yi[k] = Y[i]; zi[k] = Z[i];
         }
-        const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, f_.cell_start.data());
+        const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, f_.cells.view());
         const NeighbourRows boundary_rows = f_.template boundary_rows_of<Effects>(cx, cy, cz);
         const Real *BX = f_.boundary.x.data(), *BY = f_.boundary.y.data(), *BZ = f_.boundary.z.data();
         const Real* BPSI = f_.boundary.psi_over_m.data();
@@ -276,7 +272,7 @@ private:
             const unsigned i = std::min(first + unsigned(k), last);
             xi[k] = X[i]; yi[k] = Y[i]; zi[k] = Z[i];
         }
-        const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, f_.cell_start.data());
+        const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, f_.cells.view());
         for (unsigned q = 0; q < kSumLanes; ++q) {
             Real nxq[kLanes] = {}, nyq[kLanes] = {}, nzq[kLanes] = {};
             for (int r = 0; r < rows.count; ++r)
@@ -318,7 +314,7 @@ private:
             inv_rho_i[k] = INV[i];
             if constexpr (kNormals) { nxi[k] = NX[i]; nyi[k] = NY[i]; nzi[k] = NZ[i]; }
         }
-        const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, f_.cell_start.data());
+        const NeighbourRows rows = neighbour_rows(cx, cy, cz, p, f_.cells.view());
         const NeighbourRows boundary_rows = f_.template boundary_rows_of<Effects>(cx, cy, cz);
         const Real *BX = f_.boundary.x.data(), *BY = f_.boundary.y.data(), *BZ = f_.boundary.z.data();
         const Real* BPSI = f_.boundary.psi_over_m.data();
@@ -402,7 +398,7 @@ private:
     double dt_;  // the scene's step in double, for the clock
     std::int64_t clock_steps_ = 0;  // the clock: time = clock_time_ + (steps_ - clock_steps_) dt
     double clock_time_ = 0.0;
-    std::vector<unsigned> keys_, fill_;
+    std::vector<GridKey> keys_;  // by id: this step's sort keys
     std::int64_t steps_ = 0;
 };
 

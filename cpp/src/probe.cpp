@@ -2,7 +2,7 @@
 
 #include <algorithm>
 
-#include "sphcore/grid.hpp"
+#include "sphcore/cell_list.hpp"
 #include "sphcore/kernels.hpp"
 
 namespace sphcore {
@@ -24,17 +24,17 @@ template <class Real>
 std::vector<std::uint32_t> probe_grid_pairs(const SceneConfig& scene, const double* positions, std::size_t n,
                                             bool pruned) {
     const SimParams<Real> p = make_params<Real>(scene);
-    const std::size_t columns = std::size_t(make_grid_shape(scene).columns());
+    const GridShape g = make_grid_shape(scene);
+    CellList cells(g, grid_is_tiled(g));
     std::vector<Real> x(n), y(n), z(n);
-    std::vector<unsigned> key(n), order(n), start(columns + 1, 0);
+    std::vector<GridKey> key(n);
+    std::vector<std::uint32_t> order(n);
     for (std::size_t i = 0; i < n; ++i) {
         x[i] = Real(positions[3 * i]); y[i] = Real(positions[3 * i + 1]); z[i] = Real(positions[3 * i + 2]);
         key[i] = sort_key(x[i], y[i], z[i], p);
-        order[i] = unsigned(i);
-        ++start[key[i] + 1];
     }
-    std::stable_sort(order.begin(), order.end(), [&](unsigned a, unsigned b) { return key[a] < key[b]; });
-    for (std::size_t c = 1; c <= columns; ++c) start[c] += start[c - 1];
+    cells.build(key.data(), n, order.data());
+    const CellStarts start = cells.view();
     std::vector<std::uint32_t> pairs;
     for (std::size_t s = 0; s < n; ++s) {
         const unsigned i = order[s];
@@ -48,11 +48,11 @@ std::vector<std::uint32_t> probe_grid_pairs(const SceneConfig& scene, const doub
             }
         };
         if (pruned) {
-            for_each_pruned_row(x[i], y[i], z[i], p, start.data(), visit);
+            for_each_pruned_row(x[i], y[i], z[i], p, start, visit);
         } else {
             int cx, cy, cz;
             cell_of(x[i], y[i], z[i], p, cx, cy, cz);
-            for_each_neighbour_row(cx, cy, cz, p, start.data(), visit);
+            for_each_neighbour_row(cx, cy, cz, p, start, visit);
         }
     }
     return pairs;

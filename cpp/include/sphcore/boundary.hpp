@@ -1,6 +1,6 @@
 // The obstacles' boundary particles (effects.hpp: obstacles) as both backends keep them: sorted
 // once by grid column like the fluid (grid.hpp: by (column, given index)), with their own column
-// starts over the same grid, and each one's Psi_b / m. Built on the host, in the same arithmetic
+// starts over the same grid (cell_list.hpp, in the fluid's layout), and each one's Psi_b / m. Built on the host, in the same arithmetic
 // for both backends. The boundary particles do not move.
 #pragma once
 
@@ -10,14 +10,14 @@
 #include <stdexcept>
 #include <vector>
 
-#include "grid.hpp"
+#include "cell_list.hpp"
 
 namespace sphcore {
 
 template <class Real>
 struct BoundaryParticles {
     std::vector<Real> x, y, z, psi_over_m;  // sorted by (column, given index)
-    std::vector<unsigned> cell_start;       // columns + 1 entries, as the fluid's
+    CellList cells;                          // their column starts, in the fluid's layout
     std::size_t size() const { return x.size(); }
 };
 
@@ -26,22 +26,20 @@ BoundaryParticles<Real> make_boundary(const SceneConfig& s, const SimParams<Real
     if (s.boundary_particles.size() % 3 != 0)
         throw std::invalid_argument("boundary_particles must hold 3 coordinates per particle");
     const std::size_t n = s.boundary_particles.size() / 3;
-    const std::size_t columns = std::size_t(make_grid_shape(s).columns());
     std::vector<Real> x(n), y(n), z(n);
-    std::vector<unsigned> key(n), order(n);
+    std::vector<GridKey> key(n);
+    std::vector<std::uint32_t> order(n);
     for (std::size_t b = 0; b < n; ++b) {
         x[b] = Real(s.boundary_particles[3 * b]);
         y[b] = Real(s.boundary_particles[3 * b + 1]);
         z[b] = Real(s.boundary_particles[3 * b + 2]);
         key[b] = sort_key(x[b], y[b], z[b], p);
     }
-    std::iota(order.begin(), order.end(), 0u);
-    std::stable_sort(order.begin(), order.end(), [&](unsigned a, unsigned b) { return key[a] < key[b]; });
     BoundaryParticles<Real> out;
-    out.cell_start.assign(columns + 1, 0u);
-    for (std::size_t b = 0; b < n; ++b) ++out.cell_start[key[b] + 1];
-    for (std::size_t c = 1; c <= columns; ++c) out.cell_start[c] += out.cell_start[c - 1];
-    for (const unsigned b : order) {
+    const GridShape g = make_grid_shape(s);
+    out.cells = CellList(g, grid_is_tiled(g));
+    out.cells.build(key.data(), n, order.data());
+    for (const std::uint32_t b : order) {
         out.x.push_back(x[b]);
         out.y.push_back(y[b]);
         out.z.push_back(z[b]);
@@ -53,7 +51,7 @@ BoundaryParticles<Real> make_boundary(const SceneConfig& s, const SimParams<Real
         int cx, cy, cz;
         cell_of(out.x[b], out.y[b], out.z[b], p, cx, cy, cz);
         double w = 0.0;
-        for_each_neighbour_row(cx, cy, cz, p, out.cell_start.data(), [&](unsigned begin, unsigned end, int) {
+        for_each_neighbour_row(cx, cy, cz, p, out.cells.view(), [&](unsigned begin, unsigned end, int) {
             for (unsigned j = begin; j < end; ++j) {
                 const double dx = double(out.x[b]) - double(out.x[j]), dy = double(out.y[b]) - double(out.y[j]),
                              dz = double(out.z[b]) - double(out.z[j]);

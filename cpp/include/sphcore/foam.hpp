@@ -223,12 +223,12 @@ SPH_HD inline DiffuseParticle<Real> emit_diffuse(Vec3<Real> x, Vec3<Real> v, int
 // floor or a bubble under a lid would then live for ever); returns whether it lives on.
 // Fluid: the sorted fluid at the step's start, with position(j) and velocity(j).
 template <class Real, class Fluid>
-SPH_HD inline bool advect_diffuse(DiffuseParticle<Real>& d, Real dt, const Fluid& fluid, const unsigned* cell_start,
+SPH_HD inline bool advect_diffuse(DiffuseParticle<Real>& d, Real dt, const Fluid& fluid, const CellStarts& cells,
                                   const SimParams<Real>& p, const FoamParams<Real>& f) {
     if (!(dt > Real(0))) return true;  // a step past advance()'s end changes nothing
     Real sx[kSumLanes] = {}, sy[kSumLanes] = {}, sz[kSumLanes] = {}, sw[kSumLanes] = {};
     int neighbours = 0;
-    for_each_pruned_row(d.x.x, d.x.y, d.x.z, p, cell_start, [&](unsigned b, unsigned e, int position) {
+    for_each_pruned_row(d.x.x, d.x.y, d.x.z, p, cells, [&](unsigned b, unsigned e, int position) {
         const unsigned q = row_partial(position);
         for (unsigned j = b; j < e; ++j) {
             const Vec3<Real> xj = fluid.position(j);

@@ -93,8 +93,18 @@ inline double cell_edge(const SceneConfig& s) { return s.smoothing_radius * kCel
 // per column.
 constexpr int kSubCellBits = 2;
 constexpr int kSubCells = 1 << kSubCellBits;
-// Largest grid, in cells (kSubCells columns each; a 32-bit cell start per column: 64 MiB).
-constexpr std::int64_t kMaxGridCells = std::int64_t(1) << 22;
+// The grid's cell starts are kept per column in one of two layouts (grid.hpp: CellStarts; built by
+// cell_list.hpp), with the same sort order and the same rows, so the same results to the bit:
+//  - dense: a start for every column of the box, for grids of at most kMaxDenseGridCells cells
+//    (4 B a column, 64 MiB at most): one load a lookup, and a scan of the box each step;
+//  - tiled: starts only for the tiles (kTileCells cells of a row of keys) that hold particles,
+//    found through a hash table: memory and work follow the particles, not the box.
+// SPHCORE_GRID=dense or tiled forces one (tests; dense only where the grid fits it).
+constexpr std::int64_t kMaxDenseGridCells = std::int64_t(1) << 22;
+// Largest grid, in cells: its sort keys (columns, kSubCells a cell) are 64-bit, with room above for
+// the tile table's empty mark; and each axis's cells, in columns, fit an int.
+constexpr std::int64_t kMaxGridCells = std::int64_t(1) << 60;
+constexpr std::int64_t kMaxAxisCells = std::int64_t(1) << 28;
 
 // Uniform grid, cell edge = cell_edge() (just over h), over the box. Cells are numbered x fastest, so the three cells
 // (cx-1..cx+1, cy, cz) of a neighbourhood row are contiguous in cell order.
@@ -107,17 +117,21 @@ struct GridShape {
 inline GridShape make_grid_shape(const SceneConfig& s) {
     GridShape g{};
     int* dims[3] = {&g.nx, &g.ny, &g.nz};
+    double cells = 1.0;
+    bool axis_too_long = false;
     for (int a = 0; a < 3; ++a) {
         const double n = std::ceil((s.box_max[a] - s.box_min[a]) / cell_edge(s));
-        *dims[a] = n < 1.0 ? 1 : int(n > 1e9 ? 1e9 : n);
+        axis_too_long = axis_too_long || !(n <= double(kMaxAxisCells));  // also NaN
+        *dims[a] = !(n >= 1.0) ? 1 : (n > double(kMaxAxisCells) ? int(kMaxAxisCells) : int(n));
+        cells *= n < 1.0 ? 1.0 : n;
     }
-    const double cells = double(g.nx) * g.ny * g.nz;
-    if (cells > double(kMaxGridCells)) {
-        char msg[320];
+    if (axis_too_long || !(cells <= double(kMaxGridCells))) {
+        char msg[400];
         std::snprintf(msg, sizeof msg,
                       "field 'smoothing_radius' = %g m makes %.3g grid cells over the box "
-                      "(cell edge h (1 + 1/1024)); at most %lld are allowed: shrink the box or raise smoothing_radius",
-                      s.smoothing_radius, cells, static_cast<long long>(kMaxGridCells));
+                      "(cell edge h (1 + 1/1024)); the grid's 64-bit keys hold at most %.3g cells, and %lld along an axis: "
+                      "shrink the box or raise smoothing_radius",
+                      s.smoothing_radius, cells, double(kMaxGridCells), static_cast<long long>(kMaxAxisCells));
         throw std::invalid_argument(msg);
     }
     return g;
