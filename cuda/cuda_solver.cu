@@ -109,7 +109,8 @@ public:
         CUDA_CHECK(cudaDeviceGetAttribute(&sm_count_, cudaDevAttrMultiProcessorCount, device));
         CUDA_CHECK(cudaDeviceGetAttribute(&sm_threads_, cudaDevAttrMaxThreadsPerMultiProcessor, device));
         threads_per_particle_ = threads_per_particle_setting();
-        sort_ = std::make_unique<ParticleSort<Real>>(unsigned(make_grid_shape(scene).columns()), sm_count_, stream_);
+        const GridShape grid = make_grid_shape(scene);
+        sort_ = std::make_unique<ParticleSort<Real>>(GridKey(grid.columns()), grid_is_tiled(grid), sm_count_, stream_);
         clock_.allocate(1);
         first_bad_.allocate(3);
         checks_.allocate();
@@ -202,7 +203,7 @@ public:
         const std::string threads = std::to_string(wide_ ? kSumLanes : 1u) + (wide_ ? " threads" : " thread") + " a particle";
         return (warp_ ? "graph of kernels: a warp a particle (density, forces), " + threads + " (the other pair kernels)"
                       : "graph of kernels: " + threads) +
-               (sort_->listed() ? "; sort in one kernel" : "; sort: scan, binning, reorder");
+               (sort_->tiled() ? "; sort: radix, tiles" : sort_->listed() ? "; sort in one kernel" : "; sort: scan, binning, reorder");
     }
     double time() const override {
         return adaptive_ ? host_clock_.time : clock_time_ + double(steps_ - clock_steps_) * dt_;
@@ -343,7 +344,7 @@ private:
         s.masks = sort_->masks();
         s.next = sort_->next_bins();
         s.bx = boundary_.x.get();
-        s.boundary_start = boundary_.cell_start.get();
+        s.boundary_start = boundary_.starts();
         s.clock = clock_.get();
         s.first_bad = first_bad_.get();
         s.sw = pressure_->predicted_velocity();

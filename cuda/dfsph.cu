@@ -28,9 +28,9 @@ namespace {
 
 // alpha_i and gs_i into sg[i] = (gs, alpha); its first thread starts both solves' counts.
 template <class Real, unsigned Threads, bool Boundary>
-__global__ void dfsph_factor_kernel(const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start,
+__global__ void dfsph_factor_kernel(const Real4<Real>* __restrict__ sx, CellStarts cell_start,
                                     const unsigned* __restrict__ masks,
-                                    const Real4<Real>* __restrict__ bx, const unsigned* __restrict__ boundary_start,
+                                    const Real4<Real>* __restrict__ bx, CellStarts boundary_start,
                                     Real4<Real>* __restrict__ sg, SolveState* __restrict__ solves,
                                     const DeviceClock<Real>* __restrict__ clock, unsigned n, SimParams<Real> p) {
     const ParticleThreads<Threads> t;
@@ -64,7 +64,7 @@ __global__ void dfsph_factor_kernel(const Real4<Real>* __restrict__ sx, const un
 // kappa[i] from the last step's instead, and decides nothing.
 template <class Real, unsigned Threads>
 __global__ void dfsph_source_kernel(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ vel,
-                                    const unsigned* __restrict__ cell_start, const unsigned* __restrict__ masks,
+                                    CellStarts cell_start, const unsigned* __restrict__ masks,
                                     const Real4<Real>* __restrict__ sg,
                                     const Real* __restrict__ rho, Real* __restrict__ k_out, Real* __restrict__ kappa,
                                     SolveState* __restrict__ state, DfsphSolve solve, bool warm,
@@ -127,7 +127,7 @@ __global__ void dfsph_source_kernel(const Real4<Real>* __restrict__ sx, const Re
 // Apply pass: vel[i] -= dt (sum_j m (k_i + k_j) grad W_ij + 2 k_i gs_i); with kappa, k_i also into it.
 template <class Real, unsigned Threads>
 __global__ void dfsph_apply_kernel(const Real4<Real>* __restrict__ sx, Real4<Real>* __restrict__ vel,
-                                   const unsigned* __restrict__ cell_start, const unsigned* __restrict__ masks,
+                                   CellStarts cell_start, const unsigned* __restrict__ masks,
                                    const Real4<Real>* __restrict__ sg,
                                    const Real* __restrict__ k, Real* __restrict__ kappa,
                                    const DeviceClock<Real>* __restrict__ clock, unsigned n, SimParams<Real> p) {

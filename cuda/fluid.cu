@@ -19,11 +19,15 @@ void BoundaryMemory<Real>::upload(const BoundaryParticles<Real>& b) {
     std::vector<Real4<Real>> packed(b.size());
     for (std::size_t k = 0; k < b.size(); ++k) packed[k] = {b.x[k], b.y[k], b.z[k], b.psi_over_m[k]};
     x.allocate(packed.size());
-    cell_start.allocate(b.cell_start.size());
+    const std::vector<unsigned>& starts = b.cells.starts();
+    const std::vector<TileEntry>& table = b.cells.table();
+    cell_start.allocate(starts.size());
+    tiles.allocate(b.cells.tiled() ? table.size() : 0);
     if (!packed.empty())
         CUDA_CHECK(cudaMemcpy(x.get(), packed.data(), packed.size() * sizeof(Real4<Real>), cudaMemcpyHostToDevice));
-    CUDA_CHECK(cudaMemcpy(cell_start.get(), b.cell_start.data(), b.cell_start.size() * sizeof(unsigned),
-                          cudaMemcpyHostToDevice));
+    CUDA_CHECK(cudaMemcpy(cell_start.get(), starts.data(), starts.size() * sizeof(unsigned), cudaMemcpyHostToDevice));
+    if (tiles.size())
+        CUDA_CHECK(cudaMemcpy(tiles.get(), table.data(), table.size() * sizeof(TileEntry), cudaMemcpyHostToDevice));
 }
 
 template struct BoundaryMemory<float>;

@@ -46,13 +46,18 @@ struct FluidMemory {
 };
 
 // The obstacles' boundary particles (Akinci et al. 2012; boundary.hpp), sorted by column: x, y, z,
-// Psi_b / m, and their column starts. Empty without obstacles.
+// Psi_b / m, and their column starts (with the tile table where the grid is tiled: grid.hpp).
+// Empty without obstacles.
 template <class Real>
 struct BoundaryMemory {
     DeviceBuffer<Real4<Real>> x;
     DeviceBuffer<unsigned> cell_start;
+    DeviceBuffer<TileEntry> tiles;  // empty: dense
     void upload(const BoundaryParticles<Real>& b);
-    std::size_t bytes() const { return x.bytes() + cell_start.bytes(); }
+    CellStarts starts() const {
+        return {cell_start.get(), tiles.size() ? tiles.get() : nullptr, tiles.size() ? unsigned(tiles.size() - 1) : 0u};
+    }
+    std::size_t bytes() const { return x.bytes() + cell_start.bytes() + tiles.bytes(); }
 };
 
 // Bytes of the neighbour masks of n particles in the step's layout (wide: kSumLanes threads a
@@ -100,14 +105,16 @@ template <class Real>
 __device__ void finish_particle(unsigned s, Vec3<Real> xn, Vec3<Real> vn, Real prs_s, const unsigned* sorted_ids,
                                 Real3<Real>* x, Real3<Real>* v, NextBins next, const DeviceClock<Real>* clock,
                                 unsigned long long* first_bad, const SimParams<Real>& p) {
-    const unsigned key = sort_key(xn.x, xn.y, xn.z, p);
-    const unsigned rank = take_rank(key, next);  // first: the stores and the check below overlap its round trip
+    const GridKey key = sort_key(xn.x, xn.y, xn.z, p);
+    // first: the stores and the check below overlap its round trip (a tiled grid has no counts)
+    const unsigned rank = next.keys ? 0u : take_rank(unsigned(key), next);
     const unsigned id = sorted_ids[s];
     x[id] = {xn.x, xn.y, xn.z};
     v[id] = {vn.x, vn.y, vn.z};
     const int bad = nonfinite_quantity(prs_s, vn, xn);
     if (bad >= 0) atomicMin(&first_bad[bad], (clock->steps << 32) | id);  // earliest step, then lowest id
-    record_bin(id, key, rank, next);
+    if (next.keys) next.keys[id] = key;
+    else record_bin(id, unsigned(key), rank, next);
 }
 
 }  // namespace

@@ -65,7 +65,7 @@ __device__ void start_step(DeviceClock<Real>* c, const SimParams<Real>& p, bool 
 // boundary.hpp) added, the partials folded, and rho, p and, into sv[i].w, 1 / rho written.
 template <bool Boundary, unsigned Threads, class Real>
 __device__ void end_density_pass(const ParticleThreads<Threads>& t, Real (&w)[ParticleThreads<Threads>::kPartials],
-                                 Real4<Real> xi, const Real4<Real>* bx, const unsigned* boundary_start,
+                                 Real4<Real> xi, const Real4<Real>* bx, const CellStarts& boundary_start,
                                  Real4<Real>* sv, Real* rho_out, Real* prs_out, const SimParams<Real>& p) {
     if constexpr (Boundary)
         t.for_each_pruned_neighbour(xi.x, xi.y, xi.z, p, boundary_start, [&](unsigned j, unsigned k) {
@@ -84,8 +84,8 @@ __device__ void end_density_pass(const ParticleThreads<Threads>& t, Real (&w)[Pa
 // Boundary: the obstacles' boundary particles bx count too (end_density_pass).
 // Which fluid candidates lie within h goes to masks, for the step's later pair kernels.
 template <class Real, unsigned Threads, bool Boundary>
-__global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsigned* __restrict__ cell_start,
-                                 const Real4<Real>* __restrict__ bx, const unsigned* __restrict__ boundary_start,
+__global__ void density_pressure(const Real4<Real>* __restrict__ sx, CellStarts cell_start,
+                                 const Real4<Real>* __restrict__ bx, CellStarts boundary_start,
                                  Real4<Real>* __restrict__ sv, Real* __restrict__ rho_out, Real* __restrict__ prs_out,
                                  unsigned* __restrict__ masks, unsigned n, DeviceClock<Real>* __restrict__ clock,
                                  bool start, bool adaptive, SimParams<Real> p) {
@@ -108,7 +108,7 @@ __global__ void density_pressure(const Real4<Real>* __restrict__ sx, const unsig
 // Surface tension's normals (effects.hpp), into sn (w unused: one 16-byte load per neighbour).
 template <class Real, unsigned Threads>
 __global__ void surface_normals(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv,
-                                const unsigned* __restrict__ cell_start, const unsigned* __restrict__ masks,
+                                CellStarts cell_start, const unsigned* __restrict__ masks,
                                 Real4<Real>* __restrict__ sn, unsigned n, SimParams<Real> p) {
     wait_for_previous_kernel();
     const ParticleThreads<Threads> t;
@@ -131,13 +131,13 @@ __global__ void surface_normals(const Real4<Real>* __restrict__ sx, const Real4<
 template <class Real, bool Boundary>
 __global__ void __launch_bounds__(kBlock) density_pressure_warp(
     const Real3<Real>* __restrict__ x, const unsigned* __restrict__ sorted_of, const Real4<Real>* __restrict__ sx,
-    const unsigned* __restrict__ cell_start, const Real4<Real>* __restrict__ bx,
-    const unsigned* __restrict__ boundary_start, Real4<Real>* __restrict__ sv, Real* __restrict__ rho_out,
+    CellStarts cell_start, const Real4<Real>* __restrict__ bx,
+    CellStarts boundary_start, Real4<Real>* __restrict__ sv, Real* __restrict__ rho_out,
     Real* __restrict__ prs_out, unsigned* __restrict__ masks, unsigned n, DeviceClock<Real>* __restrict__ clock,
     bool start, bool adaptive, SimParams<Real> p) {
     const WarpParticle t;
     Real4<Real> xi{};
-    unsigned first = 0, last = 0;
+    GridKey first = 0, last = 0;
     if (t.particle < n) {
         const Real3<Real> x_id = x[t.particle];
         xi = {x_id.x, x_id.y, x_id.z, Real(0)};
@@ -231,7 +231,7 @@ __device__ void end_force_pass(unsigned i, Real4<Real> xi, Real4<Real> vi, Real 
 template <unsigned Effects, unsigned Threads, class Real>
 __device__ void end_force_sums(const ParticleThreads<Threads>& t, Real (&s)[6][ParticleThreads<Threads>::kPartials],
                                Real4<Real> xi, Real4<Real> vi, Real pi, const Real4<Real>* bx,
-                               const unsigned* boundary_start, const ForcePassOut<Real>& out,
+                               const CellStarts& boundary_start, const ForcePassOut<Real>& out,
                                const DeviceClock<Real>* clock, Real dt, const SimParams<Real>& p, Real& v2,
                                Real& a2) {
     if constexpr (has(Effects, kObstacles)) {
@@ -258,8 +258,8 @@ constexpr int kForceMinBlocks = (sizeof(Real) == 4 && Threads == 1 && (Effects &
 template <class Real, unsigned Effects, unsigned Threads>
 __global__ void __launch_bounds__(kBlock, kForceMinBlocks<Real, Effects, Threads>) forces_integrate(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv,
                                  const Real4<Real>* __restrict__ sn, const Real* __restrict__ prs,
-                                 const unsigned* __restrict__ cell_start, const Real4<Real>* __restrict__ bx,
-                                 const unsigned* __restrict__ boundary_start,
+                                 CellStarts cell_start, const Real4<Real>* __restrict__ bx,
+                                 CellStarts boundary_start,
                                  const unsigned* __restrict__ sorted_ids, Real3<Real>* __restrict__ x,
                                  Real3<Real>* __restrict__ v, NextBins next,
                                  Real4<Real>* __restrict__ sw, Real4<Real>* __restrict__ su,
@@ -302,8 +302,8 @@ __global__ void __launch_bounds__(kBlock, kForceMinBlocks<Real, Effects, Threads
 template <class Real, unsigned Effects>
 __global__ void __launch_bounds__(kBlock) forces_integrate_warp(
     const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv, const Real4<Real>* __restrict__ sn,
-    const Real* __restrict__ prs, const unsigned* __restrict__ cell_start, const Real4<Real>* __restrict__ bx,
-    const unsigned* __restrict__ boundary_start, const unsigned* __restrict__ sorted_ids, Real3<Real>* __restrict__ x,
+    const Real* __restrict__ prs, CellStarts cell_start, const Real4<Real>* __restrict__ bx,
+    CellStarts boundary_start, const unsigned* __restrict__ sorted_ids, Real3<Real>* __restrict__ x,
     Real3<Real>* __restrict__ v, NextBins next, Real4<Real>* __restrict__ sw, Real4<Real>* __restrict__ su,
     DeviceClock<Real>* __restrict__ clock, unsigned long long* __restrict__ first_bad,
     const unsigned* __restrict__ masks, unsigned n, bool adaptive, SimParams<Real> p) {

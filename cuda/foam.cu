@@ -49,7 +49,7 @@ __device__ inline DiffuseSlot<Real> pack(const DiffuseParticle<Real>& d) {
 // both by particle id. un: the outward unit normals.
 template <class Real>
 __global__ void foam_potentials_kernel(const Real4<Real>* __restrict__ sx, const Real4<Real>* __restrict__ sv,
-                                       const Real4<Real>* __restrict__ un, const unsigned* __restrict__ cell_start,
+                                       const Real4<Real>* __restrict__ un, CellStarts cell_start,
                                        const unsigned* __restrict__ sorted_ids, FoamPotentials<Real>* __restrict__ potentials,
                                        unsigned* __restrict__ counts, const DeviceClock<Real>* __restrict__ clock,
                                        unsigned n, SimParams<Real> p, FoamParams<Real> f) {
@@ -75,7 +75,7 @@ __global__ void foam_potentials_kernel(const Real4<Real>* __restrict__ sx, const
 template <class Real>
 __global__ void advect_diffuse_kernel(const DiffuseSlot<Real>* __restrict__ diffuse, DiffuseSlot<Real>* __restrict__ moved,
                                       unsigned* __restrict__ keep, DeviceFluid<Real> fluid,
-                                      const unsigned* __restrict__ cell_start, const FoamCounters* __restrict__ counters,
+                                      CellStarts cell_start, const FoamCounters* __restrict__ counters,
                                       const DeviceClock<Real>* __restrict__ clock, unsigned capacity, SimParams<Real> p,
                                       FoamParams<Real> f) {
     wait_for_previous_kernel();

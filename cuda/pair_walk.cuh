@@ -86,7 +86,7 @@ struct ParticleThreads {
     // The run of this thread's partial k (partial lane + Threads k) around the particle at frame f.
     template <class Real>
     __device__ OwnRun own_run(const RowFrame<Real>& f, unsigned k, const SimParams<Real>& p,
-                              const unsigned* cell_start) const {
+                              const CellStarts& cell_start) const {
         OwnRun run;
 #pragma unroll
         for (int s = 0; s < kRowsPerPartial; ++s) {
@@ -101,7 +101,7 @@ struct ParticleThreads {
     // grid.hpp's order.
     template <class Real, class Fn>
     __device__ void for_each_pruned_neighbour(Real x, Real y, Real z, const SimParams<Real>& p,
-                                              const unsigned* cell_start, Fn&& fn) const {
+                                              const CellStarts& cell_start, Fn&& fn) const {
         const RowFrame<Real> f = row_frame(x, y, z, p);
 #pragma unroll
         for (unsigned k = 0; k < kPartials; ++k) {
@@ -135,7 +135,7 @@ struct ParticleThreads {
     // the support's edge, and for a NaN gap of either sign, which costs the pair kernels a term
     // that is 0 or NaN (neighbour_masks.hpp), never a bit of a finite result.
     template <class Real, class Fn>
-    __device__ void record_pruned_neighbours(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start,
+    __device__ void record_pruned_neighbours(Real x, Real y, Real z, const SimParams<Real>& p, const CellStarts& cell_start,
                                              unsigned* masks, unsigned n, Fn&& fn) const {
         NeighbourMaskWriter mask(masks + mask_thread(), 1ull * n * Threads, kMaskWords);
         const RowFrame<Real> f = row_frame(x, y, z, p);
@@ -156,7 +156,7 @@ struct ParticleThreads {
     // runs: the same position and grid), in the same order: the same sums.
     template <class Real, class Fn>
     __device__ void for_each_marked_pruned_neighbour(Real x, Real y, Real z, const SimParams<Real>& p,
-                                                     const unsigned* cell_start, const unsigned* masks, unsigned n,
+                                                     const CellStarts& cell_start, const unsigned* masks, unsigned n,
                                                      Fn&& fn) const {
         NeighbourMaskReader mask(masks + mask_thread(), 1ull * n * Threads, kMaskWords);
         const RowFrame<Real> f = row_frame(x, y, z, p);
@@ -183,7 +183,7 @@ struct ParticleThreads {
     };
     template <class Real>
     __device__ PairRun pair_run(const RowFrame<Real>& f, unsigned k, const SimParams<Real>& p,
-                                const unsigned* cell_start) const {
+                                const CellStarts& cell_start) const {
         PairRun run;
 #pragma unroll
         for (int half = 0; half < kPairHalves; ++half) {
@@ -209,7 +209,7 @@ struct ParticleThreads {
     // span was. A thread of one partial (four threads a particle) keeps the loop a span, the faster
     // there.
     template <class Sums, class Real, class Fn>
-    __device__ void for_each_marked_pair(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start,
+    __device__ void for_each_marked_pair(Real x, Real y, Real z, const SimParams<Real>& p, const CellStarts& cell_start,
                                          const unsigned* masks, unsigned n, Sums (&s)[kPartials], Fn&& fn) const {
         NeighbourMaskReader mask(masks + mask_thread(), 1ull * n * Threads, kMaskWords);
         const RowFrame<Real> f = row_frame(x, y, z, p);
@@ -308,16 +308,16 @@ struct WarpParticle {
         return ParticleThreads<kSumLanes>(i, lane, low_bits(kSumLanes));
     }
     // The rows around (x, y, z) as grid entries: lane r < kRowPositions's the pruned row at position r
-    // (grid.hpp), its particles cell_start[first] to cell_start[last]; first = last where it has none.
+    // (grid.hpp), its particles those of columns [first, last) (column_range); first = last where it has none.
     template <class Real>
-    __device__ void row_columns(Real x, Real y, Real z, const SimParams<Real>& p, unsigned& first, unsigned& last) const {
+    __device__ void row_columns(Real x, Real y, Real z, const SimParams<Real>& p, GridKey& first, GridKey& last) const {
         first = last = 0;
         if (lane < kRowPositions && !pruned_row_columns(row_frame(x, y, z, p), int(lane), p, first, last)) first = last = 0;
     }
     // The stream of those rows, which every lane gathers.
-    __device__ WarpStream stream(unsigned first, unsigned last, const unsigned* cell_start) const {
-        const bool kept = first != last;
-        const unsigned begin = kept ? cell_start[first] : 0u, end = kept ? cell_start[last] : 0u;
+    __device__ WarpStream stream(GridKey first, GridKey last, const CellStarts& cell_start) const {
+        unsigned begin = 0, end = 0;
+        if (first != last) column_range(cell_start, first, last, begin, end);
         WarpStream s;
         int r = 0;
 #pragma unroll
@@ -334,8 +334,8 @@ struct WarpParticle {
         return s;
     }
     template <class Real>
-    __device__ WarpStream stream(Real x, Real y, Real z, const SimParams<Real>& p, const unsigned* cell_start) const {
-        unsigned first, last;
+    __device__ WarpStream stream(Real x, Real y, Real z, const SimParams<Real>& p, const CellStarts& cell_start) const {
+        GridKey first, last;
         row_columns(x, y, z, p, first, last);
         return stream(first, last, cell_start);
     }

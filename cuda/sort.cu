@@ -1,15 +1,17 @@
 // The sort stage (sort.cuh): the counting sort's kernels (keys at load, binning, reorder), the sort
 // of small grids in one kernel, and their launches.
 #include <cub/block/block_scan.cuh>
+#include <cub/device/device_radix_sort.cuh>
 #include <cub/device/device_scan.cuh>
 #include <cuda/atomic>
 #include <algorithm>
 #include <cstdlib>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "sort.cuh"
-#include "sphcore/grid.hpp"
+#include "sphcore/cell_list.hpp"
 
 namespace sphcore::gpu {
 namespace {
@@ -221,6 +223,51 @@ __global__ void __launch_bounds__(kListSortBlock) sort_listed_columns(SortBuffer
     }
 }
 
+// --- The sort of a tiled grid (sort.cuh) ---
+// After the radix sort: sorted place i's particle gathered (its id is the sort's value), and its
+// mark: 1 where it is the first of its tile.
+template <class Real>
+__global__ void gather_tiled(SortBuffers<Real> b, const GridKey* __restrict__ sorted_keys, unsigned* __restrict__ heads,
+                             unsigned n) {
+    wait_for_previous_kernel();
+    const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
+    if (i >= n) return;
+    const GridKey tile = sorted_keys[i] >> kTileColumnBits;
+    heads[i] = i == 0 || (sorted_keys[i - 1] >> kTileColumnBits) != tile ? 1u : 0u;
+    place_particle(i, b.sorted_ids[i], b);
+}
+
+// The tiles' starts (grid.hpp) from the sorted keys and the marks' inclusive scan (slot + 1):
+// sorted particle i writes start = i for its tile's columns after its predecessor's (from the
+// tile's first, if it is the tile's first) up to its own, and, the last of its tile, i + 1 for the
+// columns after its own, through the next slot's first start where it is the last particle of all
+// (start[m kTileColumns] = n). So every start of the m tiles is written once. The first of a tile
+// puts (tile, slot) into the hash table (linear probing, atomicCAS on the empty mark).
+__global__ void tile_starts_kernel(const GridKey* __restrict__ sorted_keys, const unsigned* __restrict__ slots,
+                                   TileEntry* tiles, unsigned tile_mask, unsigned* __restrict__ start, unsigned n) {
+    wait_for_previous_kernel();
+    const unsigned i = blockIdx.x * blockDim.x + threadIdx.x;
+    if (i >= n) return;
+    const GridKey key = sorted_keys[i], tile = key >> kTileColumnBits;
+    const unsigned slot = slots[i] - 1, column = unsigned(key & (kTileColumns - 1));
+    const bool head = i == 0 || (sorted_keys[i - 1] >> kTileColumnBits) != tile;
+    const bool last_of_all = i + 1 == n;
+    const bool tail = last_of_all || (sorted_keys[i + 1] >> kTileColumnBits) != tile;
+    unsigned* tile_start = start + std::size_t(slot) * kTileColumns;
+    const unsigned from = head ? 0u : unsigned(sorted_keys[i - 1] & (kTileColumns - 1)) + 1u;
+    for (unsigned c = from; c <= column; ++c) tile_start[c] = i;
+    if (tail)
+        for (unsigned c = column + 1; c < unsigned(kTileColumns) + (last_of_all ? 1u : 0u); ++c) tile_start[c] = i + 1;
+    if (head) {
+        unsigned e = tile_hash(tile, tile_mask);
+        static_assert(sizeof(GridKey) == sizeof(unsigned long long), "the table's tiles are 64-bit words");
+        while (atomicCAS(reinterpret_cast<unsigned long long*>(&tiles[e].tile), static_cast<unsigned long long>(kNoTile),
+                         static_cast<unsigned long long>(tile)) != static_cast<unsigned long long>(kNoTile))
+            e = (e + 1) & tile_mask;
+        tiles[e].slot = slot;
+    }
+}
+
 }  // namespace
 
 void exclusive_sum(void* temp, std::size_t& bytes, unsigned* in, unsigned* out, int count, cudaStream_t stream) {
@@ -239,8 +286,16 @@ typename ParticleSort<Real>::Setting ParticleSort<Real>::setting() {
 }
 
 template <class Real>
-ParticleSort<Real>::ParticleSort(unsigned columns, int sm_count, cudaStream_t stream) : columns_(columns) {
+ParticleSort<Real>::ParticleSort(GridKey columns, bool tiled, int sm_count, cudaStream_t stream)
+    : columns_(columns), tiled_(tiled) {
     setting_ = setting();
+    if (tiled_) {
+        if (setting_ != Setting::BySize)
+            throw std::invalid_argument("SPHCORE_SORT sets the sort of a dense grid; this scene's grid is tiled (" +
+                                        std::to_string(columns_ / kSubCells) + " cells): unset it");
+        while (key_bits_ < 64 && (columns_ - 1) >> key_bits_) ++key_bits_;
+        return;
+    }
     list_sort_blocks_ = unsigned((columns_ + std::size_t(kListSortBlock)) / kListSortBlock);
     listed_fits_ = columns_ + std::size_t(1) <= kListedEntriesMax &&
                    list_sort_blocks_ <= resident_blocks(sort_listed_columns<Real>, kListSortBlock, sm_count);
@@ -259,6 +314,30 @@ ParticleSort<Real>::ParticleSort(unsigned columns, int sm_count, cudaStream_t st
 template <class Real>
 void ParticleSort<Real>::resize(std::size_t n, bool small, bool with_sorted_of, std::size_t mask_bytes) {
     n_ = n;
+    bins_.allocate(tiled_ ? 0 : n);
+    sorted_ids_.allocate(n);
+    sorted_of_.allocate(with_sorted_of ? n : 0);
+    if (tiled_) {
+        const GridKey box_tiles = (columns_ + kTileColumns - 1) >> kTileColumnBits;
+        const std::size_t most_tiles = std::size_t(std::min<GridKey>(GridKey(n), box_tiles));
+        keys_.allocate(n);
+        sorted_keys_.allocate(n);
+        ids_.allocate(n);
+        heads_.allocate(n);
+        slots_.allocate(n);
+        tiles_.allocate(tile_table_size(most_tiles));
+        cell_start_.allocate(most_tiles * kTileColumns + 1);
+        std::vector<unsigned> ids(n);
+        for (std::size_t i = 0; i < n; ++i) ids[i] = unsigned(i);
+        CUDA_CHECK(cudaMemcpy(ids_.get(), ids.data(), n * sizeof(unsigned), cudaMemcpyHostToDevice));
+        radix_bytes_ = slot_scan_bytes_ = 0;
+        CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, radix_bytes_, keys_.get(), sorted_keys_.get(), ids_.get(),
+                                                   sorted_ids_.get(), int(n), 0, key_bits_));
+        CUDA_CHECK(cub::DeviceScan::InclusiveSum(nullptr, slot_scan_bytes_, heads_.get(), slots_.get(), int(n)));
+        // the sort's storage and the scan's, one after the other, in the scratch (the masks' between sorts)
+        scratch_.allocate(std::max({radix_bytes_, slot_scan_bytes_, mask_bytes, std::size_t(1)}));
+        return;
+    }
     listed_ = setting_ == Setting::BySize ? small && listed_fits_ : setting_ == Setting::Lists;
     column_ids_.allocate(listed_ ? std::size_t(columns_) * kColumnSlots : 0);
     // the sort loads a list's slots four at a time, a few past its count: never uninitialised
@@ -267,9 +346,6 @@ void ParticleSort<Real>::resize(std::size_t n, bool small, bool with_sorted_of, 
         list_sync_.allocate(1);
         CUDA_CHECK(cudaMemset(list_sync_.get(), 0, sizeof(ListSortSync)));
     }
-    bins_.allocate(n);
-    sorted_ids_.allocate(n);
-    sorted_of_.allocate(with_sorted_of ? n : 0);
     // the scratch (the binned particles, the scan's storage) also holds the neighbour masks: those
     // are written after a sort's reorder and read before the next sort
     scratch_.allocate(std::max(scan_offset() + column_scan_bytes_, mask_bytes));
@@ -278,11 +354,12 @@ void ParticleSort<Real>::resize(std::size_t n, bool small, bool with_sorted_of, 
 template <class Real>
 std::size_t ParticleSort<Real>::sort_bytes() const {
     return bins_.bytes() + sorted_ids_.bytes() + sorted_of_.bytes() + column_ids_.bytes() + scratch_.bytes() +
-           list_sync_.bytes();
+           list_sync_.bytes() + keys_.bytes() + sorted_keys_.bytes() + ids_.bytes() + heads_.bytes() + slots_.bytes();
 }
 
 template <class Real>
 void ParticleSort<Real>::clear_counts(cudaStream_t stream) {
+    if (tiled_) return;  // no counts: the keys are written whole
     CUDA_CHECK(cudaMemsetAsync(column_counts_.get(), 0, column_counts_.size() * sizeof(unsigned), stream));
 }
 
@@ -297,9 +374,19 @@ void ParticleSort<Real>::enqueue(const Real3<Real>* x, const Real3<Real>* v, Rea
                                  const SortCarried<Real>& carried, unsigned n, cudaStream_t stream, bool programmatic) {
     const SortBuffers<Real> buffers{bins_.get(), column_counts_.get(), cell_start_.get(), binned(), sorted_ids_.get(),
                                     sorted_of_.get(), x, v, sx, sv, carried};
-    if (listed_) {
+    if (tiled_) {
+        CUDA_CHECK(cudaMemsetAsync(tiles_.get(), 0xff, tiles_.bytes(), stream));  // every entry kNoTile
+        std::size_t bytes = radix_bytes_;
+        CUDA_CHECK(cub::DeviceRadixSort::SortPairs(scratch_.get(), bytes, keys_.get(), sorted_keys_.get(), ids_.get(),
+                                                   sorted_ids_.get(), int(n), 0, key_bits_, stream));
+        launch(stream, programmatic, gather_tiled<Real>, blocks_for(n), buffers, sorted_keys_.get(), heads_.get(), n);
+        bytes = slot_scan_bytes_;
+        CUDA_CHECK(cub::DeviceScan::InclusiveSum(scratch_.get(), bytes, heads_.get(), slots_.get(), int(n), stream));
+        launch(stream, programmatic, tile_starts_kernel, blocks_for(n), sorted_keys_.get(),
+               static_cast<const unsigned*>(slots_.get()), tiles_.get(), unsigned(tiles_.size() - 1), cell_start_.get(), n);
+    } else if (listed_) {
         launch(stream, programmatic, sort_listed_columns<Real>, dim3(list_sort_blocks_), dim3(kListSortBlock), buffers,
-               column_ids_.get(), list_sync_.get(), columns_ + 1, n);
+               column_ids_.get(), list_sync_.get(), unsigned(columns_ + 1), n);
     } else {
         std::size_t scan_bytes = column_scan_bytes_;
         exclusive_sum(scratch_.get() + scan_offset(), scan_bytes, column_counts_.get(), cell_start_.get(),

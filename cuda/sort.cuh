@@ -14,6 +14,12 @@
 // (Each pair is one 8-byte uint2: one scattered store, not two.)
 // Small grids sort in one kernel instead (sort_listed_columns, sort.cu), from lists of each
 // column's particles that bin_particle also writes.
+// A tiled grid (params.hpp, grid.hpp: starts only for occupied tiles) has no counts per column:
+// bin_particle writes each particle's 64-bit key, which a radix sort (CUB; stable, so the id order
+// within a key stays) orders with the ids; the sorted particles are gathered, the first of each
+// tile marked, the marks scanned into slots (key order), and each sorted particle writes its
+// tile's starts up to its column and, the first of a tile, the tile's slot into the hash table
+// (tile_starts_kernel, sort.cu). The same order as the dense sort's and the CPU's.
 // The sort moves each particle's position and velocity into cell order, and with them the values
 // a pressure solver carries from one step to the next (SortCarried): no launch of their own.
 #pragma once
@@ -22,7 +28,7 @@
 #include <string>
 
 #include "device.cuh"
-#include "sphcore/params.hpp"
+#include "sphcore/grid.hpp"
 
 namespace sphcore::gpu {
 
@@ -32,11 +38,13 @@ namespace sphcore::gpu {
 constexpr unsigned kColumnSlots = 16;
 
 // Where a particle's binning goes: (key, rank) by id, the columns' counts, and with the one-kernel
-// sort the columns' lists (kColumnSlots ids a column; null without).
+// sort the columns' lists (kColumnSlots ids a column; null without); or, in a tiled grid (keys not
+// null), each particle's key by id alone.
 struct NextBins {
     uint2* bins;
     unsigned* counts;
     unsigned* column_ids;
+    GridKey* keys;
 };
 
 // Per-particle values that a pressure solver keeps from one step to the next (DFSPH: its solves'
@@ -92,21 +100,25 @@ __device__ inline void record_bin(unsigned id, unsigned key, unsigned rank, cons
     next.bins[id] = make_uint2(key, rank);
     if (next.column_ids && rank < kColumnSlots) next.column_ids[key * kColumnSlots + rank] = id;
 }
-__device__ inline void bin_particle(unsigned id, unsigned key, const NextBins& next) {
-    record_bin(id, key, take_rank(key, next), next);
+__device__ inline void bin_particle(unsigned id, GridKey key, const NextBins& next) {
+    if (next.keys) next.keys[id] = key;
+    else record_bin(id, unsigned(key), take_rank(unsigned(key), next), next);
 }
 
 }  // namespace
 
 // The sort's device memory and its launches, for a grid of `columns` columns: the bins, the
 // columns' counts and starts (the grid), cell order's ids, and a scratch that holds the binned
-// particles and the scan's storage during the sort and the neighbour masks between sorts.
+// particles and the scan's storage during the sort and the neighbour masks between sorts. Tiled
+// (grid.hpp): the keys, their sorted copy, the ids to sort, the tiles' marks and slots, the hash
+// table and the occupied tiles' starts, for at most min(n, the box's tiles) tiles.
 template <class Real>
 class ParticleSort {
 public:
     // Reads SPHCORE_SORT ("lists" or "scan" forces the one-kernel sort or the general one; unset,
-    // the scene's size picks: resize); throws where the setting cannot be met.
-    ParticleSort(unsigned columns, int sm_count, cudaStream_t stream);
+    // the scene's size picks: resize); throws where the setting cannot be met (a tiled grid has
+    // its own sort, and takes neither).
+    ParticleSort(GridKey columns, bool tiled, int sm_count, cudaStream_t stream);
 
     // For n particles: the one-kernel sort where `small` (or forced), each id's place in cell order
     // where `with_sorted_of` (the warp layout), and a scratch of at least mask_bytes.
@@ -122,13 +134,16 @@ public:
                  const SortCarried<Real>& carried, unsigned n, cudaStream_t stream, bool programmatic);
 
     bool listed() const { return listed_; }
-    NextBins next_bins() const { return {bins_.get(), column_counts_.get(), column_ids_.get()}; }
-    const unsigned* cell_start() const { return cell_start_.get(); }
+    bool tiled() const { return tiled_; }
+    NextBins next_bins() const { return {bins_.get(), column_counts_.get(), column_ids_.get(), keys_.get()}; }
+    CellStarts cell_start() const {
+        return {cell_start_.get(), tiled_ ? tiles_.get() : nullptr, tiled_ ? unsigned(tiles_.size() - 1) : 0u};
+    }
     const unsigned* sorted_ids() const { return sorted_ids_.get(); }
     const unsigned* sorted_of() const { return sorted_of_.get(); }
     unsigned* masks() const { return reinterpret_cast<unsigned*>(scratch_.get()); }
     std::size_t sort_bytes() const;
-    std::size_t grid_bytes() const { return cell_start_.bytes() + column_counts_.bytes(); }
+    std::size_t grid_bytes() const { return cell_start_.bytes() + column_counts_.bytes() + tiles_.bytes(); }
 
 private:
     enum class Setting { BySize, Lists, Scan };
@@ -137,7 +152,11 @@ private:
     uint2* binned() const { return reinterpret_cast<uint2*>(scratch_.get()); }
     std::size_t scan_offset() const { return (n_ * sizeof(uint2) + 255) / 256 * 256; }
 
-    unsigned columns_;
+    GridKey columns_;
+    bool tiled_;
+    int key_bits_ = 1;                   // tiled: the keys' significant bits (the radix sort's)
+    std::size_t radix_bytes_ = 0;        // tiled: the radix sort's storage, and the slots' scan's
+    std::size_t slot_scan_bytes_ = 0;
     std::size_t n_ = 0;
     Setting setting_ = Setting::BySize;
     std::size_t column_scan_bytes_ = 0;  // the scan of the column counts: its storage
@@ -153,6 +172,11 @@ private:
     // the one-kernel sort's: kColumnSlots ids a column (bin_particle); empty (null) without that sort
     DeviceBuffer<unsigned> column_ids_;
     DeviceBuffer<ListSortSync> list_sync_;  // and its blocks' totals
+    // tiled: the keys by id (bin_particle's) and sorted, the ids 0..n-1 (the radix sort's values),
+    // each sorted place's mark (first of its tile) and its tile's slot + 1, the hash table
+    DeviceBuffer<GridKey> keys_, sorted_keys_;
+    DeviceBuffer<unsigned> ids_, heads_, slots_;
+    DeviceBuffer<TileEntry> tiles_;
     DeviceBuffer<unsigned char> scratch_;
 };
 

@@ -38,12 +38,12 @@ struct StepView {
     // particles for the next sort
     const unsigned* sorted_ids;
     const unsigned* sorted_of;
-    const unsigned* cell_start;
+    CellStarts cell_start;
     unsigned* masks;
     NextBins next;
     // the obstacles' boundary particles (x, y, z, Psi_b / m) and their column starts (null without)
     const Real4<Real>* bx;
-    const unsigned* boundary_start;
+    CellStarts boundary_start;
     // the clock, and by quantity the first (step << 32 | id) gone non-finite
     DeviceClock<Real>* clock;
     unsigned long long* first_bad;
