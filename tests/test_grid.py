@@ -9,6 +9,9 @@ r^2 lies within a few ulps of h^2 can go either way with the core's rounding of 
 multiply-adds), so such a pair may be reported or not, unless it is axis-aligned (two components
 of the difference exactly 0), where r^2 = round(d * d) leaves no freedom and the answer is exact.
 
+Every test runs with both layouts of the grid's starts (dense, tiled); the last ones take a box far
+larger than a dense grid may be (a 30 m flume at h = 1 cm), whose grid is tiled unforced.
+
 Cell borders: the issue's "multiples of h from box_min", and, where the core makes its cells a
 little larger than h (_core.CELL_OVERSIZE), the multiples of its actual cell edge as well."""
 
@@ -64,6 +67,17 @@ def reference_pairs(x, h, precision):
         required.update(zip(ii[req].tolist(), jj[req].tolist()))
         allowed.update(zip(ii[alw].tolist(), jj[alw].tolist()))
     return required, allowed
+
+
+# Both layouts of the grid's starts (params.hpp: dense over the box, or tiled through a hash table),
+# each test run in both: the box's size picks one (SPHCORE_GRID forces it).
+LAYOUTS = ["dense", "tiled"]
+
+
+@pytest.fixture(params=LAYOUTS, autouse=True)
+def layout(request, monkeypatch):
+    monkeypatch.setenv("SPHCORE_GRID", request.param)
+    return request.param
 
 
 # The full 27-cell search and, where the core offers it, the pruned rows of the CUDA kernels.
@@ -270,3 +284,127 @@ def test_walls_off_points_outside_the_box(precision, c, search):
     n0 = len(near)
     assert any(i >= n0 and j < n0 + 600 for i, j in got)
     assert any(i >= n0 + 600 for i, j in got)
+
+
+# --- Boxes far larger than their particles: the tiled grid ---
+FLUME = dict(box_min=(0.0, 0.0, 0.0), box_max=(30.0, 1.0, 1.0), h=0.01)  # 3e7 cells: 7x a dense grid's most
+
+
+def flume_points(rng, h):
+    """A few thousand points in a corner (a block with its faces on cell borders and between them),
+    a few near the far end, and one lone pair at mid-length."""
+    corner = uniform(rng, np.array([0.0, 0.0, 0.0]), np.array([0.12, 0.08, 0.1]), 3000)
+    far = uniform(rng, np.array([29.9, 0.9, 0.9]), np.array([30.0, 1.0, 1.0]), 300)
+    lone = np.array([[15.0, 0.5, 0.5], [15.0 + 0.9 * h, 0.5, 0.5]])
+    return np.concatenate([corner, far, lone])
+
+
+def test_a_flume_is_beyond_a_dense_grid_and_tiled_unforced(monkeypatch):
+    monkeypatch.delenv("SPHCORE_GRID")
+    lo, hi, h = FLUME["box_min"], FLUME["box_max"], FLUME["h"]
+    cells = _core.grid_cells(lo, hi, h)
+    assert cells == 2998 * 100 * 100 > 7 * _core.MAX_DENSE_GRID_CELLS  # ceil(L / (h (1 + 1/1024))) a side
+    assert _core.grid_layout(lo, hi, h) == "tiled"
+    assert _core.grid_layout(SEED_CFG["box_min"], SEED_CFG["box_max"], SEED_CFG["h"]) == "dense"
+    monkeypatch.setenv("SPHCORE_GRID", "dense")
+    with pytest.raises(ValueError, match="SPHCORE_GRID=dense takes grids of at most 4194304 cells; this scene's has 29980000"):
+        _core.grid_layout(lo, hi, h)
+    monkeypatch.setenv("SPHCORE_GRID", "hashed")
+    with pytest.raises(ValueError, match="SPHCORE_GRID must be 'dense' or 'tiled', got 'hashed'"):
+        _core.grid_layout(lo, hi, h)
+
+
+@pytest.mark.parametrize("precision", PRECISIONS)
+def test_flume_pairs_match_brute_force(precision, layout, search):
+    rng = np.random.default_rng(42)
+    h = FLUME["h"]
+    x = flume_points(rng, h)
+    if layout == "dense":  # forced on a grid too large for it: refused, not run
+        with pytest.raises(ValueError, match="SPHCORE_GRID=dense takes grids of at most"):
+            grid_pairs(cfg_of(FLUME), x, precision, search)
+        return
+    got = check(cfg_of(FLUME), x, precision, h, min_pairs=15000, search=search)
+    assert any(i >= 3000 and j >= 3000 for i, j in got)  # pairs at the far end
+    assert (3300, 3301) in got  # the lone pair halfway along
+
+
+@pytest.mark.parametrize("precision", PRECISIONS)
+def test_tiles_on_row_and_tile_borders(precision, search):
+    # Points on a line along x through many tiles (16 cells each) of a box whose rows (64 columns
+    # a tile, 4 a cell) do not align with tiles: pairs across every tile border, and empty tiles
+    # between occupied ones, in one row and at the row's ends (where a tile runs into the next row)
+    c = dict(box_min=(0.0, 0.0, 0.0), box_max=(2.13, 0.1, 0.1), h=0.01)
+    h, edge = c["h"], c["h"] * _core.CELL_OVERSIZE
+    borders = np.arange(0, 14) * 16 * edge
+    xs = np.concatenate([np.arange(0.0, 2.13, 0.37 * h), borders - 0.3 * h, borders + 0.3 * h, [2.13, 2.13 - 0.5 * h]])
+    xs = xs[(xs >= 0) & (xs <= 2.13)]
+    keep = np.floor(xs / (16 * edge)) % 3 != 1  # every third tile left empty
+    line = np.stack([xs[keep], np.full(keep.sum(), 0.05), np.full(keep.sum(), 0.05)], axis=1)
+    # and the same line at the top row and bottom row of y and z
+    rows = [line + np.array([0.0, dy, dz]) for dy in (-0.05, 0.0, 0.0499) for dz in (-0.05, 0.0499)]
+    check(cfg_of(c), np.concatenate([line] + rows), precision, h, min_pairs=100, search=search)
+
+
+def flume_scene(precision="float64"):
+    """The flume at h = 1 cm (3e7 cells) with a dam of 3,000 particles (spacing h / 2) in its first
+    corner and 8 particles near the far end."""
+    spacing = 0.005
+    far = [{"min": [29.95, 0.0025, 0.45], "count": [2, 2, 2], "spacing": spacing}]
+    return sphcore.load_scene("dam_break").replace(
+        name="flume", precision=precision, box_min=[0.0, 0.0, 0.0], box_max=[30.0, 1.0, 1.0],
+        smoothing_radius=0.01, particle_mass=1000.0 * spacing**3, time_step=0.00025,
+        block=[{"min": [0.0025, 0.0025, 0.0025], "count": [10, 20, 15], "spacing": spacing}] + far)
+
+
+def test_the_old_grid_limit_is_gone(monkeypatch):
+    monkeypatch.delenv("SPHCORE_GRID")
+    s = flume_scene()
+    assert _core.grid_cells(s.box_min, s.box_max, s.smoothing_radius) > _core.MAX_DENSE_GRID_CELLS
+    sim = sphcore.Solver(s, backend="cpu")
+    # memory follows the particles: the grid's bytes are a few hundred a particle, not the box's
+    # 4 B a column (16 B a cell: 30 MB here)
+    assert sim.memory()["grid"] < 200 * sim.n_particles < 16 * _core.grid_cells(s.box_min, s.box_max, s.smoothing_radius) / 10
+    # a box whose keys cannot fit 64 bits still gets a clear error
+    with pytest.raises(sphcore.SceneError, match=r"smoothing_radius.*grid cells.*64-bit keys hold at most"):
+        s.replace(smoothing_radius=1e-7)
+    with pytest.raises(ValueError, match="64-bit keys"):
+        _core.grid_cells([0.0, 0.0, 0.0], [1.0, 1.0, 1.0], 1e-7)
+
+
+def test_a_flume_runs_and_conserves_mass_and_stays_in_its_box(monkeypatch):
+    monkeypatch.delenv("SPHCORE_GRID")
+    s = flume_scene()
+    sim = sphcore.Solver(s, backend="cpu")
+    n = sim.n_particles
+    rho0 = sim.densities.copy()
+    sim.step(300)
+    x = sim.positions
+    assert sim.n_particles == n and sim.stats()["finite"]
+    lo, hi = np.array(s.box_min), np.array(s.box_max)
+    assert np.all(x >= lo) and np.all(x <= hi)
+    # the dam collapses (it moved), the far particles fall to the floor and stay at the far end
+    assert np.abs(x[:3000] - s.initial_state()[0][:3000]).max() > 0.01
+    assert np.all(x[3000:, 0] > 29.9) and np.all(x[3000:, 1] < 0.01)
+    # the dam's density stays near its start (as a dam break's does)
+    assert np.median(sim.densities[:3000]) == pytest.approx(np.median(rho0[:3000]), rel=0.05)
+
+
+def test_flume_steps_are_the_same_bits_as_a_small_box(monkeypatch):
+    """The dam of the flume alone in a small box (dense grid) and in the flume (tiled): its grid
+    keys differ but not its particles' order within the dam, nor any sum: the same bits, with
+    obstacles, foam and DFSPH's solves walking the grid too."""
+    monkeypatch.delenv("SPHCORE_GRID")
+    block = [{"min": [0.005, 0.005, 0.005], "count": [10, 20, 15], "spacing": 0.01}]
+    big = flume_scene().replace(block=block)
+    small = big.replace(box_max=[0.4, 1.0, 1.0])
+    assert _core.grid_layout(small.box_min, small.box_max, small.smoothing_radius) == "dense"
+    for kw in [{}, {"pressure_solver": "dfsph"},
+               {"obstacles": [{"shape": "box", "min": [0.15, 0.0, 0.0], "max": [0.2, 0.1, 1.0]}]}]:
+        # walls along x at 0.4 in the small box would stop the flow: 60 steps stay short of them
+        a, b = (sphcore.Solver(sc.replace(**kw), backend="cpu") for sc in (small, big))
+        a.step(60)
+        b.step(60)
+        assert np.abs(a.positions - small.initial_state()[0]).max() > 1e-4  # it moved
+        np.testing.assert_array_equal(a.positions, b.positions)
+        np.testing.assert_array_equal(a.velocities, b.velocities)
+        np.testing.assert_array_equal(a.densities, b.densities)

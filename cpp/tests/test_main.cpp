@@ -1,6 +1,7 @@
 // Compiled unit tests of the shared physics headers and the CPU backend (run by ctest).
 // Each check holds the code against an independent reference: quadrature, finite differences,
 // brute force, or a hand-derived two-particle step.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <functional>
@@ -11,6 +12,7 @@
 #include <utility>
 #include <vector>
 
+#include "sphcore/cell_list.hpp"
 #include "sphcore/kernels.hpp"
 #include "sphcore/neighbour_masks.hpp"
 #include "sphcore/probe.hpp"
@@ -138,6 +140,57 @@ void test_grid_pairs_match_brute_force() {
     }
 }
 
+// The tiled cell list against counting by hand: random keys (clustered, so that most tiles are
+// empty and some are crowded; a grid whose rows do not align with tiles), sorted by (key, index),
+// and every column range of up to a tile's width holding exactly the particles of its columns.
+void test_tiled_cell_list_matches_counting() {
+    std::mt19937 rng(11);
+    const GridShape g{37, 40, 30};  // 148 columns a row: tiles run on across rows
+    const GridKey columns = GridKey(g.columns());
+    for (int trial = 0; trial < 20; ++trial) {
+        const std::size_t n = trial == 0 ? 1 : 50 + 97 * std::size_t(trial);
+        std::vector<GridKey> keys(n);
+        std::uniform_int_distribution<GridKey> any(0, columns - 1);
+        const GridKey centre = any(rng);
+        std::uniform_int_distribution<int> near(-40, 40);
+        for (std::size_t i = 0; i < n; ++i) {
+            // mostly a cluster; some anywhere (most tiles empty), some on a tile's first or last column
+            const unsigned pick = rng() % 8;
+            const long long k = pick < 5 ? (long long)centre + near(rng)
+                                : pick < 6 ? (long long)any(rng)
+                                           : (long long)((any(rng) | (kTileColumns - 1)) - (pick == 6 ? kTileColumns - 1 : 0));
+            keys[i] = GridKey(std::min<long long>(std::max<long long>(k, 0), (long long)columns - 1));
+        }
+        CellList dense(g, false), tiled(g, true);
+        std::vector<std::uint32_t> order_dense(n), order_tiled(n);
+        dense.build(keys.data(), n, order_dense.data());
+        tiled.build(keys.data(), n, order_tiled.data());
+        std::vector<std::uint32_t> want(n);
+        for (std::size_t i = 0; i < n; ++i) want[i] = std::uint32_t(i);
+        std::stable_sort(want.begin(), want.end(), [&](std::uint32_t a, std::uint32_t b) { return keys[a] < keys[b]; });
+        check(order_dense == want && order_tiled == want, "cell lists sort by (key, index), trial " + std::to_string(trial));
+        // particles of columns < k, counted by hand
+        std::vector<unsigned> below(std::size_t(columns) + 1, 0);
+        for (const GridKey k : keys) ++below[std::size_t(k) + 1];
+        for (std::size_t c = 1; c < below.size(); ++c) below[c] += below[c - 1];
+        bool ranges_ok = true;
+        for (GridKey first = 0; first < columns; ++first)
+            for (GridKey last = first + 1; last <= std::min(columns, first + kTileColumns); ++last) {
+                unsigned b = 0, e = 0, bd = 0, ed = 0;
+                column_range(tiled.view(), first, last, b, e);
+                column_range(dense.view(), first, last, bd, ed);
+                const unsigned want_count = below[std::size_t(last)] - below[std::size_t(first)];
+                // an empty range may start anywhere; a full one exactly where its particles do
+                const bool ok = e - b == want_count && (want_count == 0 || b == below[std::size_t(first)]) && bd == below[std::size_t(first)] &&
+                                ed == below[std::size_t(last)];
+                ranges_ok = ranges_ok && ok;
+            }
+        check(ranges_ok, "tiled and dense column ranges hold their columns' particles, trial " + std::to_string(trial));
+        check(tiled.starts().size() == tiled.tiles().size() * kTileColumns + 1 && tiled.tiles().size() <= n,
+              "the tiled starts follow the occupied tiles, trial " + std::to_string(trial));
+    }
+}
+
 // Two particles at distance r along x, at rest, no gravity: one step by hand.
 void test_two_particle_step() {
     SceneConfig s = box_scene(1.0, 0.02);
@@ -243,6 +296,7 @@ int main() {
         {"spiky gradient", test_spiky_gradient},
         {"viscosity laplacian", test_viscosity_laplacian},
         {"grid pairs", test_grid_pairs_match_brute_force},
+        {"tiled cell list", test_tiled_cell_list_matches_counting},
         {"two-particle step", test_two_particle_step},
         {"momentum", test_momentum_conserved},
         {"neighbour mask stream", test_neighbour_mask_stream},
