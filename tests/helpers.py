@@ -143,8 +143,9 @@ def cuda_skip_reason() -> str | None:
 # one thread a particle, the build's sum lanes a particle (a thread a partial sum), and the density
 # and force kernels a warp a particle (the other pair kernels the sum lanes).
 LAYOUTS = ("1", "sum_lanes", "32")
-# The sorts (SPHCORE_SORT): the one-kernel sort of column lists, and the general scan, binning, reorder
-SORTS = ("lists", "scan")
+# The sorts (SPHCORE_SORT): the one-kernel sort of column lists, and the general scan, binning, reorder;
+# and a tiled grid's (params.hpp: beyond the dense grid's reach, or SPHCORE_GRID=tiled) radix sort
+SORTS = ("lists", "scan", "tiles")
 
 
 def sum_lanes() -> str:
@@ -165,7 +166,9 @@ def forced_layout() -> str | None:
 
 
 def forced_sort() -> str | None:
-    """The sort of SORTS that SPHCORE_SORT forces, None where unset."""
+    """The sort of SORTS that SPHCORE_SORT (or SPHCORE_GRID=tiled) forces, None where unset."""
+    if os.environ.get("SPHCORE_GRID", "") == "tiled":
+        return "tiles"
     return os.environ.get("SPHCORE_SORT", "") or None
 
 
@@ -175,8 +178,8 @@ def cuda_step_layout(threads: str, sort: str) -> str:
     lanes = "%s threads a particle" % sum_lanes()
     kernels = {"1": "1 thread a particle", "sum_lanes": lanes,
                "32": "a warp a particle (density, forces), %s (the other pair kernels)" % lanes}[threads]
-    return "graph of kernels: %s; %s" % (kernels, {"lists": "sort in one kernel",
-                                                    "scan": "sort: scan, binning, reorder"}[sort])
+    return "graph of kernels: %s; %s" % (kernels, {"lists": "sort in one kernel", "scan": "sort: scan, binning, reorder",
+                                                    "tiles": "sort: radix, tiles"}[sort])
 
 
 def cuda_step_layouts(threads: str | None = None, sort: str | None = None) -> list[str]:
@@ -214,3 +217,13 @@ def camera_basis(cam):
     right = np.cross(forward, up)
     right /= np.linalg.norm(right)
     return eye, forward, right, np.cross(right, forward)
+
+
+def seed_diffuse(sim, n: int = 600, seed: int = 3) -> None:
+    """Diffuse particles in, on and above drop_in_pool's pool (its foam walks the fluid's grid): n
+    a third each of bubbles, foam and spray, at rest, with 2 s to live."""
+    rng = np.random.default_rng(seed)
+    lo, hi = np.array(sim.scene.box_min), np.array(sim.scene.box_max)
+    x = rng.uniform(lo + 0.02, hi - 0.02, (n, 3))
+    x[:, 1] = np.repeat([0.06, 0.125, 0.2], n // 3 + 1)[:n] + rng.uniform(-0.01, 0.01, n)
+    sim.set_diffuse(x, np.zeros((n, 3)), np.full(n, 2.0), np.repeat([2, 1, 0], n // 3 + 1)[:n])

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import sphcore
-from helpers import LAYOUTS, assert_ran_on_cuda, cuda_pair, cuda_step_layout, set_layout, sum_lanes
+from helpers import LAYOUTS, assert_ran_on_cuda, cuda_pair, cuda_step_layout, seed_diffuse, set_layout, sum_lanes
 from sphcore import _core
 
 pytestmark = pytest.mark.cuda
@@ -371,3 +371,72 @@ def test_the_water_look_takes_a_cuda_solvers_positions_on_the_gpu(ctx, precision
         r.draw_solver(sim)
         np.testing.assert_array_equal(r.read(), on_device)
         assert r._device_positions
+
+
+# --- The tiled grid (params.hpp: starts only for occupied tiles, through a hash table) ---
+
+def flume(precision, **kw):
+    """A 30 m flume at h = 1 cm (3e7 cells, beyond a dense grid): a dam of 3,000 particles in its
+    first corner and 8 near the far end (tests/test_grid.py's flume)."""
+    spacing = 0.005
+    far = [{"min": [29.95, 0.0025, 0.45], "count": [2, 2, 2], "spacing": spacing}]
+    return sphcore.load_scene("dam_break").replace(
+        name="flume", precision=precision, box_min=[0.0, 0.0, 0.0], box_max=[30.0, 1.0, 1.0],
+        smoothing_radius=0.01, particle_mass=1000.0 * spacing**3, time_step=0.00025,
+        block=[{"min": [0.0025, 0.0025, 0.0025], "count": [10, 20, 15], "spacing": spacing}] + far, **kw)
+
+
+@pytest.mark.parametrize("threads", LAYOUTS)
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+@pytest.mark.parametrize("extra", ["plain", "obstacle", "surface_tension", "dfsph"])
+def test_a_flume_beyond_a_dense_grid_runs_as_the_cpu_to_the_bit(monkeypatch, threads, precision, extra):
+    monkeypatch.delenv("SPHCORE_GRID", raising=False)
+    monkeypatch.delenv("SPHCORE_SORT", raising=False)
+    set_layout(monkeypatch, threads)
+    kw = {"plain": {}, "obstacle": {"obstacles": [{"shape": "box", "min": [0.08, 0.0, 0.0], "max": [0.1, 0.05, 1.0]}]},
+          "surface_tension": {"surface_tension": 0.5, "xsph": 0.2},
+          "dfsph": {"pressure_solver": "dfsph"}}[extra]
+    scene = flume(precision, **kw)
+    assert _core.grid_layout(scene.box_min, scene.box_max, scene.smoothing_radius) == "tiled"
+    cpu, gpu = cuda_pair(scene, threads=threads, sort="tiles")
+    np.testing.assert_array_equal(gpu.densities, cpu.densities)
+    for steps in (1, 99):
+        cpu.step(steps)
+        gpu.step(steps)
+        np.testing.assert_array_equal(gpu.positions, cpu.positions)
+        np.testing.assert_array_equal(gpu.velocities, cpu.velocities)
+        np.testing.assert_array_equal(gpu.densities, cpu.densities)
+    assert gpu.memory()["grid"] < 400 * gpu.n_particles  # not the box's 16 B a cell (480 MB)
+
+
+@pytest.mark.parametrize("threads", ["auto", "1"])
+@pytest.mark.parametrize("case", ["effects", "foam", "dfsph"])
+def test_the_tiled_grid_gives_the_dense_grids_bits(monkeypatch, threads, case):
+    # today's scenes forced into the tiled layout: the same order, so the same sums, on CUDA
+    monkeypatch.delenv("SPHCORE_SORT", raising=False)
+    if threads != "auto":
+        set_layout(monkeypatch, threads)
+    scene = {"effects": small_dam_break(("gravity", "viscosity", "artificial_viscosity", "xsph", "surface_tension"),
+                                        artificial_viscosity=0.05, xsph=0.2, surface_tension=0.5),
+             "foam": sphcore.load_scene("drop_in_pool"),
+             "dfsph": small_dam_break(pressure_solver="dfsph")}[case]
+    runs = []
+    for grid in ["dense", "tiled"]:
+        monkeypatch.setenv("SPHCORE_GRID", grid)
+        sim = sphcore.Solver(scene, backend="cuda")
+        assert sim.step_layout.endswith("sort: radix, tiles") == (grid == "tiled"), sim.step_layout
+        if case == "foam":
+            seed_diffuse(sim)  # diffuse particles in, on and over the pool: they walk the grid from the start
+        sim.step(200)
+        runs.append([sim.positions, sim.velocities, sim.densities])
+        if case == "foam":
+            assert sim.n_diffuse > 100
+            runs[-1] += list(sim.diffuse().values())
+    for a, b in zip(*runs):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_a_sort_setting_is_refused_with_a_tiled_grid(monkeypatch):
+    monkeypatch.setenv("SPHCORE_SORT", "scan")
+    with pytest.raises(ValueError, match="SPHCORE_SORT sets the sort of a dense grid; this scene's grid is tiled"):
+        sphcore.Solver(flume("float32"), backend="cuda")

@@ -50,7 +50,7 @@ CASES += [
     ({"box_min": [0.4, 0.4]}, "box_min", "3 numbers"), ({"box_max": 0.6}, "box_max", "3 numbers"),
     ({"box_min": [0.4, "a", 0.4]}, "box_min[1]", "number"), ({"box_max": [0.6, 0.7, INF]}, "box_max[2]", "finite"),
     ({"box_min": "abc"}, "box_min", "3 numbers"),
-    ({"smoothing_radius": 1e-5}, "smoothing_radius", "grid cells"),
+    ({"smoothing_radius": 1e-8}, "smoothing_radius", "grid cells"),
     # gravity
     ({"gravity": [0.0, -9.81]}, "gravity", "3 numbers"), ({"gravity": [0.0, NAN, 0.0]}, "gravity[1]", "finite"),
     ({"gravity": [0.0, "down", 0.0]}, "gravity[1]", "number"), ({"gravity": -9.81}, "gravity", "3 numbers"),

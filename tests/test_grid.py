@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 import sphcore
+from helpers import seed_diffuse
 from sphcore import _core
 
 PRECISIONS = ["float64", "float32"]
@@ -74,18 +75,19 @@ def reference_pairs(x, h, precision):
 LAYOUTS = ["dense", "tiled"]
 
 
-@pytest.fixture(params=LAYOUTS, autouse=True)
+@pytest.fixture(params=LAYOUTS)
 def layout(request, monkeypatch):
     monkeypatch.setenv("SPHCORE_GRID", request.param)
     return request.param
 
 
-# The full 27-cell search and, where the core offers it, the pruned rows of the CUDA kernels.
+# The full 27-cell search and, where the core offers it, the pruned rows of the CUDA kernels; each
+# in both layouts.
 SEARCHES = [False] + (["pruned"] if "pruned" in (_core.probe_grid_pairs.__doc__ or "") else [])
 
 
 @pytest.fixture(params=SEARCHES, ids=lambda m: "pruned" if m else "full")
-def search(request):
+def search(request, layout):
     return request.param
 
 
@@ -300,7 +302,7 @@ def flume_points(rng, h):
 
 
 def test_a_flume_is_beyond_a_dense_grid_and_tiled_unforced(monkeypatch):
-    monkeypatch.delenv("SPHCORE_GRID")
+    monkeypatch.delenv("SPHCORE_GRID", raising=False)
     lo, hi, h = FLUME["box_min"], FLUME["box_max"], FLUME["h"]
     cells = _core.grid_cells(lo, hi, h)
     assert cells == 2998 * 100 * 100 > 7 * _core.MAX_DENSE_GRID_CELLS  # ceil(L / (h (1 + 1/1024))) a side
@@ -357,7 +359,7 @@ def flume_scene(precision="float64"):
 
 
 def test_the_old_grid_limit_is_gone(monkeypatch):
-    monkeypatch.delenv("SPHCORE_GRID")
+    monkeypatch.delenv("SPHCORE_GRID", raising=False)
     s = flume_scene()
     assert _core.grid_cells(s.box_min, s.box_max, s.smoothing_radius) > _core.MAX_DENSE_GRID_CELLS
     sim = sphcore.Solver(s, backend="cpu")
@@ -372,7 +374,7 @@ def test_the_old_grid_limit_is_gone(monkeypatch):
 
 
 def test_a_flume_runs_and_conserves_mass_and_stays_in_its_box(monkeypatch):
-    monkeypatch.delenv("SPHCORE_GRID")
+    monkeypatch.delenv("SPHCORE_GRID", raising=False)
     s = flume_scene()
     sim = sphcore.Solver(s, backend="cpu")
     n = sim.n_particles
@@ -393,18 +395,40 @@ def test_flume_steps_are_the_same_bits_as_a_small_box(monkeypatch):
     """The dam of the flume alone in a small box (dense grid) and in the flume (tiled): its grid
     keys differ but not its particles' order within the dam, nor any sum: the same bits, with
     obstacles, foam and DFSPH's solves walking the grid too."""
-    monkeypatch.delenv("SPHCORE_GRID")
+    monkeypatch.delenv("SPHCORE_GRID", raising=False)
     block = [{"min": [0.005, 0.005, 0.005], "count": [10, 20, 15], "spacing": 0.01}]
     big = flume_scene().replace(block=block)
     small = big.replace(box_max=[0.4, 1.0, 1.0])
     assert _core.grid_layout(small.box_min, small.box_max, small.smoothing_radius) == "dense"
     for kw in [{}, {"pressure_solver": "dfsph"},
                {"obstacles": [{"shape": "box", "min": [0.15, 0.0, 0.0], "max": [0.2, 0.1, 1.0]}]}]:
-        # walls along x at 0.4 in the small box would stop the flow: 60 steps stay short of them
+        # walls along x at 0.4 in the small box would stop the flow: 40 steps stay short of them
         a, b = (sphcore.Solver(sc.replace(**kw), backend="cpu") for sc in (small, big))
-        a.step(60)
-        b.step(60)
+        a.step(40)
+        b.step(40)
         assert np.abs(a.positions - small.initial_state()[0]).max() > 1e-4  # it moved
         np.testing.assert_array_equal(a.positions, b.positions)
         np.testing.assert_array_equal(a.velocities, b.velocities)
         np.testing.assert_array_equal(a.densities, b.densities)
+
+
+@pytest.mark.parametrize("case", ["obstacles", "foam"])
+def test_the_tiled_grid_gives_the_dense_grids_bits(monkeypatch, case):
+    """Today's scenes forced into the tiled layout on the CPU: the same order, the same bits, the
+    boundary particles' starts and the foam's walk included."""
+    scene = {"obstacles": sphcore.load_scene("obstacle_dam_break").replace(
+                 block=[{"min": [0.005, 0.005, 0.005], "count": [20, 30, 20], "spacing": 0.01}]),
+             "foam": sphcore.load_scene("drop_in_pool")}[case]
+    runs = []
+    for grid in LAYOUTS:
+        monkeypatch.setenv("SPHCORE_GRID", grid)
+        sim = sphcore.Solver(scene, backend="cpu")
+        if case == "foam":
+            seed_diffuse(sim)
+        sim.step(40)
+        runs.append([sim.positions, sim.velocities, sim.densities])
+        if case == "foam":
+            assert sim.n_diffuse > 100
+            runs[-1] += list(sim.diffuse().values())
+    for a, b in zip(*runs):
+        np.testing.assert_array_equal(a, b)
