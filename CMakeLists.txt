@@ -65,7 +65,7 @@ endif()
 
 # --- the backends, as one static library shared by the module and the unit tests ---
 add_library(sphcore_backends STATIC cpp/src/cpu_solver.cpp cpp/src/cpu_dfsph.cpp cpp/src/cpu_foam.cpp cpp/src/cpu_pressure_solvers.cpp
-            cpp/src/obstacle_set.cpp cpp/src/probe.cpp)
+            cpp/src/obstacle_set.cpp cpp/src/obstacle_loads.cpp cpp/src/probe.cpp)
 target_include_directories(sphcore_backends PUBLIC cpp/include)
 target_compile_definitions(sphcore_backends PUBLIC SPHCORE_SUM_LANES=${SPHCORE_SUM_LANES})
 target_link_libraries(sphcore_backends PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX)

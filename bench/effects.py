@@ -13,9 +13,11 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
+import trimesh
 
 sys.path.insert(0, str(Path(__file__).parent))
 import report  # noqa: E402
@@ -31,14 +33,26 @@ PRICED = {"viscosity": 3.5, "artificial_viscosity": 0.05, "xsph": 0.5, "surface_
           "foam": Foam()}
 # each listed but off: its coefficient 0 (foam: no emission, but its potentials pass still runs)
 LISTED_OFF = {**{e: EFFECTS[e][1] for e in PRICED}, "foam": Foam(trapped_air_rate=0.0, wave_crest_rate=0.0)}
-# (label, {effect: its parameter}): none, each alone, each listed but off, all
+# (label, {effect: its parameter}): none, each alone, each listed but off, all; then the obstacle
+# in the way as a triangle mesh (the same box, 12 triangles), at rest and moving (a piston's
+# sinusoid along x): what a mesh body and a moving one cost over the analytic box
 VARIANTS = ([("none", {})] + [(e, {e: v}) for e, v in PRICED.items()]
-            + [(f"{e} listed, at 0", {e: LISTED_OFF[e]}) for e in PRICED] + [("all", dict(PRICED))])
+            + [(f"{e} listed, at 0", {e: LISTED_OFF[e]}) for e in PRICED] + [("all", dict(PRICED))]
+            + [("obstacles: a mesh", {"obstacles": "mesh"}), ("obstacles: a moving mesh", {"obstacles": "moving mesh"})])
+MESH_DIR = Path(tempfile.mkdtemp(prefix="sphcore_effects_"))
 
 
-def in_the_way(base: sphcore.Scene) -> list[dict]:
+def in_the_way(base: sphcore.Scene, kind: str = "box") -> list[dict]:
     a = base.box_max[1] - 0.02  # the block's edge (backends.block_scene)
-    return [dict(shape="box", min=[1.3 * a, 0.0, 0.3 * a], max=[1.5 * a, 0.3 * a, 0.7 * a])]
+    lo, hi = [1.3 * a, 0.0, 0.3 * a], [1.5 * a, 0.3 * a, 0.7 * a]
+    if kind == "box":
+        return [dict(shape="box", min=lo, max=hi)]
+    path = MESH_DIR / "box.stl"
+    trimesh.creation.box(bounds=[lo, hi]).export(path)
+    mesh = dict(shape="mesh", mesh=str(path))
+    if kind == "moving mesh":
+        mesh["motion"] = dict(kind="sinusoid", axis=[1.0, 0.0, 0.0], amplitude=0.05 * a, period=1.0)
+    return [mesh]
 
 
 def measure(backend: str, n: int, seconds: float, rounds: int = 3) -> list[list]:
@@ -46,8 +60,8 @@ def measure(backend: str, n: int, seconds: float, rounds: int = 3) -> list[list]
     sims = []
     for label, effects in VARIANTS:
         params = {e: effects.get(e, EFFECTS[e][1]) for e in PRICED}
-        if params["obstacles"] == "box":
-            params["obstacles"] = in_the_way(base)
+        if isinstance(params["obstacles"], str):
+            params["obstacles"] = in_the_way(base, params["obstacles"])
         scene = base.replace(effects=("gravity",) + tuple(effects), **params,
                              time_stepping="adaptive")  # alpha shortens the CFL step; adaptive keeps it legal
         sim = sphcore.Solver(scene, backend=backend)

@@ -37,6 +37,7 @@
 #include "sphcore/step_passes.hpp"
 #include "sort.cuh"
 #include "sphcore/boundary.hpp"
+#include "sphcore/obstacle_loads.hpp"
 #include "sphcore/foam.hpp"
 #include "sphcore/grid.hpp"
 #include "sphcore/solver.hpp"
@@ -99,7 +100,8 @@ public:
           check_every_(scene.check_every > 0 ? scene.check_every : 1),
           adaptive_(scene.adaptive),
           effects_(scene.effects),
-          normals_(needs_normals(scene.effects)) {
+          normals_(needs_normals(scene.effects)),
+          n_obstacles_(scene.obstacles.size()) {
         std::string why;
         if (!cuda_usable(why)) throw std::runtime_error("the CUDA backend cannot run here: " + why);
         stream_.create();
@@ -114,10 +116,12 @@ public:
         clock_.allocate(1);
         first_bad_.allocate(3);
         checks_.allocate();
-        host_clock_ = DeviceClock<Real>{0, 0.0, 0.0, p_.dt, kLimitMax, Real(0), Real(0), p_.dt};
+        host_clock_ = DeviceClock<Real>{0, 0.0, 0.0, p_.dt, kLimitMax, Real(0), Real(0), p_.dt, 0.0, 0, scene.time_step};
         if (has(effects_, kObstacles)) {
-            boundary_.upload(make_boundary<Real>(scene, p_));
-            p_.obstacles = obstacles_.upload(make_obstacle_set<Real>(scene));
+            host_boundary_ = make_boundary<Real>(scene, p_);
+            boundary_.upload(host_boundary_);
+            host_obstacles_ = make_obstacle_set<Real>(scene, host_boundary_.psi_over_m_given);
+            p_.obstacles = obstacles_.upload(host_obstacles_);
         }
         if (has(scene.effects, kFoam)) foam_ = std::make_unique<Foam<Real>>(make_foam_params<Real>(scene));
         load(positions, velocities, n);
@@ -211,12 +215,37 @@ public:
     double time() const override {
         return adaptive_ ? host_clock_.time : clock_time_ + double(steps_ - clock_steps_) * dt_;
     }
+    std::vector<double> obstacle_loads() const override {
+        if (!has(effects_, kObstacles)) return {};
+        // the last force pass's inputs, copied back; the moving bodies' poses and frames too
+        const std::size_t n = n_;
+        std::vector<Real4<Real>> sx(n), sv(n);
+        std::vector<Real> prs(n);
+        if (n > 0) {
+            CUDA_CHECK(cudaMemcpy(sx.data(), fluid_.sx.get(), n * sizeof(Real4<Real>), cudaMemcpyDeviceToHost));
+            CUDA_CHECK(cudaMemcpy(sv.data(), fluid_.sv.get(), n * sizeof(Real4<Real>), cudaMemcpyDeviceToHost));
+            CUDA_CHECK(cudaMemcpy(prs.data(), fluid_.prs.get(), n * sizeof(Real), cudaMemcpyDeviceToHost));
+        }
+        std::vector<Real> x(n), y(n), z(n), vx(n), vy(n), vz(n), inv_rho(n);
+        for (std::size_t i = 0; i < n; ++i) {
+            x[i] = sx[i].x; y[i] = sx[i].y; z[i] = sx[i].z;
+            vx[i] = sv[i].x; vy[i] = sv[i].y; vz[i] = sv[i].z; inv_rho[i] = sv[i].w;
+        }
+        ObstacleSet<Real>& set = host_obstacles_;
+        if (!set.poses.empty()) {
+            CUDA_CHECK(cudaMemcpy(set.poses.data(), obstacles_.poses.get(), set.poses.size() * sizeof(BodyPose), cudaMemcpyDeviceToHost));
+            CUDA_CHECK(cudaMemcpy(set.frames.data(), obstacles_.frames.get(), set.frames.size() * sizeof(BodyFrame<Real>),
+                                  cudaMemcpyDeviceToHost));
+        }
+        const FluidSnapshot<Real> fluid{x.data(), y.data(), z.data(), vx.data(), vy.data(), vz.data(), prs.data(), inv_rho.data(), n};
+        return sphcore::obstacle_loads(effects_, n_obstacles_, p_, host_boundary_, set.host_view(), fluid);
+    }
     std::int64_t steps() const override { return steps_; }
     void set_clock(std::int64_t steps, double time) override {
         steps_ = clock_steps_ = steps;
         clock_time_ = time;
-        host_clock_.steps = static_cast<unsigned long long>(steps);
-        host_clock_.time = time;
+        host_clock_.steps = host_clock_.base_steps = static_cast<unsigned long long>(steps);
+        host_clock_.time = host_clock_.base_time = time;
         write_clock();
     }
     std::vector<std::pair<std::string, std::size_t>> memory() const override {
@@ -419,6 +448,7 @@ private:
     // The sort of the binned particles (ids ascend within a key), with the values the pressure
     // solver carries, then the density pass (at load, start = false: the clock stays).
     void enqueue_sort_and_density(const StepView<Real>& s, bool start) {
+        enqueue_moving_obstacle_poses(s);
         sort_->enqueue(s.x, s.v, s.sx, s.sv, pressure_->carried(), s.n, s.stream, s.programmatic);
         enqueue_density(s, start);
     }
@@ -492,6 +522,9 @@ private:
     std::unique_ptr<ParticleSort<Real>> sort_;
     BoundaryMemory<Real> boundary_;  // the obstacles' boundary particles (empty without)
     ObstacleMemory<Real> obstacles_;  // their geometry, which p_.obstacles views (empty without)
+    BoundaryParticles<Real> host_boundary_;     // host copies, for obstacle_loads
+    mutable ObstacleSet<Real> host_obstacles_;  // (its poses and frames: copied back when asked)
+    std::size_t n_obstacles_ = 0;
     std::unique_ptr<CudaPressureSolver<Real>> pressure_;
     std::unique_ptr<Foam<Real>> foam_;  // null without foam
     // device clock (steps taken) and, by quantity, the first (step << 32 | id) gone non-finite

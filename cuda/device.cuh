@@ -128,6 +128,11 @@ struct DeviceClock {
     int limiter;
     Real v2max, a2max;
     Real step_dt;  // what this step's force pass integrates with: dt, or 0 in a step past t_end
+    // a fixed step's clock: time = base_time + (steps - base_steps) fixed_dt (the host's, which
+    // set_clock sets), for the moving obstacles' poses
+    double base_time;
+    unsigned long long base_steps;
+    double fixed_dt;
 };
 
 namespace {

@@ -46,6 +46,14 @@ ObstacleView<Real> ObstacleMemory<Real>::upload(const ObstacleSet<Real>& set) {
     upload_vector(bin_triangles, set.bin_triangles);
     upload_vector(lookup_start, set.lookup_start);
     upload_vector(lookup_ids, set.lookup_ids);
+    upload_vector(moving_start, set.moving_start);
+    upload_vector(moving_obstacle, set.moving_obstacle);
+    upload_vector(motions, set.motions);
+    upload_vector(motion_path, set.motion_path);
+    upload_vector(poses, set.poses);
+    upload_vector(frames, set.frames);
+    upload_vector(grids, set.grids);
+    upload_vector(moving_points, set.moving_points);
     ObstacleView<Real> v = set.layout;
     v.shapes = shapes.get();
     v.triangles = triangles.get();
@@ -53,6 +61,14 @@ ObstacleView<Real> ObstacleMemory<Real>::upload(const ObstacleSet<Real>& set) {
     v.bin_triangles = bin_triangles.get();
     v.lookup_start = lookup_start.get();
     v.lookup_ids = lookup_ids.get();
+    v.moving_start = moving_start.get();
+    v.moving_obstacle = moving_obstacle.get();
+    v.motions = motions.get();
+    v.motion_path = motion_path.get();
+    v.poses = poses.get();
+    v.frames = frames.get();
+    v.grids = grids.get();
+    v.moving_points = moving_points.get();
     return v;
 }
 

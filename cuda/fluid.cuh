@@ -67,11 +67,19 @@ template <class Real>
 struct ObstacleMemory {
     DeviceBuffer<ObstacleGeometry<Real>> shapes;
     DeviceBuffer<MeshTriangle> triangles;
-    DeviceBuffer<unsigned> bin_start, bin_triangles, lookup_start, lookup_ids;
+    DeviceBuffer<unsigned> bin_start, bin_triangles, lookup_start, lookup_ids, moving_start;
+    DeviceBuffer<int> moving_obstacle;
+    DeviceBuffer<Motion> motions;
+    DeviceBuffer<double> motion_path;
+    DeviceBuffer<BodyPose> poses;
+    DeviceBuffer<BodyFrame<Real>> frames;
+    DeviceBuffer<MovingGrid<Real>> grids;
+    DeviceBuffer<BoundaryPoint<Real>> moving_points;
     ObstacleView<Real> upload(const ObstacleSet<Real>& set);
     std::size_t bytes() const {
         return shapes.bytes() + triangles.bytes() + bin_start.bytes() + bin_triangles.bytes() + lookup_start.bytes() +
-               lookup_ids.bytes();
+               lookup_ids.bytes() + moving_start.bytes() + moving_obstacle.bytes() + motions.bytes() +
+               motion_path.bytes() + poses.bytes() + frames.bytes() + grids.bytes() + moving_points.bytes();
     }
 };
 
@@ -83,6 +91,9 @@ std::size_t neighbour_mask_bytes(std::size_t n, bool wide);
 // step on the device clock (start_step, fluid.cu); at load it computes the densities of the state.
 template <class Real>
 void enqueue_density(const StepView<Real>& s, bool start);
+// The moving obstacles' pose pass (moving_obstacles.hpp), before a step's sort (none without them).
+template <class Real>
+void enqueue_moving_obstacle_poses(const StepView<Real>& s);
 template <class Real>
 void enqueue_normals(const StepView<Real>& s);
 template <class Real>

@@ -6,6 +6,7 @@
 namespace sphcore::gpu {
 
 template void enqueue_density<double>(const StepView<double>&, bool);
+template void enqueue_moving_obstacle_poses<double>(const StepView<double>&);
 template void enqueue_normals<double>(const StepView<double>&);
 template void enqueue_forces<double>(const StepView<double>&);
 

@@ -6,6 +6,7 @@
 namespace sphcore::gpu {
 
 template void enqueue_density<float>(const StepView<float>&, bool);
+template void enqueue_moving_obstacle_poses<float>(const StepView<float>&);
 template void enqueue_normals<float>(const StepView<float>&);
 template void enqueue_forces<float>(const StepView<float>&);
 

@@ -40,19 +40,32 @@ namespace {
 // integrates with step_dt = 0, is not counted and leaves the clock and its maxima as they were:
 // it changes nothing. The force kernel reads the clock after it: launches on one stream run in
 // order, so every force thread sees this step's values.
+// An adaptive step's dt (and its limiter) and the clock's time after it: from the last force
+// pass's maxima, shortened to land on c.t_end when advancing. False: the step is past t_end.
+template <class Real>
+__device__ bool next_adaptive_step(const DeviceClock<Real>& c, const SimParams<Real>& p, Real& dt, int& limiter,
+                                   double& time_after) {
+    if (c.t_end > 0.0 && !(c.time < c.t_end)) return false;
+    limiter = kLimitMax;
+    dt = step_limit(c.v2max, c.a2max, p.dt, p, limiter);
+    const bool last = c.t_end > 0.0 && clamp_to_end(dt, limiter, c.time, c.t_end);
+    time_after = last ? c.t_end : c.time + double(dt);
+    return true;
+}
+
 template <class Real>
 __device__ void start_step(DeviceClock<Real>* c, const SimParams<Real>& p, bool adaptive) {
     if (adaptive) {
-        int limiter = kLimitMax;
-        if (c->t_end > 0.0 && !(c->time < c->t_end)) {  // past the end
+        Real dt;
+        int limiter;
+        double time_after;
+        if (!next_adaptive_step(*c, p, dt, limiter, time_after)) {  // past the end
             c->step_dt = Real(0);
             return;
         }
-        Real dt = step_limit(c->v2max, c->a2max, p.dt, p, limiter);
-        const bool last = c->t_end > 0.0 && clamp_to_end(dt, limiter, c->time, c->t_end);
         c->dt = c->step_dt = dt;
         c->limiter = limiter;
-        c->time = last ? c->t_end : c->time + double(dt);
+        c->time = time_after;
         ++c->steps;
         c->v2max = c->a2max = Real(0);
     } else {
@@ -60,10 +73,33 @@ __device__ void start_step(DeviceClock<Real>* c, const SimParams<Real>& p, bool 
     }
 }
 
+// The moving obstacles' pose pass (moving_obstacles.hpp), a thread a body, before the step's sort:
+// the clock's time now and after the step, as start_step will set it (and as the CPU backend's
+// clock counts: a fixed step from the host's base, an adaptive one from the device's time).
+template <class Real>
+__global__ void moving_obstacle_poses(const DeviceClock<Real>* __restrict__ clock, bool adaptive, SimParams<Real> p) {
+    wait_for_previous_kernel();
+    const int k = int(blockIdx.x * blockDim.x + threadIdx.x);
+    if (k >= p.obstacles.moving_count) return;
+    const DeviceClock<Real>& c = *clock;
+    double now, after;
+    if (adaptive) {
+        Real dt;
+        int limiter;
+        now = c.time;
+        if (!next_adaptive_step(c, p, dt, limiter, after)) after = now;
+    } else {
+        now = c.base_time + double(static_cast<long long>(c.steps - c.base_steps)) * c.fixed_dt;
+        after = c.base_time + double(static_cast<long long>(c.steps + 1 - c.base_steps)) * c.fixed_dt;
+    }
+    pose_pass(p.obstacles, k, now, after);
+}
+
 // The end of a density pass in the threads t of sorted particle t.particle, from its partial sums w
 // of the fluid's weights: with obstacles their boundary particles bx (x, y, z, Psi_b / m;
-// boundary.hpp) added, the partials folded, and rho, p and, into sv[i].w, 1 / rho written.
-template <bool Boundary, unsigned Threads, class Real>
+// boundary.hpp) added, the partials folded, with moving obstacles theirs added, and rho, p and,
+// into sv[i].w, 1 / rho written.
+template <bool Boundary, bool Moving, unsigned Threads, class Real>
 __device__ void end_density_pass(const ParticleThreads<Threads>& t, Real (&w)[ParticleThreads<Threads>::kPartials],
                                  Real4<Real> xi, const Real4<Real>* bx, const CellStarts& boundary_start,
                                  Real4<Real>* sv, Real* rho_out, Real* prs_out, const SimParams<Real>& p) {
@@ -72,10 +108,12 @@ __device__ void end_density_pass(const ParticleThreads<Threads>& t, Real (&w)[Pa
             const Real4<Real> xj = bx[j];
             accumulate_boundary_density(w[k], norm2(xi.x - xj.x, xi.y - xj.y, xi.z - xj.z), xj.w, p);
         });
-    const Real w_sum = t.fold(w);
+    Real w_sum = t.fold(w);
     if (t.lane != 0) return;
     const unsigned i = t.particle;
-    const Real rho = density_of(w_sum, Vec3<Real>{xi.x, xi.y, xi.z}, p);
+    const Vec3<Real> x{xi.x, xi.y, xi.z};
+    if constexpr (Moving) w_sum = add_moving_density(w_sum, x, p);  // after the fold (moving_obstacles.hpp)
+    const Real rho = density_of(w_sum, x, p);
     rho_out[i] = rho;
     prs_out[i] = pressure_of(rho, p);
     sv[i].w = Real(1) / rho;
@@ -83,7 +121,7 @@ __device__ void end_density_pass(const ParticleThreads<Threads>& t, Real (&w)[Pa
 
 // Boundary: the obstacles' boundary particles bx count too (end_density_pass).
 // Which fluid candidates lie within h goes to masks, for the step's later pair kernels.
-template <class Real, unsigned Threads, bool Boundary>
+template <class Real, unsigned Threads, bool Boundary, bool Moving>
 __global__ void density_pressure(const Real4<Real>* __restrict__ sx, CellStarts cell_start,
                                  const Real4<Real>* __restrict__ bx, CellStarts boundary_start,
                                  Real4<Real>* __restrict__ sv, Real* __restrict__ rho_out, Real* __restrict__ prs_out,
@@ -102,7 +140,7 @@ __global__ void density_pressure(const Real4<Real>* __restrict__ sx, CellStarts 
         add_density_term(w[k], density_term_of_gap(gap, p));
         return gap;
     });
-    end_density_pass<Boundary>(t, w, xi, bx, boundary_start, sv, rho_out, prs_out, p);
+    end_density_pass<Boundary, Moving>(t, w, xi, bx, boundary_start, sv, rho_out, prs_out, p);
 }
 
 // Surface tension's normals (effects.hpp), into sn (w unused: one 16-byte load per neighbour).
@@ -128,7 +166,7 @@ __global__ void surface_normals(const Real4<Real>* __restrict__ sx, const Real4<
 // the particle's position in id order (x, which the sort reads too: the same bits as its sorted
 // copy) and finds its rows' places in the grid, so that after it only the grid's starts and the
 // particle's sorted index (sorted_of, the sort's) stand between it and the candidates.
-template <class Real, bool Boundary>
+template <class Real, bool Boundary, bool Moving>
 __global__ void __launch_bounds__(kBlock) density_pressure_warp(
     const Real3<Real>* __restrict__ x, const unsigned* __restrict__ sorted_of, const Real4<Real>* __restrict__ sx,
     CellStarts cell_start, const Real4<Real>* __restrict__ bx,
@@ -187,7 +225,7 @@ __global__ void __launch_bounds__(kBlock) density_pressure_warp(
     if (!t.adds()) return;
     mask.finish();
     Real partial_sum[1] = {w};
-    end_density_pass<Boundary>(t.partial_thread(i), partial_sum, xi, bx, boundary_start, sv, rho_out, prs_out, p);
+    end_density_pass<Boundary, Moving>(t.partial_thread(i), partial_sum, xi, bx, boundary_start, sv, rho_out, prs_out, p);
 }
 
 // Where the force pass puts a particle's result: integrated, the new state in id order and its
@@ -227,7 +265,8 @@ __device__ void end_force_pass(unsigned i, Real4<Real> xi, Real4<Real> vi, Real 
 
 // The end of a force pass in the threads t of sorted particle t.particle, from their partial sums
 // s (force density x, y, z, then XSPH's u x, y, z): with obstacles their boundary particles' forces
-// added, the partials folded, then end_force_pass in the particle's first thread.
+// added, the partials folded, then in the particle's first thread the moving obstacles' forces
+// added and end_force_pass.
 template <unsigned Effects, unsigned Threads, class Real>
 __device__ void end_force_sums(const ParticleThreads<Threads>& t, Real (&s)[6][ParticleThreads<Threads>::kPartials],
                                Real4<Real> xi, Real4<Real> vi, Real pi, const Real4<Real>* bx,
@@ -242,10 +281,15 @@ __device__ void end_force_sums(const ParticleThreads<Threads>& t, Real (&s)[6][P
                                                vi.x, vi.y, vi.z, xj.w, push, vi.w, p);
         });
     }
-    const Vec3<Real> f{t.fold(s[0]), t.fold(s[1]), t.fold(s[2])};
+    Vec3<Real> f{t.fold(s[0]), t.fold(s[1]), t.fold(s[2])};
     Vec3<Real> u{0, 0, 0};
     if constexpr (has(Effects, kXsph)) u = {t.fold(s[3]), t.fold(s[4]), t.fold(s[5])};
-    if (t.lane == 0) end_force_pass<Effects>(t.particle, xi, vi, pi, f, u, out, clock, dt, p, v2, a2);
+    if (t.lane != 0) return;
+    if constexpr (has(Effects, kMovingObstacles)) {  // after the fold (moving_obstacles.hpp)
+        const Vec3<Real> m = moving_force<Effects>(Vec3<Real>{xi.x, xi.y, xi.z}, Vec3<Real>{vi.x, vi.y, vi.z}, pi, vi.w, p);
+        f = {f.x + m.x, f.y + m.y, f.z + m.z};
+    }
+    end_force_pass<Effects>(t.particle, xi, vi, pi, f, u, out, clock, dt, p, v2, a2);
 }
 
 // sn: the surface normals, read only with surface tension; bx, boundary_start: the obstacles'
@@ -355,15 +399,16 @@ __global__ void __launch_bounds__(kBlock) forces_integrate_warp(
 template <unsigned Threads, class Real>
 void enqueue_density_in(const StepView<Real>& s, bool start) {
     const unsigned n = s.n;
-    with_effects<kObstacles>(s.effects, [&](auto effects) {
+    with_effects<kObstacles | kMovingObstacles>(s.effects, [&](auto effects) {
         constexpr bool boundary = has(decltype(effects)::value, kObstacles);
+        constexpr bool moving = has(decltype(effects)::value, kMovingObstacles);
         if (s.warp) {
-            const auto kernel = density_pressure_warp<Real, boundary>;
+            const auto kernel = density_pressure_warp<Real, boundary, moving>;
             const unsigned pair_blocks = blocks_for(std::size_t(n) * kWarp);
             launch(s.stream, s.programmatic, kernel, pair_blocks, s.x, s.sorted_of, s.sx, s.cell_start, s.bx,
                    s.boundary_start, s.sv, s.rho, s.prs, s.masks, n, s.clock, start, s.adaptive, *s.p);
         } else {
-            const auto kernel = density_pressure<Real, Threads, boundary>;
+            const auto kernel = density_pressure<Real, Threads, boundary, moving>;
             const unsigned pair_blocks = blocks_for(std::size_t(n) * Threads);
             launch(s.stream, s.programmatic, kernel, pair_blocks, s.sx, s.cell_start, s.bx, s.boundary_start, s.sv,
                    s.rho, s.prs, s.masks, n, s.clock, start, s.adaptive, *s.p);
@@ -396,6 +441,12 @@ template <class Real>
 void enqueue_density(const StepView<Real>& s, bool start) {
     if (s.wide) enqueue_density_in<kSumLanes>(s, start);
     else enqueue_density_in<1>(s, start);
+}
+
+template <class Real>
+void enqueue_moving_obstacle_poses(const StepView<Real>& s) {
+    const int bodies = s.p->obstacles.moving_count;
+    if (bodies > 0) launch(s.stream, s.programmatic, moving_obstacle_poses<Real>, blocks_for(std::size_t(bodies)), s.clock, s.adaptive, *s.p);
 }
 
 template <class Real>

@@ -71,7 +71,8 @@ def test_every_core_parameter_is_fed_by_a_field():
     def attributes(obj):
         return {a for a in dir(obj) if not a.startswith("_")}
     fed = {f.core for f in sf.FIELDS if f.core}
-    solver_made = {"boundary_particles"}  # sampled on the obstacles' surfaces (solver.py)
+    # sampled on the obstacles' surfaces, whose each is, and the moving ones' keyframes (solver.py)
+    solver_made = {"boundary_particles", "boundary_obstacle", "motion_path"}
     assert attributes(_core.SceneConfig()) - {"foam"} == {c for c in fed if not c.startswith("foam.")} | solver_made
     assert attributes(_core.FoamConfig()) == {c.removeprefix("foam.") for c in fed if c.startswith("foam.")}
 

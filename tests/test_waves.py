@@ -20,7 +20,7 @@ from sphcore.scene import _from_mapping
 
 G = 9.81
 SCENES = Path(sphcore.__file__).parent / "scenes"
-FLUME_FILE = SCENES / "wave_flume.toml.pending"  # registered as a built-in when motion lands
+FLUME_FILE = SCENES / "wave_flume.toml"
 
 
 # --- the dispersion relation ---------------------------------------------------------------------
@@ -321,7 +321,7 @@ def check_flume_geometry(scene, beaches, motions, spacing):
         assert above[x[:, 0] > toe].min() >= 0.5 * spacing - 1e-9
     (motion,) = motions
     keys = {"sinusoid": {"kind", "axis", "amplitude", "period", "ramp"},
-            "rotation": {"kind", "axis", "point", "amplitude", "period", "ramp"}}
+            "rotation": {"kind", "axis", "pivot", "amplitude", "period", "ramp"}}
     assert set(motion) == keys[motion["kind"]]
     paddle = scene.obstacles[0]
     assert paddle.shape == "box" and paddle.max[0] <= x[:, 0].min() - 0.5 * spacing + 1e-9
@@ -359,7 +359,7 @@ def test_the_benchmarks_flumes_read_up_to_their_motion_and_beach(kd, maker):
         assert 2 * motion["amplitude"] == pytest.approx(f.stroke)
     else:  # the flap's still-level point, d above the hinge, moves S / 2 each way
         assert f.depth * math.sin(math.radians(motion["amplitude"])) == pytest.approx(f.stroke / 2)
-        assert motion["point"][:2] == [f.paddle[1], 0.0]
+        assert motion["pivot"][:2] == [f.paddle[1], 0.0]
     assert motion["period"] == f.period and motion["ramp"] == f.ramp
     # still water f.depth deep over the lattice
     assert max(b.max[1] for b in scene.blocks) + 0.5 * f.spacing == pytest.approx(f.depth)

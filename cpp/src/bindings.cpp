@@ -162,7 +162,8 @@ PYBIND11_MODULE(_core, m) {
             return out;
         }, [](ObstacleShape& o, py::array_t<double, py::array::c_style | py::array::forcecast> t) {
             o.triangles.assign(t.data(), t.data() + t.size());
-        }, "a mesh's triangles: 9 numbers each (three vertices, counter-clockwise seen from outside)");
+        }, "a mesh's triangles: 9 numbers each (three vertices, counter-clockwise seen from outside)")
+        .def_readwrite("motion", &ObstacleShape::motion, "its prescribed motion (kind MOTION_NONE: static)");
     py::list pressure_solvers;
     for (const PressureSolverInfo& s : kPressureSolvers) pressure_solvers.append(s.name);
     m.attr("PRESSURE_SOLVERS") = pressure_solvers;  // the scene's pressure_solver values (pressure_solver.hpp)
@@ -223,6 +224,26 @@ PYBIND11_MODULE(_core, m) {
                               throw py::value_error("boundary_particles must have shape (n, 3)");
                           c.boundary_particles.assign(x.data(), x.data() + x.size());
                       })
+        .def_property("boundary_obstacle",
+                      [](const SceneConfig& c) {
+                          py::array_t<int> out(py::ssize_t(c.boundary_obstacle.size()));
+                          std::copy(c.boundary_obstacle.begin(), c.boundary_obstacle.end(), out.mutable_data());
+                          return out;
+                      },
+                      [](SceneConfig& c, py::array_t<int, py::array::c_style | py::array::forcecast> o) {
+                          c.boundary_obstacle.assign(o.data(), o.data() + o.size());
+                      }, "the obstacle each boundary particle samples (-1: the walls')")
+        .def_property("motion_path",
+                      [](const SceneConfig& c) {
+                          py::array_t<double> out({py::ssize_t(c.motion_path.size() / kPathColumns), py::ssize_t(kPathColumns)});
+                          std::copy(c.motion_path.begin(), c.motion_path.end(), out.mutable_data());
+                          return out;
+                      },
+                      [](SceneConfig& c, py::array_t<double, py::array::c_style | py::array::forcecast> x) {
+                          if (x.size() > 0 && (x.ndim() != 2 || x.shape(1) != kPathColumns))
+                              throw py::value_error("motion_path must have shape (rows, " + std::to_string(kPathColumns) + ")");
+                          c.motion_path.assign(x.data(), x.data() + x.size());
+                      }, "the moving obstacles' path keyframes (t, x, y, z, angles about x, y, z)")
         .def_readwrite("check_every", &SceneConfig::check_every)
         .def_readwrite("adaptive", &SceneConfig::adaptive)
         .def_readwrite("cfl_factor", &SceneConfig::cfl_factor)
@@ -324,6 +345,16 @@ PYBIND11_MODULE(_core, m) {
             d["divergence_iterations_total"] = t.divergence_iterations_total;
             return d;
         }, "DFSPH's last step: iterations and mean errors of its solves, and the iterations summed over all steps")
+        .def("obstacle_loads", [](const Solver& s) {
+            std::vector<double> loads;
+            {
+                py::gil_scoped_release nogil;
+                loads = s.obstacle_loads();
+            }
+            py::array_t<double> out({py::ssize_t(loads.size() / 6), py::ssize_t(6)});
+            std::copy(loads.begin(), loads.end(), out.mutable_data());
+            return out;
+        }, "the force [N] and torque about the origin [N m] the fluid exerted on each obstacle in the last step, (obstacles, 6)")
         .def("memory", [](const Solver& s) {
             py::dict d;
             for (const auto& [k, v] : s.memory()) d[py::str(k)] = v;
@@ -377,7 +408,7 @@ PYBIND11_MODULE(_core, m) {
         auto probe = [&](auto real) {
             using Real = decltype(real);
             SimParams<Real> p = make_params<Real>(cfg);
-            const ObstacleSet<Real> set = make_obstacle_set<Real>(cfg);
+            ObstacleSet<Real> set = make_obstacle_set<Real>(cfg);
             p.obstacles = set.host_view();
             for (py::ssize_t i = 0; i < n; ++i) {
                 const Vec3<Real> x0{Real(start.at(i, 0)), Real(start.at(i, 1)), Real(start.at(i, 2))};
@@ -425,6 +456,7 @@ PYBIND11_MODULE(_core, m) {
         if (e.bit != 0u) effect_bits[e.name] = e.bit;
     }
     effect_bits["monaghan_pressure"] = unsigned(kMonaghanPressure);  // scene pressure_force, not an effect
+    effect_bits["moving_obstacles"] = unsigned(kMovingObstacles);    // an obstacle with a motion, not an effect
     m.attr("EFFECTS") = py::tuple(effects);
     m.attr("EFFECT_BITS") = effect_bits;
     m.attr("CELL_OVERSIZE") = kCellOversize;

@@ -39,7 +39,7 @@ struct CpuFluid {
         cells = CellList(g, grid_is_tiled(g));
         if (has(effects, kObstacles)) {
             boundary = make_boundary<Real>(scene, p);
-            obstacles = make_obstacle_set<Real>(scene);
+            obstacles = make_obstacle_set<Real>(scene, boundary.psi_over_m_given);
             p.obstacles = obstacles.host_view();
         }
     }

@@ -14,6 +14,7 @@
 #include "cpu_fluid.hpp"
 #include "cpu_foam.hpp"
 #include "cpu_pressure_solver.hpp"
+#include "sphcore/obstacle_loads.hpp"
 #include "sphcore/solver.hpp"
 #include "sphcore/step_passes.hpp"
 
@@ -35,12 +36,16 @@ public:
           foam_(has(scene.effects, kFoam) ? std::make_unique<CpuFoam<Real>>(scene, f_) : nullptr),
           adaptive_(scene.adaptive),
           normals_(needs_normals(scene.effects)),
-          dt_(scene.time_step) {
+          dt_(scene.time_step),
+          n_obstacles_(scene.obstacles.size()) {
         load(positions, velocities, n);
     }
 
     void step(std::int64_t n) override {
-        for (std::int64_t s = 0; s < n; ++s) one_step(adaptive_ ? step_limit(f_.v2max, f_.a2max, f_.p.dt, f_.p, limiter_) : f_.p.dt);
+        for (std::int64_t s = 0; s < n; ++s) {
+            const Real dt = adaptive_ ? step_limit(f_.v2max, f_.a2max, f_.p.dt, f_.p, limiter_) : f_.p.dt;
+            one_step(dt, adaptive_ ? clock_time_ + double(dt) : time_after(steps_ + 1));
+        }
     }
 
     void advance(double duration) override {
@@ -52,7 +57,7 @@ public:
         while (time() < t_end) {
             Real dt = step_limit(f_.v2max, f_.a2max, f_.p.dt, f_.p, limiter_);
             const bool last = clamp_to_end(dt, limiter_, clock_time_, t_end);
-            one_step(dt);
+            one_step(dt, last ? t_end : clock_time_ + double(dt));
             if (last) clock_time_ = t_end;
         }
     }
@@ -95,9 +100,9 @@ public:
     std::size_t n_particles() const override { return f_.order.size(); }
     Precision precision() const override { return sizeof(Real) == 4 ? Precision::Float32 : Precision::Float64; }
     std::string backend() const override { return "cpu"; }
-    double time() const override {
-        return adaptive_ ? clock_time_ : clock_time_ + double(steps_ - clock_steps_) * dt_;
-    }
+    double time() const override { return adaptive_ ? clock_time_ : time_after(steps_); }
+    // A fixed step's clock after `steps` steps (the CUDA backend's pose pass counts the same way).
+    double time_after(std::int64_t steps) const { return clock_time_ + double(steps - clock_steps_) * dt_; }
     std::int64_t steps() const override { return steps_; }
     void set_clock(std::int64_t steps, double time) override {
         steps_ = clock_steps_ = steps;
@@ -129,13 +134,22 @@ public:
         return foam_ ? foam_->counts() : std::pair<std::uint64_t, std::uint64_t>{0, 0};
     }
     PressureSolveStats pressure_solve_stats() const override { return pressure_solver_->stats(); }
+    std::vector<double> obstacle_loads() const override {
+        if (!has(f_.effects, kObstacles)) return {};
+        const FluidSnapshot<Real> fluid{f_.sx.data(), f_.sy.data(), f_.sz.data(), f_.svx.data(), f_.svy.data(),
+                                        f_.svz.data(), f_.prs.data(), f_.inv_rho.data(), f_.order.size()};
+        return sphcore::obstacle_loads(f_.effects, n_obstacles_, f_.p, f_.boundary, f_.p.obstacles, fluid);
+    }
 
 private:
     template <class Step>
     friend void sphcore::run_step_passes(Step&);
 
-    void one_step(Real dt) {
+    // One step of dt, ending at the clock's time t_end (the moving obstacles' poses: at its start
+    // and end, moving_obstacles.hpp).
+    void one_step(Real dt, double t_end) {
         f_.dt = dt;
+        for (int k = 0; k < f_.p.obstacles.moving_count; ++k) pose_pass(f_.p.obstacles, k, time(), t_end);
         run_step_passes(*this);
         ++steps_;
         if (adaptive_) clock_time_ += double(dt);
@@ -171,6 +185,8 @@ private:
         initial_step_maxima(velocities, n, f_.p, f_.v2max, f_.a2max);
         f_.dt = adaptive_ ? step_limit(f_.v2max, f_.a2max, f_.p.dt, f_.p, limiter_) : f_.p.dt;
         // the state's densities and pressures, so that a fresh solver reports them before any step
+        // (the moving obstacles where they are now)
+        for (int k = 0; k < f_.p.obstacles.moving_count; ++k) pose_pass(f_.p.obstacles, k, time(), time());
         sort_and_density();
     }
 
@@ -193,7 +209,7 @@ private:
     // calls: GCC does not vectorise a SIMD loop written inside a lambda in an OpenMP region.
     // (Each pass is a template on the effects it reads: with_effects, effects.hpp.)
     void density_and_pressure() {
-        with_effects<kObstacles>(f_.effects, [this](auto effects) {
+        with_effects<kObstacles | kMovingObstacles>(f_.effects, [this](auto effects) {
             using E = decltype(effects);
             f_.for_each_lane_block([this](int cx, int cy, int cz, unsigned first, unsigned last) {
                 this->template density_block<E::value>(cx, cy, cz, first, last);
@@ -256,7 +272,10 @@ private:
         }
         Fluid::fold_partials(w);
         for (unsigned i = first; i <= last; ++i) {
-            const Real rho = density_of(w[0][i - first], Vec3<Real>{X[i], Y[i], Z[i]}, p);
+            const Vec3<Real> x{X[i], Y[i], Z[i]};
+            Real w_sum = w[0][i - first];
+            if constexpr (has(Effects, kMovingObstacles)) w_sum = add_moving_density(w_sum, x, p);
+            const Real rho = density_of(w_sum, x, p);
             f_.rho[i] = rho;
             f_.inv_rho[i] = Real(1) / rho;
             f_.prs[i] = pressure_of(rho, p);
@@ -352,7 +371,12 @@ private:
         for (unsigned i = first; i <= last; ++i) {
             const int k = int(i - first);
             Vec3<Real> x{X[i], Y[i], Z[i]}, v{VX[i], VY[i], VZ[i]};
-            const Vec3<Real> a = acceleration<Effects>(Vec3<Real>{fx[0][k], fy[0][k], fz[0][k]}, x, P[i], INV[i], p);
+            Vec3<Real> f{fx[0][k], fy[0][k], fz[0][k]};
+            if constexpr (has(Effects, kMovingObstacles)) {
+                const Vec3<Real> m = moving_force<Effects>(x, v, P[i], INV[i], p);
+                f = {f.x + m.x, f.y + m.y, f.z + m.z};
+            }
+            const Vec3<Real> a = acceleration<Effects>(f, x, P[i], INV[i], p);
             const Vec3<Real> u = has(Effects, kXsph) ? Vec3<Real>{ux[0][k], uy[0][k], uz[0][k]} : Vec3<Real>{0, 0, 0};
             if (p.solves_pressure) {  // the velocity without pressure, for the solver; its drift moves
                 const Vec3<Real> w = kick(v, a, f_.dt);
@@ -396,6 +420,7 @@ private:
     bool normals_;  // a normal pass: surface tension or foam
     int limiter_ = kLimitMax;
     double dt_;  // the scene's step in double, for the clock
+    std::size_t n_obstacles_;
     std::int64_t clock_steps_ = 0;  // the clock: time = clock_time_ + (steps_ - clock_steps_) dt
     double clock_time_ = 0.0;
     std::vector<GridKey> keys_;  // by id: this step's sort keys

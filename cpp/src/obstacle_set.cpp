@@ -1,6 +1,7 @@
 // make_obstacle_set (obstacle_set.hpp): the obstacles' geometry, mesh triangles and bins, and the
 // coarse lookup grid, for both backends from one compiled copy.
 #include "sphcore/obstacle_set.hpp"
+#include "sphcore/moving_obstacles.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -98,19 +99,84 @@ void for_cells(const int* lo, const int* hi, const int* cells, Visit&& visit) {
 
 constexpr int kMaxCellsPerAxis = 64;
 
+void check_motion(const ObstacleShape& o, std::size_t index, const SceneConfig& s) {
+    const Motion& m = o.motion;
+    if (m.kind < kMotionNone || m.kind > kMotionLift)
+        throw std::invalid_argument("obstacle[" + std::to_string(index) + "].motion: unknown kind " + std::to_string(m.kind));
+    const std::size_t rows = s.motion_path.size() / std::size_t(kPathColumns);
+    if (m.kind == kMotionPath && (s.motion_path.size() % std::size_t(kPathColumns) != 0 || m.path_first < 0 ||
+                                  m.path_rows < 2 || std::size_t(m.path_first) + std::size_t(m.path_rows) > rows))
+        throw std::invalid_argument("obstacle[" + std::to_string(index) + "].motion: its path rows " +
+                                    std::to_string(m.path_first) + " + " + std::to_string(m.path_rows) +
+                                    " lie outside the motion_path table's " + std::to_string(rows));
+}
+
+// A moving obstacle's boundary particles (those of scene.boundary_obstacle == index) on their own
+// grid: counted into cells of their bounds at rest (x fastest), in the scene's order within a cell.
+template <class Real>
+void add_moving_points(const SceneConfig& s, std::size_t index, const std::vector<Real>& psi_over_m, ObstacleSet<Real>& set) {
+    std::vector<std::size_t> mine;
+    for (std::size_t b = 0; b < s.boundary_obstacle.size(); ++b)
+        if (s.boundary_obstacle[b] == int(index)) mine.push_back(b);
+    MovingGrid<Real> g{};
+    double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
+    for (int a = 0; a < 3; ++a) {
+        lo[a] = std::numeric_limits<double>::infinity();
+        hi[a] = -lo[a];
+        for (const std::size_t b : mine) {
+            lo[a] = std::min(lo[a], s.boundary_particles[3 * b + a]);
+            hi[a] = std::max(hi[a], s.boundary_particles[3 * b + a]);
+        }
+        if (mine.empty()) lo[a] = hi[a] = 0.0;
+    }
+    const double edge = cell_edge(s);
+    g.origin = {Real(lo[0]), Real(lo[1]), Real(lo[2])};
+    g.inv_cell = Real(1.0 / edge);
+    std::size_t cells = 1;
+    for (int a = 0; a < 3; ++a) {
+        g.cells[a] = std::max(1, int(std::ceil((hi[a] - lo[a]) / edge)) + 1);
+        cells *= std::size_t(g.cells[a]);
+    }
+    g.first_cell = unsigned(set.moving_start.empty() ? 0 : set.moving_start.size() - 1);
+    g.first_point = unsigned(set.moving_points.size());
+    std::vector<BoundaryPoint<Real>> points;
+    for (const std::size_t b : mine)
+        points.push_back({Real(s.boundary_particles[3 * b]), Real(s.boundary_particles[3 * b + 1]),
+                          Real(s.boundary_particles[3 * b + 2]), psi_over_m.empty() ? Real(0) : psi_over_m[b]});
+    std::vector<unsigned> start, ids;
+    bucket(points.size(), cells, [&](std::size_t i, auto&& add) {
+        int c[3];
+        const Real xs[3] = {points[i].x, points[i].y, points[i].z}, os[3] = {g.origin.x, g.origin.y, g.origin.z};
+        for (int a = 0; a < 3; ++a) c[a] = std::min(g.cells[a] - 1, std::max(0, int((xs[a] - os[a]) * g.inv_cell)));
+        add((std::size_t(c[2]) * std::size_t(g.cells[1]) + std::size_t(c[1])) * std::size_t(g.cells[0]) + std::size_t(c[0]));
+    }, start, ids);
+    if (set.moving_start.empty()) set.moving_start.push_back(0u);
+    for (std::size_t c = 1; c < start.size(); ++c) set.moving_start.push_back(start[c]);
+    for (const unsigned i : ids) set.moving_points.push_back(points[i]);
+    set.grids.push_back(g);
+}
+
 }  // namespace
 
 template <class Real>
-ObstacleSet<Real> make_obstacle_set(const SceneConfig& s) {
+ObstacleSet<Real> make_obstacle_set(const SceneConfig& s, const std::vector<Real>& psi_over_m) {
     ObstacleSet<Real> set;
     const double h = s.smoothing_radius;
     std::vector<Bounds> reach(s.obstacles.size());
     for (std::size_t k = 0; k < s.obstacles.size(); ++k) {
         const ObstacleShape& o = s.obstacles[k];
         if (o.kind == kObstacleMesh) check_mesh(o, k);
+        check_motion(o, k, s);
         const Bounds b = shape_bounds(o);
         ObstacleGeometry<Real> g{};
         g.kind = o.kind;
+        g.moving = -1;
+        if (o.motion.kind != kMotionNone) {
+            g.moving = int(set.motions.size());
+            set.moving_obstacle.push_back(int(k));
+            set.motions.push_back(o.motion);
+            add_moving_points(s, k, psi_over_m, set);
+        }
         if (o.kind == kObstacleMesh) {
             g.a = {Real(b.lo[0]), Real(b.lo[1]), Real(b.lo[2])};
             g.b = {Real(b.hi[0]), Real(b.hi[1]), Real(b.hi[2])};
@@ -183,17 +249,25 @@ ObstacleSet<Real> make_obstacle_set(const SceneConfig& s) {
     }
     bucket(set.shapes.size(), cells, [&](std::size_t k, auto&& add) {
         int lo[3], hi[3];
-        if (cell_range(reach[k].lo, reach[k].hi, v.lookup_origin, v.lookup_inv_cell, v.lookup_cells, lo, hi))
+        if (set.shapes[k].moving < 0 && cell_range(reach[k].lo, reach[k].hi, v.lookup_origin, v.lookup_inv_cell, v.lookup_cells, lo, hi))
             for_cells(lo, hi, v.lookup_cells, add);
     }, set.lookup_start, set.lookup_ids);
     // the margin: a thousandth of h, or 16 of Real's rounding steps at the box's largest coordinate
     double coordinate = 0.0;
     for (int a = 0; a < 3; ++a) coordinate = std::max({coordinate, std::fabs(s.box_min[a]), std::fabs(s.box_max[a])});
     v.mesh_margin = std::max(1e-3 * h, 16.0 * double(std::numeric_limits<Real>::epsilon()) * coordinate);
+    // the moving bodies start at rest (the pose pass sets them at each step's start)
+    v.moving_count = int(set.motions.size());
+    set.motion_path = s.motion_path;
+    BodyPose rest;
+    pose_at_rest(rest);
+    set.poses.assign(2 * set.motions.size(), rest);
+    set.frames.resize(set.motions.size());
+    for (std::size_t k = 0; k < set.motions.size(); ++k) set.frames[k] = body_frame<Real>(set.motions[k], rest);
     return set;
 }
 
-template ObstacleSet<float> make_obstacle_set<float>(const SceneConfig&);
-template ObstacleSet<double> make_obstacle_set<double>(const SceneConfig&);
+template ObstacleSet<float> make_obstacle_set<float>(const SceneConfig&, const std::vector<float>&);
+template ObstacleSet<double> make_obstacle_set<double>(const SceneConfig&, const std::vector<double>&);
 
 }  // namespace sphcore

@@ -65,6 +65,16 @@ class Obstacle:
         closed (geometry.mesh_body; cached)."""
         return _geometry.mesh_body(self.mesh, self.scale, self.rotation, self.translation, "obstacle.mesh")
 
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Its bounds as the scene places it: (lo, hi), float64 (3,) each."""
+        if self.shape == "box":
+            return np.asarray(self.min, dtype=np.float64), np.asarray(self.max, dtype=np.float64)
+        if self.shape == "sphere":
+            c = np.asarray(self.centre, dtype=np.float64)
+            return c - self.radius, c + self.radius
+        v, _, _ = self.body()
+        return v.min(axis=0), v.max(axis=0)
+
     def contains(self, x: np.ndarray) -> np.ndarray:
         """Whether each point (n, 3) is strictly inside."""
         x = np.asarray(x, dtype=float)
@@ -201,6 +211,11 @@ def validate(obstacles: tuple[Obstacle, ...], scene) -> None:
     sphere never push a particle into each other), none filling the box across, a mesh large
     enough to sample at the obstacles' spacing, and no fluid particle starting inside one."""
     lo_box, hi_box, h = np.asarray(scene.box_min), np.asarray(scene.box_max), scene.smoothing_radius
+    moving = [i for i, o in enumerate(obstacles) if o.motion is not None]
+    if moving and scene.pressure_solver != "wcsph":
+        raise SceneError(f"obstacle[{moving[0]}] moves (its motion table), which works with pressure_solver = "
+                         f"\"wcsph\" only (DFSPH's solves do not yet take a moving boundary's velocity), "
+                         f"got {scene.pressure_solver!r}")
     for i, o in enumerate(obstacles):
         if o.shape == "box":
             if np.any(np.asarray(o.min) < lo_box) or np.any(np.asarray(o.max) > hi_box):

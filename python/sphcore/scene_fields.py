@@ -39,6 +39,7 @@ from typing import Any, Callable
 import numpy as np
 
 from . import _core
+from . import motion as _motion
 from . import obstacles as _obstacles
 from .errors import SceneError
 
@@ -364,7 +365,20 @@ def _effect_mask(listed, scene) -> int:
 
 
 def _obstacle_shapes(obstacles, scene):
-    return [o.to_core() for o in obstacles]
+    # each moving obstacle's Motion, its path's rows after the previous paths' (solver.py hands the
+    # core the table: motion.core_motions)
+    motions, _ = _motion.core_motions([o.motion for o in obstacles])
+    shapes = []
+    for o, m in zip(obstacles, motions):
+        shape = o.to_core()
+        shape.motion = m
+        shapes.append(shape)
+    return shapes
+
+
+def _moving_bits(obstacles, scene) -> int:
+    # the moving obstacles' terms (moving_obstacles.hpp), compiled in when one moves
+    return _core.EFFECT_BITS["moving_obstacles"] if any(o.motion is not None for o in obstacles) else 0
 
 
 def _tait_sound_speed(v, scene) -> float:
@@ -562,8 +576,9 @@ FIELDS: tuple[Field, ...] = (
       "shape = \"mesh\": the mesh's rotation about x, then y, then z (after the scale)", "degrees"),
     F("block.translation", Vec3(), (0.0, 0.0, 0.0), "shape = \"mesh\": the mesh's shift (after the rotation)", "m"),
     F("obstacle", Custom(_obstacle_list, "tables [[obstacle]]", "tuple[_obstacles.Obstacle, ...]"), (),
-      "static solid boxes, spheres and triangle meshes (sphcore/obstacles.py says how)", attr="obstacles",
-      effect="obstacles", off=(), core="obstacles", to_core=_obstacle_shapes),
+      "solid boxes, spheres and triangle meshes, at rest or on a prescribed motion (sphcore/obstacles.py "
+      "and sphcore/motion.py say how)", attr="obstacles",
+      effect="obstacles", off=(), core="obstacles", to_core=_obstacle_shapes, core_bits=_moving_bits),
     F("obstacle_spacing", Number(">= 0", why="(0: half the smoothing radius)"), 0.0,
       "the spacing of the obstacles' (and wall_boundary = \"particles\"' walls') boundary particles; "
       "0: half the smoothing radius", "m"),

@@ -12,6 +12,7 @@ import numpy as np
 
 from . import _core, scene_fields, surface
 from .errors import BackendError, SceneError, SimulationError
+from .motion import core_motions
 from .obstacles import Obstacle, boundary_particles
 from .scene import Scene, load_scene, scene_from_toml
 
@@ -46,7 +47,13 @@ def _config(scene: Scene) -> "_core.SceneConfig":
     solids = scene.obstacles
     if scene_fields.canonical("wall_boundary", scene.wall_boundary) == "particles":
         solids = solids + (Obstacle("box", min=scene.box_min, max=scene.box_max),)
-    c.boundary_particles = boundary_particles(solids, scene.obstacle_spacing or 0.5 * scene.smoothing_radius)
+    spacing = scene.obstacle_spacing or 0.5 * scene.smoothing_radius
+    c.boundary_particles = boundary_particles(solids, spacing)
+    if scene.obstacles:  # whose each boundary particle is (the moving ones move with their body; the loads)
+        counts = [len(o.surface_points(spacing)) for o in solids]
+        owners = list(range(len(scene.obstacles))) + [-1] * (len(solids) - len(scene.obstacles))
+        c.boundary_obstacle = np.repeat(np.asarray(owners, dtype=np.int32), counts)
+        c.motion_path = core_motions([o.motion for o in scene.obstacles])[1]
     return c
 
 
@@ -332,6 +339,38 @@ class Solver:
         u = self._core.read_foam_potentials()
         return {"trapped_air": u[:, 0].copy(), "wave_crest": u[:, 1].copy(), "kinetic_energy": u[:, 2].copy(),
                 "neighbours": u[:, 3].astype(np.int64)}
+
+    def bodies(self) -> list[dict]:
+        """Each obstacle, in the scene's [[obstacle]] order: where it is now and what the fluid did to
+        it in the last step taken. Keys: `shape`; `rotation` (3, 3) and `translation` (3,) of its pose
+        now (a point x0 of the body as the scene file places it is at pivot + translation +
+        rotation (x0 - pivot); at rest: the identity and 0); `pivot` (3,) [m]; `velocity` (3,) of the
+        moving pivot [m/s] and `angular_velocity` (3,) [rad/s]; `force` (3,) [N] and `torque` (3,)
+        [N m] about `torque_about` (3,) [m]: the fluid's push and drag on the body's boundary
+        particles (Akinci et al. 2012's boundary terms' reactions) as the last step computed them,
+        from its start state, about the pivot where it was then (a static body's: the centre of its
+        bounds). Before any step: those of the state as loaded."""
+        loads = self._core.obstacle_loads()
+        config = _config(self.scene) if any(o.motion is not None for o in self.scene.obstacles) else None
+        path = config.motion_path if config is not None else None
+        t_now = self.time
+        t_load = t_now - self._core.last_dt if self.steps > 0 else t_now
+        out = []
+        for i, o in enumerate(self.scene.obstacles):
+            if o.motion is None:
+                lo, hi = o.bounds()
+                rotation, translation, velocity, omega = np.eye(3), np.zeros(3), np.zeros(3), np.zeros(3)
+                pivot = about = 0.5 * (lo + hi)
+            else:
+                m = config.obstacles[i].motion
+                rotation, translation, velocity, omega = _core.body_pose(m, path, t_now)
+                pivot = np.asarray(o.motion.pivot, dtype=np.float64)
+                about = pivot + _core.body_pose(m, path, t_load)[1]
+            force, torque_origin = loads[i, :3], loads[i, 3:]
+            out.append({"shape": o.shape, "rotation": np.asarray(rotation), "translation": np.asarray(translation),
+                        "pivot": pivot, "velocity": np.asarray(velocity), "angular_velocity": np.asarray(omega),
+                        "force": force.copy(), "torque": torque_origin - np.cross(about, force), "torque_about": about})
+        return out
 
     @property
     def pressure_solve_stats(self) -> dict:

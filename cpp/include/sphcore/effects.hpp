@@ -27,10 +27,14 @@ enum Effect : unsigned {
     // masks cost the force kernel").
     kMonaghanPressure = 1u << 5,
     kFoam = 1u << 6,                  // Ihmsen et al. 2012 diffuse particles (foam.hpp)
+    // Not an effect a scene lists: set (with kObstacles) when an obstacle has a motion
+    // (moving_obstacles.hpp: their boundary particles' terms, on a path of their own)
+    kMovingObstacles = 1u << 7,
 };
 // The effects that are terms of the fluid's loops. Foam is a pass of its own after the fluid's
 // (foam.hpp), which the solvers create only for a scene with foam: it doubles no kernel.
-constexpr unsigned kAllEffects = kViscosity | kArtificialViscosity | kXsph | kSurfaceTension | kObstacles | kMonaghanPressure;
+constexpr unsigned kAllEffects =
+    kViscosity | kArtificialViscosity | kXsph | kSurfaceTension | kObstacles | kMonaghanPressure | kMovingObstacles;
 constexpr unsigned kPassEffects = kFoam;
 
 // The effects a scene can list, by the names scenes use, in the order a scene's effects are kept:
@@ -58,11 +62,18 @@ SPH_HD constexpr bool needs_normals(unsigned effects) { return has(effects, kSur
 // Calls fn(std::integral_constant<unsigned, effects & Reads>{}): the run-time mask as a compile-time
 // one, restricted to the bits a pass reads, so that the pass is instantiated once for each subset of
 // Reads. Mask walks those subsets in increasing order ((Mask - Reads) & Reads is the next one).
+// Masks that no scene has (moving obstacles without obstacles) are not instantiated.
+SPH_HD constexpr bool possible_mask(unsigned mask) { return !((mask & kMovingObstacles) && !(mask & kObstacles)); }
+
 template <unsigned Reads, unsigned Mask = 0, class Fn>
 decltype(auto) with_effects(unsigned effects, Fn&& fn) {
-    if constexpr (Mask != Reads)
-        if ((effects & Reads) != Mask) return with_effects<Reads, ((Mask - Reads) & Reads)>(effects, std::forward<Fn>(fn));
-    return fn(std::integral_constant<unsigned, Mask>{});
+    if constexpr (!possible_mask(Mask)) {  // never Reads itself, which has kObstacles where it has kMovingObstacles
+        return with_effects<Reads, ((Mask - Reads) & Reads)>(effects, std::forward<Fn>(fn));
+    } else {
+        if constexpr (Mask != Reads)
+            if ((effects & Reads) != Mask) return with_effects<Reads, ((Mask - Reads) & Reads)>(effects, std::forward<Fn>(fn));
+        return fn(std::integral_constant<unsigned, Mask>{});
+    }
 }
 
 // The pressure force density on i from j is -m pressure_factor grad W_spiky, by the scene's pressure_force:
@@ -276,24 +287,26 @@ SPH_HD inline bool mesh_crossing(const ObstacleGeometry<Real>& o, const Obstacle
     return crossed;
 }
 
-// A particle whose step from x_start to x crosses the mesh stops where it meets the surface,
-// mesh_margin off it on the side it came from; if that shortened path crosses another triangle (a
-// concave corner), it stays at x_start. Its velocity's component into the surface is multiplied by
-// wall_damping, as at the box walls.
+// A path x0 -> x1 that crosses the mesh stops where it meets the surface, mesh_margin off it on
+// the side it came from (into `stopped`, with that side's normal n); if that shortened path crosses
+// another triangle (a concave corner), it stays at x0. False (nothing written) if it crosses none.
 template <class Real>
-SPH_HD inline void keep_out_of_mesh(const ObstacleGeometry<Real>& o, Vec3<Real> x_start, Vec3<Real>& x, Vec3<Real>& v,
-                                    const SimParams<Real>& p) {
-    const ObstacleView<Real>& set = p.obstacles;
-    const double x0[3] = {double(x_start.x), double(x_start.y), double(x_start.z)};
-    const double x1[3] = {double(x.x), double(x.y), double(x.z)};
-    double s = 2.0, n[3];
-    if (!mesh_crossing(o, set, x0, x1, s, n)) return;
+SPH_HD inline bool mesh_stop(const ObstacleGeometry<Real>& o, const ObstacleView<Real>& set, const double (&x0)[3],
+                             const double (&x1)[3], double (&stopped)[3], double (&n)[3]) {
+    double s = 2.0;
+    if (!mesh_crossing(o, set, x0, x1, s, n)) return false;
     const double m = set.mesh_margin;
-    const Vec3<Real> stopped{Real(x0[0] + s * (x1[0] - x0[0]) + m * n[0]), Real(x0[1] + s * (x1[1] - x0[1]) + m * n[1]),
-                             Real(x0[2] + s * (x1[2] - x0[2]) + m * n[2])};
-    const double xs[3] = {double(stopped.x), double(stopped.y), double(stopped.z)};
+    for (int k = 0; k < 3; ++k) stopped[k] = x0[k] + s * (x1[k] - x0[k]) + m * n[k];
     double s_again = 2.0, n_again[3];
-    x = mesh_crossing(o, set, x0, xs, s_again, n_again) ? x_start : stopped;
+    if (mesh_crossing(o, set, x0, stopped, s_again, n_again))
+        for (int k = 0; k < 3; ++k) stopped[k] = x0[k];
+    return true;
+}
+
+// The velocity's component into a surface of unit normal n multiplied by wall_damping, as at the
+// box walls.
+template <class Real>
+SPH_HD inline void damp_into(Vec3<Real>& v, const double (&n)[3], const SimParams<Real>& p) {
     const Vec3<Real> nr{Real(n[0]), Real(n[1]), Real(n[2])};
     const Real vn = dot3(v.x, v.y, v.z, nr.x, nr.y, nr.z);
     if (vn < Real(0)) {
@@ -302,32 +315,16 @@ SPH_HD inline void keep_out_of_mesh(const ObstacleGeometry<Real>& o, Vec3<Real> 
     }
 }
 
-// The lookup cell (params.hpp: ObstacleView) of x, clamped to the grid.
+// A static mesh: the particle's step from x_start to x (mesh_stop), its velocity damped into the surface.
 template <class Real>
-SPH_HD inline unsigned obstacle_lookup_cell(const ObstacleView<Real>& set, Vec3<Real> x) {
-    const double xs[3] = {double(x.x), double(x.y), double(x.z)};
-    int c[3];
-    for (int k = 0; k < 3; ++k) {
-        const double u = (xs[k] - set.lookup_origin[k]) * set.lookup_inv_cell;
-        c[k] = !(u >= 0.0) ? 0 : (u >= double(set.lookup_cells[k]) ? set.lookup_cells[k] - 1 : int(u));
-    }
-    return unsigned((c[2] * set.lookup_cells[1] + c[1]) * set.lookup_cells[0] + c[0]);
-}
-
-// The obstacles act on a particle that moved from x_start to x: those listed where it ended, in
-// increasing index.
-template <class Real>
-SPH_HD inline void keep_out_of_obstacles(Vec3<Real> x_start, Vec3<Real>& x, Vec3<Real>& v, const SimParams<Real>& p) {
-    const ObstacleView<Real>& set = p.obstacles;
-    if (set.count == 0) return;
-    const unsigned c = obstacle_lookup_cell(set, x);
-    for (unsigned k = set.lookup_start[c]; k < set.lookup_start[c + 1]; ++k) {
-        const ObstacleGeometry<Real>& o = set.shapes[set.lookup_ids[k]];
-        if (o.kind == kObstacleMesh)
-            keep_out_of_mesh(o, x_start, x, v, p);
-        else
-            keep_out_of(o, x, v, p);
-    }
+SPH_HD inline void keep_out_of_mesh(const ObstacleGeometry<Real>& o, Vec3<Real> x_start, Vec3<Real>& x, Vec3<Real>& v,
+                                    const SimParams<Real>& p) {
+    const double x0[3] = {double(x_start.x), double(x_start.y), double(x_start.z)};
+    const double x1[3] = {double(x.x), double(x.y), double(x.z)};
+    double stopped[3], n[3];
+    if (!mesh_stop(o, p.obstacles, x0, x1, stopped, n)) return;
+    x = {Real(stopped[0]), Real(stopped[1]), Real(stopped[2])};
+    damp_into(v, n, p);
 }
 
 }  // namespace sphcore

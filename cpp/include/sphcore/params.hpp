@@ -11,18 +11,21 @@
 #include <vector>
 
 #include "kernels.hpp"
+#include "motion.hpp"
 #include "pressure_solver.hpp"
 
 namespace sphcore {
 
 // A solid obstacle (effects.hpp: obstacles): a box (a = min corner, b = max corner), a sphere
 // (a = centre, b[0] = radius) or a triangle mesh (triangles: 9 numbers each, the vertices in scene
-// coordinates, counter-clockwise seen from outside; open meshes such as plates are allowed).
+// coordinates, counter-clockwise seen from outside; open meshes such as plates are allowed), at
+// rest where the scene puts it, or moving on a prescribed path from there (motion.hpp).
 enum ObstacleKind : int { kObstacleBox = 0, kObstacleSphere = 1, kObstacleMesh = 2 };
 struct ObstacleShape {
     int kind = kObstacleBox;
     double a[3] = {0, 0, 0}, b[3] = {0, 0, 0};
     std::vector<double> triangles;  // mesh
+    Motion motion;                  // kind kMotionNone: static
 };
 
 // Foam's parameters (foam.hpp). Each is a field of the scene's [foam] table, declared with its
@@ -65,6 +68,10 @@ struct SceneConfig {
     unsigned effects = 1;                  // effects.hpp's mask (default: viscosity, the seed's)
     std::vector<ObstacleShape> obstacles;  // no fluid particle enters one
     std::vector<double> boundary_particles;  // 3 per particle: the obstacles' sampled surfaces
+    // the obstacle each boundary particle samples (empty: all static; -1: the walls', with
+    // wall_boundary = "particles"), and the moving obstacles' path keyframes (kPathColumns a row)
+    std::vector<int> boundary_obstacle;
+    std::vector<double> motion_path;
     FoamConfig foam;                       // used when effects has kFoam
     bool adaptive = false;                 // time step from the limits below (time_step is then the largest)
     double cfl_factor = 0.4;               // dt <= cfl_factor h / (c + v_max)
@@ -143,13 +150,42 @@ inline GridShape make_grid_shape(const SceneConfig& s) {
 template <class Real>
 struct ObstacleGeometry {
     int kind;
-    Vec3<Real> a, b;  // box and sphere: as ObstacleShape; mesh: its bounds
+    Vec3<Real> a, b;  // box and sphere: as ObstacleShape; mesh: its bounds (all: at rest)
+    int moving;       // its index among the moving obstacles (ObstacleView), or -1: static
     // mesh: its triangles binned on a grid of bins[0] x bins[1] x bins[2] cubes of edge 1 / inv_bin
     // from bin_origin (x fastest); bin c's are bin_triangles[bin_start[first_bin + c] ..
     // bin_start[first_bin + c + 1]) (indices into ObstacleView::triangles)
     unsigned first_bin;
     int bins[3];
     double bin_origin[3], inv_bin;
+};
+
+// A boundary particle of a moving obstacle, where it sits with the body at rest, and its Psi_b / m.
+template <class Real>
+struct BoundaryPoint {
+    Real x, y, z, psi_over_m;
+};
+
+// A moving obstacle's boundary particles on a grid of its own, over their bounds at rest (cells
+// of edge cell_edge(), x fastest): cell c's are points[first_point + start[first_cell + c] ..
+// first_point + start[first_cell + c + 1]). Its neighbours are found in the body's frame, where
+// they do not move (distances are the same in both frames).
+template <class Real>
+struct MovingGrid {
+    Vec3<Real> origin;
+    Real inv_cell;
+    int cells[3];
+    unsigned first_cell, first_point;
+};
+
+// A moving obstacle's frame at the start of the step, in Real, for the pair terms (the pose pass,
+// stages.hpp, writes it): a scene point x is at local = to_local x + offset in the body at rest
+// (to_local = R^T, offset = c - R^T (c + d)); a body point at rest position b moves with
+// R (velocity_local + omega_local x (b - c)), velocity_local = R^T d', omega_local = R^T omega.
+template <class Real>
+struct BodyFrame {
+    Real to_local[3][3], to_world[3][3];
+    Vec3<Real> offset, pivot, velocity_local, omega_local;
 };
 
 // A mesh triangle as the crossing test uses it (effects.hpp, mesh_crossing), in double: its first
@@ -160,10 +196,12 @@ struct MeshTriangle {
     double d11, d12, d22, inv_det;
 };
 
-// All obstacles, and which of them can hold a point: a coarse grid over the box whose cell c lists
-// the obstacles whose bounds, grown by kObstacleReach smoothing radii, overlap it, in increasing
-// index: lookup_ids[lookup_start[c] .. lookup_start[c + 1]). A particle that ends a step in cell c
-// can only have entered (or crossed a mesh of) those, as long as a step moves it less than the reach.
+// All obstacles, and which of the static ones can hold a point: a coarse grid over the box whose
+// cell c lists the static obstacles whose bounds, grown by kObstacleReach smoothing radii, overlap
+// it, in increasing index: lookup_ids[lookup_start[c] .. lookup_start[c + 1]). A particle that
+// ends a step in cell c can only have entered (or crossed a mesh of) those, as long as a step
+// moves it less than the reach. The moving ones, moving_count of them, each particle tests in its
+// body's frame (few bodies move in a scene: a paddle, a gate, a stirrer).
 constexpr double kObstacleReach = 2.0;
 template <class Real>
 struct ObstacleView {
@@ -176,6 +214,15 @@ struct ObstacleView {
     int lookup_cells[3] = {1, 1, 1};
     const unsigned* lookup_start = nullptr;
     const unsigned* lookup_ids = nullptr;
+    int moving_count = 0;
+    const int* moving_obstacle = nullptr;      // each moving body's obstacle index
+    const Motion* motions = nullptr;           // each moving body's motion (motion.hpp)
+    const double* motion_path = nullptr;       // their paths' keyframes
+    BodyPose* poses = nullptr;                 // 2 a body: at the step's start and its end (the pose pass's)
+    BodyFrame<Real>* frames = nullptr;         // a body: the start's, for the pair terms (the pose pass's)
+    const MovingGrid<Real>* grids = nullptr;   // a body: its boundary particles' grid
+    const unsigned* moving_start = nullptr;    // the grids' cell starts
+    const BoundaryPoint<Real>* moving_points = nullptr;
     // how far a particle stopped at a mesh's surface is put off it, on the side it came from: far
     // enough that the position's rounding to Real keeps it there
     double mesh_margin = 0;

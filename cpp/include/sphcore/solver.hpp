@@ -84,6 +84,9 @@ public:
     virtual std::vector<std::pair<std::string, std::size_t>> memory() const = 0;
 
     virtual PressureSolveStats pressure_solve_stats() const = 0;
+    // The force and torque (about the origin) the fluid exerted on each obstacle in the step last
+    // taken, 6 numbers an obstacle (obstacle_loads.hpp); empty without obstacles.
+    virtual std::vector<double> obstacle_loads() const = 0;
 
     // What a step carries over besides the state, so that a checkpoint resumes bit for bit: with
     // DFSPH the solves' warm starts (read as DensityWarmStart, DivergenceWarmStart; n values each of

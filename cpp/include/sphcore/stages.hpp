@@ -19,6 +19,7 @@
 
 #include "effects.hpp"
 #include "kernels.hpp"
+#include "moving_obstacles.hpp"
 #include "params.hpp"
 
 namespace sphcore {
