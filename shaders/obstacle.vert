@@ -1,6 +1,6 @@
 #version 330 core
-// Triangles in world space: the scene's solid obstacles (drawn only when it has some), and the
-// water look's glass tank (tank.frag).
+// Triangles in world space: the water look's glass tank (tank.frag) and the stage's floor
+// (floor.frag). (The obstacles, which may move: body.vert.)
 in vec3 in_position;
 in vec3 in_normal;
 uniform mat4 view;

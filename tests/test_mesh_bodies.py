@@ -371,3 +371,40 @@ def test_pier_dam_break_ships_its_mesh_and_its_piers_stand_clear_of_the_water(ct
         vertices = sum(len(o.render_triangles()[0]) for o in scene.obstacles)
         assert r._obstacle_vbo.size == vertices * 6 * 4  # both piers' triangles: position and normal, float32
         assert r.render(x).std() > 5
+
+
+def test_a_moving_body_is_drawn_where_its_motion_has_taken_it(ctx, tmp_path):
+    """The wedge on a keyframed path (moved and turned about its centre), drawn from a solver at
+    t = 0.3 s: its silhouette is the ray cast's of its triangles moved by the pose the core gives
+    there (Solver.body_models, whose rotation is the motion's reference pose), not the wedge's at rest."""
+    w, h = 160, 120
+    scene = wedge_scene(tmp_path)
+    (o,) = scene.obstacles
+    v, f, _ = o.body()
+    centre = 0.5 * (v.min(axis=0) + v.max(axis=0))
+    motion = dict(kind="path", times=[0.0, 0.5], positions=[[0.0, 0.0, 0.0], [-0.05, 0.02, 0.0]],
+                  angles=[[0.0, 0.0, 0.0], [0.0, 60.0, 0.0]], pivot=centre.tolist())
+    moving = scene.replace(obstacles=[dict(shape="mesh", mesh=o.mesh, scale=list(o.scale), rotation=list(o.rotation),
+                                           translation=list(o.translation), motion=motion)])
+    sim = sphcore.Solver(moving, backend="cpu")
+    while sim.time < 0.3 - 1e-9:
+        sim.advance(min(0.05, 0.3 - sim.time))
+    (model,) = sim.body_models()
+    with render.Renderer(moving, size=(w, h), context=ctx) as r:
+        r.draw_solver(sim)
+        img = r.read().astype(float)
+    bare = scene.replace(obstacles=[], effects=["gravity", "viscosity"])
+    with render.Renderer(bare, size=(w, h), context=ctx) as r:
+        r.draw_solver(sphcore.Solver(bare, backend="cpu", positions=sim.positions, velocities=sim.velocities))
+        bg = r.read().astype(float)
+    moved = v @ model[:3, :3].T + model[:3, 3]
+    eye, rays = pixel_rays(scene.camera, w, h)
+    hit = np.isfinite(ray_cast(eye, rays, moved, f)[0])
+    at_rest = np.isfinite(ray_cast(eye, rays, v, f)[0])
+    # the particles are drawn over both images alike: compare where neither has one
+    drawn = np.abs(img - bg).sum(axis=2) > 6
+    band = edge_band(hit)
+    assert hit.sum() > 300 and np.all(drawn[~band] == hit[~band])
+    assert (hit != at_rest).sum() > 200  # it did move on screen
+    R, d, _, _ = sim.scene.obstacles[0].motion.pose(np.array(sim.time))
+    np.testing.assert_allclose(model[:3, :3], R, atol=1e-12)

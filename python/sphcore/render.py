@@ -661,10 +661,16 @@ class Renderer:
         # the scene's obstacles: a pass of their own, only where the scene has some
         self._obstacles = self._obstacle_vbo = self._obstacle_vao = None
         obstacles = tuple(getattr(scene, "obstacles", ()))
+        # a moving obstacle is drawn at its pose each frame (draw_solver: Solver.body_models), by a
+        # draw of its own triangles; without moving ones, all in one draw
+        self._moving_obstacles = any(o.motion is not None for o in obstacles)
+        self._obstacle_models = [np.eye(4)] * len(obstacles)
         if obstacles:
             meshes = [o.render_triangles() for o in obstacles]
+            counts = [len(x) for x, _ in meshes]
+            self._obstacle_ranges = list(zip(np.cumsum([0] + counts[:-1]).tolist(), counts))
             vertices = np.concatenate([np.concatenate([x, n], axis=1) for x, n in meshes]).astype(np.float32)
-            self._obstacles = self.ctx.program(vertex_shader=shader_source("obstacle.vert"),
+            self._obstacles = self.ctx.program(vertex_shader=shader_source("body.vert"),
                                                fragment_shader=shader_source("obstacle.frag"))
             self._obstacle_vbo = self.ctx.buffer(np.ascontiguousarray(vertices).tobytes())
             self._obstacle_vao = self.ctx.vertex_array(
@@ -839,6 +845,8 @@ class Renderer:
         through the host (12 MB each way at 1M particles). Where it cannot (a context on another
         device or driver) the renderer warns once and reads and uploads them instead."""
         diffuse = solver.diffuse() if self._diffuse is not None else None
+        if self._moving_obstacles:
+            self._obstacle_models = solver.body_models()
         if self._water is not None and self._device_positions and solver.backend == "cuda":
             n = solver.n_particles
             self._reserve(max(n, 1))
@@ -944,7 +952,13 @@ class Renderer:
             o["obstacleColor"].value = OBSTACLE_COLOR
             ctx.enable(mgl.DEPTH_TEST)
             ctx.depth_func = "<"
-            self._obstacle_vao.render(mgl.TRIANGLES)
+            if self._moving_obstacles:
+                for (first, count), model in zip(self._obstacle_ranges, self._obstacle_models):
+                    o["model"].write(_gl(model))
+                    self._obstacle_vao.render(mgl.TRIANGLES, vertices=count, first=first)
+            else:
+                o["model"].write(_gl(np.eye(4)))
+                self._obstacle_vao.render(mgl.TRIANGLES)
             ctx.disable(mgl.DEPTH_TEST)
 
     def _draw_spheres(self, x, foam, view, proj, inv_view, h, timer: _PassTimer, camera, light) -> None:

@@ -340,6 +340,34 @@ class Solver:
         return {"trapped_air": u[:, 0].copy(), "wave_crest": u[:, 1].copy(), "kinetic_energy": u[:, 2].copy(),
                 "neighbours": u[:, 3].astype(np.int64)}
 
+    def body_models(self) -> list[np.ndarray]:
+        """Each obstacle's rigid motion now as a 4 x 4 matrix (float64) taking a point of the body
+        as the scene file places it to where it is: [R | pivot + translation - R pivot] (bodies()'
+        pose; the identity for one at rest). The renderer draws moving bodies with it."""
+        models = []
+        for pose in self._poses(self.time):
+            rotation, translation, pivot = pose[0], pose[1], pose[4]
+            m = np.eye(4)
+            m[:3, :3] = rotation
+            m[:3, 3] = pivot + translation - rotation @ pivot
+            models.append(m)
+        return models
+
+    def _poses(self, t: float) -> list[tuple]:
+        """Each obstacle's (rotation, translation, velocity, angular velocity, pivot) at time t, as the
+        core's pose pass evaluates them (motion.hpp); at rest for a static one (pivot: its bounds'
+        centre)."""
+        motions, path = core_motions([o.motion for o in self.scene.obstacles])
+        out = []
+        for i, o in enumerate(self.scene.obstacles):
+            if o.motion is None:
+                lo, hi = o.bounds()
+                out.append((np.eye(3), np.zeros(3), np.zeros(3), np.zeros(3), 0.5 * (lo + hi)))
+            else:
+                pose = _core.body_pose(motions[i], path, t)
+                out.append(tuple(np.asarray(a) for a in pose) + (np.asarray(o.motion.pivot, dtype=np.float64),))
+        return out
+
     def bodies(self) -> list[dict]:
         """Each obstacle, in the scene's [[obstacle]] order: where it is now and what the fluid did to
         it in the last step taken. Keys: `shape`; `rotation` (3, 3) and `translation` (3,) of its pose
@@ -351,25 +379,15 @@ class Solver:
         from its start state, about the pivot where it was then (a static body's: the centre of its
         bounds). Before any step: those of the state as loaded."""
         loads = self._core.obstacle_loads()
-        config = _config(self.scene) if any(o.motion is not None for o in self.scene.obstacles) else None
-        path = config.motion_path if config is not None else None
-        t_now = self.time
-        t_load = t_now - self._core.last_dt if self.steps > 0 else t_now
+        t_load = self.time - self._core.last_dt if self.steps > 0 else self.time
         out = []
-        for i, o in enumerate(self.scene.obstacles):
-            if o.motion is None:
-                lo, hi = o.bounds()
-                rotation, translation, velocity, omega = np.eye(3), np.zeros(3), np.zeros(3), np.zeros(3)
-                pivot = about = 0.5 * (lo + hi)
-            else:
-                m = config.obstacles[i].motion
-                rotation, translation, velocity, omega = _core.body_pose(m, path, t_now)
-                pivot = np.asarray(o.motion.pivot, dtype=np.float64)
-                about = pivot + _core.body_pose(m, path, t_load)[1]
+        for i, (o, now, then) in enumerate(zip(self.scene.obstacles, self._poses(self.time), self._poses(t_load))):
+            rotation, translation, velocity, omega, pivot = now
+            about = then[4] + then[1]  # the pivot where the step that made the loads saw it
             force, torque_origin = loads[i, :3], loads[i, 3:]
-            out.append({"shape": o.shape, "rotation": np.asarray(rotation), "translation": np.asarray(translation),
-                        "pivot": pivot, "velocity": np.asarray(velocity), "angular_velocity": np.asarray(omega),
-                        "force": force.copy(), "torque": torque_origin - np.cross(about, force), "torque_about": about})
+            out.append({"shape": o.shape, "rotation": rotation, "translation": translation, "pivot": pivot,
+                        "velocity": velocity, "angular_velocity": omega, "force": force.copy(),
+                        "torque": torque_origin - np.cross(about, force), "torque_about": about})
         return out
 
     @property
