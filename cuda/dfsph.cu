@@ -258,7 +258,7 @@ private:
     void density_and_drift(const StepView<Real>& s) {
         const unsigned n = s.n;
         enqueue_solve<Threads>(s, DfsphSolve::Density, sw_.get(), kappa_.get());
-        with_effects<kObstacles>(s.effects, [&](auto effects) {
+        with_effects<kObstacles | kMeshesOrMotion>(s.effects, [&](auto effects) {
             launch(s.stream, s.programmatic, dfsph_drift_kernel<Real, decltype(effects)::value>, blocks_for(n), s.sx,
                    sw_.get(), su_.get(), s.rho, kappa_.get(), kappa_v_.get(), kappa_id_.get(), kappa_v_id_.get(), s.prs,
                    s.sorted_ids, s.x, s.v, s.next, s.clock, s.first_bad, n, s.adaptive, *s.p);

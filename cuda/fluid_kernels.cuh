@@ -285,7 +285,7 @@ __device__ void end_force_sums(const ParticleThreads<Threads>& t, Real (&s)[6][P
     Vec3<Real> u{0, 0, 0};
     if constexpr (has(Effects, kXsph)) u = {t.fold(s[3]), t.fold(s[4]), t.fold(s[5])};
     if (t.lane != 0) return;
-    if constexpr (has(Effects, kMovingObstacles)) {  // after the fold (moving_obstacles.hpp)
+    if constexpr (has(Effects, kMeshesOrMotion)) {  // after the fold (moving_obstacles.hpp)
         const Vec3<Real> m = moving_force<Effects>(Vec3<Real>{xi.x, xi.y, xi.z}, Vec3<Real>{vi.x, vi.y, vi.z}, pi, vi.w, p);
         f = {f.x + m.x, f.y + m.y, f.z + m.z};
     }
@@ -399,9 +399,9 @@ __global__ void __launch_bounds__(kBlock) forces_integrate_warp(
 template <unsigned Threads, class Real>
 void enqueue_density_in(const StepView<Real>& s, bool start) {
     const unsigned n = s.n;
-    with_effects<kObstacles | kMovingObstacles>(s.effects, [&](auto effects) {
+    with_effects<kObstacles | kMeshesOrMotion>(s.effects, [&](auto effects) {
         constexpr bool boundary = has(decltype(effects)::value, kObstacles);
-        constexpr bool moving = has(decltype(effects)::value, kMovingObstacles);
+        constexpr bool moving = has(decltype(effects)::value, kMeshesOrMotion);
         if (s.warp) {
             const auto kernel = density_pressure_warp<Real, boundary, moving>;
             const unsigned pair_blocks = blocks_for(std::size_t(n) * kWarp);

@@ -414,7 +414,7 @@ PYBIND11_MODULE(_core, m) {
                 const Vec3<Real> x0{Real(start.at(i, 0)), Real(start.at(i, 1)), Real(start.at(i, 2))};
                 Vec3<Real> x{Real(end.at(i, 0)), Real(end.at(i, 1)), Real(end.at(i, 2))};
                 Vec3<Real> v{Real(velocity.at(i, 0)), Real(velocity.at(i, 1)), Real(velocity.at(i, 2))};
-                keep_out_of_obstacles(x0, x, v, p);
+                keep_out_of_obstacles<true>(x0, x, v, p);
                 x_out.mutable_at(i, 0) = x.x; x_out.mutable_at(i, 1) = x.y; x_out.mutable_at(i, 2) = x.z;
                 v_out.mutable_at(i, 0) = v.x; v_out.mutable_at(i, 1) = v.y; v_out.mutable_at(i, 2) = v.z;
             }
@@ -456,7 +456,7 @@ PYBIND11_MODULE(_core, m) {
         if (e.bit != 0u) effect_bits[e.name] = e.bit;
     }
     effect_bits["monaghan_pressure"] = unsigned(kMonaghanPressure);  // scene pressure_force, not an effect
-    effect_bits["moving_obstacles"] = unsigned(kMovingObstacles);    // an obstacle with a motion, not an effect
+    effect_bits["meshes_or_motion"] = unsigned(kMeshesOrMotion);  // a mesh or moving obstacle, not an effect
     m.attr("EFFECTS") = py::tuple(effects);
     m.attr("EFFECT_BITS") = effect_bits;
     m.attr("CELL_OVERSIZE") = kCellOversize;

@@ -244,7 +244,8 @@ private:
 
     // The step's end with DFSPH: each particle drifts with its solved velocity (stages.hpp: drift).
     void drift_all() {
-        with_effects<kObstacles>(f_.effects, [this](auto effects) { this->template drift_pass<decltype(effects)::value>(); });
+        with_effects<kObstacles | kMeshesOrMotion>(f_.effects,
+                                                   [this](auto effects) { this->template drift_pass<decltype(effects)::value>(); });
         f_.reduce_maxima();
     }
 

@@ -209,7 +209,7 @@ private:
     // calls: GCC does not vectorise a SIMD loop written inside a lambda in an OpenMP region.
     // (Each pass is a template on the effects it reads: with_effects, effects.hpp.)
     void density_and_pressure() {
-        with_effects<kObstacles | kMovingObstacles>(f_.effects, [this](auto effects) {
+        with_effects<kObstacles | kMeshesOrMotion>(f_.effects, [this](auto effects) {
             using E = decltype(effects);
             f_.for_each_lane_block([this](int cx, int cy, int cz, unsigned first, unsigned last) {
                 this->template density_block<E::value>(cx, cy, cz, first, last);
@@ -274,7 +274,7 @@ private:
         for (unsigned i = first; i <= last; ++i) {
             const Vec3<Real> x{X[i], Y[i], Z[i]};
             Real w_sum = w[0][i - first];
-            if constexpr (has(Effects, kMovingObstacles)) w_sum = add_moving_density(w_sum, x, p);
+            if constexpr (has(Effects, kMeshesOrMotion)) w_sum = add_moving_density(w_sum, x, p);
             const Real rho = density_of(w_sum, x, p);
             f_.rho[i] = rho;
             f_.inv_rho[i] = Real(1) / rho;
@@ -372,7 +372,7 @@ private:
             const int k = int(i - first);
             Vec3<Real> x{X[i], Y[i], Z[i]}, v{VX[i], VY[i], VZ[i]};
             Vec3<Real> f{fx[0][k], fy[0][k], fz[0][k]};
-            if constexpr (has(Effects, kMovingObstacles)) {
+            if constexpr (has(Effects, kMeshesOrMotion)) {
                 const Vec3<Real> m = moving_force<Effects>(x, v, P[i], INV[i], p);
                 f = {f.x + m.x, f.y + m.y, f.z + m.z};
             }

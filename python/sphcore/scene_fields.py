@@ -376,9 +376,11 @@ def _obstacle_shapes(obstacles, scene):
     return shapes
 
 
-def _moving_bits(obstacles, scene) -> int:
-    # the moving obstacles' terms (moving_obstacles.hpp), compiled in when one moves
-    return _core.EFFECT_BITS["moving_obstacles"] if any(o.motion is not None for o in obstacles) else 0
+def _mesh_or_motion_bits(obstacles, scene) -> int:
+    # meshes' crossing test and moving bodies' terms (moving_obstacles.hpp), compiled in where a scene
+    # has one: boxes and spheres at rest run their own tests alone
+    heavy = any(o.shape == "mesh" or o.motion is not None for o in obstacles)
+    return _core.EFFECT_BITS["meshes_or_motion"] if heavy else 0
 
 
 def _tait_sound_speed(v, scene) -> float:
@@ -578,7 +580,7 @@ FIELDS: tuple[Field, ...] = (
     F("obstacle", Custom(_obstacle_list, "tables [[obstacle]]", "tuple[_obstacles.Obstacle, ...]"), (),
       "solid boxes, spheres and triangle meshes, at rest or on a prescribed motion (sphcore/obstacles.py "
       "and sphcore/motion.py say how)", attr="obstacles",
-      effect="obstacles", off=(), core="obstacles", to_core=_obstacle_shapes, core_bits=_moving_bits),
+      effect="obstacles", off=(), core="obstacles", to_core=_obstacle_shapes, core_bits=_mesh_or_motion_bits),
     F("obstacle_spacing", Number(">= 0", why="(0: half the smoothing radius)"), 0.0,
       "the spacing of the obstacles' (and wall_boundary = \"particles\"' walls') boundary particles; "
       "0: half the smoothing radius", "m"),

@@ -27,14 +27,15 @@ enum Effect : unsigned {
     // masks cost the force kernel").
     kMonaghanPressure = 1u << 5,
     kFoam = 1u << 6,                  // Ihmsen et al. 2012 diffuse particles (foam.hpp)
-    // Not an effect a scene lists: set (with kObstacles) when an obstacle has a motion
-    // (moving_obstacles.hpp: their boundary particles' terms, on a path of their own)
-    kMovingObstacles = 1u << 7,
+    // Not an effect a scene lists: set (with kObstacles) when an obstacle is a triangle mesh or
+    // moves (moving_obstacles.hpp: the crossing test, the bodies' frames and their pair terms), so
+    // that boxes and spheres at rest run only their own short tests
+    kMeshesOrMotion = 1u << 7,
 };
 // The effects that are terms of the fluid's loops. Foam is a pass of its own after the fluid's
 // (foam.hpp), which the solvers create only for a scene with foam: it doubles no kernel.
 constexpr unsigned kAllEffects =
-    kViscosity | kArtificialViscosity | kXsph | kSurfaceTension | kObstacles | kMonaghanPressure | kMovingObstacles;
+    kViscosity | kArtificialViscosity | kXsph | kSurfaceTension | kObstacles | kMonaghanPressure | kMeshesOrMotion;
 constexpr unsigned kPassEffects = kFoam;
 
 // The effects a scene can list, by the names scenes use, in the order a scene's effects are kept:
@@ -62,12 +63,12 @@ SPH_HD constexpr bool needs_normals(unsigned effects) { return has(effects, kSur
 // Calls fn(std::integral_constant<unsigned, effects & Reads>{}): the run-time mask as a compile-time
 // one, restricted to the bits a pass reads, so that the pass is instantiated once for each subset of
 // Reads. Mask walks those subsets in increasing order ((Mask - Reads) & Reads is the next one).
-// Masks that no scene has (moving obstacles without obstacles) are not instantiated.
-SPH_HD constexpr bool possible_mask(unsigned mask) { return !((mask & kMovingObstacles) && !(mask & kObstacles)); }
+// Masks that no scene has (meshes or motion without obstacles) are not instantiated.
+SPH_HD constexpr bool possible_mask(unsigned mask) { return !((mask & kMeshesOrMotion) && !(mask & kObstacles)); }
 
 template <unsigned Reads, unsigned Mask = 0, class Fn>
 decltype(auto) with_effects(unsigned effects, Fn&& fn) {
-    if constexpr (!possible_mask(Mask)) {  // never Reads itself, which has kObstacles where it has kMovingObstacles
+    if constexpr (!possible_mask(Mask)) {  // never Reads itself, which has kObstacles where it has kMeshesOrMotion
         return with_effects<Reads, ((Mask - Reads) & Reads)>(effects, std::forward<Fn>(fn));
     } else {
         if constexpr (Mask != Reads)

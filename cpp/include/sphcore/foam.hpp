@@ -271,7 +271,7 @@ SPH_HD inline bool advect_diffuse(DiffuseParticle<Real>& d, Real dt, const Fluid
     const Vec3<Real> x_start = d.x;
     d.x = {sph_fma(dt, v.x, d.x.x), sph_fma(dt, v.y, d.x.y), sph_fma(dt, v.z, d.x.z)};
     walls(d.x, v, p);
-    keep_out_of_obstacles(x_start, d.x, v, p);
+    keep_out_of_obstacles<true>(x_start, d.x, v, p);  // (a pass of its own: every obstacle's test)
     d.lifetime = d.lifetime - dt;
     return d.lifetime > Real(0) && all_finite(d.x.x, d.x.y, d.x.z) && all_finite(v.x, v.y, v.z);
 }

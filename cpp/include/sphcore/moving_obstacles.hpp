@@ -1,4 +1,4 @@
-// Obstacles on prescribed paths (effects.hpp: kMovingObstacles; their motion: motion.hpp). Each
+// Obstacles on prescribed paths (effects.hpp: kMeshesOrMotion; their motion: motion.hpp). Each
 // step's pose pass (pose_pass below: once a step, on the device for CUDA, before the density)
 // evaluates every moving body's pose at the step's start and end; the pair terms then see the
 // body as at the start, and the keep-out (effects.hpp) tests a particle's path against the body's
@@ -246,20 +246,26 @@ SPH_HD inline void keep_out_of_moving(const ObstacleGeometry<Real>& o, Vec3<Real
 }
 
 // The obstacles act on a particle that moved from x_start to x: the static ones listed where it
-// ended, in increasing index, then the moving ones.
-template <class Real>
+// ended, in increasing index, then the moving ones. MeshesOrMotion (effects.hpp: kMeshesOrMotion,
+// a scene with a mesh or a moving obstacle): without it, every obstacle is a box or a sphere at
+// rest, and only their tests are compiled.
+template <bool MeshesOrMotion, class Real>
 SPH_HD inline void keep_out_of_obstacles(Vec3<Real> x_start, Vec3<Real>& x, Vec3<Real>& v, const SimParams<Real>& p) {
     const ObstacleView<Real>& set = p.obstacles;
     if (set.count == 0) return;
     const unsigned c = obstacle_lookup_cell(set, x);
     for (unsigned k = set.lookup_start[c]; k < set.lookup_start[c + 1]; ++k) {
         const ObstacleGeometry<Real>& o = set.shapes[set.lookup_ids[k]];
-        if (o.kind == kObstacleMesh)
-            keep_out_of_mesh(o, x_start, x, v, p);
-        else
-            keep_out_of(o, x, v, p);
+        if constexpr (MeshesOrMotion) {
+            if (o.kind == kObstacleMesh) {
+                keep_out_of_mesh(o, x_start, x, v, p);
+                continue;
+            }
+        }
+        keep_out_of(o, x, v, p);
     }
-    for (int k = 0; k < set.moving_count; ++k) keep_out_of_moving(set.shapes[set.moving_obstacle[k]], x_start, x, v, p);
+    if constexpr (MeshesOrMotion)
+        for (int k = 0; k < set.moving_count; ++k) keep_out_of_moving(set.shapes[set.moving_obstacle[k]], x_start, x, v, p);
 }
 
 }  // namespace sphcore

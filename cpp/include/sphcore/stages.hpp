@@ -275,7 +275,7 @@ SPH_HD inline void drift(Vec3<Real>& x, Vec3<Real>& v, Vec3<Real> u, Real dt, co
     x = {sph_fma(dt, v.x + u.x, x.x), sph_fma(dt, v.y + u.y, x.y), sph_fma(dt, v.z + u.z, x.z)};
     walls(x, v, p);
     if constexpr (has(Effects, kObstacles))
-        keep_out_of_obstacles(x_start, x, v, p);
+        keep_out_of_obstacles<has(Effects, kMeshesOrMotion)>(x_start, x, v, p);
 }
 
 // Symplectic Euler step of dt: the velocity first, then the drift with it.
