@@ -97,8 +97,7 @@ def main(argv=None) -> int:
     try:
         waves.flume_scene(flumes[0])
     except sphcore.SceneError as e:
-        print(f"bench/waves.py: the flume's scene does not load, so nothing ran: {e}\n(the wave makers need the core's "
-              f"moving obstacles and mesh obstacles, and the built-in scene wave_flume registered)", file=sys.stderr)
+        print(f"bench/waves.py: the flume's scene does not load, so nothing ran: {e}", file=sys.stderr)
         return 2
     method = ", ".join(f"{k} = {v}" for k, v in changes.items()) or "the wave_flume scene's method"
     for backend in args.backends:

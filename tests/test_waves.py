@@ -2,9 +2,8 @@
 relation's deep and shallow limits, Hunt's (1979) explicit approximation and a tabulated value;
 Biesel's transfer functions against their limits and against the plane wave maker's projection
 integrated numerically; the measurements on synthetic gauge series of known height and length
-(noise, a second harmonic, a ramped start); the flume's layout; the wave_flume scene file as far as
-today's parser reads it (its moving paddle and mesh beach wait for the core's motion and mesh
-obstacles; its run is tests/pending_wave_maker.py)."""
+(noise, a second harmonic, a ramped start); the flume's layout; the wave_flume scene file (its
+paddle's motion and its beach read apart and checked; its run is tests/test_wave_maker.py)."""
 
 import math
 import tomllib

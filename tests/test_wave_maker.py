@@ -1,8 +1,5 @@
 """The wave maker's physics (issue 42's validation): a piston in a coarse flume makes the waves
-linear theory predicts. Not collected by pytest under this name: it needs the core's moving
-obstacles (`[obstacle.motion]`), mesh obstacles (the beach) and the built-in scene wave_flume
-(python/sphcore/scenes/wave_flume.toml.pending renamed to wave_flume.toml). When those land, rename
-this file tests/test_wave_maker.py.
+linear theory predicts.
 
 The references are independent of the run: Biesel's piston transfer function and the linear
 dispersion relation (sphcore.waves, tested in tests/test_waves.py against their limits, Hunt's
