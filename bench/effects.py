@@ -4,6 +4,7 @@ code: the price of the effect itself). Left out must be as fast as absent: "none
 compiled without the terms (sphcore/scene.py: effects).
 
     python bench/effects.py [--backends cpu,cuda] [--cpu-size 100000] [--cuda-size 1000000] [--no-append]
+                            [--variant LABEL ...]
 
 All timings of one backend come from the same run, interleaved (each variant timed in turn, the
 round repeated), so drift of the machine falls on all of them alike.
@@ -17,7 +18,6 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import trimesh
 
 sys.path.insert(0, str(Path(__file__).parent))
 import report  # noqa: E402
@@ -47,6 +47,8 @@ def in_the_way(base: sphcore.Scene, kind: str = "box") -> list[dict]:
     lo, hi = [1.3 * a, 0.0, 0.3 * a], [1.5 * a, 0.3 * a, 0.7 * a]
     if kind == "box":
         return [dict(shape="box", min=lo, max=hi)]
+    import trimesh  # only for the mesh rows
+
     path = MESH_DIR / "box.stl"
     trimesh.creation.box(bounds=[lo, hi]).export(path)
     mesh = dict(shape="mesh", mesh=str(path))
@@ -55,10 +57,12 @@ def in_the_way(base: sphcore.Scene, kind: str = "box") -> list[dict]:
     return [mesh]
 
 
-def measure(backend: str, n: int, seconds: float, rounds: int = 3) -> list[list]:
+def measure(backend: str, n: int, seconds: float, rounds: int = 3, variants=None) -> list[list]:
     base = block_scene(n)
     sims = []
     for label, effects in VARIANTS:
+        if variants is not None and label not in variants:
+            continue
         params = {e: effects.get(e, EFFECTS[e][1]) for e in PRICED}
         if isinstance(params["obstacles"], str):
             params["obstacles"] = in_the_way(base, params["obstacles"])
@@ -87,7 +91,15 @@ def main(argv=None) -> int:
     ap.add_argument("--cuda-size", type=int, default=1_000_000)
     ap.add_argument("--seconds", type=float, default=3.0, help="time budget per variant")
     ap.add_argument("--no-append", action="store_true", help="print only; do not append to RESULTS.md")
+    ap.add_argument("--variant", action="append", metavar="LABEL",
+                    help="a row to time (repeatable; default: all of them; 'none' is always timed)")
     args = ap.parse_args(argv)
+    variants = None
+    if args.variant:
+        unknown = [v for v in args.variant if v not in dict(VARIANTS)]
+        if unknown:
+            ap.error(f"unknown --variant {unknown}; the rows: {'; '.join(label for label, _ in VARIANTS)}")
+        variants = set(args.variant) | {"none"}
     usable = sphcore.backends()
     rows, devices = [], []
     for backend in args.backends.split(","):
@@ -95,7 +107,7 @@ def main(argv=None) -> int:
             devices.append(f"{backend} not run: {usable[backend]['why']}")
             continue
         n = args.cpu_size if backend == "cpu" else args.cuda_size
-        rows += measure(backend, n, args.seconds)
+        rows += measure(backend, n, args.seconds, variants=variants)
         devices.append(report.device_name(backend))
     table = report.markdown_table(
         ["backend", "particles", "effects (with gravity)", "ms/step", "vs none", "particle-steps/s"], rows)
