@@ -227,3 +227,39 @@ def seed_diffuse(sim, n: int = 600, seed: int = 3) -> None:
     x = rng.uniform(lo + 0.02, hi - 0.02, (n, 3))
     x[:, 1] = np.repeat([0.06, 0.125, 0.2], n // 3 + 1)[:n] + rng.uniform(-0.01, 0.01, n)
     sim.set_diffuse(x, np.zeros((n, 3)), np.full(n, 2.0), np.repeat([2, 1, 0], n // 3 + 1)[:n])
+
+
+def assert_plate_holds_the_dam(sim, plate_x: float, rounds: int = 12, steps: int = 100) -> None:
+    """A dam breaking against a plate across the tank at x = plate_x: no particle is ever past it,
+    and the water did reach it (over 100 particles within 2 cm of it at some point)."""
+    reached = 0
+    for _ in range(rounds):
+        sim.step(steps)
+        x = sim.positions
+        assert not (x[:, 0] > plate_x).any(), f"step {sim.steps}: {(x[:, 0] > plate_x).sum()} particles past the plate"
+        reached = max(reached, int((x[:, 0] > plate_x - 0.02).sum()))
+    assert reached > 100 and sim.stats()["finite"]
+
+
+GRID_LAYOUTS = ("dense", "tiled")  # the neighbour grid's cell starts (SPHCORE_GRID)
+
+
+def runs_in_each_grid_layout(monkeypatch, scene, backend: str, steps: int, foam: bool, check=None) -> list[list]:
+    """The state after `steps` steps of `scene` with the grid forced into each layout (GRID_LAYOUTS, by
+    SPHCORE_GRID): positions, velocities, densities and, with foam (diffuse particles seeded at the
+    start: they walk the grid from there), the diffuse particles. check(solver, layout) looks at
+    each solver before it steps."""
+    runs = []
+    for grid in GRID_LAYOUTS:
+        monkeypatch.setenv("SPHCORE_GRID", grid)
+        sim = sphcore.Solver(scene, backend=backend)
+        if check is not None:
+            check(sim, grid)
+        if foam:
+            seed_diffuse(sim)
+        sim.step(steps)
+        runs.append([sim.positions, sim.velocities, sim.densities])
+        if foam:
+            assert sim.n_diffuse > 100
+            runs[-1] += list(sim.diffuse().values())
+    return runs

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import sphcore
-from helpers import LAYOUTS, assert_ran_on_cuda, cuda_pair, cuda_step_layout, seed_diffuse, set_layout, sum_lanes
+from helpers import (LAYOUTS, assert_ran_on_cuda, cuda_pair, cuda_step_layout, runs_in_each_grid_layout, set_layout,
+                     sum_lanes)
 from sphcore import _core
 
 pytestmark = pytest.mark.cuda
@@ -420,18 +421,10 @@ def test_the_tiled_grid_gives_the_dense_grids_bits(monkeypatch, threads, case):
                                         artificial_viscosity=0.05, xsph=0.2, surface_tension=0.5),
              "foam": sphcore.load_scene("drop_in_pool"),
              "dfsph": small_dam_break(pressure_solver="dfsph")}[case]
-    runs = []
-    for grid in ["dense", "tiled"]:
-        monkeypatch.setenv("SPHCORE_GRID", grid)
-        sim = sphcore.Solver(scene, backend="cuda")
+    def on_cuda_in_its_layout(sim, grid):
         assert sim.step_layout.endswith("sort: radix, tiles") == (grid == "tiled"), sim.step_layout
-        if case == "foam":
-            seed_diffuse(sim)  # diffuse particles in, on and over the pool: they walk the grid from the start
-        sim.step(200)
-        runs.append([sim.positions, sim.velocities, sim.densities])
-        if case == "foam":
-            assert sim.n_diffuse > 100
-            runs[-1] += list(sim.diffuse().values())
+
+    runs = runs_in_each_grid_layout(monkeypatch, scene, "cuda", 200, foam=case == "foam", check=on_cuda_in_its_layout)
     for a, b in zip(*runs):
         np.testing.assert_array_equal(a, b)
 

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 import sphcore
-from helpers import seed_diffuse
+from helpers import GRID_LAYOUTS, runs_in_each_grid_layout
 from sphcore import _core
 
 PRECISIONS = ["float64", "float32"]
@@ -72,7 +72,7 @@ def reference_pairs(x, h, precision):
 
 # Both layouts of the grid's starts (params.hpp: dense over the box, or tiled through a hash table),
 # each test run in both: the box's size picks one (SPHCORE_GRID forces it).
-LAYOUTS = ["dense", "tiled"]
+LAYOUTS = list(GRID_LAYOUTS)
 
 
 @pytest.fixture(params=LAYOUTS)
@@ -419,16 +419,6 @@ def test_the_tiled_grid_gives_the_dense_grids_bits(monkeypatch, case):
     scene = {"obstacles": sphcore.load_scene("obstacle_dam_break").replace(
                  block=[{"min": [0.005, 0.005, 0.005], "count": [20, 30, 20], "spacing": 0.01}]),
              "foam": sphcore.load_scene("drop_in_pool")}[case]
-    runs = []
-    for grid in LAYOUTS:
-        monkeypatch.setenv("SPHCORE_GRID", grid)
-        sim = sphcore.Solver(scene, backend="cpu")
-        if case == "foam":
-            seed_diffuse(sim)
-        sim.step(40)
-        runs.append([sim.positions, sim.velocities, sim.densities])
-        if case == "foam":
-            assert sim.n_diffuse > 100
-            runs[-1] += list(sim.diffuse().values())
+    runs = runs_in_each_grid_layout(monkeypatch, scene, "cpu", 40, foam=case == "foam")
     for a, b in zip(*runs):
         np.testing.assert_array_equal(a, b)

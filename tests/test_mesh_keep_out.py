@@ -207,7 +207,7 @@ def test_bad_triangles_are_refused_naming_the_obstacle(bad, why):
 # --- whole runs: the keep-out in the solvers' steps --------------------------------------------
 
 import sphcore  # noqa: E402
-from helpers import cuda_pair  # noqa: E402
+from helpers import assert_plate_holds_the_dam, cuda_pair  # noqa: E402
 
 BACKENDS = ["cpu", pytest.param("cuda", marks=pytest.mark.cuda)]
 
@@ -236,13 +236,7 @@ def plate_scene(tmp_path, kind):
 def test_a_mesh_plate_thinner_than_h_holds_water_on_one_side(tmp_path, backend, kind):
     scene = plate_scene(tmp_path, kind)
     sim = sphcore.Solver(scene, backend=backend)
-    reached = 0
-    for _ in range(12):
-        sim.step(100)
-        x = sim.positions
-        assert not (x[:, 0] > 0.25).any(), f"step {sim.steps}: {(x[:, 0] > 0.25).sum()} particles past the plate"
-        reached = max(reached, int((x[:, 0] > 0.23).sum()))
-    assert reached > 100 and sim.stats()["finite"]  # the water did break against it
+    assert_plate_holds_the_dam(sim, 0.25)
 
 
 def jet_at_a_ball(tmp_path, precision="float32"):

@@ -10,7 +10,7 @@ import sph_reference as ref
 from sphcore import _core
 from sphcore.obstacles import Obstacle, boundary_particles
 from sphcore.scene import scene_from_toml
-from helpers import DTYPE, TOL_X, base_scene, cuda_pair, initial_state, run_reference
+from helpers import DTYPE, TOL_X, assert_plate_holds_the_dam, base_scene, cuda_pair, initial_state, run_reference
 
 BACKENDS = ["cpu", pytest.param("cuda", marks=pytest.mark.cuda)]
 
@@ -122,13 +122,7 @@ def test_a_plate_thinner_than_h_holds_water_on_one_side(backend, thickness):
         obstacles=[dict(shape="box", min=[0.25, 0.0, 0.0], max=[0.25 + thickness, 0.4, 0.1])])
     assert thickness < scene.smoothing_radius / 4
     sim = sphcore.Solver(scene, backend=backend)
-    reached = 0
-    for _ in range(12):
-        sim.step(100)
-        x = sim.positions
-        assert not (x[:, 0] > 0.25).any(), f"step {sim.steps}: {(x[:, 0] > 0.25).sum()} particles past the plate"
-        reached = max(reached, int((x[:, 0] > 0.23).sum()))
-    assert reached > 100 and sim.stats()["finite"]  # the water did break against it
+    assert_plate_holds_the_dam(sim, 0.25)
 
 
 @pytest.mark.cuda
@@ -166,7 +160,7 @@ def test_obstacle_scenes_round_trip_and_bad_obstacles_are_refused():
 
 
 def test_boundary_particles_of_no_obstacles():
-    assert boundary_particles((), 0.01).shape == (0, 3)
+    assert boundary_particles((), 0.01)[0].shape == (0, 3)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

@@ -256,8 +256,10 @@ def _validate_mesh(o: Obstacle, i: int, scene) -> None:
                          f"or less, or a larger scale")
 
 
-def boundary_particles(obstacles: tuple[Obstacle, ...], spacing: float) -> np.ndarray:
-    """All obstacles' surface points, (n, 3) float64."""
-    if not obstacles:
-        return np.zeros((0, 3))
-    return np.concatenate([o.surface_points(spacing) for o in obstacles])
+def boundary_particles(obstacles: tuple[Obstacle, ...], spacing: float) -> tuple[np.ndarray, np.ndarray]:
+    """All obstacles' surface points, (n, 3) float64, and the index of the obstacle each samples (n,)."""
+    surfaces = [o.surface_points(spacing) for o in obstacles]
+    if not surfaces:
+        return np.zeros((0, 3)), np.zeros(0, dtype=np.int32)
+    owners = np.repeat(np.arange(len(surfaces), dtype=np.int32), [len(x) for x in surfaces])
+    return np.concatenate(surfaces), owners

@@ -47,12 +47,9 @@ def _config(scene: Scene) -> "_core.SceneConfig":
     solids = scene.obstacles
     if scene_fields.canonical("wall_boundary", scene.wall_boundary) == "particles":
         solids = solids + (Obstacle("box", min=scene.box_min, max=scene.box_max),)
-    spacing = scene.obstacle_spacing or 0.5 * scene.smoothing_radius
-    c.boundary_particles = boundary_particles(solids, spacing)
+    c.boundary_particles, owners = boundary_particles(solids, scene.obstacle_spacing or 0.5 * scene.smoothing_radius)
     if scene.obstacles:  # whose each boundary particle is (the moving ones move with their body; the loads)
-        counts = [len(o.surface_points(spacing)) for o in solids]
-        owners = list(range(len(scene.obstacles))) + [-1] * (len(solids) - len(scene.obstacles))
-        c.boundary_obstacle = np.repeat(np.asarray(owners, dtype=np.int32), counts)
+        c.boundary_obstacle = np.where(owners < len(scene.obstacles), owners, -1).astype(np.int32)  # -1: walls
         c.motion_path = core_motions([o.motion for o in scene.obstacles])[1]
     return c
 
