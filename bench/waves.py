@@ -28,19 +28,10 @@ import report  # noqa: E402
 
 import sphcore  # noqa: E402
 from sphcore import geometry, waves  # noqa: E402
+from sphcore.run import _positive_float as positive_float  # noqa: E402
 
 HEADER = ["maker", "kd", "T (s)", "S (m)", "H_sph (m)", "H_theory (m)", "H err %", "L_sph (m)", "L_theory (m)",
           "L err %", "particles", "ms/step", "wall s per wave period", "backend", "device"]
-
-
-def positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return v
 
 
 def scene_changes(ap: argparse.ArgumentParser, items: list[str]) -> dict:
