@@ -45,12 +45,17 @@ void add_loads(const SimParams<Real>& p, const BoundaryParticles<Real>& boundary
             [&](int k, Vec3<Real> l) {
                 body = k;
                 local = l;
-                v_local = velocity_in_body(set.frames[k], v);
+                const BodyFrame<Real>& f = set.frames[k];
+                const Vec3<Real> r = rotate(f.to_local, v);
+                v_local = {r.x - f.velocity_local.x, r.y - f.velocity_local.y, r.z - f.velocity_local.z};
             },
             [&](const BoundaryPoint<Real>& b) {
                 const BodyFrame<Real>& f = set.frames[body];
+                const Vec3<Real> spin = cross(f.omega_local, Vec3<Real>{b.x - f.pivot.x, b.y - f.pivot.y, b.z - f.pivot.z});
                 Real d[3] = {0, 0, 0};
-                accumulate_moving_point_force<Effects>(d[0], d[1], d[2], f, local, v_local, b, push, inv_rho, p);
+                accumulate_boundary_force<Effects>(d[0], d[1], d[2], local.x - b.x, local.y - b.y, local.z - b.z,
+                                                   v_local.x - spin.x, v_local.y - spin.y, v_local.z - spin.z,
+                                                   b.psi_over_m, push, inv_rho, p);
                 const Vec3<Real> w = rotate(f.to_world, Vec3<Real>{d[0], d[1], d[2]});
                 const Real df[3] = {w.x, w.y, w.z};
                 const double rest[3] = {double(b.x), double(b.y), double(b.z)};

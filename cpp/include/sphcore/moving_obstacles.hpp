@@ -115,25 +115,6 @@ SPH_HD inline Real add_moving_density(Real w_sum, Vec3<Real> x, const SimParams<
     return w_sum;
 }
 
-// A particle's velocity v in body frame f, less the body's translation: R^T v - R^T d'.
-template <class Real>
-SPH_HD inline Vec3<Real> velocity_in_body(const BodyFrame<Real>& f, Vec3<Real> v) {
-    const Vec3<Real> r = rotate(f.to_local, v);
-    return {r.x - f.velocity_local.x, r.y - f.velocity_local.y, r.z - f.velocity_local.z};
-}
-
-// Boundary point b of the body of frame f on the particle at `local` (in that frame) moving with
-// v_local (velocity_in_body): its force density added to (fx, fy, fz), in the body's frame
-// (effects.hpp: accumulate_boundary_force, with b's own velocity omega_local x (b - c)).
-template <unsigned Effects, class Real>
-SPH_HD inline void accumulate_moving_point_force(Real& fx, Real& fy, Real& fz, const BodyFrame<Real>& f, Vec3<Real> local,
-                                                 Vec3<Real> v_local, const BoundaryPoint<Real>& b, Real push,
-                                                 Real inv_rho_i, const SimParams<Real>& p) {
-    const Vec3<Real> spin = cross(f.omega_local, Vec3<Real>{b.x - f.pivot.x, b.y - f.pivot.y, b.z - f.pivot.z});
-    accumulate_boundary_force<Effects>(fx, fy, fz, local.x - b.x, local.y - b.y, local.z - b.z, v_local.x - spin.x,
-                                       v_local.y - spin.y, v_local.z - spin.z, b.psi_over_m, push, inv_rho_i, p);
-}
-
 // The moving bodies' share of the force density on a particle at x with velocity v (effects.hpp:
 // accumulate_boundary_force, with the relative velocity), in the scene's frame.
 template <unsigned Effects, class Real>
@@ -154,12 +135,17 @@ SPH_HD inline Vec3<Real> moving_force(Vec3<Real> x, Vec3<Real> v, Real pressure_
             finish();
             body = k;
             local = l;
-            v_local = velocity_in_body(set.frames[k], v);
+            const BodyFrame<Real>& f = set.frames[k];
+            const Vec3<Real> r = rotate(f.to_local, v);
+            v_local = {r.x - f.velocity_local.x, r.y - f.velocity_local.y, r.z - f.velocity_local.z};
             sum = {0, 0, 0};
         },
         [&](const BoundaryPoint<Real>& b) {
-            accumulate_moving_point_force<Effects>(sum.x, sum.y, sum.z, set.frames[body], local, v_local, b, push,
-                                                   inv_rho_i, p);
+            const BodyFrame<Real>& f = set.frames[body];
+            const Vec3<Real> spin = cross(f.omega_local, Vec3<Real>{b.x - f.pivot.x, b.y - f.pivot.y, b.z - f.pivot.z});
+            accumulate_boundary_force<Effects>(sum.x, sum.y, sum.z, local.x - b.x, local.y - b.y, local.z - b.z,
+                                               v_local.x - spin.x, v_local.y - spin.y, v_local.z - spin.z, b.psi_over_m,
+                                               push, inv_rho_i, p);
         });
     finish();
     return total;
